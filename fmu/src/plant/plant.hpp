@@ -1,0 +1,121 @@
+// HER plant: planar chassis on two suspended, driven, massless wheels over a 2D terrain.
+// This is the physics of the FMU and knows nothing of FMI (see ../../../../shared/MODEL.md).
+// Frames: global x forward, y up; angles counter-clockwise positive; SI units throughout.
+#pragma once
+
+#include <Eigen/Dense>
+#include <string>
+
+#include "terrain.hpp"
+
+namespace her {
+
+/// Robot and integrator parameters (MODEL.md parameter table, plant side).
+struct HerParams {
+    double mass_kg = 120.0;           ///< chassis mass m
+    double inertia_kgm2 = 15.22;      ///< chassis pitch inertia I about the CM
+    double wheel_radius_m = 0.3;      ///< wheel radius r
+    double L1_m = 0.7;                ///< CM -> rear wheel centre, along the chassis
+    double L2_m = 0.7;                ///< CM -> front wheel centre, along the chassis
+    double h1_m = 0.425;              ///< unloaded CM -> rear wheel centre, normal to the chassis
+    double h2_m = 0.425;              ///< unloaded CM -> front wheel centre, normal to the chassis
+    double stiffness_N_per_m = 1e5;   ///< suspension stiffness K
+    double damping_Ns_per_m = 4.8e3;  ///< suspension damping c
+    double Fsat1_N = 320.0;           ///< rear motor saturation as a traction force
+    double Fsat2_N = 320.0;           ///< front motor saturation as a traction force
+    double mu = 0.5;                  ///< true wheel-terrain friction coefficient
+    double gravity_m_per_s2 = 9.8;    ///< gravity g
+    double x0_m = 0.0;                ///< initial CM abscissa (start at rest in equilibrium)
+    bool motor_reaction_torque = false;  ///< add r*F_i to the chassis pitch moment (lever h + r)
+    bool ideal_grip = false;             ///< wheels transmit the saturated command, no friction limit
+    double max_substep_s = 1e-3;         ///< largest RK4 sub-step inside a communication step
+};
+
+/// Checks the parameters; returns an empty string or a sentence naming the bad one and why.
+std::string validate(const HerParams& p);
+
+/// Mechanical state and integrated auxiliaries; plain data, safe to copy byte-wise.
+struct HerState {
+    double time_s = 0.0;
+    Eigen::Matrix<double, 6, 1> q = Eigen::Matrix<double, 6, 1>::Zero();  ///< xc, yc, alpha, vxc, vyc, omega
+    double energy_J = 0.0;         ///< integral of transmitted power sum |F_i V_ci|
+    double energy_cmd_J = 0.0;     ///< integral of commanded power sum |F_cmd,i V_ci|
+    double damper_J = 0.0;         ///< integral of damper dissipation sum c xi_dot_i^2
+    double d_guess_m[2] = {0.0, 0.0};  ///< warm start of the wheel-position solve, CM -> wheel centre
+};
+
+/// Per-wheel quantities at the current state and inputs.
+struct WheelOutputs {
+    double xi_m = 0.0;         ///< suspension deflection (negative: compression)
+    double xi_dot_m_per_s = 0.0;
+    double Fs_N = 0.0;         ///< suspension force on the chassis along +n (>= 0)
+    double gamma_rad = 0.0;    ///< contact angle (centers-curve slope angle)
+    double N_N = 0.0;          ///< normal contact force
+    double F_N = 0.0;          ///< transmitted traction force (along the terrain tangent)
+    double F_cmd_N = 0.0;      ///< commanded traction after motor saturation, T/r clipped
+    double x_m = 0.0;          ///< wheel-centre position
+    double y_m = 0.0;
+    double V_m_per_s = 0.0;    ///< wheel-centre speed along the centers curve
+    bool contact = false;      ///< wheel touches the terrain
+    bool slip = false;         ///< friction limit active (transmits mu N)
+};
+
+/// Everything the FMU reports at the current state and inputs.
+struct HerOutputs {
+    double xc_m = 0.0, yc_m = 0.0, alpha_rad = 0.0;
+    double vxc_m_per_s = 0.0, vyc_m_per_s = 0.0, omega_rad_per_s = 0.0;
+    double V_L_m_per_s = 0.0;      ///< longitudinal speed along the chassis axis t
+    double a_L_m_per_s2 = 0.0;     ///< longitudinal acceleration along t
+    WheelOutputs wheel[2];         ///< 0: rear (1), 1: front (2)
+    double power_W = 0.0;          ///< sum |F_i V_ci|
+    double power_cmd_W = 0.0;      ///< sum |F_cmd,i V_ci|
+    double energy_J = 0.0;
+    double damper_J = 0.0;
+    double mech_energy_J = 0.0;    ///< 1/2 m v^2 + 1/2 I omega^2 + m g yc + sum 1/2 K xi^2
+    bool flipped = false;
+    bool end_of_terrain = false;
+};
+
+/// Why a step stopped.
+enum class StepStatus { Ok, Flipped, EndOfTerrain };
+
+/// The plant: owns its terrain, state and inputs. No heap allocation after initialize().
+class Plant {
+public:
+    /// Builds the terrain and centers curve and puts the robot at rest in equilibrium at x0.
+    /// Returns an empty string on success, otherwise what went wrong.
+    std::string initialize(const HerParams& params, const TerrainSpec& terrain, const std::string& resource_dir);
+
+    /// Motor torques T1 (rear), T2 (front) in N m, held until changed.
+    void set_torques(double T1_Nm, double T2_Nm);
+
+    /// Advances by h_s in equal RK4 sub-steps of at most max_substep_s. On Flipped/EndOfTerrain the state
+    /// stays at the last valid sub-step.
+    StepStatus step(double h_s);
+
+    const HerState& state() const { return state_; }
+    void set_state(const HerState& s);
+    const HerOutputs& outputs() const { return out_; }
+    const HerParams& params() const { return p_; }
+    double holding_force_N() const { return F_hold_N_; }
+    double torque(int i) const { return T_Nm_[i]; }
+
+    /// State derivative d/dt (xc, yc, alpha, vxc, vyc, omega) at the stored inputs (Model Exchange).
+    Eigen::Matrix<double, 6, 1> derivative(const HerState& s) const;
+
+private:
+    struct Eval;
+    void evaluate(HerState& s, Eval& e) const;
+    void refresh_outputs();
+    StepStatus check(const HerState& s) const;
+    std::string solve_equilibrium();
+
+    HerParams p_;
+    Terrain terrain_;
+    HerState state_;
+    HerOutputs out_;
+    double T_Nm_[2] = {0.0, 0.0};
+    double F_hold_N_ = 0.0;
+};
+
+}  // namespace her
