@@ -1,0 +1,40 @@
+"""Exceptions raised by her_cosim."""
+
+from __future__ import annotations
+
+
+class HerError(Exception):
+    """Base class of every error raised by her_cosim."""
+
+
+class FMUBuildError(HerError):
+    """The FMU could not be built (cmake failed); ``output`` holds the tail of cmake's output."""
+
+    def __init__(self, message: str, output: str = "") -> None:
+        super().__init__(message + (f"\n--- cmake output (tail) ---\n{output}" if output else ""))
+        self.output = output
+
+
+class FMUError(HerError):
+    """An FMI call returned fmi2Error/fmi2Fatal (or an argument was refused before the call).
+
+    Attributes
+    ----------
+    function : str
+        The FMI function (or Plant method) that failed.
+    status : int | None
+        The FMI status returned, when there was a call.
+    log : list[str]
+        The last messages the FMU logged before the failure.
+    """
+
+    def __init__(self, message: str, function: str = "", status: int | None = None,
+                 log: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.function = function
+        self.status = status
+        self.log = list(log or [])
+
+
+class ParameterError(HerError, ValueError):
+    """An unknown parameter name, or a value of the wrong type, given to the Plant."""

@@ -1,0 +1,137 @@
+"""Locate the plant FMU ``build/fmu/HER.fmu`` and (re)build it with CMake when its sources are newer.
+
+The environment variable ``HER_FMU`` points to another FMU file to use instead (never rebuilt).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from .errors import FMUBuildError
+
+__all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "FMU_SOURCE_DIR"]
+
+#: Repository root: the folder that holds this package (an editable install or a checkout).
+_ROOT = Path(__file__).resolve().parent.parent
+FMU_SOURCE_DIR = _ROOT / "fmu"
+_TAIL_LINES = 40
+
+
+def repo_root() -> Path:
+    """The repository root (the folder holding ``her_cosim/`` and ``fmu/``)."""
+    return _ROOT
+
+
+def default_fmu_file() -> Path:
+    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu``."""
+    return _ROOT / "build" / "fmu" / "HER.fmu"
+
+
+def _newest_source_mtime() -> float:
+    newest = 0.0
+    for path in FMU_SOURCE_DIR.rglob("*"):
+        if path.is_file():
+            newest = max(newest, path.stat().st_mtime)
+    return newest
+
+
+def is_stale(fmu_file: Path | None = None) -> bool:
+    """True when the FMU is missing or any file under ``fmu/`` is newer than it."""
+    fmu_file = fmu_file or default_fmu_file()
+    if not fmu_file.is_file():
+        return True
+    if not FMU_SOURCE_DIR.is_dir():
+        return False
+    return _newest_source_mtime() > fmu_file.stat().st_mtime
+
+
+def _run(cmd: list[str], log: list[str]) -> None:
+    log.append("$ " + " ".join(cmd))
+    try:
+        proc = subprocess.run(cmd, cwd=_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    except OSError as exc:
+        raise FMUBuildError(f"cannot run {cmd[0]}: {exc}") from None
+    log.extend(proc.stdout.splitlines())
+    if proc.returncode != 0:
+        tail = "\n".join(log[-_TAIL_LINES:])
+        raise FMUBuildError(f"building the FMU failed: '{' '.join(cmd)}' exited with {proc.returncode}", tail)
+
+
+def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
+    """Configure and build the FMU with CMake.
+
+    Parameters
+    ----------
+    build_type : str
+        ``CMAKE_BUILD_TYPE``.
+    jobs : int
+        Parallel build jobs.
+
+    Returns
+    -------
+    Path
+        ``build/fmu/HER.fmu``.
+
+    Raises
+    ------
+    FMUBuildError
+        cmake is missing, the configure or build step failed (the message holds the output's tail),
+        or the build did not produce the FMU.
+    """
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        raise FMUBuildError("cmake not found on PATH (Debian: apt-get install -y cmake g++ libeigen3-dev, "
+                            "or run 'make fmu')")
+    if not (FMU_SOURCE_DIR / "CMakeLists.txt").is_file():
+        raise FMUBuildError(f"no FMU sources: {FMU_SOURCE_DIR / 'CMakeLists.txt'} is missing")
+    target = default_fmu_file()
+    build_dir = _ROOT / "build" / "cmake"
+    build_dir.mkdir(parents=True, exist_ok=True)
+    log: list[str] = []
+    with open(_ROOT / "build" / ".fmu-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time across processes
+        _run([cmake, "-S", str(FMU_SOURCE_DIR), "-B", str(build_dir), f"-DCMAKE_BUILD_TYPE={build_type}",
+              f"-DHER_FMU_DIR={target.parent}"], log)
+        _run([cmake, "--build", str(build_dir), f"-j{jobs}"], log)
+    if not target.is_file():
+        raise FMUBuildError(f"the build finished but {target} does not exist", "\n".join(log[-_TAIL_LINES:]))
+    if is_stale(target):  # the build did not need to relink: mark the FMU as up to date
+        os.utime(target)
+    return target
+
+
+def fmu_path(rebuild: bool | None = None) -> Path:
+    """Path of the plant FMU, building it when needed.
+
+    Parameters
+    ----------
+    rebuild : bool | None
+        ``None`` (default): build when the FMU is missing or a file under ``fmu/`` is newer.
+        ``True``: always run the build. ``False``: never build (error when missing).
+
+    Returns
+    -------
+    Path
+        ``$HER_FMU`` when set (used as is), otherwise ``<repo>/build/fmu/HER.fmu``.
+
+    Raises
+    ------
+    FMUBuildError
+        The FMU is missing and could not be built, or ``$HER_FMU`` names no file.
+    """
+    env = os.environ.get("HER_FMU")
+    if env:
+        path = Path(env).expanduser().resolve()
+        if not path.is_file():
+            raise FMUBuildError(f"HER_FMU={env!r} is not a file")
+        return path
+    target = default_fmu_file()
+    if rebuild or (rebuild is None and is_stale(target)):
+        return build_fmu()
+    if not target.is_file():
+        raise FMUBuildError(f"{target} does not exist (run 'her-cosim build-fmu' or 'make fmu')")
+    return target

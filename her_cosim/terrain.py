@@ -1,0 +1,137 @@
+"""The paper's rough terrain and terrain tables (CSV ``x,y`` at constant spacing).
+
+The rough terrain (MODEL.md, "The paper's scenarios") is
+
+    y(x) = sum_{k=1..12} a_k sin(2 pi x / l_k + p_k)
+
+with ``rng = numpy.random.default_rng(6)`` drawn in this order::
+
+    l = exp(rng.uniform(ln 0.6, ln 6, 12))
+    p = rng.uniform(0, 2 pi, 12)
+    a = 0.2 (l / 6) rng.uniform(0.5, 1, 12)
+
+``python -m her_cosim.terrain`` regenerates ``fmu/resources/rough_seed6.csv``, which ships inside the FMU.
+Transcendental functions are evaluated with :mod:`math` (the C library), not numpy's SIMD loops, so the
+table is the same bytes on every machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["rough_coefficients", "rough_profile", "write_table", "read_table", "ROUGH_TABLE", "main"]
+
+#: Where the rough terrain table ships (inside the FMU's resources folder).
+ROUGH_TABLE = Path(__file__).resolve().parent.parent / "fmu" / "resources" / "rough_seed6.csv"
+_N_MODES = 12
+
+
+def rough_coefficients(seed: int = 6, amplitude: float = 0.2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wavelengths, phases and amplitudes of the rough terrain's 12 sines.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+    amplitude : float
+        The 0.2 factor of ``a = 0.2 (l/6) U(0.5, 1)`` (m).
+
+    Returns
+    -------
+    l, p, a : numpy.ndarray
+        Wavelengths (m), phases (rad), amplitudes (m), each of length 12, in draw order.
+    """
+    rng = np.random.default_rng(seed)
+    u_l = rng.uniform(math.log(0.6), math.log(6.0), _N_MODES)
+    wavelength = np.array([math.exp(v) for v in u_l])
+    phase = rng.uniform(0.0, 2.0 * math.pi, _N_MODES)
+    amp = amplitude * (wavelength / 6.0) * rng.uniform(0.5, 1.0, _N_MODES)
+    return wavelength, phase, amp
+
+
+def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_max: float = 40.0,
+                  dx: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Sample the rough terrain on ``x = x_min + k dx``, ``k = 0 .. round((x_max - x_min)/dx)``.
+
+    Parameters
+    ----------
+    seed : int
+        Random seed (the paper's terrain: 6).
+    amplitude : float
+        Scale of the sine amplitudes (m); 0.2 is the paper's terrain.
+    x_min, x_max : float
+        Sampled range (m).
+    dx : float
+        Grid spacing (m), > 0.
+
+    Returns
+    -------
+    x, y : numpy.ndarray
+        Abscissae and heights (m).
+    """
+    if not dx > 0 or not x_max > x_min:
+        raise ValueError(f"rough_profile: need dx > 0 and x_max > x_min (dx={dx}, x_min={x_min}, x_max={x_max})")
+    n = int(round((x_max - x_min) / dx)) + 1
+    x = x_min + np.arange(n, dtype=np.float64) * dx
+    wavelength, phase, amp = rough_coefficients(seed, amplitude)
+    y = np.zeros(n)
+    for lk, pk, ak in zip(wavelength, phase, amp):
+        arg = (2.0 * math.pi) * x / lk + pk
+        y += ak * np.array([math.sin(v) for v in arg.tolist()])
+    return x, y
+
+
+def write_table(path: str | Path, x: np.ndarray, y: np.ndarray) -> Path:
+    """Write a terrain table: header ``x,y`` then one ``%.17g,%.17g`` row per sample, ``\\n`` line ends.
+
+    Parameters
+    ----------
+    path : str | Path
+        Output file (parent folders are created).
+    x, y : numpy.ndarray
+        Abscissae (m, constant spacing) and heights (m), same length.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"write_table: x and y must be 1-D of equal length (got {x.shape} and {y.shape})")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ["x,y"] + ["%.17g,%.17g" % (xi, yi) for xi, yi in zip(x.tolist(), y.tolist())]
+    path.write_bytes(("\n".join(lines) + "\n").encode("ascii"))
+    return path
+
+
+def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a terrain table written by :func:`write_table` (header ``x,y``)."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 0].copy(), data[:, 1].copy()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m her_cosim.terrain [--out FILE]``: regenerate the rough terrain table."""
+    ap = argparse.ArgumentParser(prog="python -m her_cosim.terrain", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROUGH_TABLE, help="output CSV (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=6)
+    ap.add_argument("--amplitude", type=float, default=0.2)
+    ap.add_argument("--x-min", type=float, default=-5.0)
+    ap.add_argument("--x-max", type=float, default=40.0)
+    ap.add_argument("--dx", type=float, default=0.005)
+    args = ap.parse_args(argv)
+    x, y = rough_profile(args.seed, args.amplitude, args.x_min, args.x_max, args.dx)
+    out = write_table(args.out, x, y)
+    print(f"wrote {out} ({len(x)} samples, x in [{x[0]:g}, {x[-1]:g}] m, y in [{y.min():.3f}, {y.max():.3f}] m)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
