@@ -77,7 +77,7 @@ struct HerOutputs {
 };
 
 /// Why a step stopped.
-enum class StepStatus { Ok, Flipped, EndOfTerrain };
+enum class StepStatus { Ok, Flipped, EndOfTerrain, Diverged };
 
 /// The plant: owns its terrain, state and inputs. No heap allocation after initialize().
 class Plant {
@@ -89,13 +89,14 @@ public:
     /// Motor torques T1 (rear), T2 (front) in N m, held until changed.
     void set_torques(double T1_Nm, double T2_Nm);
 
-    /// Advances by h_s in equal RK4 sub-steps of at most max_substep_s. On Flipped/EndOfTerrain the state
-    /// stays at the last valid sub-step.
+    /// Advances by h_s in equal RK4 sub-steps of at most max_substep_s. Otherwise than Ok (|alpha| > 90 deg,
+    /// a wheel at the end of the terrain, a non-finite state) the state stays at the last valid sub-step.
     StepStatus step(double h_s);
 
     const HerState& state() const { return state_; }
     void set_state(const HerState& s);
-    const HerOutputs& outputs() const { return out_; }
+    /// Outputs at the current state and inputs (recomputed lazily; reading them never changes the state).
+    const HerOutputs& outputs() const;
     const HerParams& params() const { return p_; }
     double holding_force_N() const { return F_hold_N_; }
     double torque(int i) const { return T_Nm_[i]; }
@@ -105,15 +106,16 @@ public:
 
 private:
     struct Eval;
-    void evaluate(HerState& s, Eval& e) const;
-    void refresh_outputs();
-    StepStatus check(const HerState& s) const;
+    /// One model evaluation at s (updates only s.d_guess_m); F_hold forces F1 = F2 = *F_hold, no friction limit.
+    void evaluate(HerState& s, Eval& e, const double* F_hold) const;
+    void refresh_outputs() const;
     std::string solve_equilibrium();
 
     HerParams p_;
     Terrain terrain_;
     HerState state_;
-    HerOutputs out_;
+    mutable HerOutputs out_;
+    mutable bool dirty_ = true;
     double T_Nm_[2] = {0.0, 0.0};
     double F_hold_N_ = 0.0;
 };

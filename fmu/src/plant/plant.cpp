@@ -1,0 +1,301 @@
+// HER plant dynamics (MODEL.md "Dynamics", "Suspension kinematics", "Plant semantics"): wheel-position
+// solve on the centers curve, suspension and contact forces, chassis accelerations, RK4 stepping.
+#include "plant.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace her {
+namespace {
+
+constexpr double kHalfPi = 1.5707963267948966192313;
+constexpr double kInf = HUGE_VAL;
+
+bool positive(double v) { return v > 0.0 && std::isfinite(v); }
+
+}  // namespace
+
+/// Everything one evaluation of the model produces.
+struct Plant::Eval {
+    Eigen::Matrix<double, 6, 1> qdot;
+    double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
+    WheelOutputs w[2];
+    bool valid = true;  ///< false when a wheel left the terrain's valid range
+};
+
+std::string validate(const HerParams& p) {
+    struct Item { const char* name; double v; };
+    const Item must_be_positive[] = {
+        {"m", p.mass_kg}, {"I", p.inertia_kgm2}, {"r", p.wheel_radius_m}, {"h1", p.h1_m}, {"h2", p.h2_m},
+        {"K", p.stiffness_N_per_m}, {"g", p.gravity_m_per_s2}, {"solver.max_step", p.max_substep_s}};
+    for (const auto& it : must_be_positive)
+        if (!positive(it.v)) return std::string("parameter ") + it.name + " must be positive and finite";
+    const Item non_negative[] = {{"L1", p.L1_m}, {"L2", p.L2_m}, {"c", p.damping_Ns_per_m},
+                                 {"Fsat1", p.Fsat1_N}, {"Fsat2", p.Fsat2_N}, {"mu", p.mu}};
+    for (const auto& it : non_negative)
+        if (!(it.v >= 0.0 && std::isfinite(it.v))) return std::string("parameter ") + it.name + " must be >= 0 and finite";
+    if (!(p.L1_m + p.L2_m > 0.0)) return "parameters L1 + L2 must be positive (wheelbase)";
+    if (!std::isfinite(p.x0_m)) return "parameter x0 must be finite";
+    return "";
+}
+
+std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrain, const std::string& resource_dir) {
+    const std::string bad = validate(params);
+    if (!bad.empty()) return bad;
+    p_ = params;
+    const std::string terr = terrain_.build(terrain, p_.wheel_radius_m, resource_dir);
+    if (!terr.empty()) return terr;
+    T_Nm_[0] = T_Nm_[1] = 0.0;
+    state_ = HerState{};
+    return solve_equilibrium();
+}
+
+void Plant::set_torques(double T1, double T2) {
+    T_Nm_[0] = T1;
+    T_Nm_[1] = T2;
+    dirty_ = true;
+}
+
+void Plant::set_state(const HerState& s) {
+    state_ = s;
+    dirty_ = true;
+}
+
+const HerOutputs& Plant::outputs() const {
+    if (dirty_) refresh_outputs();
+    return out_;
+}
+
+void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
+    const double xc = s.q[0], yc = s.q[1], al = s.q[2], vx = s.q[3], vy = s.q[4], om = s.q[5];
+    const double ca = std::cos(al), sa = std::sin(al);
+    const double sarr[2] = {-p_.L1_m, p_.L2_m};
+    const double harr[2] = {p_.h1_m, p_.h2_m};
+    const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N};
+    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu = p_.mu;
+    double Fx = 0.0, Fy = 0.0, M = 0.0;
+    e.valid = true;
+    e.power_W = e.power_cmd_W = e.damper_W = 0.0;
+    for (int i = 0; i < 2; ++i) {
+        WheelOutputs& w = e.w[i];
+        const double si = sarr[i], hi = harr[i];
+        w = WheelOutputs{};
+        w.F_cmd_N = F_hold ? *F_hold : std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i]);
+        // psi(d) = height of the wheel centre above the centers curve when it sits at distance d along -n.
+        auto psi = [&](double d, double& value, double& slope) {
+            double gg = 0.0, dg = 0.0;
+            if (!terrain_.centers(xc + si * ca + d * sa, gg, dg)) return false;
+            value = yc + si * sa - d * ca - gg;
+            slope = -ca - dg * sa;
+            return true;
+        };
+        double f = 0.0, fp = 0.0;
+        if (!psi(hi, f, fp)) { e.valid = false; continue; }
+        double d = hi;
+        if (f < 0.0) {
+            // Bracketed Newton: psi(lo) > 0 > psi(hi); psi is decreasing while |delta| < 90 deg.
+            double a = -kInf, b = hi;
+            d = std::min(s.d_guess_m[i] > 0.0 ? s.d_guess_m[i] : hi, hi);
+            bool ok = false;
+            const double tol = 1e-12 * std::max(1.0, std::fabs(yc));
+            for (int it = 0; it < 60; ++it) {
+                if (!psi(d, f, fp)) break;
+                if (f > 0.0) a = d; else b = d;
+                if (std::fabs(f) < tol) { ok = true; break; }
+                double next = (fp < -1e-9) ? d - f / fp : kInf;
+                const double lo = std::isfinite(a) ? a : b - 0.5;
+                if (!(next > lo && next < b)) next = std::isfinite(a) ? 0.5 * (a + b) : std::max(d - 0.05, lo);
+                next = std::clamp(next, d - 0.05, d + 0.05);
+                if (std::fabs(next - d) < 1e-14) { ok = true; break; }
+                d = next;
+            }
+            ok = ok || std::fabs(f) < 1e3 * tol;
+            if (!ok) { e.valid = false; continue; }
+            s.d_guess_m[i] = d;
+        }
+        const double xw = xc + si * ca + d * sa, yw = yc + si * sa - d * ca;
+        w.x_m = xw;
+        w.y_m = yw;
+        if (d >= hi) {  // hanging free: no deflection, no force
+            w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+            continue;
+        }
+        double gg = 0.0, dg = 0.0;
+        terrain_.centers(xw, gg, dg);
+        const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
+        const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
+        const double xi = d - hi;
+        // (20): the wheel centre slides along the centers curve.
+        const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
+        const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
+        const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
+        w.contact = true;
+        w.xi_m = xi;
+        w.xi_dot_m_per_s = xi_dot;
+        w.gamma_rad = gam;
+        w.V_m_per_s = cg * xwd + sg * ywd;
+        const double Fs = std::max(0.0, -K * xi - c * xi_dot);
+        w.Fs_N = Fs;
+        if (Fs > 0.0) e.damper_W += c * xi_dot * xi_dot;
+        double F = 0.0;
+        if (Fs > 0.0) {
+            F = w.F_cmd_N;
+            if (!p_.ideal_grip && !F_hold) {
+                // Conditions e, f with the true mu: |F| <= mu N, N from (7).
+                const double dp = cd + mu * sd, dm = cd - mu * sd;
+                const double hiF = dp > 0.0 ? mu * Fs / dp : kInf;
+                const double loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
+                const double Fc = std::clamp(F, loF, hiF);
+                w.slip = Fc != F;
+                F = Fc;
+            }
+        }
+        const double N = (Fs - F * sd) / cd;  // (7)
+        const double A = F / cd - Fs * (sd / cd);  // (6)
+        w.F_N = F;
+        w.N_N = N;
+        Fx += A * ca - Fs * sa;
+        Fy += A * sa + Fs * ca;
+        M += si * Fs + d * A + (p_.motor_reaction_torque ? r * F : 0.0);
+        e.power_W += std::fabs(F * w.V_m_per_s);
+        e.power_cmd_W += std::fabs(w.F_cmd_N * w.V_m_per_s);
+    }
+    const double ax = Fx / p_.mass_kg, ay = Fy / p_.mass_kg - p_.gravity_m_per_s2;
+    e.qdot << vx, vy, om, ax, ay, M / p_.inertia_kgm2;
+    e.a_L = ax * ca + ay * sa;
+}
+
+void Plant::refresh_outputs() const {
+    HerState s = state_;  // reading outputs must not change the warm starts, hence the trajectory
+    Eval e;
+    evaluate(s, e, nullptr);
+    HerOutputs& o = out_;
+    o.xc_m = s.q[0];
+    o.yc_m = s.q[1];
+    o.alpha_rad = s.q[2];
+    o.vxc_m_per_s = s.q[3];
+    o.vyc_m_per_s = s.q[4];
+    o.omega_rad_per_s = s.q[5];
+    o.V_L_m_per_s = s.q[3] * std::cos(s.q[2]) + s.q[4] * std::sin(s.q[2]);
+    o.a_L_m_per_s2 = e.a_L;
+    o.wheel[0] = e.w[0];
+    o.wheel[1] = e.w[1];
+    o.power_W = e.power_W;
+    o.power_cmd_W = e.power_cmd_W;
+    o.energy_J = s.energy_J;
+    o.damper_J = s.damper_J;
+    double spring = 0.0;
+    for (const auto& w : e.w) spring += 0.5 * p_.stiffness_N_per_m * w.xi_m * w.xi_m;
+    o.mech_energy_J = 0.5 * p_.mass_kg * (s.q[3] * s.q[3] + s.q[4] * s.q[4]) +
+                      0.5 * p_.inertia_kgm2 * s.q[5] * s.q[5] + p_.mass_kg * p_.gravity_m_per_s2 * s.q[1] + spring;
+    o.flipped = std::fabs(s.q[2]) > kHalfPi;
+    o.end_of_terrain = !e.valid;
+    dirty_ = false;
+}
+
+Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const {
+    HerState copy = s;
+    Eval e;
+    evaluate(copy, e, nullptr);
+    return e.qdot;
+}
+
+StepStatus Plant::step(double h) {
+    const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
+    const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
+    const double dt = h / n;
+    const double t0 = state_.time_s;
+    Eval e1, e2, e3, e4;
+    HerState probe = state_;
+    evaluate(probe, e1, nullptr);
+    for (int k = 0; k < n; ++k) {
+        HerState s = state_;
+        s.d_guess_m[0] = probe.d_guess_m[0];
+        s.d_guess_m[1] = probe.d_guess_m[1];
+        HerState si = s;
+        si.q = s.q + 0.5 * dt * e1.qdot;
+        evaluate(si, e2, nullptr);
+        si.q = s.q + 0.5 * dt * e2.qdot;
+        evaluate(si, e3, nullptr);
+        si.q = s.q + dt * e3.qdot;
+        evaluate(si, e4, nullptr);
+        if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
+        s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
+        s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
+        s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
+        s.d_guess_m[0] = si.d_guess_m[0];
+        s.d_guess_m[1] = si.d_guess_m[1];
+        s.time_s = t0 + (k + 1) * dt;
+        // The evaluation at the new state checks it and is the next sub-step's first stage.
+        probe = s;
+        evaluate(probe, e1, nullptr);
+        if (!s.q.allFinite()) { dirty_ = true; return StepStatus::Diverged; }
+        if (!e1.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
+        state_ = s;
+    }
+    state_.time_s = t0 + h;
+    dirty_ = true;
+    return StepStatus::Ok;
+}
+
+std::string Plant::solve_equilibrium() {
+    // Unknowns u = (yc, alpha, F): zero net force and moment at rest with F1 = F2 = F.
+    const double x0 = p_.x0_m;
+    double g1 = 0.0, g2 = 0.0, dg = 0.0;
+    if (!terrain_.centers(x0 - p_.L1_m, g1, dg) || !terrain_.centers(x0 + p_.L2_m, g2, dg))
+        return "x0 = " + std::to_string(x0) + " m puts a wheel outside the terrain [" + std::to_string(terrain_.x_lo()) +
+               ", " + std::to_string(terrain_.x_hi()) + "] m";
+    const double a0 = std::atan2(g2 - g1, p_.L1_m + p_.L2_m);
+    const double sag = p_.mass_kg * p_.gravity_m_per_s2 / (2.0 * p_.stiffness_N_per_m);
+    Eigen::Vector3d u(0.5 * (g1 + g2) + (0.5 * (p_.h1_m + p_.h2_m) - sag) * std::cos(a0), a0,
+                      0.5 * p_.mass_kg * p_.gravity_m_per_s2 * std::sin(a0));
+    auto residual = [&](const Eigen::Vector3d& v, bool& ok) {
+        HerState s;
+        s.q << x0, v[0], v[1], 0.0, 0.0, 0.0;
+        s.d_guess_m[0] = p_.h1_m;
+        s.d_guess_m[1] = p_.h2_m;
+        Eval e;
+        const double F = v[2];
+        evaluate(s, e, &F);
+        ok = e.valid;
+        return Eigen::Vector3d(e.qdot[3], e.qdot[4], e.qdot[5]);
+    };
+    bool ok = true;
+    Eigen::Vector3d res = residual(u, ok);
+    for (int it = 0; it < 100 && ok; ++it) {
+        if (res.norm() < 1e-11) break;
+        Eigen::Matrix3d J;
+        for (int j = 0; j < 3; ++j) {
+            Eigen::Vector3d up = u, um = u;
+            const double step = j == 2 ? 1e-4 : 1e-7;
+            up[j] += step;
+            um[j] -= step;
+            bool o1 = true, o2 = true;
+            J.col(j) = (residual(up, o1) - residual(um, o2)) / (2.0 * step);
+            ok = ok && o1 && o2;
+        }
+        Eigen::Vector3d du = J.colPivHouseholderQr().solve(-res);
+        const double lim = std::max(1.0, du.head<2>().norm() / 0.05);
+        u += du / lim;
+        res = residual(u, ok);
+    }
+    if (!ok || !(res.norm() < 1e-6))
+        return "no static equilibrium found at x0 = " + std::to_string(x0) + " m (residual " +
+               std::to_string(res.norm()) + ")";
+    state_.q << x0, u[0], u[1], 0.0, 0.0, 0.0;
+    state_.time_s = 0.0;
+    HerState s = state_;
+    Eval e;
+    const double F = u[2];
+    evaluate(s, e, &F);
+    state_.d_guess_m[0] = s.d_guess_m[0];
+    state_.d_guess_m[1] = s.d_guess_m[1];
+    if (!e.w[0].contact || !e.w[1].contact) return "static equilibrium at x0 needs both wheels on the ground";
+    F_hold_N_ = u[2];
+    dirty_ = true;
+    return "";
+}
+
+}  // namespace her
