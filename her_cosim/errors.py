@@ -38,3 +38,7 @@ class FMUError(HerError):
 
 class ParameterError(HerError, ValueError):
     """An unknown parameter name, or a value of the wrong type, given to the Plant."""
+
+
+class ScenarioError(HerError, ValueError):
+    """A scenario that cannot be run: unknown id, malformed TOML, bad field or value."""

@@ -1,0 +1,180 @@
+"""Fixed-step master algorithm: the Python controller and the plant FMU exchange signals at every
+communication point with zero-order hold (MODEL.md, "Plant semantics").
+
+At ``t_k``: read the FMU outputs, call the controller, set the torques, ``doStep(t_k, h)``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+
+from .errors import HerError
+
+__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX"]
+
+#: Columns recording the torques the controller commanded (N.m).
+INPUT_COLUMNS = ("T1", "T2")
+#: Prefix of controller-diagnostic columns (``ctrl.a_des`` ...).
+CTRL_PREFIX = "ctrl."
+
+
+class Controller(Protocol):
+    """What the master calls: ``ctrl(t, meas) -> Command`` with ``.T1``, ``.T2`` (N.m) and ``.diag``."""
+
+    diag_names: tuple[str, ...]
+
+    def __call__(self, t: float, meas: dict[str, float]) -> Any: ...
+
+
+@dataclass
+class RunResult:
+    """Recorded signals of one run.
+
+    Attributes
+    ----------
+    data : numpy.ndarray
+        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1), ``T1``, ``T2``
+        (commanded torques, N.m, held from that row's time) and the controller diagnostics ``ctrl.*``.
+    end_reason : str
+        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error: ..."``.
+    steps : int
+        Communication steps completed.
+    wall_s : float
+        Wall-clock duration of the run loop (s).
+    meta : dict
+        Free-form run information (scenario id, controller, h, Vd).
+    """
+
+    data: np.ndarray
+    end_reason: str
+    steps: int = 0
+    wall_s: float = 0.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.data.dtype.names or ())
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write ``time`` then one column per signal, full precision (``repr`` of each float)."""
+        path = Path(path)
+        try:
+            with path.open("w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.names)
+                for row in self.data.tolist():
+                    w.writerow([repr(v) for v in row])
+        except OSError as exc:
+            raise HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
+        return path
+
+    @classmethod
+    def from_csv(cls, path: str | Path, end_reason: str = "") -> "RunResult":
+        """Read a CSV written by :meth:`to_csv`."""
+        path = Path(path)
+        try:
+            with path.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.reader(fh))
+        except OSError as exc:
+            raise HerError(f"cannot read results from {str(path)!r}: {exc.strerror or exc}") from None
+        if not rows or rows[0][:1] != ["time"]:
+            raise HerError(f"{str(path)!r} is not a her-cosim result (first column must be 'time')")
+        dtype = [(n, "f8") for n in rows[0]]
+        data = np.array([tuple(float(v) for v in r) for r in rows[1:]], dtype=dtype)
+        return cls(data=data, end_reason=end_reason, steps=max(len(data) - 1, 0))
+
+
+def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, output_every: int = 1,
+        progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None) -> RunResult:
+    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
+
+    Parameters
+    ----------
+    plant : Plant
+        An initialised plant instance at its start time.
+    controller : Controller
+        Called once per communication step with the time (s) and the FMU outputs by name.
+    t_end : float
+        Stop time (s); the run also stops when the FMU reports termination.
+    h : float
+        Communication step (s), > 0.
+    output_every : int
+        Record every n-th communication point (the last point is always recorded).
+    progress : callable, optional
+        Called with the simulated time every 0.1 s of simulated time.
+    meta : dict, optional
+        Stored in the result.
+
+    Returns
+    -------
+    RunResult
+        The recorded signals and why the run ended. A controller that raises or returns a non-finite
+        torque ends the run; what was computed up to then is kept.
+    """
+    if not (h > 0 and math.isfinite(h)):
+        raise HerError(f"master step h must be positive and finite, not {h!r}")
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise HerError(f"t_end must be positive and finite, not {t_end!r}")
+    if not (isinstance(output_every, int) and output_every >= 1):
+        raise HerError(f"output_every must be a positive integer, not {output_every!r}")
+    out_names: Sequence[str] = plant.output_names
+    diag_names: Sequence[str] = tuple(getattr(controller, "diag_names", ()))
+    columns = ["time", *out_names, *INPUT_COLUMNS, *(CTRL_PREFIX + n for n in diag_names)]
+    n_steps = int(math.floor(t_end / h + 1e-9))
+    n_rows = n_steps // output_every + 2
+    buf = np.full((n_rows, len(columns)), np.nan)
+    row = 0
+    reason = "t_end"
+    t0 = plant.time
+    every_progress = max(1, int(round(0.1 / h)))
+    wall0 = time.perf_counter()
+    k = 0
+    while True:
+        t = t0 + k * h  # communication points from the step count: no drift
+        meas = plant.outputs()
+        T1 = T2 = math.nan
+        diag: dict[str, float] = {}
+        stop = None
+        if k >= n_steps:
+            stop = "t_end"
+        else:
+            try:
+                cmd = controller(t, meas)
+                T1, T2, diag = float(cmd.T1), float(cmd.T2), cmd.diag
+            except Exception as exc:  # a user controller may raise anything: stop and keep the results
+                stop = f"controller_error: {type(exc).__name__}: {exc}"
+            else:
+                if not (math.isfinite(T1) and math.isfinite(T2)):
+                    stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+        if stop is not None or k % output_every == 0:
+            values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(float(diag.get(n, math.nan)) for n in diag_names)]
+            buf[row] = values
+            row += 1
+        if stop is not None:
+            reason = stop
+            break
+        plant.set_torques(T1, T2)
+        if not plant.step(h):
+            reason = plant.end_reason or "terminated"
+            k += 1
+            meas = plant.outputs()
+            buf[row] = [plant.time, *(float(meas[n]) for n in out_names), math.nan, math.nan,
+                        *(math.nan for _ in diag_names)]
+            row += 1
+            break
+        k += 1
+        if progress is not None and k % every_progress == 0:
+            progress(t + h)
+    wall = time.perf_counter() - wall0
+    data = np.rec.fromarrays(buf[:row].T, names=columns) if row else np.zeros(0, dtype=[(c, "f8") for c in columns])
+    return RunResult(data=np.asarray(data), end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))
