@@ -1,0 +1,101 @@
+"""One scenario run end to end: plant FMU + controller + master, and ``--set NAME=VALUE`` overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from controllers.drtc import DRTC
+from controllers.params import RobotModel
+from controllers.tvc import TVC
+
+from .errors import ScenarioError
+from .master import RunResult, run
+from .plant import Plant
+from .scenarios import CONTROLLERS, Scenario
+
+__all__ = ["make_controller", "simulate", "parse_set", "apply_sets"]
+
+_CLASSES = {"drtc": DRTC, "tvc": TVC}
+_SCENARIO_FIELDS = ("x0", "Vd", "t_end", "h", "controller")
+
+
+def make_controller(name: str, Vd: float | Callable[[float], float], overrides: Mapping[str, Any] | None = None):
+    """Build a controller by name with its own robot model.
+
+    Parameters
+    ----------
+    name : str
+        ``"drtc"`` or ``"tvc"``.
+    Vd : float or callable
+        Desired speed (m/s), constant or a function of time (s).
+    overrides : mapping, optional
+        RobotModel fields (``m``, ``mu``, ``sf``, ``Kp``, ...) and controller options (``tie_break`` for DRTC).
+    """
+    if name not in _CLASSES:
+        raise ScenarioError(f"unknown controller {name!r}: use one of {', '.join(CONTROLLERS)}")
+    overrides = dict(overrides or {})
+    model_fields = {f.name for f in dataclasses.fields(RobotModel)}
+    model_kw = {k: v for k, v in overrides.items() if k in model_fields}
+    options = {k: v for k, v in overrides.items() if k not in model_fields}
+    try:
+        model = RobotModel(**model_kw)
+        return _CLASSES[name](Vd, model, **options)
+    except TypeError as exc:
+        raise ScenarioError(f"bad controller option for {name}: {exc}") from None
+    except ValueError as exc:
+        raise ScenarioError(f"bad controller parameter for {name}: {exc}") from None
+
+
+def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1, fmu: Path | None = None,
+             progress: Callable[[float], None] | None = None) -> RunResult:
+    """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result."""
+    name = controller or scenario.controller
+    ctrl = make_controller(name, scenario.Vd, scenario.control)
+    meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
+            "t_end": scenario.t_end}
+    with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
+        return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress, meta=meta)
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` -> (name, value); the value becomes a bool, int, float or stays a string."""
+    name, sep, text = item.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ScenarioError(f"--set expects NAME=VALUE, got {item!r}")
+    text = text.strip()
+    low = text.lower()
+    if low in ("true", "false"):
+        return name, low == "true"
+    for conv in (int, float):
+        try:
+            value = conv(text)
+        except ValueError:
+            continue
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ScenarioError(f"--set {name}: value must be finite, got {text!r}")
+        return name, value
+    return name, text
+
+
+def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
+    """Apply ``--set`` items: ``Vd``/``t_end``/``h``/``x0``/``controller`` change the scenario,
+    ``plant.NAME`` an FMU parameter, ``control.NAME`` the controller's model or options."""
+    changes: dict[str, Any] = {}
+    plant: dict[str, Any] = {}
+    control: dict[str, Any] = {}
+    for item in items:
+        name, value = parse_set(item)
+        if name in _SCENARIO_FIELDS:
+            changes[name] = float(value) if name != "controller" else value
+        elif name.startswith("plant."):
+            plant[name[len("plant."):]] = value
+        elif name.startswith("control."):
+            control[name[len("control."):]] = value
+        else:
+            raise ScenarioError(f"--set {name}: unknown name (use {', '.join(_SCENARIO_FIELDS)}, plant.NAME "
+                                f"for an FMU parameter or control.NAME for the controller)")
+    return scenario.with_overrides(plant=plant, control=control, **changes)
