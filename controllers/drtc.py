@@ -1,0 +1,217 @@
+"""Dynamic Rough Terrain Control (DRTC), the paper's Fig. 8 as MODEL.md states it.
+
+Each step: build the admissible rectangle D = [lo1, hi1] x [lo2, hi2] and the line S
+(eta1 F1 + eta2 F2 + a0 = a_des) from the measured state (``controllers.traction_model``), then
+
+1. contact loss (the ``wheelI.contact`` flags): front lost -> (lo1, 0), rear lost -> (0, hi2),
+   both lost -> (0, 0);
+2. S misses D -> the vertex of D whose predicted a_L is closest to a_des. Since eta_i >= 0 the
+   predicted a_L grows with each F_i, so that vertex is (lo1, lo2) when a_des is below every
+   admissible a_L and (hi1, hi2) when above;
+3. otherwise the least-power point of the segment Gamma = S cap D among its ends P1 (least F1,
+   largest F2), P2 (largest F1) and its crossings with F1 = 0 and F2 = 0, with power
+   P = lambda1 |F1| + lambda2 |F2|, lambda_i = |Vd + omega d_i| / cos delta_i. Candidates whose
+   P is within 1e-6 (relative) of the least are tied; ``tie_break="paper"`` takes the first
+   tied one in the order P1, P2, F1 = 0, F2 = 0; ``tie_break="utilisation"`` (default) takes
+   the tied point of least friction utilisation max_i |F_i| / bound_i, considering also the
+   balanced point F_i = b B_i / (eta1 B1 + eta2 B2) (b = a_des - a0, B_i the D bound on the
+   side of b's sign) when it lies between tied candidates. Along Gamma the utilisation is
+   convex and least at that balanced point, so this is the largest slip margin among the
+   (near-)least-power points: on level ground it splits the force in proportion to the bounds
+   instead of loading one wheel to its friction limit;
+4. T_i = r F_i.
+
+A wheel in contact but with Fs_i = 0 is not "lost": its interval is [0, 0]. A contact with
+cos(delta_i) <= ``traction_model.COS_MIN`` gets D_i = [0, 0] and eta_i = 0 (the paper's F_i = 0
+as cos delta_i -> 0); with one eta zero, Gamma is a single point; with both zero, D = {(0, 0)}.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar, Literal
+
+from controllers.base import Command, ControllerBase, DesiredSpeed
+from controllers.params import RobotModel
+from controllers.traction_model import (
+    drift_acceleration,
+    eta,
+    friction_ratio,
+    lever,
+    normal_force,
+    power_weight,
+    predicted_acceleration,
+    suspension_force,
+    traction_interval,
+    utilisation,
+)
+
+__all__ = ["CASE_BOTH_LOST", "CASE_FRONT_LOST", "CASE_REAR_LOST", "CASE_SEGMENT", "CASE_VERTEX",
+           "DRTC", "TIE_RTOL"]
+
+CASE_SEGMENT = 0.0
+"""diag ``case``: S meets D, least-power point of Gamma."""
+CASE_VERTEX = 1.0
+"""diag ``case``: S misses D, vertex fallback."""
+CASE_FRONT_LOST = 2.0
+"""diag ``case``: front contact lost, (lo1, 0)."""
+CASE_REAR_LOST = 3.0
+"""diag ``case``: rear contact lost, (0, hi2)."""
+CASE_BOTH_LOST = 4.0
+"""diag ``case``: both contacts lost, (0, 0)."""
+
+TIE_RTOL = 1e-6
+"""Relative power difference below which two candidates are tied."""
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+class DRTC(ControllerBase):
+    """Dynamic Rough Terrain Control, ``ctrl(t, meas) -> Command``.
+
+    Parameters
+    ----------
+    vd : float or callable
+        Desired longitudinal speed Vd, m/s, or ``vd(t)``.
+    model : RobotModel, optional
+        The controller's robot model; DRTC uses m, r, h1, h2, K, c, g, Kp and mu/sf, Fsat_i/sf.
+    tie_break : {"utilisation", "paper"}
+        How tied least-power candidates are resolved (module docstring, step 3).
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``tie_break`` or a non-finite constant ``vd``.
+
+    Notes
+    -----
+    Diagnostics (``diag_names``): ``a_des`` = Kp (Vd - V_L) and ``a_pred`` = (26) at the chosen
+    forces (m/s^2); ``case`` (``CASE_*`` codes); ``F1``, ``F2`` chosen traction (N); ``lo1``,
+    ``hi1``, ``lo2``, ``hi2`` the rectangle D (N); ``N1_pred``, ``N2_pred`` normal forces (7) at
+    the chosen forces (N; 0 without contact, nan for a singular contact); ``ratio1``,
+    ``ratio2`` = |F_i| / N_i_pred (0 when F_i = 0, nan if N_i_pred <= 0 with F_i != 0, which
+    cannot happen for forces in D); ``Fs1``, ``Fs2`` suspension forces (N); ``P_pred`` =
+    lambda1 |F1| + lambda2 |F2| (W); ``sensor_fault``.
+    """
+
+    inputs: ClassVar[tuple[str, ...]] = (
+        "V_L", "alpha", "omega",
+        "wheel1.xi", "wheel1.xi_dot", "wheel1.gamma", "wheel1.contact",
+        "wheel2.xi", "wheel2.xi_dot", "wheel2.gamma", "wheel2.contact",
+    )  # fmt: skip
+    diag_names: ClassVar[tuple[str, ...]] = (
+        "a_des", "a_pred", "case", "F1", "F2", "lo1", "hi1", "lo2", "hi2",
+        "N1_pred", "N2_pred", "ratio1", "ratio2", "Fs1", "Fs2", "P_pred", "sensor_fault",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        vd: DesiredSpeed,
+        model: RobotModel | None = None,
+        *,
+        tie_break: Literal["utilisation", "paper"] = "utilisation",
+    ) -> None:
+        if tie_break not in ("utilisation", "paper"):
+            raise ValueError(f"tie_break must be 'utilisation' or 'paper', got {tie_break!r}")
+        super().__init__(vd, model)
+        p = self.model
+        self.tie_break = tie_break
+        self._by_utilisation = tie_break == "utilisation"
+        self._m, self._g, self._Kp, self._r = p.m, p.g, p.Kp, p.r
+        self._h1, self._h2, self._K, self._c = p.h1, p.h2, p.K, p.c
+        self._mu, self._Fsat1, self._Fsat2 = p.mu_eff, p.Fsat1_eff, p.Fsat2_eff
+
+    def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
+        V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
+        m = self._m
+        Fs1 = suspension_force(xi1, xid1, self._K, self._c, c1)
+        Fs2 = suspension_force(xi2, xid2, self._K, self._c, c2)
+        delta1 = gam1 - alpha
+        delta2 = gam2 - alpha
+        lo1, hi1 = traction_interval(Fs1, delta1, self._mu, self._Fsat1)
+        lo2, hi2 = traction_interval(Fs2, delta2, self._mu, self._Fsat2)
+        eta1 = eta(delta1, m)
+        eta2 = eta(delta2, m)
+        a0 = drift_acceleration(Fs1, delta1, Fs2, delta2, alpha, m, self._g)
+        a_des = self._Kp * (vd - V_L)
+        lam1 = power_weight(vd, omega, lever(xi1, self._h1), delta1)
+        lam2 = power_weight(vd, omega, lever(xi2, self._h2), delta2)
+
+        if not (c1 and c2):
+            if c1:
+                F1, F2, case = lo1, 0.0, CASE_FRONT_LOST
+            elif c2:
+                F1, F2, case = 0.0, hi2, CASE_REAR_LOST
+            else:
+                F1, F2, case = 0.0, 0.0, CASE_BOTH_LOST
+        else:
+            b = a_des - a0
+            if b < eta1 * lo1 + eta2 * lo2:
+                F1, F2, case = lo1, lo2, CASE_VERTEX
+            elif b > eta1 * hi1 + eta2 * hi2:
+                F1, F2, case = hi1, hi2, CASE_VERTEX
+            else:
+                F1, F2 = self._on_segment(b, eta1, eta2, lo1, hi1, lo2, hi2, lam1, lam2)
+                case = CASE_SEGMENT
+
+        N1 = normal_force(F1, Fs1, delta1) if c1 else 0.0
+        N2 = normal_force(F2, Fs2, delta2) if c2 else 0.0
+        r = self._r
+        return Command(r * F1, r * F2, {
+            "a_des": a_des,
+            "a_pred": predicted_acceleration(F1, F2, eta1, eta2, a0),
+            "case": case,
+            "F1": F1, "F2": F2,
+            "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2,
+            "N1_pred": N1, "N2_pred": N2,
+            "ratio1": friction_ratio(F1, N1), "ratio2": friction_ratio(F2, N2),
+            "Fs1": Fs1, "Fs2": Fs2,
+            "P_pred": lam1 * abs(F1) + lam2 * abs(F2),
+            "sensor_fault": 0.0,
+        })  # fmt: skip
+
+    def _on_segment(
+        self, b: float, eta1: float, eta2: float,
+        lo1: float, hi1: float, lo2: float, hi2: float, lam1: float, lam2: float,
+    ) -> tuple[float, float]:  # fmt: skip
+        """Least-power point of Gamma: eta1 F1 + eta2 F2 = b within D, known to be non-empty."""
+        if eta1 == 0.0:  # D1 = {0}: Gamma is one point (or D = {(0, 0)})
+            return 0.0, (_clamp(b / eta2, lo2, hi2) if eta2 > 0.0 else 0.0)
+        if eta2 == 0.0:  # D2 = {0}
+            return _clamp(b / eta1, lo1, hi1), 0.0
+        # Ends of Gamma, each placed exactly on the side of D it lies on.
+        x = (b - eta2 * hi2) / eta1
+        p1 = (min(x, hi1), hi2) if x > lo1 else (lo1, _clamp((b - eta1 * lo1) / eta2, lo2, hi2))
+        x = (b - eta2 * lo2) / eta1
+        p2 = (max(x, lo1), lo2) if x < hi1 else (hi1, _clamp((b - eta1 * hi1) / eta2, lo2, hi2))
+        candidates = (p1, p2)
+        if p1[0] <= 0.0 <= p2[0]:
+            candidates += ((0.0, _clamp(b / eta2, lo2, hi2)),)
+        if p2[1] <= 0.0 <= p1[1]:
+            candidates += ((_clamp(b / eta1, lo1, hi1), 0.0),)
+
+        p_min = min(lam1 * abs(f1) + lam2 * abs(f2) for f1, f2 in candidates)
+        best = p1
+        best_u = math.inf
+        tied_lo = math.inf  # F1 range spanned by the tied candidates
+        tied_hi = -math.inf
+        for f1, f2 in candidates:
+            p = lam1 * abs(f1) + lam2 * abs(f2)
+            if p - p_min > TIE_RTOL * p:
+                continue
+            if not self._by_utilisation:
+                return f1, f2
+            u = utilisation(f1, f2, lo1, hi1, lo2, hi2)
+            if u < best_u:
+                best, best_u = (f1, f2), u
+            tied_lo = min(tied_lo, f1)
+            tied_hi = max(tied_hi, f1)
+        if b != 0.0:
+            bound1, bound2 = (hi1, hi2) if b > 0.0 else (-lo1, -lo2)
+            scale = b / (eta1 * bound1 + eta2 * bound2)
+            f1 = scale * bound1
+            if tied_lo < f1 < tied_hi and utilisation(f1, scale * bound2, lo1, hi1, lo2, hi2) < best_u:
+                best = (f1, scale * bound2)
+        return best
