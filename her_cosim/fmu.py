@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .errors import FMUBuildError
 
-__all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "FMU_SOURCE_DIR"]
+__all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "describe_variables", "FMU_SOURCE_DIR"]
 
 #: Repository root: the folder that holds this package (an editable install or a checkout).
 _ROOT = Path(__file__).resolve().parent.parent
@@ -135,3 +135,22 @@ def fmu_path(rebuild: bool | None = None) -> Path:
     if not target.is_file():
         raise FMUBuildError(f"{target} does not exist (run 'her-cosim build-fmu' or 'make fmu')")
     return target
+
+
+def describe_variables(fmu: Path | None = None) -> list[dict[str, str]]:
+    """The FMU's variables as rows: name, causality, variability, type, unit, start, description."""
+    from .plant import _unpack, _variable_unit
+
+    md = _unpack(Path(fmu) if fmu else fmu_path()).model_description
+    rows = []
+    for v in md.modelVariables:
+        rows.append({
+            "name": v.name,
+            "causality": v.causality or "",
+            "variability": v.variability or "",
+            "type": v.type or "",
+            "unit": _variable_unit(v),
+            "start": "" if v.start is None else str(v.start),
+            "description": v.description or "",
+        })
+    return rows

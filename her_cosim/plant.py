@@ -1,0 +1,593 @@
+"""The HER plant FMU as a Python object: one FMI 2.0 co-simulation instance driven through fmpy.
+
+The FMU is extracted once per process (cached by path, modification time and size); every
+:class:`Plant` loads its instance from that folder. The hot path (:meth:`Plant.set_torques`,
+:meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions directly with preallocated
+ctypes arrays, bypassing fmpy's convenience wrappers.
+"""
+
+from __future__ import annotations
+
+import atexit
+import collections
+import ctypes
+import itertools
+import logging
+import shutil
+import struct
+import tempfile
+import threading
+import weakref
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import fmpy
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Discard,
+    fmi2Error,
+    fmi2FMUstate,
+    fmi2Terminated,
+)
+
+from .errors import FMUError, ParameterError
+from .fmu import fmu_path
+
+__all__ = ["Plant", "PlantState", "END_REASONS"]
+
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+#: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
+END_REASONS = ("flipped", "end_of_terrain", "discard")
+_LOG_KEEP = 50
+
+# --------------------------------------------------------------------------------------------------
+# One extraction per FMU file and process
+
+
+@dataclass(frozen=True)
+class _Unpacked:
+    directory: Path
+    model_description: Any
+
+
+_cache: dict[tuple[str, int, int], _Unpacked] = {}
+_cache_lock = threading.Lock()
+_temp_dirs: list[str] = []
+
+
+@atexit.register
+def _cleanup() -> None:
+    for d in _temp_dirs:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def _unpack(fmu_file: Path) -> _Unpacked:
+    fmu_file = fmu_file.resolve()
+    try:
+        st = fmu_file.stat()
+    except OSError as exc:
+        raise FMUError(f"cannot read the FMU {fmu_file}: {exc}") from None
+    key = (str(fmu_file), st.st_mtime_ns, st.st_size)
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is None:
+            tmp = tempfile.mkdtemp(prefix="her-fmu-")
+            _temp_dirs.append(tmp)
+            try:
+                fmpy.extract(str(fmu_file), tmp)
+                md = fmpy.read_model_description(tmp, validate=False)
+            except Exception as exc:  # a broken zip or XML: say which file
+                raise FMUError(f"cannot load the FMU {fmu_file}: {exc}") from None
+            if md.coSimulation is None:
+                raise FMUError(f"{fmu_file} does not implement FMI 2.0 co-simulation")
+            hit = _cache[key] = _Unpacked(Path(tmp), md)
+    return hit
+
+
+# --------------------------------------------------------------------------------------------------
+# Logger callback. fmpy formats the variadic message in a small C proxy whose target is a global of
+# its shared library; we load a private copy of that library so that other fmpy users in the process
+# (simulate_fmu) cannot redirect our instances' messages. Messages are dispatched to the Plant whose
+# id is in componentEnvironment.
+
+_sinks: dict[int, Callable[[int, str, str], None]] = {}
+_ids = itertools.count(1)
+
+
+def _py_logger(env, instance_name, status, category, message) -> None:  # pragma: no cover - C callback
+    try:
+        sink = _sinks.get(env or 0)
+        if sink is not None:
+            sink(int(status), (category or b"").decode("utf-8", "replace"),
+                 (message or b"").decode("utf-8", "replace"))
+    except Exception:  # never let an exception cross the C boundary
+        pass
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
+_ALLOC = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+_proxy: Callable[[Any], None] | None = None
+
+
+def _add_proxy(callbacks: fmi2CallbackFunctions) -> None:
+    global _proxy
+    if _proxy is None:
+        src = Path(fmpy.__file__).parent / "logging" / fmpy.platform / ("logging" + fmpy.sharedLibraryExtension)
+        tmp = tempfile.mkdtemp(prefix="her-log-")
+        _temp_dirs.append(tmp)
+        dst = Path(tmp) / ("her_logging" + fmpy.sharedLibraryExtension)
+        shutil.copyfile(src, dst)
+        lib = ctypes.CDLL(str(dst))
+        fn = lib.addLoggerProxy
+        fn.argtypes = [ctypes.c_void_p]
+        fn.restype = None
+        _proxy = fn
+    _proxy(ctypes.addressof(callbacks))
+
+
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class PlantState:
+    """A saved FMU state (:meth:`Plant.get_state`) with the master-side time and end flags."""
+
+    handle: fmi2FMUstate
+    time: float
+    terminated: bool
+    end_reason: str | None
+
+
+_HEADER = struct.Struct("<8sdBB")
+_MAGIC = b"HERSTAT1"
+
+
+def _variable_unit(v: Any) -> str:
+    if v.unit:
+        return v.unit
+    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
+        return v.declaredType.unit
+    return ""
+
+
+class Plant:
+    """One instance of the HER plant FMU (FMI 2.0 co-simulation), initialised and ready to step.
+
+    Parameters
+    ----------
+    params : Mapping[str, float | bool | int | str] | None
+        Start values of parameters by FMU name (``"m"``, ``"terrain.kind"``, ...). Strings are
+        converted to the variable's type, so ``{"m": "130"}`` works (for ``--set NAME=VALUE``).
+    fmu : Path | None
+        The FMU file; default :func:`her_cosim.fmu.fmu_path` (builds it when needed, honours ``HER_FMU``).
+    instance_name : str
+        FMI instance name (appears in the FMU's log messages).
+    logger : logging.Logger | Callable[[int, str, str], None] | None
+        Receives every message the FMU logs: a :class:`logging.Logger` (level from the FMI status) or
+        a callable ``(status, category, message)``. The last messages are always kept in :attr:`log`.
+    debug_logging : bool
+        Passed as ``loggingOn`` to fmi2Instantiate (all categories).
+
+    Raises
+    ------
+    ParameterError
+        An unknown parameter name, or a value that cannot be converted to the variable's type.
+    FMUError
+        The FMU refused a value or failed to initialise; the message holds what the FMU logged.
+    """
+
+    def __init__(self, params: Mapping[str, float | bool | int | str] | None = None,
+                 fmu: Path | str | None = None, instance_name: str = "her",
+                 logger: logging.Logger | Callable[[int, str, str], None] | None = None,
+                 debug_logging: bool = False) -> None:
+        self.component: int | None = None
+        self.fmu: FMU2Slave | None = None
+        self._failed = False
+        self._id = next(_ids)
+        self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
+        unpacked = _unpack(self.fmu_file)
+        md = self.model_description = unpacked.model_description
+        self.instance_name = instance_name
+        self.log: collections.deque[tuple[int, str, str]] = collections.deque(maxlen=_LOG_KEEP)
+        self._nlog = 0
+        self._user_logger = logger
+
+        # name -> (value reference, type); all variables, and the parameters apart
+        self.variables = {v.name: v for v in md.modelVariables}
+        self._vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        self.parameter_names = [v.name for v in md.modelVariables if v.causality == "parameter"]
+        self.input_names = [v.name for v in md.modelVariables if v.causality == "input"]
+        real_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        bool_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
+        other = [v.name for v in md.modelVariables if v.causality == "output" and v.type not in ("Real", "Boolean")]
+        if other:
+            raise FMUError(f"outputs of a type Plant does not read: {other}")
+        self._out_real_names = [v.name for v in real_out]
+        self._out_bool_names = [v.name for v in bool_out]
+        self.output_names: list[str] = self._out_real_names + self._out_bool_names
+        self._nr, self._nb = len(real_out), len(bool_out)
+        self._out_real_vr = (ctypes.c_uint * self._nr)(*[v.valueReference for v in real_out])
+        self._out_real = (ctypes.c_double * self._nr)()
+        self._out_bool_vr = (ctypes.c_uint * self._nb)(*[v.valueReference for v in bool_out])
+        self._out_bool = (ctypes.c_int * self._nb)()
+        self._flag_index = {n: i for i, n in enumerate(self._out_bool_names) if n in ("flipped", "end_of_terrain")}
+        for name in ("T1", "T2"):
+            if self._vr.get(name, (None, None))[1] != "Real":
+                raise FMUError(f"the FMU has no Real input {name!r}")
+        self._torque_vr = (ctypes.c_uint * 2)(self._vr["T1"][0], self._vr["T2"][0])
+        self._torque = (ctypes.c_double * 2)()
+        self._one_vr = (ctypes.c_uint * 1)()
+        self._params = self._convert_params(params or {})
+
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unpacked.directory),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        f = self.fmu._functions
+        self._fDoStep = f["fmi2DoStep"]
+        self._fSetReal = f["fmi2SetReal"]
+        self._fGetReal = f["fmi2GetReal"]
+        self._fGetBoolean = f["fmi2GetBoolean"]
+        self._f = f
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = _LOGGER
+        self._callbacks.allocateMemory = _ALLOC
+        self._callbacks.freeMemory = _FREE
+        self._callbacks.componentEnvironment = self._id
+        _add_proxy(self._callbacks)
+        self.fmu.callbacks = self._callbacks  # keep alive with the FMU object
+        _sinks[self._id] = self._make_sink()
+
+        resources = (unpacked.directory / "resources").as_uri()
+        n0 = self._nlog
+        comp = f["fmi2Instantiate"](instance_name.encode(), 1, md.guid.encode(), resources.encode(),
+                                    ctypes.byref(self._callbacks), 0, 1 if debug_logging else 0)
+        if not comp:
+            self._release()
+            raise FMUError(self._message("fmi2Instantiate", None, n0), "fmi2Instantiate", None, self._since(n0))
+        self.component = comp
+        self.fmu.component = comp
+        self._finalizer = weakref.finalize(self, Plant._free, f, comp, self.fmu, self._id)
+        try:
+            self._initialize()
+        except BaseException:
+            self.close()
+            raise
+
+    # ----------------------------------------------------------------------------------------------
+    # logging and errors
+
+    def _make_sink(self) -> Callable[[int, str, str], None]:
+        log = self.log
+        user = self._user_logger
+        ref = weakref.ref(self)
+
+        def sink(status: int, category: str, message: str) -> None:
+            log.append((status, category, message))
+            me = ref()
+            if me is not None:
+                me._nlog += 1
+            if user is None:
+                return
+            if isinstance(user, logging.Logger):
+                level = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING}.get(status, logging.ERROR)
+                user.log(level, "[%s] %s", category, message)
+            else:
+                user(status, category, message)
+
+        return sink
+
+    def _since(self, n0: int) -> list[str]:
+        k = min(self._nlog - n0, len(self.log))
+        return [m for _, _, m in list(self.log)[len(self.log) - k:]] if k > 0 else []
+
+    def _message(self, fname: str, status: int | None, n0: int) -> str:
+        msgs = self._since(n0)
+        label = f" ({_STATUS[status]})" if status is not None and 0 <= status < len(_STATUS) else ""
+        detail = "; ".join(msgs[-5:]) if msgs else "the FMU logged no message"
+        return f"{self.instance_name}: {fname} failed{label}: {detail}"
+
+    def _check(self, fname: str, status: int, n0: int) -> int:
+        if status >= fmi2Error:
+            self._failed = True
+            raise FMUError(self._message(fname, status, n0), fname, status, self._since(n0))
+        return status
+
+    def _call(self, fname: str, *args: Any) -> int:
+        n0 = self._nlog
+        return self._check(fname, self._f[fname](self.component, *args), n0)
+
+    # ----------------------------------------------------------------------------------------------
+    # set-up
+
+    def _convert_params(self, params: Mapping[str, Any]) -> dict[str, tuple[int, str, Any]]:
+        out: dict[str, tuple[int, str, Any]] = {}
+        for name, value in params.items():
+            v = self.variables.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise ParameterError(f"unknown parameter {name!r} (known: {', '.join(self.parameter_names)})")
+            if v.causality == "parameter" and v.variability not in ("fixed", "tunable"):
+                raise ParameterError(f"parameter {name!r} is {v.variability}: it cannot be set")
+            out[name] = (v.valueReference, v.type, self._convert(name, v.type, value))
+        return out
+
+    @staticmethod
+    def _convert(name: str, typ: str, value: Any) -> Any:
+        try:
+            if typ == "Real":
+                if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+                    raise TypeError
+                return float(value)
+            if typ in ("Integer", "Enumeration"):
+                if isinstance(value, bool):
+                    raise TypeError
+                if isinstance(value, str):
+                    value = float(value.strip())
+                if isinstance(value, float):
+                    if not value.is_integer():
+                        raise TypeError
+                    value = int(value)
+                if not isinstance(value, int) or not -2**31 <= value < 2**31:
+                    raise TypeError
+                return value
+            if typ == "Boolean":
+                if isinstance(value, str):
+                    s = value.strip().lower()
+                    if s in ("1", "true", "yes", "on"):
+                        return True
+                    if s in ("0", "false", "no", "off"):
+                        return False
+                    raise TypeError
+                if isinstance(value, (bool, int)) and value in (0, 1):
+                    return bool(value)
+                raise TypeError
+            if typ == "String":
+                if not isinstance(value, (str, Path)):
+                    raise TypeError
+                return str(value)
+        except (TypeError, ValueError, OverflowError):
+            pass
+        raise ParameterError(f"bad value for parameter {name!r}: {value!r} is not a valid {typ}")
+
+    def _set_value(self, vr: int, typ: str, value: Any) -> None:
+        vrs = (ctypes.c_uint * 1)(vr)
+        if typ == "Real":
+            self._call("fmi2SetReal", vrs, 1, (ctypes.c_double * 1)(value))
+        elif typ in ("Integer", "Enumeration"):
+            self._call("fmi2SetInteger", vrs, 1, (ctypes.c_int * 1)(value))
+        elif typ == "Boolean":
+            self._call("fmi2SetBoolean", vrs, 1, (ctypes.c_int * 1)(1 if value else 0))
+        else:
+            self._call("fmi2SetString", vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")))
+
+    def _initialize(self) -> None:
+        self._failed = False
+        self.time = 0.0
+        self.terminated = False
+        self.end_reason: str | None = None
+        self._torque[0] = self._torque[1] = 0.0
+        # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
+        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+        for name, (vr, typ, value) in self._params.items():
+            try:
+                self._set_value(vr, typ, value)
+            except FMUError as exc:
+                raise FMUError(f"parameter {name}={value!r} refused: {exc}", exc.function, exc.status,
+                               exc.log) from None
+        self._call("fmi2EnterInitializationMode")
+        self._call("fmi2ExitInitializationMode")
+
+    # ----------------------------------------------------------------------------------------------
+    # stepping
+
+    def set_torques(self, T1: float, T2: float) -> None:
+        """Set the rear and front motor torques (N.m), held until the next call."""
+        t = self._torque
+        t[0] = T1
+        t[1] = T2
+        n0 = self._nlog
+        status = self._fSetReal(self.component, self._torque_vr, 2, t)
+        if status >= fmi2Error:
+            self._check("fmi2SetReal(T1, T2)", status, n0)
+
+    def step(self, h: float) -> bool:
+        """Advance by one communication step.
+
+        Parameters
+        ----------
+        h : float
+            Communication step (s), > 0.
+
+        Returns
+        -------
+        bool
+            True when the step was taken; False when the run cannot go on (the FMU returned
+            fmi2Discard: :attr:`terminated` is set and :attr:`end_reason` says why).
+        """
+        if self.terminated:
+            return False
+        n0 = self._nlog
+        status = self._fDoStep(self.component, self.time, h, 0)
+        if status < fmi2Discard:
+            self.time += h
+            return True
+        if status == fmi2Discard:
+            self._on_discard()
+            return False
+        self._check("fmi2DoStep", status, n0)
+        return False  # not reached
+
+    def _on_discard(self) -> None:
+        term = ctypes.c_int(0)
+        if self._f["fmi2GetBooleanStatus"](self.component, fmi2Terminated, ctypes.byref(term)) < fmi2Error:
+            self.terminated = bool(term.value)
+        else:
+            self.terminated = True
+        self.terminated = True  # a discarded step is not retried: the run is over
+        self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        reason = "discard"
+        for name in ("flipped", "end_of_terrain"):
+            i = self._flag_index.get(name)
+            if i is not None and self._out_bool[i]:
+                reason = name
+                break
+        self.end_reason = reason
+
+    def run(self, t_end: float, h: float = 1e-3) -> bool:
+        """Step with the current torques until ``t_end`` (s); False when the run ended early."""
+        n = int(round((t_end - self.time) / h))
+        for _ in range(n):
+            if not self.step(h):
+                return False
+        return True
+
+    # ----------------------------------------------------------------------------------------------
+    # reading
+
+    def outputs(self) -> dict[str, float]:
+        """All outputs by name: Real outputs, then Boolean ones as 0.0/1.0 (see :attr:`output_names`)."""
+        n0 = self._nlog
+        s = self._fGetReal(self.component, self._out_real_vr, self._nr, self._out_real)
+        if s >= fmi2Error:
+            self._check("fmi2GetReal(outputs)", s, n0)
+        s = self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        if s >= fmi2Error:
+            self._check("fmi2GetBoolean(outputs)", s, n0)
+        values = self._out_real[:]
+        values.extend([1.0 if b else 0.0 for b in self._out_bool])
+        return dict(zip(self.output_names, values))
+
+    def output_values(self) -> list[float]:
+        """The outputs as a list in :attr:`output_names` order (cheaper than :meth:`outputs`)."""
+        self._fGetReal(self.component, self._out_real_vr, self._nr, self._out_real)
+        self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        values = self._out_real[:]
+        values.extend([1.0 if b else 0.0 for b in self._out_bool])
+        return values
+
+    def get(self, name: str) -> float | int | bool | str:
+        """Current value of any variable by name (parameter, calculated parameter, input or output)."""
+        try:
+            vr, typ = self._vr[name]
+        except KeyError:
+            raise ParameterError(f"unknown variable {name!r}") from None
+        vrs = (ctypes.c_uint * 1)(vr)
+        if typ == "Real":
+            val: Any = (ctypes.c_double * 1)()
+            self._call("fmi2GetReal", vrs, 1, val)
+            return float(val[0])
+        if typ in ("Integer", "Enumeration"):
+            val = (ctypes.c_int * 1)()
+            self._call("fmi2GetInteger", vrs, 1, val)
+            return int(val[0])
+        if typ == "Boolean":
+            val = (ctypes.c_int * 1)()
+            self._call("fmi2GetBoolean", vrs, 1, val)
+            return bool(val[0])
+        val = (ctypes.c_char_p * 1)()
+        self._call("fmi2GetString", vrs, 1, val)
+        return (val[0] or b"").decode("utf-8")
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """The parameter values given to the constructor (converted to the FMU's types)."""
+        return {name: value for name, (_, _, value) in self._params.items()}
+
+    # ----------------------------------------------------------------------------------------------
+    # FMU state
+
+    def get_state(self) -> PlantState:
+        """Save the FMU state (fmi2GetFMUstate); free it with :meth:`free_state`."""
+        handle = fmi2FMUstate()
+        self._call("fmi2GetFMUstate", ctypes.byref(handle))
+        return PlantState(handle, self.time, self.terminated, self.end_reason)
+
+    def set_state(self, state: PlantState) -> None:
+        """Restore a state saved by :meth:`get_state` (of this or another instance of the same FMU)."""
+        self._call("fmi2SetFMUstate", state.handle)
+        self.time, self.terminated, self.end_reason = state.time, state.terminated, state.end_reason
+
+    def free_state(self, state: PlantState) -> None:
+        """Release a saved state."""
+        if state.handle:
+            self._call("fmi2FreeFMUstate", ctypes.byref(state.handle))
+            state.handle = fmi2FMUstate()
+
+    def serialize(self) -> bytes:
+        """The current state as bytes: a 18-byte header (time, end flags) then the FMU's serialized state."""
+        st = self.get_state()
+        try:
+            size = ctypes.c_size_t()
+            self._call("fmi2SerializedFMUstateSize", st.handle, ctypes.byref(size))
+            buf = ctypes.create_string_buffer(size.value)
+            self._call("fmi2SerializeFMUstate", st.handle, buf, size)
+            body = buf.raw
+        finally:
+            self.free_state(st)
+        code = END_REASONS.index(self.end_reason) + 1 if self.end_reason else 0
+        return _HEADER.pack(_MAGIC, self.time, int(self.terminated), code) + body
+
+    def deserialize(self, data: bytes) -> None:
+        """Restore a state produced by :meth:`serialize` (of this or another instance)."""
+        if len(data) < _HEADER.size or data[:8] != _MAGIC:
+            raise FMUError("deserialize: not a Plant state (bad header)", "deserialize")
+        _, time, terminated, code = _HEADER.unpack_from(data)
+        body = data[_HEADER.size:]
+        buf = ctypes.create_string_buffer(body, len(body))
+        handle = fmi2FMUstate()
+        self._call("fmi2DeSerializeFMUstate", buf, len(body), ctypes.byref(handle))
+        try:
+            self._call("fmi2SetFMUstate", handle)
+        finally:
+            self._f["fmi2FreeFMUstate"](self.component, ctypes.byref(handle))
+        self.time, self.terminated = time, bool(terminated)
+        self.end_reason = END_REASONS[code - 1] if code else None
+
+    def reset(self) -> None:
+        """fmi2Reset, then the constructor's parameters again and a new initialisation at t = 0."""
+        self._call("fmi2Reset")
+        self._initialize()
+
+    # ----------------------------------------------------------------------------------------------
+    # life cycle
+
+    @staticmethod
+    def _free(functions: dict, component: int, slave: FMU2Slave, ident: int) -> None:
+        try:
+            functions["fmi2FreeInstance"](component)
+        finally:
+            try:
+                slave.freeLibrary()
+            finally:
+                _sinks.pop(ident, None)
+
+    def _release(self) -> None:
+        _sinks.pop(self._id, None)
+        if self.fmu is not None:
+            self.fmu.freeLibrary()
+            self.fmu = None
+
+    def close(self) -> None:
+        """Terminate (when possible) and free the instance; idempotent."""
+        if self.component is None:
+            return
+        if not self._failed:
+            self._f["fmi2Terminate"](self.component)
+        self.component = None
+        self._finalizer()
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self.component is None else f"t={self.time:g} s"
+        return f"<Plant {self.instance_name!r} {self.fmu_file.name} {state}>"
