@@ -93,7 +93,9 @@ class DRTC(ControllerBase):
     the chosen forces (N; 0 without contact, nan for a singular contact); ``ratio1``,
     ``ratio2`` = |F_i| / N_i_pred (0 when F_i = 0, nan if N_i_pred <= 0 with F_i != 0, which
     cannot happen for forces in D); ``Fs1``, ``Fs2`` suspension forces (N); ``P_pred`` =
-    lambda1 |F1| + lambda2 |F2| (W); ``sensor_fault``.
+    lambda1 |F1| + lambda2 |F2| (W); ``P_min`` the least power over Gamma (W; P_pred - P_min
+    <= TIE_RTOL P_pred is what the tie-break paid), equal to ``P_pred`` in the other cases;
+    ``sensor_fault``.
     """
 
     inputs: ClassVar[tuple[str, ...]] = (
@@ -103,7 +105,7 @@ class DRTC(ControllerBase):
     )  # fmt: skip
     diag_names: ClassVar[tuple[str, ...]] = (
         "a_des", "a_pred", "case", "F1", "F2", "lo1", "hi1", "lo2", "hi2",
-        "N1_pred", "N2_pred", "ratio1", "ratio2", "Fs1", "Fs2", "P_pred", "sensor_fault",
+        "N1_pred", "N2_pred", "ratio1", "ratio2", "Fs1", "Fs2", "P_pred", "P_min", "sensor_fault",
     )  # fmt: skip
 
     def __init__(
@@ -153,9 +155,12 @@ class DRTC(ControllerBase):
             elif b > eta1 * hi1 + eta2 * hi2:
                 F1, F2, case = hi1, hi2, CASE_VERTEX
             else:
-                F1, F2 = self._on_segment(b, eta1, eta2, lo1, hi1, lo2, hi2, lam1, lam2)
+                F1, F2, p_min = self._on_segment(b, eta1, eta2, lo1, hi1, lo2, hi2, lam1, lam2)
                 case = CASE_SEGMENT
 
+        power = lam1 * abs(F1) + lam2 * abs(F2)
+        if case != CASE_SEGMENT:
+            p_min = power
         N1 = normal_force(F1, Fs1, delta1) if c1 else 0.0
         N2 = normal_force(F2, Fs2, delta2) if c2 else 0.0
         r = self._r
@@ -168,19 +173,25 @@ class DRTC(ControllerBase):
             "N1_pred": N1, "N2_pred": N2,
             "ratio1": friction_ratio(F1, N1), "ratio2": friction_ratio(F2, N2),
             "Fs1": Fs1, "Fs2": Fs2,
-            "P_pred": lam1 * abs(F1) + lam2 * abs(F2),
+            "P_pred": power,
+            "P_min": p_min,
             "sensor_fault": 0.0,
         })  # fmt: skip
 
     def _on_segment(
         self, b: float, eta1: float, eta2: float,
         lo1: float, hi1: float, lo2: float, hi2: float, lam1: float, lam2: float,
-    ) -> tuple[float, float]:  # fmt: skip
-        """Least-power point of Gamma: eta1 F1 + eta2 F2 = b within D, known to be non-empty."""
+    ) -> tuple[float, float, float]:  # fmt: skip
+        """Chosen point of Gamma (eta1 F1 + eta2 F2 = b within D, known to be non-empty).
+
+        Returns ``(F1, F2, least power over Gamma)``.
+        """
         if eta1 == 0.0:  # D1 = {0}: Gamma is one point (or D = {(0, 0)})
-            return 0.0, (_clamp(b / eta2, lo2, hi2) if eta2 > 0.0 else 0.0)
+            f2 = _clamp(b / eta2, lo2, hi2) if eta2 > 0.0 else 0.0
+            return 0.0, f2, lam2 * abs(f2)
         if eta2 == 0.0:  # D2 = {0}
-            return _clamp(b / eta1, lo1, hi1), 0.0
+            f1 = _clamp(b / eta1, lo1, hi1)
+            return f1, 0.0, lam1 * abs(f1)
         # Ends of Gamma, each placed exactly on the side of D it lies on.
         x = (b - eta2 * hi2) / eta1
         p1 = (min(x, hi1), hi2) if x > lo1 else (lo1, _clamp((b - eta1 * lo1) / eta2, lo2, hi2))
@@ -202,7 +213,7 @@ class DRTC(ControllerBase):
             if p - p_min > TIE_RTOL * p:
                 continue
             if not self._by_utilisation:
-                return f1, f2
+                return f1, f2, p_min
             u = utilisation(f1, f2, lo1, hi1, lo2, hi2)
             if u < best_u:
                 best, best_u = (f1, f2), u
@@ -214,4 +225,4 @@ class DRTC(ControllerBase):
             f1 = scale * bound1
             if tied_lo < f1 < tied_hi and utilisation(f1, scale * bound2, lo1, hi1, lo2, hi2) < best_u:
                 best = (f1, scale * bound2)
-        return best
+        return best[0], best[1], p_min
