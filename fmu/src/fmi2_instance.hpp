@@ -1,0 +1,194 @@
+// One FMI 2.0 Co-Simulation instance of the HER plant: the state machine (a bitmask of legal states per
+// call, as in the modelica Reference-FMUs), logging through the importer's callback, variable access through
+// the value-reference table (variables.hpp), stepping and FMU states. Knows nothing of wheels.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "fmi2/fmi2Functions.h"
+#include "plant/plant.hpp"
+#include "plant/terrain.hpp"
+#include "variables.hpp"
+
+#if defined(__GNUC__) || defined(__clang__)
+#define HER_PRINTF_FORMAT(fmt, args) __attribute__((format(printf, fmt, args)))
+#else
+#define HER_PRINTF_FORMAT(fmt, args)
+#endif
+
+namespace her::fmi {
+
+/// The FMI 2.0 Co-Simulation states (FMI 2.0 section 4.2.4), one bit each.
+enum Phase : unsigned {
+    kInstantiated = 1u << 0,
+    kInitializationMode = 1u << 1,
+    kStepComplete = 1u << 2,
+    kStepInProgress = 1u << 3,  ///< never entered: fmi2DoStep is synchronous
+    kStepFailed = 1u << 4,
+    kStepCanceled = 1u << 5,    ///< never entered
+    kTerminated = 1u << 6,
+    kError = 1u << 7,
+    kFatal = 1u << 8,
+};
+
+/// Legal states of every call (FMI 2.0 Co-Simulation state table).
+namespace mask {
+inline constexpr unsigned kAny = kInstantiated | kInitializationMode | kStepComplete | kStepInProgress | kStepFailed |
+                                 kStepCanceled | kTerminated | kError;
+inline constexpr unsigned SetDebugLogging = kAny;
+inline constexpr unsigned FreeInstance = kAny & ~kStepInProgress;
+inline constexpr unsigned SetupExperiment = kInstantiated;
+inline constexpr unsigned EnterInitializationMode = kInstantiated;
+inline constexpr unsigned ExitInitializationMode = kInitializationMode;
+inline constexpr unsigned Terminate = kStepComplete | kStepFailed;
+inline constexpr unsigned Reset = FreeInstance;
+inline constexpr unsigned Get = kInitializationMode | kStepComplete | kStepFailed | kStepCanceled | kTerminated | kError;
+inline constexpr unsigned SetReal = kInstantiated | kInitializationMode | kStepComplete;
+inline constexpr unsigned SetOther = kInstantiated | kInitializationMode | kStepComplete;
+inline constexpr unsigned FMUstate = FreeInstance;
+inline constexpr unsigned GetDirectionalDerivative = Get;
+inline constexpr unsigned SetRealInputDerivatives = kInstantiated | kInitializationMode | kStepComplete;
+inline constexpr unsigned GetRealOutputDerivatives = kStepComplete | kStepFailed | kStepCanceled | kTerminated | kError;
+inline constexpr unsigned DoStep = kStepComplete;
+inline constexpr unsigned CancelStep = kStepInProgress;
+inline constexpr unsigned GetStatus = kStepComplete | kStepInProgress | kStepFailed | kTerminated;
+}  // namespace mask
+
+/// Log categories of modelDescription.xml, in this order.
+enum class LogCategory : unsigned { Events, StatusWarning, StatusDiscard, StatusError, StatusFatal, All };
+inline constexpr const char* kLogCategoryNames[] = {"logEvents", "logStatusWarning", "logStatusDiscard",
+                                                    "logStatusError", "logStatusFatal", "logAll"};
+inline constexpr const char* kLogCategoryDescriptions[] = {
+    "lifecycle and debug messages", "messages with status fmi2Warning", "messages with status fmi2Discard",
+    "messages with status fmi2Error", "messages with status fmi2Fatal", "all categories"};
+inline constexpr std::size_t kNumLogCategories = sizeof(kLogCategoryNames) / sizeof(kLogCategoryNames[0]);
+
+/// A copy of everything that makes up the instance's FMU state (fmi2GetFMUstate).
+struct Snapshot {
+    static constexpr std::uint64_t kTag = 0x48455253'4e415031ull;  // "HERSNAP1"
+    std::uint64_t tag = kTag;  ///< first member: recognises handles made by this FMU (best effort)
+    unsigned phase = kInstantiated;
+    HerParams params;
+    TerrainSpec terrain;
+    double torque[2] = {0.0, 0.0};
+    bool plant_ready = false;  ///< the plant was initialized with `params`/`terrain`
+    HerState plant_state;
+    double time = 0.0, start_time = 0.0, stop_time = 0.0, last_successful_time = 0.0;
+    bool stop_time_defined = false;
+    bool terminated = false;
+};
+
+/// Serialized FMU state: header, payload, FNV-1a checksum (see fmi2_instance.cpp).
+std::size_t serialized_size(const Snapshot& s);
+void serialize(const Snapshot& s, unsigned char* out);  ///< writes serialized_size(s) bytes
+/// Parses `size` bytes into `s`; returns "" or what is wrong with the buffer.
+std::string deserialize(const unsigned char* in, std::size_t size, Snapshot& s);
+
+/// Decodes an fmuResourceLocation (file:// URI with percent-encoding, or a plain path) into a directory.
+/// Returns "" on success, otherwise what is wrong; a null or empty location gives an empty directory.
+std::string resource_directory(const char* location, std::string& dir);
+
+class Instance {
+public:
+    static constexpr std::uint64_t kTag = 0x48455246'4d553230ull;  // "HERFMU20"
+
+    Instance(const char* name, const fmi2CallbackFunctions& callbacks, bool logging_on, std::string resource_dir);
+    ~Instance();
+    Instance(const Instance&) = delete;
+    Instance& operator=(const Instance&) = delete;
+
+    /// True when `c` points to a live instance (non-null and tagged).
+    static Instance* from(fmi2Component c) noexcept;
+
+    // --- logging -----------------------------------------------------------------------------------
+    /// Sends a printf-formatted message through the logger callback when its category is enabled:
+    /// Discard/Error/Fatal messages unless their category was switched off, others only with debug logging on.
+    void log(fmi2Status status, const char* fmt, ...) const noexcept HER_PRINTF_FORMAT(3, 4);
+    void log_event(const char* fmt, ...) const noexcept HER_PRINTF_FORMAT(2, 3);
+    bool event_logging() const noexcept;
+    fmi2Status set_debug_logging(bool on, std::size_t n, const fmi2String categories[]);
+
+    // --- state machine -----------------------------------------------------------------------------
+    unsigned phase() const noexcept { return phase_; }
+    /// Checks the current state against `legal`; logs "fn: illegal call in state X" and returns false otherwise.
+    bool allowed(unsigned legal, const char* fn) const noexcept;
+    /// Records the outcome of a call: fmi2Error moves to the Error state, fmi2Fatal to Fatal.
+    void after_call(fmi2Status status) noexcept;
+    static const char* phase_name(unsigned phase) noexcept;
+
+    // --- lifecycle ---------------------------------------------------------------------------------
+    fmi2Status setup_experiment(bool tolerance_defined, double tolerance, double start, bool stop_defined, double stop);
+    fmi2Status enter_initialization_mode();
+    fmi2Status exit_initialization_mode();
+    fmi2Status terminate();
+    fmi2Status reset();
+
+    // --- variables ---------------------------------------------------------------------------------
+    fmi2Status get_real(const fmi2ValueReference vr[], std::size_t n, fmi2Real value[]);
+    fmi2Status get_integer(const fmi2ValueReference vr[], std::size_t n, fmi2Integer value[]);
+    fmi2Status get_boolean(const fmi2ValueReference vr[], std::size_t n, fmi2Boolean value[]);
+    fmi2Status get_string(const fmi2ValueReference vr[], std::size_t n, fmi2String value[]);
+    fmi2Status set_real(const fmi2ValueReference vr[], std::size_t n, const fmi2Real value[], const char* fn);
+    fmi2Status set_integer(const fmi2ValueReference vr[], std::size_t n, const fmi2Integer value[]);
+    fmi2Status set_boolean(const fmi2ValueReference vr[], std::size_t n, const fmi2Boolean value[]);
+    fmi2Status set_string(const fmi2ValueReference vr[], std::size_t n, const fmi2String value[]);
+
+    // --- co-simulation -----------------------------------------------------------------------------
+    fmi2Status do_step(double t, double h);
+    fmi2Status get_status(fmi2StatusKind kind, fmi2Status* value);
+    fmi2Status get_real_status(fmi2StatusKind kind, fmi2Real* value);
+    fmi2Status get_integer_status(fmi2StatusKind kind, fmi2Integer* value);
+    fmi2Status get_boolean_status(fmi2StatusKind kind, fmi2Boolean* value);
+    fmi2Status get_string_status(fmi2StatusKind kind, fmi2String* value);
+
+    // --- FMU state ---------------------------------------------------------------------------------
+    fmi2Status get_fmu_state(fmi2FMUstate* state);
+    fmi2Status set_fmu_state(fmi2FMUstate state);
+    fmi2Status free_fmu_state(fmi2FMUstate* state);
+    fmi2Status serialized_fmu_state_size(fmi2FMUstate state, std::size_t* size);
+    fmi2Status serialize_fmu_state(fmi2FMUstate state, fmi2Byte out[], std::size_t size);
+    fmi2Status deserialize_fmu_state(const fmi2Byte in[], std::size_t size, fmi2FMUstate* state);
+
+    /// A status-only error: logs "fn: message" with fmi2Error and returns fmi2Error.
+    fmi2Status error(const char* fn, const char* what) const noexcept;
+
+private:
+    /// The table's view of this instance; F_hold may be null when no calculated parameter is read.
+    Bindings bindings(const double* F_hold) noexcept;
+    /// Initializes the plant if parameters changed since the last initialization (init mode only).
+    fmi2Status ensure_plant(const char* fn);
+    /// Before reading calculated parameters or outputs: the plant must be initialized and see the inputs.
+    fmi2Status prepare_read(const fmi2ValueReference vr[], std::size_t n, const char* fn);
+    /// Checks that variable vr may be set now; returns its row or nullptr after logging why not.
+    const VarInfo* settable(fmi2ValueReference vr, VarType type, const char* fn);
+    const VarInfo* readable(fmi2ValueReference vr, VarType type, const char* fn) const;
+    Snapshot* snapshot_from(fmi2FMUstate state, const char* fn) const;
+    void take(Snapshot& s) const;
+    fmi2Status restore(const Snapshot& s);
+    void set_defaults();
+
+    std::uint64_t tag_ = kTag;  // first member, see from()
+    std::string name_;
+    fmi2CallbackLogger logger_ = nullptr;
+    fmi2ComponentEnvironment env_ = nullptr;
+    bool logging_on_ = false;
+    unsigned categories_on_ = 0;  ///< bit i: LogCategory i enabled
+    std::string resource_dir_;
+
+    unsigned phase_ = kInstantiated;
+    HerParams params_;
+    TerrainSpec terrain_;
+    double torque_[2] = {0.0, 0.0};
+    Plant plant_;
+    const HerOutputs blank_outputs_{};  ///< bound instead of the plant's outputs before initialization
+    const double blank_F_hold_ = 0.0;
+    bool plant_ready_ = false;  ///< plant_ initialized with params_/terrain_ (false after a parameter change)
+
+    double time_ = 0.0, start_time_ = 0.0, stop_time_ = 0.0, last_successful_time_ = 0.0;
+    bool stop_time_defined_ = false;
+    bool terminated_ = false;  ///< the plant asked to end the run (flip-over, end of terrain)
+};
+
+}  // namespace her::fmi

@@ -1,0 +1,177 @@
+// The FMU's one value-reference table (docs/signals.md): every variable with its FMI attributes and the
+// plant field it maps to. The FMI glue's get/set switch (fmi2_instance.cpp) and modelDescription.xml
+// (tools/gen_model_description.cpp) are both expanded from HER_VARIABLES, so they cannot disagree.
+//
+// Rules of the table:
+// - the value reference is the row number (0-based); the ModelVariables index is vr + 1;
+// - rows are grouped parameters, calculated parameters, inputs, outputs (Model Exchange states and
+//   derivatives will be appended after the outputs, keeping every existing value reference);
+// - `start` is the XML start value as text ("" = none); for parameters and inputs the generator checks that
+//   it equals the default of the mapped HerParams / TerrainSpec field, so the table and the physics agree;
+// - `bind` is an lvalue expression in terms of a `Bindings b` (below): HER_PAR(field) a HerParams field,
+//   HER_TER(field) a TerrainSpec field, HER_IN(i) the torque input i, HER_CALC() the holding force,
+//   HER_OUT(field) a HerOutputs field (read-only). Its C++ type must match the FMI type (checked at compile
+//   time; TerrainKind counts as Integer).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <type_traits>
+#include <utility>
+
+#include "plant/plant.hpp"
+#include "plant/terrain.hpp"
+
+namespace her::fmi {
+
+/// GUID of the model description; fmi2Instantiate refuses any other. Change it when the table changes.
+inline constexpr const char* kGuid = "{5b0f7f3e-9c1a-4d2e-8f64-2a7c1e9d4b31}";
+inline constexpr const char* kModelName = "HER";
+inline constexpr const char* kModelDescription =
+    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 2.0 Co-Simulation)";
+
+// clang-format off
+//                vr  name                     type     causality            variability  initial     unit     start    description                                                        bind
+#define HER_VARIABLES(X) \
+    X( 0, "m",                     Real,    parameter,           fixed,      exact,      "kg",    "120",   "chassis mass",                                                    HER_PAR(mass_kg)) \
+    X( 1, "I",                     Real,    parameter,           fixed,      exact,      "kg.m2", "15.22", "chassis pitch inertia about the CM",                              HER_PAR(inertia_kgm2)) \
+    X( 2, "r",                     Real,    parameter,           fixed,      exact,      "m",     "0.3",   "wheel radius",                                                    HER_PAR(wheel_radius_m)) \
+    X( 3, "L1",                    Real,    parameter,           fixed,      exact,      "m",     "0.7",   "CM -> rear wheel centre along the chassis",                       HER_PAR(L1_m)) \
+    X( 4, "L2",                    Real,    parameter,           fixed,      exact,      "m",     "0.7",   "CM -> front wheel centre along the chassis",                      HER_PAR(L2_m)) \
+    X( 5, "h1",                    Real,    parameter,           fixed,      exact,      "m",     "0.425", "unloaded CM -> rear wheel centre normal to the chassis",          HER_PAR(h1_m)) \
+    X( 6, "h2",                    Real,    parameter,           fixed,      exact,      "m",     "0.425", "unloaded CM -> front wheel centre normal to the chassis",         HER_PAR(h2_m)) \
+    X( 7, "K",                     Real,    parameter,           fixed,      exact,      "N/m",   "1e5",   "suspension stiffness",                                            HER_PAR(stiffness_N_per_m)) \
+    X( 8, "c",                     Real,    parameter,           fixed,      exact,      "N.s/m", "4800",  "suspension damping",                                              HER_PAR(damping_Ns_per_m)) \
+    X( 9, "Fsat1",                 Real,    parameter,           fixed,      exact,      "N",     "320",   "rear motor saturation as traction force (torque limit Fsat1*r)",  HER_PAR(Fsat1_N)) \
+    X(10, "Fsat2",                 Real,    parameter,           fixed,      exact,      "N",     "320",   "front motor saturation as traction force (torque limit Fsat2*r)", HER_PAR(Fsat2_N)) \
+    X(11, "mu",                    Real,    parameter,           fixed,      exact,      "1",     "0.5",   "true wheel-terrain friction coefficient",                         HER_PAR(mu)) \
+    X(12, "g",                     Real,    parameter,           fixed,      exact,      "m/s2",  "9.8",   "gravity",                                                         HER_PAR(gravity_m_per_s2)) \
+    X(13, "x0",                    Real,    parameter,           fixed,      exact,      "m",     "0",     "initial CM abscissa (at rest, static equilibrium, equal holding forces)", HER_PAR(x0_m)) \
+    X(14, "motor_reaction_torque", Boolean, parameter,           fixed,      exact,      "",      "false", "add r*F_i to the chassis moment (lever h + r)",                   HER_PAR(motor_reaction_torque)) \
+    X(15, "ideal_grip",            Boolean, parameter,           fixed,      exact,      "",      "false", "wheels transmit the saturated command, no friction limit",        HER_PAR(ideal_grip)) \
+    X(16, "solver.max_step",       Real,    parameter,           fixed,      exact,      "s",     "0.001", "largest RK4 sub-step",                                            HER_PAR(max_substep_s)) \
+    X(17, "terrain.kind",          Integer, parameter,           fixed,      exact,      "",      "1",     "terrain kind: 1 slope, 2 sine, 3 table",                          HER_TER(kind)) \
+    X(18, "terrain.slope",         Real,    parameter,           fixed,      exact,      "1",     "0",     "linear part dy/dx of the terrain",                                HER_TER(slope)) \
+    X(19, "terrain.amplitude",     Real,    parameter,           fixed,      exact,      "m",     "0",     "sine amplitude",                                                  HER_TER(amplitude_m)) \
+    X(20, "terrain.wavelength",    Real,    parameter,           fixed,      exact,      "m",     "1",     "sine wavelength",                                                 HER_TER(wavelength_m)) \
+    X(21, "terrain.phase",         Real,    parameter,           fixed,      exact,      "rad",   "0",     "sine phase",                                                      HER_TER(phase_rad)) \
+    X(22, "terrain.x_min",         Real,    parameter,           fixed,      exact,      "m",     "-20",   "start of the sampled range of slope/sine",                        HER_TER(x_min_m)) \
+    X(23, "terrain.x_max",         Real,    parameter,           fixed,      exact,      "m",     "200",   "end of the sampled range of slope/sine",                          HER_TER(x_max_m)) \
+    X(24, "terrain.dx",            Real,    parameter,           fixed,      exact,      "m",     "0.005", "grid spacing of slope/sine",                                      HER_TER(dx_m)) \
+    X(25, "terrain.file",          String,  parameter,           fixed,      exact,      "",      "",      "CSV x,y at constant spacing; relative to the FMU resources folder unless absolute", HER_TER(file)) \
+    X(26, "F_hold",                Real,    calculatedParameter, fixed,      calculated, "N",     "",      "equal traction force per wheel that holds the robot at rest at x0", HER_CALC()) \
+    X(27, "T1",                    Real,    input,               continuous, none,       "N.m",   "0",     "rear motor torque",                                               HER_IN(0)) \
+    X(28, "T2",                    Real,    input,               continuous, none,       "N.m",   "0",     "front motor torque",                                              HER_IN(1)) \
+    X(29, "x",                     Real,    output,              continuous, calculated, "m",     "",      "CM abscissa",                                                     HER_OUT(xc_m)) \
+    X(30, "y",                     Real,    output,              continuous, calculated, "m",     "",      "CM height",                                                       HER_OUT(yc_m)) \
+    X(31, "alpha",                 Real,    output,              continuous, calculated, "rad",   "",      "pitch (nose up > 0)",                                             HER_OUT(alpha_rad)) \
+    X(32, "vx",                    Real,    output,              continuous, calculated, "m/s",   "",      "CM horizontal velocity",                                          HER_OUT(vxc_m_per_s)) \
+    X(33, "vy",                    Real,    output,              continuous, calculated, "m/s",   "",      "CM vertical velocity",                                            HER_OUT(vyc_m_per_s)) \
+    X(34, "omega",                 Real,    output,              continuous, calculated, "rad/s", "",      "pitch rate",                                                      HER_OUT(omega_rad_per_s)) \
+    X(35, "V_L",                   Real,    output,              continuous, calculated, "m/s",   "",      "longitudinal speed along the chassis axis",                       HER_OUT(V_L_m_per_s)) \
+    X(36, "a_L",                   Real,    output,              continuous, calculated, "m/s2",  "",      "longitudinal acceleration along the chassis axis",                HER_OUT(a_L_m_per_s2)) \
+    HER_WHEEL_VARIABLES(X, 37, 1, 0) \
+    HER_WHEEL_VARIABLES(X, 49, 2, 1) \
+    X(61, "power",                 Real,    output,              continuous, calculated, "W",     "",      "transmitted power sum abs(F_i V_i)",                              HER_OUT(power_W)) \
+    X(62, "power_cmd",             Real,    output,              continuous, calculated, "W",     "",      "commanded power sum abs(F_cmd,i V_i)",                            HER_OUT(power_cmd_W)) \
+    X(63, "energy",                Real,    output,              continuous, calculated, "J",     "",      "integral of power",                                               HER_OUT(energy_J)) \
+    X(64, "energy_damper",         Real,    output,              continuous, calculated, "J",     "",      "damper dissipation, integral of sum c xi_dot_i^2",                HER_OUT(damper_J)) \
+    X(65, "energy_mech",           Real,    output,              continuous, calculated, "J",     "",      "1/2 m v^2 + 1/2 I omega^2 + m g y + sum 1/2 K xi_i^2",            HER_OUT(mech_energy_J)) \
+    X(66, "flipped",               Boolean, output,              discrete,   calculated, "",      "",      "abs(alpha) > 90 deg",                                             HER_OUT(flipped)) \
+    X(67, "end_of_terrain",        Boolean, output,              discrete,   calculated, "",      "",      "a wheel reached the end of the terrain",                          HER_OUT(end_of_terrain))
+
+/// The twelve outputs of wheel I (1 rear, 2 front) from value reference V0 on; W is HerOutputs::wheel's index.
+#define HER_WHEEL_VARIABLES(X, V0, I, W) \
+    X(V0 +  0, "wheel" #I ".xi",      Real,    output, continuous, calculated, "m",   "", "suspension deflection of wheel " #I ", < 0 compression",       HER_OUT(wheel[W].xi_m)) \
+    X(V0 +  1, "wheel" #I ".xi_dot",  Real,    output, continuous, calculated, "m/s", "", "suspension deflection rate of wheel " #I,                      HER_OUT(wheel[W].xi_dot_m_per_s)) \
+    X(V0 +  2, "wheel" #I ".Fs",      Real,    output, continuous, calculated, "N",   "", "suspension force of wheel " #I " on the chassis (>= 0)",       HER_OUT(wheel[W].Fs_N)) \
+    X(V0 +  3, "wheel" #I ".gamma",   Real,    output, continuous, calculated, "rad", "", "contact angle of wheel " #I,                                   HER_OUT(wheel[W].gamma_rad)) \
+    X(V0 +  4, "wheel" #I ".N",       Real,    output, continuous, calculated, "N",   "", "normal force on wheel " #I,                                    HER_OUT(wheel[W].N_N)) \
+    X(V0 +  5, "wheel" #I ".F",       Real,    output, continuous, calculated, "N",   "", "transmitted traction force of wheel " #I,                      HER_OUT(wheel[W].F_N)) \
+    X(V0 +  6, "wheel" #I ".F_cmd",   Real,    output, continuous, calculated, "N",   "", "commanded traction of wheel " #I " after saturation (T/r clipped to +-Fsat)", HER_OUT(wheel[W].F_cmd_N)) \
+    X(V0 +  7, "wheel" #I ".x",       Real,    output, continuous, calculated, "m",   "", "wheel " #I " centre abscissa",                                 HER_OUT(wheel[W].x_m)) \
+    X(V0 +  8, "wheel" #I ".y",       Real,    output, continuous, calculated, "m",   "", "wheel " #I " centre height",                                   HER_OUT(wheel[W].y_m)) \
+    X(V0 +  9, "wheel" #I ".V",       Real,    output, continuous, calculated, "m/s", "", "wheel " #I " centre speed along the centers curve",            HER_OUT(wheel[W].V_m_per_s)) \
+    X(V0 + 10, "wheel" #I ".contact", Boolean, output, discrete,   calculated, "",    "", "wheel " #I " touches the terrain",                             HER_OUT(wheel[W].contact)) \
+    X(V0 + 11, "wheel" #I ".slip",    Boolean, output, discrete,   calculated, "",    "", "friction limit of wheel " #I " active",                        HER_OUT(wheel[W].slip))
+// clang-format on
+
+enum class VarType { Real, Integer, Boolean, String };
+enum class Causality { parameter, calculatedParameter, input, output };
+enum class Variability { constant, fixed, tunable, discrete, continuous };
+enum class Initial { none, exact, approx, calculated };
+
+/// One row of the table, without its binding.
+struct VarInfo {
+    std::uint32_t vr;
+    const char* name;
+    VarType type;
+    Causality causality;
+    Variability variability;
+    Initial initial;
+    const char* unit;         ///< "" for none
+    const char* start;        ///< "" for none (String parameters: the empty string is the start value)
+    const char* description;
+};
+
+#define HER_VAR_INFO(vr_, name_, type_, caus_, var_, init_, unit_, start_, desc_, bind_) \
+    VarInfo{vr_, name_, VarType::type_, Causality::caus_, Variability::var_, Initial::init_, unit_, start_, desc_},
+inline constexpr VarInfo kVariables[] = {HER_VARIABLES(HER_VAR_INFO)};
+#undef HER_VAR_INFO
+
+inline constexpr std::size_t kNumVariables = sizeof(kVariables) / sizeof(kVariables[0]);
+
+constexpr bool value_references_are_row_numbers() {
+    for (std::size_t i = 0; i < kNumVariables; ++i)
+        if (kVariables[i].vr != i) return false;
+    return true;
+}
+static_assert(value_references_are_row_numbers(), "HER_VARIABLES: the value reference must equal the row number");
+
+/// What a table row binds to: the instance's parameter and input copies and the plant's results.
+struct Bindings {
+    HerParams* params;
+    TerrainSpec* terrain;
+    double* torque;            ///< [2]: T1, T2
+    const HerOutputs* out;
+    const double* F_hold;
+};
+
+#define HER_PAR(field) (b.params->field)
+#define HER_TER(field) (b.terrain->field)
+#define HER_IN(i) (b.torque[i])
+#define HER_CALC() (*b.F_hold)
+#define HER_OUT(field) (std::as_const(b.out->field))
+
+/// The C++ type a binding of FMI type T may have.
+template <VarType T, class C> inline constexpr bool kBindsAs = false;
+template <> inline constexpr bool kBindsAs<VarType::Real, double> = true;
+template <> inline constexpr bool kBindsAs<VarType::Integer, int> = true;
+template <> inline constexpr bool kBindsAs<VarType::Integer, TerrainKind> = true;
+template <> inline constexpr bool kBindsAs<VarType::Boolean, bool> = true;
+template <> inline constexpr bool kBindsAs<VarType::String, std::string> = true;
+
+/// Compile-time check of every binding's type against its row's FMI type (never called).
+inline void check_binding_types(Bindings& b) {
+#define HER_CHECK(vr_, name_, type_, caus_, var_, init_, unit_, start_, desc_, bind_) \
+    static_assert(kBindsAs<VarType::type_, std::decay_t<decltype(bind_)>>, "HER_VARIABLES: C++ type of " name_);
+    HER_VARIABLES(HER_CHECK)
+#undef HER_CHECK
+    (void)b;
+}
+
+/// Calls f(binding) for value reference vr and returns its result; f(nullptr) when vr is not in the table.
+/// The binding is an lvalue: non-const for parameters and inputs, const for calculated parameters and outputs.
+template <class F>
+decltype(auto) visit_variable(std::uint32_t vr, Bindings& b, F&& f) {
+    switch (vr) {
+#define HER_CASE(vr_, name_, type_, caus_, var_, init_, unit_, start_, desc_, bind_) \
+    case vr_: return f(bind_);
+        HER_VARIABLES(HER_CASE)
+#undef HER_CASE
+        default: return f(nullptr);
+    }
+}
+
+}  // namespace her::fmi
