@@ -154,7 +154,12 @@ if(HER_BUILD_TESTS)
   foreach(t IN LISTS HER_TEST_SOURCES)
     get_filename_component(name "${t}" NAME_WE)
     add_executable(${name} EXCLUDE_FROM_ALL "${t}")
-    target_link_libraries(${name} PRIVATE her_plant)
+    if(name MATCHES "^test_fmi2_")  # FMI glue tests drive the built shared library
+      target_link_libraries(${name} PRIVATE HER Eigen3::Eigen)
+      target_include_directories(${name} PRIVATE "${HER_SRC_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/include")
+    else()
+      target_link_libraries(${name} PRIVATE her_plant)
+    endif()
     target_compile_options(${name} PRIVATE ${HER_WARNINGS})
     target_compile_definitions(${name} PRIVATE "TEST_TMP_DIR=\"${HER_TEST_TMP}\""
                                                "HER_FMU_FILE=\"${HER_FMU}\"")

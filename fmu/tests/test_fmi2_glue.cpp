@@ -1,0 +1,318 @@
+// FMI glue checks against the built HER shared library: instantiation checks, the state machine, null and
+// bad arguments, step/time checks, discard at the end of the terrain, FMU states and their serialization.
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <new>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "fmi2/fmi2Functions.h"
+#include "variables.hpp"
+
+// Counts heap allocations of the whole process (HER.so's operator new resolves to this one).
+static long g_allocations = 0;
+void* operator new(std::size_t n) {
+    ++g_allocations;
+    if (void* p = std::malloc(n ? n : 1)) return p;
+    throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+int failures = 0;
+
+void expect(bool ok, const std::string& what) {
+    if (!ok) {
+        std::printf("FAIL: %s\n", what.c_str());
+        ++failures;
+    }
+}
+
+struct Log {
+    std::vector<std::string> messages;
+    bool has(const std::string& s) const {
+        for (const auto& m : messages)
+            if (m.find(s) != std::string::npos) return true;
+        return false;
+    }
+};
+
+void logger(fmi2ComponentEnvironment env, fmi2String, fmi2Status, fmi2String category, fmi2String message, ...) {
+    char text[2048];
+    std::va_list args;
+    va_start(args, message);
+    std::vsnprintf(text, sizeof text, message, args);
+    va_end(args);
+    static_cast<Log*>(env)->messages.push_back(std::string(category) + ": " + text);
+}
+
+fmi2CallbackFunctions callbacks(Log& log) { return fmi2CallbackFunctions{logger, nullptr, nullptr, nullptr, &log}; }
+
+constexpr fmi2ValueReference vr_of(const char* name) {
+    for (const auto& v : her::fmi::kVariables)
+        if (std::string_view(v.name) == name) return v.vr;
+    return 9999;
+}
+
+const fmi2ValueReference kT[2] = {vr_of("T1"), vr_of("T2")};
+
+fmi2Component make(Log& log, const char* resources = nullptr) {
+    const fmi2CallbackFunctions cb = callbacks(log);
+    return fmi2Instantiate("test", fmi2CoSimulation, her::fmi::kGuid, resources, &cb, fmi2False, fmi2False);
+}
+
+double get(fmi2Component c, const char* name) {
+    const fmi2ValueReference vr = vr_of(name);
+    double v = NAN;
+    fmi2GetReal(c, &vr, 1, &v);
+    return v;
+}
+
+fmi2Status set(fmi2Component c, const char* name, double v) {
+    const fmi2ValueReference vr = vr_of(name);
+    return fmi2SetReal(c, &vr, 1, &v);
+}
+
+fmi2Status start(fmi2Component c) {
+    fmi2Status s = fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    if (s == fmi2OK) s = fmi2EnterInitializationMode(c);
+    if (s == fmi2OK) s = fmi2ExitInitializationMode(c);
+    return s;
+}
+
+void test_instantiate() {
+    Log log;
+    fmi2CallbackFunctions cb = callbacks(log);
+    expect(fmi2Instantiate("a", fmi2CoSimulation, "{wrong}", nullptr, &cb, 0, 0) == nullptr, "wrong GUID refused");
+    expect(log.has("GUID"), "wrong GUID logged");
+    expect(fmi2Instantiate("a", fmi2ModelExchange, her::fmi::kGuid, nullptr, &cb, 0, 0) == nullptr, "ME refused");
+    expect(fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, nullptr, nullptr, 0, 0) == nullptr,
+           "null callbacks refused");
+    expect(fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, "http://x/y", &cb, 0, 0) == nullptr,
+           "http resource location refused");
+    expect(fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, "file:///a%zz", &cb, 0, 0) == nullptr,
+           "bad percent-encoding refused");
+    cb.logger = nullptr;  // no logger: still works, silently
+    fmi2Component c = fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, nullptr, &cb, 0, 0);
+    expect(c != nullptr && start(c) == fmi2OK, "instance without logger");
+    fmi2FreeInstance(c);
+    fmi2FreeInstance(nullptr);
+}
+
+void test_resources_percent_decoded() {
+    const std::string dir = std::string(TEST_TMP_DIR) + "/res dir";
+    std::string cmd = "mkdir -p '" + dir + "'";
+    expect(std::system(cmd.c_str()) == 0, "mkdir");
+    {
+        std::ofstream f(dir + "/flat.csv");
+        f << "x,y\n";
+        for (int k = 0; k <= 2000; ++k) f << -5.0 + 0.01 * k << ",0\n";
+    }
+    std::string uri = "file://" + std::string(TEST_TMP_DIR) + "/res%20dir/";
+    Log log;
+    fmi2Component c = make(log, uri.c_str());
+    expect(c != nullptr, "instantiate with percent-encoded resources");
+    const fmi2ValueReference kind = vr_of("terrain.kind"), file = vr_of("terrain.file");
+    const fmi2Integer three = 3;
+    const fmi2String name = "flat.csv";
+    expect(fmi2SetInteger(c, &kind, 1, &three) == fmi2OK, "set terrain.kind");
+    expect(fmi2SetString(c, &file, 1, &name) == fmi2OK, "set terrain.file");
+    expect(start(c) == fmi2OK, "table terrain from the resources folder");
+    fmi2String back = nullptr;
+    expect(fmi2GetString(c, &file, 1, &back) == fmi2OK && back && std::string(back) == "flat.csv", "get string");
+    fmi2FreeInstance(c);
+}
+
+void test_lifecycle_and_errors() {
+    Log log;
+    fmi2Component c = make(log);
+    double v = 0.0;
+    const fmi2ValueReference m = vr_of("m");
+    expect(fmi2GetReal(c, &m, 1, &v) == fmi2Error && log.has("illegal call"), "GetReal in Instantiated is illegal");
+    fmi2Reset(c);
+    expect(set(c, "terrain.slope", 0.2) == fmi2OK, "set slope");
+    expect(fmi2SetupExperiment(c, 0, 0, 0.0, fmi2True, 10.0) == fmi2OK, "setup");
+    expect(fmi2EnterInitializationMode(c) == fmi2OK, "enter init");
+    const double F_hold = get(c, "F_hold");
+    expect(std::fabs(F_hold - 0.5 * 120 * 9.8 * std::sin(std::atan(0.2))) < 1.0, "F_hold lazily computed in init mode");
+    expect(fmi2ExitInitializationMode(c) == fmi2OK, "exit init");
+    expect(set(c, "m", 100.0) == fmi2Error && log.has("parameter m"), "parameter after init refused");
+    fmi2Reset(c);
+    start(c);
+    expect(fmi2GetReal(c, nullptr, 1, &v) == fmi2Error && log.has("vr[] is a null pointer"), "null vr");
+    fmi2Reset(c);
+    start(c);
+    expect(fmi2GetReal(c, nullptr, 0, nullptr) == fmi2OK, "nvr = 0 with null arrays");
+    const fmi2ValueReference bad = 12345;
+    expect(fmi2GetReal(c, &bad, 1, &v) == fmi2Error && log.has("unknown value reference 12345"), "bad vr");
+    fmi2Reset(c);
+    start(c);
+    const fmi2ValueReference kind = vr_of("terrain.kind");
+    expect(fmi2GetReal(c, &kind, 1, &v) == fmi2Error && log.has("is a Integer, not a Real"), "type mismatch");
+    fmi2Reset(c);
+    start(c);
+    expect(set(c, "T1", NAN) == fmi2Error && log.has("T1 = nan"), "NaN input refused, naming it");
+    fmi2Reset(c);
+    start(c);
+    expect(fmi2DoStep(c, 0.0, 0.0, fmi2True) == fmi2Error && log.has("communicationStepSize"), "zero step");
+    fmi2Reset(c);
+    start(c);
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2OK, "step");
+    expect(fmi2DoStep(c, 0.5, 1e-3, fmi2True) == fmi2Error && log.has("does not match"), "time mismatch");
+    expect(fmi2DoStep(c, 1e-3, 1e-3, fmi2True) == fmi2Error, "no step in the Error state");
+    expect(fmi2Reset(c) == fmi2OK, "reset from Error");
+    expect(fmi2EnterInitializationMode(c) == fmi2OK && get(c, "terrain.slope") == 0.0, "reset restores defaults");
+    fmi2Reset(c);
+    const fmi2String none[] = {"logNothing"};
+    expect(fmi2SetDebugLogging(c, fmi2True, 1, none) == fmi2Error && log.has("unknown log category"), "category");
+    fmi2Reset(c);
+    expect(fmi2EnterEventMode(c) == fmi2Error && log.has("Model Exchange"), "ME function refused");
+    fmi2Reset(c);
+    start(c);
+    const fmi2Integer order = 1;
+    expect(fmi2SetRealInputDerivatives(c, kT, 1, &order, &v) == fmi2Error, "input derivatives refused");
+    fmi2FreeInstance(c);
+    expect(fmi2DoStep(nullptr, 0.0, 1e-3, fmi2True) == fmi2Error, "null instance");
+}
+
+void test_end_of_terrain_discards() {
+    Log log;
+    fmi2Component c = make(log);
+    set(c, "terrain.x_max", 3.0);
+    start(c);
+    const double T[2] = {96.0, 96.0};
+    fmi2SetReal(c, kT, 2, T);
+    double t = 0.0;
+    fmi2Status s = fmi2OK;
+    for (int k = 0; k < 5000 && s == fmi2OK; ++k) {
+        s = fmi2DoStep(c, t, 1e-3, fmi2True);
+        if (s == fmi2OK) t += 1e-3;
+    }
+    expect(s == fmi2Discard && log.has("end of the terrain"), "end of terrain discards with a message");
+    fmi2Boolean terminated = fmi2False;
+    expect(fmi2GetBooleanStatus(c, fmi2Terminated, &terminated) == fmi2OK && terminated, "terminated status");
+    double last = -1.0;
+    fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &last);
+    expect(last >= t && last < t + 1e-3 + 1e-12, "last successful time within the failed step");
+    expect(std::isfinite(get(c, "x")), "outputs readable after discard");
+    expect(fmi2Terminate(c) == fmi2OK, "terminate from StepFailed");
+    expect(fmi2DoStep(c, last, 1e-3, fmi2True) == fmi2Error, "no step after terminate");
+    fmi2FreeInstance(c);
+}
+
+void test_fmu_state() {
+    Log log;
+    fmi2Component c = make(log);
+    set(c, "terrain.slope", 0.2);
+    start(c);
+    const double T[2] = {60.0, 60.0};
+    fmi2SetReal(c, kT, 2, T);
+    double t = 0.0;
+    for (int k = 0; k < 100; ++k, t += 1e-3) fmi2DoStep(c, t, 1e-3, fmi2True);
+    fmi2FMUstate state = nullptr;
+    expect(fmi2GetFMUstate(c, &state) == fmi2OK && state, "get state");
+    for (int k = 0; k < 100; ++k, t += 1e-3) fmi2DoStep(c, t, 1e-3, fmi2True);
+    const double x_ref = get(c, "x");
+    expect(fmi2SetFMUstate(c, state) == fmi2OK, "set state");
+    t = 0.1;
+    for (int k = 0; k < 100; ++k, t += 1e-3) fmi2DoStep(c, 0.1 + k * 1e-3, 1e-3, fmi2True);
+    expect(get(c, "x") == x_ref, "replay from a state is bit-identical");
+
+    size_t size = 0;
+    expect(fmi2SerializedFMUstateSize(c, state, &size) == fmi2OK && size > 64, "serialized size");
+    std::vector<fmi2Byte> buf(size);
+    expect(fmi2SerializeFMUstate(c, state, buf.data(), size) == fmi2OK, "serialize");
+    fmi2FMUstate copy = nullptr;
+    expect(fmi2DeSerializeFMUstate(c, buf.data(), size, &copy) == fmi2OK && copy, "deserialize");
+
+    // A fresh instance with other parameters adopts the state (and its parameters).
+    Log log2;
+    fmi2Component d = make(log2);
+    start(d);
+    expect(fmi2SetFMUstate(d, copy) == fmi2OK, "state into another instance");
+    for (int k = 0; k < 100; ++k) fmi2DoStep(d, 0.1 + k * 1e-3, 1e-3, fmi2True);
+    expect(get(d, "x") == x_ref, "deserialized state replays bit-identically in another instance");
+    expect(get(d, "terrain.slope") == 0.2, "state carries the parameters");
+
+    fmi2FMUstate junk = nullptr;
+    expect(fmi2DeSerializeFMUstate(c, buf.data(), size / 2, &junk) == fmi2Error && log.has("truncated"), "truncated");
+    fmi2Reset(c);
+    std::vector<fmi2Byte> bad = buf;
+    bad[size / 2] ^= 0x5a;
+    expect(fmi2DeSerializeFMUstate(c, bad.data(), size, &junk) == fmi2Error && log.has("checksum"), "corrupted");
+    fmi2Reset(c);
+    expect(fmi2DeSerializeFMUstate(c, buf.data(), 3, &junk) == fmi2Error, "tiny buffer");
+    fmi2Reset(c);
+    expect(fmi2DeSerializeFMUstate(c, nullptr, size, &junk) == fmi2Error, "null buffer");
+    fmi2Reset(c);
+    double not_a_state[8] = {0};
+    expect(fmi2SetFMUstate(c, not_a_state) == fmi2Error && log.has("not made by this FMU"), "foreign handle");
+    fmi2Reset(c);
+    expect(fmi2FreeFMUstate(c, &state) == fmi2OK && state == nullptr, "free state");
+    expect(fmi2FreeFMUstate(c, &copy) == fmi2OK, "free copy");
+    fmi2FreeInstance(c);
+    fmi2FreeInstance(d);
+}
+
+void test_step_does_not_allocate() {
+    Log log;
+    fmi2Component c = make(log);
+    set(c, "terrain.kind", 0.0);  // (a type error, logged: exercises the error path before the check)
+    fmi2Reset(c);
+    const fmi2ValueReference kind = vr_of("terrain.kind");
+    const fmi2Integer two = 2;
+    fmi2SetInteger(c, &kind, 1, &two);
+    set(c, "terrain.amplitude", 0.05);
+    start(c);
+    std::vector<fmi2ValueReference> outputs;
+    for (const auto& v : her::fmi::kVariables)
+        if (v.causality == her::fmi::Causality::output && v.type == her::fmi::VarType::Real) outputs.push_back(v.vr);
+    std::vector<double> values(outputs.size());
+    const long before = g_allocations;
+    for (int k = 0; k < 1000; ++k) {
+        const double T[2] = {20.0 + 0.01 * k, 20.0};
+        fmi2SetReal(c, kT, 2, T);
+        fmi2DoStep(c, k * 1e-3, 1e-3, fmi2True);
+        fmi2GetReal(c, outputs.data(), outputs.size(), values.data());
+    }
+    const long allocated = g_allocations - before;
+    expect(allocated == 0, "set inputs / doStep / get outputs do not allocate (" +
+                                        std::to_string(allocated) + " allocations)");
+    fmi2FreeInstance(c);
+}
+
+void test_independent_instances() {
+    Log la, lb;
+    fmi2Component a = make(la), b = make(lb);
+    set(a, "terrain.slope", 0.2);
+    start(a);
+    start(b);
+    for (int k = 0; k < 200; ++k) {
+        fmi2DoStep(a, k * 1e-3, 1e-3, fmi2True);
+        fmi2DoStep(b, k * 1e-3, 1e-3, fmi2True);
+    }
+    expect(get(b, "x") == 0.0 && get(a, "x") < 0.0, "instances are independent");
+    fmi2FreeInstance(a);
+    fmi2FreeInstance(b);
+}
+
+}  // namespace
+
+int main() {
+    test_instantiate();
+    test_resources_percent_decoded();
+    test_lifecycle_and_errors();
+    test_end_of_terrain_discards();
+    test_fmu_state();
+    test_independent_instances();
+    test_step_does_not_allocate();
+    if (failures == 0) std::printf("all FMI glue checks passed\n");
+    return failures == 0 ? 0 : 1;
+}
