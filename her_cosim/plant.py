@@ -13,6 +13,7 @@ import collections
 import ctypes
 import itertools
 import logging
+import math
 import shutil
 import struct
 import tempfile
@@ -33,6 +34,7 @@ from fmpy.fmi2 import (
     fmi2Discard,
     fmi2Error,
     fmi2FMUstate,
+    fmi2LastSuccessfulTime,
     fmi2Terminated,
 )
 
@@ -429,6 +431,10 @@ class Plant:
             self.terminated = bool(term.value)
         else:
             self.terminated = True
+        last = ctypes.c_double(self.time)
+        if self._f["fmi2GetRealStatus"](self.component, fmi2LastSuccessfulTime, ctypes.byref(last)) == 0:
+            if math.isfinite(last.value) and last.value >= self.time:
+                self.time = last.value  # the last valid sub-step inside the discarded step
         self.terminated = True  # a discarded step is not retried: the run is over
         self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
         reason = "discard"
@@ -437,6 +443,12 @@ class Plant:
             if i is not None and self._out_bool[i]:
                 reason = name
                 break
+        if reason == "discard":  # flags not raised: the FMU's discard message names the reason
+            text = " ".join(m for st, _, m in list(self.log)[-3:] if st == fmi2Discard).lower()
+            if "flip" in text:
+                reason = "flipped"
+            elif "end of the terrain" in text or "end_of_terrain" in text:
+                reason = "end_of_terrain"
         self.end_reason = reason
 
     def run(self, t_end: float, h: float = 1e-3) -> bool:

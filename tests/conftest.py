@@ -12,6 +12,8 @@ from her_cosim.plant import Plant
 
 #: Communication step of the tests (s).
 H = 1e-3
+#: A step that is a power of 2 (~1 ms): t = n H2 is exact, so every importer passes exactly H2.
+H2 = 2.0**-10
 
 
 @pytest.fixture(scope="session")

@@ -8,16 +8,17 @@ import subprocess
 import sys
 
 import fmpy
+from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
 
-from conftest import H, drive
+from conftest import H, H2, drive
 
 M, R, G = 120.0, 0.3, 9.8
 
 
 def test_validate_fmu_reports_no_problem(her_fmu):
-    assert fmpy.validate_fmu(str(her_fmu)) == []
+    assert validate_fmu(str(her_fmu)) == []
 
 
 def test_model_description_capabilities(her_fmu):
@@ -63,13 +64,14 @@ def test_simulate_fmu_with_torque_input_accelerates_as_m_a_equals_F(her_fmu):
 
 
 def test_plant_matches_simulate_fmu(her_fmu, make_plant):
-    res = fmpy.simulate_fmu(str(her_fmu), stop_time=1.0, step_size=H, output_interval=H,
+    # a step that is a power of 2: fmpy's step sizes (next point - time) are then exactly h
+    res = fmpy.simulate_fmu(str(her_fmu), stop_time=1.0, step_size=H2, output_interval=H2,
                             start_values={"terrain.slope": 0.2},
                             input=np.array([(0.0, 60.0, 60.0), (1.0, 60.0, 60.0)],
                                            dtype=[("time", "f8"), ("T1", "f8"), ("T2", "f8")]),
                             output=["x", "V_L", "wheel2.N"])
     p = make_plant({"terrain.slope": 0.2})
-    out = drive(p, 1.0, 60.0, 60.0)
+    out = drive(p, 1.0, 60.0, 60.0, h=H2)
     idx = [p.output_names.index(n) for n in ("x", "V_L", "wheel2.N")]
     for j, name in zip(idx, ("x", "V_L", "wheel2.N")):
         np.testing.assert_array_equal(out[:, j], res[name][1:], err_msg=name)

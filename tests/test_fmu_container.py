@@ -6,10 +6,11 @@ from __future__ import annotations
 import shutil
 
 import fmpy
+from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
 
-from conftest import H
+from conftest import H2
 
 fmt = pytest.importorskip("fmu_manipulation_toolbox.assembly")
 
@@ -21,7 +22,7 @@ def container_fmu(her_fmu, tmp_path_factory):
     """``container.fmu`` holding HER.fmu, its inputs and outputs exposed under their own names."""
     work = tmp_path_factory.mktemp("container")
     shutil.copy(her_fmu, work / "HER.fmu")
-    node = fmt.AssemblyNode("container.fmu", step_size=H, auto_link=False, auto_input=True, auto_output=True)
+    node = fmt.AssemblyNode("container.fmu", step_size=H2, auto_link=False, auto_input=True, auto_output=True)
     node.add_fmu("HER.fmu")
     node.make_fmu(work)
     path = work / "container.fmu"
@@ -35,7 +36,7 @@ def _inputs(t_end):
 
 
 def test_container_is_valid_and_exposes_the_ports(container_fmu, her_fmu):
-    assert fmpy.validate_fmu(str(container_fmu)) == []
+    assert validate_fmu(str(container_fmu)) == []
     inner = fmpy.read_model_description(str(her_fmu))
     outer = {v.name: v for v in fmpy.read_model_description(str(container_fmu)).modelVariables}
     for v in inner.modelVariables:
@@ -46,7 +47,7 @@ def test_container_is_valid_and_exposes_the_ports(container_fmu, her_fmu):
 def test_container_gives_the_same_outputs(container_fmu, her_fmu):
     md = fmpy.read_model_description(str(her_fmu))
     outs = [v.name for v in md.modelVariables if v.causality == "output"]
-    common = dict(stop_time=1.0, step_size=H, output_interval=H, input=_inputs(1.0), output=outs)
+    common = dict(stop_time=1.0, step_size=H2, output_interval=H2, input=_inputs(1.0), output=outs)
     alone = fmpy.simulate_fmu(str(her_fmu), **common)
     wrapped = fmpy.simulate_fmu(str(container_fmu), **common)
     assert len(alone) == len(wrapped)
