@@ -82,6 +82,7 @@ bool starts_with_nocase(const char* s, const char* prefix) {
 // 16       8    layout hash: FNV-1a of the GUID and every variable's name and type
 // 24       8    total size in bytes, checksum included
 // 32       ..   payload: phase u32, flags 4 x u8 (plant_ready, stop_time_defined, terminated, 0),
+//               (flag 3 is the stop reason: 0 none, else the StepStatus of the discarded step),
 //               f64 time, start_time, stop_time, last_successful_time, T1, T2,
 //               HerState f64 time_s, q[6], energy_J, energy_cmd_J, damper_J, d_guess_m[2],
 //               every parameter in table order: Real f64, Integer i32, Boolean u8, String u32 length + bytes
@@ -180,7 +181,7 @@ std::size_t write_snapshot(const Snapshot& s, unsigned char* out) {
     const std::size_t total_at = w.size();
     w.put(std::uint64_t{0});  // total size, patched below
     w.put(static_cast<std::uint32_t>(s.phase));
-    const std::uint8_t flags[4] = {s.plant_ready, s.stop_time_defined, s.terminated, 0};
+    const std::uint8_t flags[4] = {s.plant_ready, s.stop_time_defined, 0, s.stop_reason};
     w.bytes(flags, sizeof flags);
     for (double v : {s.time, s.start_time, s.stop_time, s.last_successful_time, s.torque[0], s.torque[1]}) w.put(v);
     const HerState& st = s.plant_state;
@@ -295,12 +296,12 @@ std::string deserialize(const unsigned char* in, std::size_t size, Snapshot& s) 
     std::uint8_t flags[4] = {0, 0, 0, 0};
     bool ok = p.get(phase) && p.get(flags);
     if (!ok || !known_phase(phase)) return "the serialized state is corrupted (bad instance state)";
-    for (std::uint8_t f : flags)
-        if (f > 1) return "the serialized state is corrupted (bad flag)";
+    if (flags[0] > 1 || flags[1] > 1 || flags[2] != 0 || flags[3] > static_cast<std::uint8_t>(StepStatus::Diverged))
+        return "the serialized state is corrupted (bad flag)";
     out.phase = phase;
     out.plant_ready = flags[0] == 1;
     out.stop_time_defined = flags[1] == 1;
-    out.terminated = flags[2] == 1;
+    out.stop_reason = flags[3];
     HerState& st = out.plant_state;
     ok = p.real(out.time) && p.real(out.start_time) && p.real(out.stop_time) && p.real(out.last_successful_time) &&
          p.real(out.torque[0]) && p.real(out.torque[1]) && p.real(st.time_s);
@@ -412,14 +413,15 @@ void Instance::set_defaults() {
     plant_ready_ = false;
     time_ = start_time_ = stop_time_ = last_successful_time_ = 0.0;
     stop_time_defined_ = false;
-    terminated_ = false;
+    stop_reason_ = StepStatus::Ok;
 }
 
 Bindings Instance::bindings(const double* F_hold) noexcept {
     static_assert(std::is_same_v<fmi2ValueReference, unsigned int> && sizeof(unsigned int) == sizeof(std::uint32_t));
     // Outputs are only bound (and lazily recomputed by the plant) when the plant is initialized.
-    return Bindings{&params_, &terrain_, torque_, plant_ready_ ? &plant_.outputs() : &blank_outputs_,
-                    F_hold ? F_hold : &blank_F_hold_};
+    const HerOutputs* out = !plant_ready_ ? &blank_outputs_ : stop_reason_ != StepStatus::Ok ? &final_outputs_
+                                                                                              : &plant_.outputs();
+    return Bindings{&params_, &terrain_, torque_, out, F_hold ? F_hold : &blank_F_hold_};
 }
 
 // ---- logging --------------------------------------------------------------------------------------
@@ -555,7 +557,7 @@ fmi2Status Instance::exit_initialization_mode() {
     const fmi2Status s = ensure_plant("fmi2ExitInitializationMode");
     if (s != fmi2OK) return s;
     time_ = last_successful_time_ = start_time_;
-    terminated_ = false;
+    stop_reason_ = StepStatus::Ok;
     phase_ = kStepComplete;
     return fmi2OK;
 }
@@ -782,13 +784,12 @@ fmi2Status Instance::do_step(double t, double h) {
     }
     time_ = last_successful_time_ = t + (plant_.state().time_s - t0);
     phase_ = kStepFailed;
+    latch_stop(status);
     switch (status) {
         case StepStatus::Flipped:
-            terminated_ = true;
             log(fmi2Discard, "%s: the robot flipped over (|alpha| > 90 deg) at t = %.17g s; the run ends", fn, time_);
             break;
         case StepStatus::EndOfTerrain:
-            terminated_ = true;
             log(fmi2Discard, "%s: a wheel reached the end of the terrain at t = %.17g s; the run ends", fn, time_);
             break;
         default:
@@ -797,6 +798,13 @@ fmi2Status Instance::do_step(double t, double h) {
             break;
     }
     return fmi2Discard;
+}
+
+void Instance::latch_stop(StepStatus reason) noexcept {
+    final_outputs_ = plant_.outputs();
+    if (reason == StepStatus::Flipped) final_outputs_.flipped = true;
+    if (reason == StepStatus::EndOfTerrain) final_outputs_.end_of_terrain = true;
+    stop_reason_ = reason;
 }
 
 fmi2Status Instance::get_status(fmi2StatusKind kind, fmi2Status* value) {
@@ -826,7 +834,7 @@ fmi2Status Instance::get_integer_status(fmi2StatusKind kind, fmi2Integer* value)
 fmi2Status Instance::get_boolean_status(fmi2StatusKind kind, fmi2Boolean* value) {
     if (value == nullptr) return error("fmi2GetBooleanStatus", "value is a null pointer");
     if (kind == fmi2Terminated) {
-        *value = terminated_ ? fmi2True : fmi2False;
+        *value = terminated() ? fmi2True : fmi2False;
         return fmi2OK;
     }
     log(fmi2Discard, "fmi2GetBooleanStatus: status kind %d is not available (only fmi2Terminated)",
@@ -869,7 +877,7 @@ void Instance::take(Snapshot& s) const {
     s.stop_time = stop_time_;
     s.last_successful_time = last_successful_time_;
     s.stop_time_defined = stop_time_defined_;
-    s.terminated = terminated_;
+    s.stop_reason = static_cast<std::uint8_t>(stop_reason_);
 }
 
 fmi2Status Instance::restore(const Snapshot& s) {
@@ -896,7 +904,8 @@ fmi2Status Instance::restore(const Snapshot& s) {
     stop_time_ = s.stop_time;
     last_successful_time_ = s.last_successful_time;
     stop_time_defined_ = s.stop_time_defined;
-    terminated_ = s.terminated;
+    stop_reason_ = StepStatus::Ok;
+    if (s.plant_ready && s.stop_reason != 0) latch_stop(static_cast<StepStatus>(s.stop_reason));
     phase_ = s.phase;
     return fmi2OK;
 }

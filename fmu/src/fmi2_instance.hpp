@@ -77,7 +77,7 @@ struct Snapshot {
     HerState plant_state;
     double time = 0.0, start_time = 0.0, stop_time = 0.0, last_successful_time = 0.0;
     bool stop_time_defined = false;
-    bool terminated = false;
+    std::uint8_t stop_reason = 0;  ///< StepStatus of the step that failed (0: Ok, none)
 };
 
 /// Serialized FMU state: header, payload, FNV-1a checksum (see fmi2_instance.cpp).
@@ -188,7 +188,16 @@ private:
 
     double time_ = 0.0, start_time_ = 0.0, stop_time_ = 0.0, last_successful_time_ = 0.0;
     bool stop_time_defined_ = false;
-    bool terminated_ = false;  ///< the plant asked to end the run (flip-over, end of terrain)
+    /// Why the last fmi2DoStep discarded (Ok: it did not). Flipped and EndOfTerrain end the run
+    /// (fmi2Terminated); from then on the outputs are `final_outputs_`: the last valid state with the
+    /// flag of the reason set, even though that state itself is still valid.
+    StepStatus stop_reason_ = StepStatus::Ok;
+    HerOutputs final_outputs_{};
+    bool terminated() const noexcept {
+        return stop_reason_ == StepStatus::Flipped || stop_reason_ == StepStatus::EndOfTerrain;
+    }
+    /// Latches reason and freezes the outputs (no allocation).
+    void latch_stop(StepStatus reason) noexcept;
 };
 
 }  // namespace her::fmi
