@@ -40,8 +40,9 @@ class RunResult:
     Attributes
     ----------
     data : numpy.ndarray
-        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1), ``T1``, ``T2``
-        (commanded torques, N.m, held from that row's time) and the controller diagnostics ``ctrl.*``.
+        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1) evaluated with
+        that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and the controller diagnostics
+        ``ctrl.*``. The last row is the final state (no command: NaN torques).
     end_reason : str
         ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error: ..."``.
     steps : int
@@ -156,14 +157,17 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             else:
                 if not (math.isfinite(T1) and math.isfinite(T2)):
                     stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
-        if stop is not None or k % output_every == 0:
-            values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(float(diag.get(n, math.nan)) for n in diag_names)]
-            buf[row] = values
-            row += 1
         if stop is not None:
+            buf[row] = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
+            row += 1
             reason = stop
             break
         plant.set_torques(T1, T2)
+        if k % output_every == 0:
+            # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
+            rec = plant.outputs()
+            buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *(float(diag[n]) for n in diag_names)]
+            row += 1
         if not plant.step(h):
             reason = plant.end_reason or "terminated"
             k += 1
