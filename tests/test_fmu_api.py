@@ -182,12 +182,11 @@ def test_end_of_terrain_discards_and_keeps_last_valid_outputs(make_plant):
     assert not p.step(H)
     assert "end of the terrain" in p.log[-1][2]
     o = p.outputs()
+    assert o["end_of_terrain"] == 1.0 and o["flipped"] == 0.0
     assert all(np.isfinite(v) for v in o.values())
     assert o["x"] == pytest.approx(last["x"], abs=0.01)
 
 
-@pytest.mark.xfail(strict=True, reason="the FMU keeps the end_of_terrain output false after the discard "
-                                       "(docs/signals.md: 'a wheel reached the end of the terrain')")
 def test_end_of_terrain_flag_is_raised_after_the_discard(make_plant):
     p = make_plant({"terrain.slope": 0.0, "terrain.x_min": -3.0, "terrain.x_max": 2.0})
     p.set_torques(90.0, 90.0)
