@@ -146,7 +146,9 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
                 const double hiF = dp > 0.0 ? mu * Fs / dp : kInf;
                 const double loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
                 const double Fc = std::clamp(F, loF, hiF);
-                w.slip = Fc != F;
+                // Slipping: the limit takes more than rounding off the command (a command placed exactly on
+                // the bound, as DRTC does, grips).
+                w.slip = std::fabs(Fc - F) > 1e-9 * (1.0 + std::fabs(F));
                 F = Fc;
             }
         }
