@@ -1,4 +1,4 @@
-"""The her-cosim command line: info, demo, and errors as one line on stderr with exit status 2."""
+"""The her-cosim command line: info, drive, and errors as one line on stderr with exit status 2."""
 
 from __future__ import annotations
 
@@ -21,9 +21,9 @@ def test_info_lists_variables_with_units(her_fmu, capsys):
     assert by_name["wheel1.N"][1:4] == ["output", "Real", "N"]
 
 
-def test_demo_prints_a_drive(her_fmu, capsys, monkeypatch):
+def test_drive_prints_a_drive(her_fmu, capsys, monkeypatch):
     monkeypatch.setenv("HER_FMU", str(her_fmu))
-    assert cli.main(["demo", "--t-end", "1.0"]) == 0
+    assert cli.main(["drive", "--t-end", "1.0"]) == 0
     out = capsys.readouterr().out.splitlines()
     rows = [ln.split() for ln in out[2:]]
     assert [float(r[0]) for r in rows] == [0.0, 0.5, 1.0]
