@@ -82,6 +82,14 @@ def model_line(model: RobotModel, vd: float, s: dict[str, float]):
     return et, a_des - a0, lam, fs, dl
 
 
+LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
+def power_scale(lam, box) -> float:
+    """Largest power over D (W), the scale of the reference LP's absolute errors."""
+    return sum(la * max(hi, -lo) for la, (lo, hi) in zip(lam, box))
+
+
 def scaled_lp(et, b, lam, box, max_power=None):
     """LP over Gamma = S cap D in scaled variables (x1+, x1-, x2+, x2-[, u]) in [0, 1].
 
@@ -98,12 +106,17 @@ def scaled_lp(et, b, lam, box, max_power=None):
     bounds = [(0.0, 1.0 if v > 0.0 else 0.0) for v in sides]  # an empty side is fixed at 0
     cost = [la * sc for la, sc in zip((lam[0], lam[0], lam[1], lam[1]), scale)]
     a_eq, b_eq = [[v / norm for v in row]], [b / norm]
-    if max_power is None:
-        res = linprog(cost, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-        return res.status, res.fun
-    a_ub = [cost + [0.0]] + [[float(j == k) for j in range(4)] + [-1.0] for k in range(4)]
-    res = linprog([0, 0, 0, 0, 1], A_ub=a_ub, b_ub=[max_power, 0, 0, 0, 0],
-                  A_eq=[a_eq[0] + [0.0]], b_eq=b_eq, bounds=bounds + [(0, 1)], method="highs")  # fmt: skip
+    if max_power is None:  # costs scaled to O(1) too: HiGHS ignores costs below 1e-9 or so
+        unit = max(cost) or 1.0
+        res = linprog([v / unit for v in cost], A_eq=a_eq, b_eq=b_eq, bounds=bounds,
+                      method="highs", options=LP_OPTIONS)  # fmt: skip
+        return res.status, (res.fun * unit if res.status == 0 else None)
+    unit = max(cost) or 1.0
+    a_ub = [[v / unit for v in cost] + [0.0]]
+    a_ub += [[float(j == k) for j in range(4)] + [-1.0] for k in range(4)]
+    res = linprog([0, 0, 0, 0, 1], A_ub=a_ub, b_ub=[max_power / unit, 0, 0, 0, 0],
+                  A_eq=[a_eq[0] + [0.0]], b_eq=b_eq, bounds=bounds + [(0, 1)], method="highs",
+                  options=LP_OPTIONS)  # fmt: skip
     return res.status, res.fun
 
 
@@ -160,7 +173,7 @@ def test_least_power_on_gamma_matches_linprog(model, vd, s, tie_break):
     power = lam[0] * abs(d["F1"]) + lam[1] * abs(d["F2"])
     assert power == pytest.approx(d["P_pred"], rel=1e-12, abs=1e-12)
     # the least candidate power is the LP optimum; a tie-break may pay at most TIE_RTOL of it
-    assert d["P_min"] == pytest.approx(p_min, rel=1e-9, abs=1e-7)
+    assert d["P_min"] == pytest.approx(p_min, rel=1e-9, abs=1e-9 * power_scale(lam, box_of(d)))
     assert d["P_min"] * (1 - 1e-12) <= power <= d["P_min"] * (1 + TIE_RTOL) + 1e-12
 
 
@@ -194,7 +207,8 @@ def test_degenerate_diamond_takes_least_utilisation(model, vd, s):
     (lo1, hi1), (lo2, hi2) = box_of(d)
     status, p_min = scaled_lp(et, b, lam, box_of(d))
     assert status == 0
-    status, u_min = scaled_lp(et, b, lam, box_of(d), max_power=p_min * (1 + 1e-9) + 1e-12)
+    cap = p_min * (1 + 1e-9) + 1e-9 * power_scale(lam, box_of(d))
+    status, u_min = scaled_lp(et, b, lam, box_of(d), max_power=cap)
     assert status == 0
     u = utilisation(d["F1"], d["F2"], lo1, hi1, lo2, hi2)
     assert u <= u_min + 1e-6
