@@ -4,6 +4,9 @@
 #   cmake -S fmu -B build/cmake -DCMAKE_BUILD_TYPE=Release -DHER_FMU_DIR=$PWD/build/fmu
 #   cmake --build build/cmake -j2
 #   ctest --test-dir build/cmake          # C++ tests under fmu/tests (built on demand)
+#
+# -DHER_SANITIZE=ON builds everything with AddressSanitizer + UndefinedBehaviorSanitizer into its own
+# build folder (`make check-native` uses build/asan); load that HER.so with libasan preloaded.
 cmake_minimum_required(VERSION 3.16)
 project(HER_FMU LANGUAGES CXX)
 
@@ -18,6 +21,15 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 set(HER_FMU_DIR "${CMAKE_BINARY_DIR}/fmu" CACHE PATH "Folder that receives HER.fmu")
 option(HER_BUILD_TESTS "Register the C++ tests under fmu/tests with ctest" ON)
+option(HER_SANITIZE "Build with -fsanitize=address,undefined (gcc/clang; a separate build folder)" OFF)
+if(HER_SANITIZE)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    message(FATAL_ERROR "HER_SANITIZE needs gcc or clang")
+  endif()
+  # Any UB report aborts (no recovery), so a sanitizer finding fails the test that triggered it.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # ---- sources ---------------------------------------------------------------------------------------
 set(HER_SRC_DIR "${CMAKE_CURRENT_SOURCE_DIR}/src")

@@ -7,8 +7,11 @@
 #include <cstdarg>
 #include <cstdio>
 #include <cstring>
+#include <memory>
+#include <mutex>
 #include <new>
 #include <type_traits>
+#include <unordered_map>
 #include <utility>
 
 namespace her::fmi {
@@ -398,7 +401,10 @@ Instance::Instance(const char* name, const fmi2CallbackFunctions& callbacks, boo
     set_defaults();
 }
 
-Instance::~Instance() { tag_ = 0; }
+Instance::~Instance() {
+    free_owned_states();
+    tag_ = 0;
+}
 
 Instance* Instance::from(fmi2Component c) noexcept {
     auto* inst = static_cast<Instance*>(c);
@@ -851,13 +857,72 @@ fmi2Status Instance::get_string_status(fmi2StatusKind kind, fmi2String* value) {
 
 // ---- FMU state ------------------------------------------------------------------------------------
 
+namespace {
+
+/// Every live FMU state of this library with the instance that made it. A handle is looked up here
+/// before it is dereferenced, so a freed, foreign or garbage pointer is refused without being read
+/// (checking a tag inside the pointee read freed memory). States stay usable by every instance of the
+/// library (FMI importers may restore one instance's state in another); fmi2FreeInstance frees those
+/// its instance still owns. The one process-wide table of the FMU; a mutex guards it for instances
+/// used from several threads.
+struct StateRegistry {
+    std::mutex mutex;
+    std::unordered_map<const Snapshot*, const Instance*> owner;
+};
+
+StateRegistry& state_registry() {
+    static StateRegistry r;
+    return r;
+}
+
+bool is_live_state(const Snapshot* s) {
+    StateRegistry& r = state_registry();
+    const std::lock_guard<std::mutex> lock(r.mutex);
+    return r.owner.count(s) != 0;
+}
+
+/// Takes ownership of a new state; registers it or throws std::bad_alloc (then it is deleted).
+Snapshot* register_state(std::unique_ptr<Snapshot> s, const Instance* owner) {
+    StateRegistry& r = state_registry();
+    const std::lock_guard<std::mutex> lock(r.mutex);
+    r.owner.emplace(s.get(), owner);
+    return s.release();
+}
+
+void release_state(Snapshot* s) {
+    {
+        StateRegistry& r = state_registry();
+        const std::lock_guard<std::mutex> lock(r.mutex);
+        r.owner.erase(s);
+    }
+    s->tag = 0;
+    delete s;
+}
+
+}  // namespace
+
+void Instance::free_owned_states() noexcept {
+    StateRegistry& r = state_registry();
+    const std::lock_guard<std::mutex> lock(r.mutex);
+    for (auto it = r.owner.begin(); it != r.owner.end();) {
+        if (it->second == this) {
+            Snapshot* s = const_cast<Snapshot*>(it->first);
+            it = r.owner.erase(it);
+            s->tag = 0;
+            delete s;
+        } else {
+            ++it;
+        }
+    }
+}
+
 Snapshot* Instance::snapshot_from(fmi2FMUstate state, const char* fn) const {
     auto* s = static_cast<Snapshot*>(state);
     if (s == nullptr) {
         error(fn, "FMUstate is a null pointer");
         return nullptr;
     }
-    if (s->tag != Snapshot::kTag) {
+    if (!is_live_state(s)) {
         error(fn, "FMUstate was not made by this FMU (or was already freed)");
         return nullptr;
     }
@@ -918,7 +983,7 @@ fmi2Status Instance::get_fmu_state(fmi2FMUstate* state) {
         s = snapshot_from(*state, fn);
         if (s == nullptr) return fmi2Error;
     } else {
-        s = new Snapshot();
+        s = register_state(std::make_unique<Snapshot>(), this);
     }
     take(*s);
     *state = s;
@@ -935,8 +1000,7 @@ fmi2Status Instance::free_fmu_state(fmi2FMUstate* state) {
     if (state == nullptr || *state == nullptr) return fmi2OK;
     Snapshot* s = snapshot_from(*state, "fmi2FreeFMUstate");
     if (s == nullptr) return fmi2Error;
-    s->tag = 0;
-    delete s;
+    release_state(s);
     *state = nullptr;
     return fmi2OK;
 }
@@ -976,7 +1040,7 @@ fmi2Status Instance::deserialize_fmu_state(const fmi2Byte in[], std::size_t size
     Snapshot parsed;
     const std::string bad = deserialize(reinterpret_cast<const unsigned char*>(in), size, parsed);
     if (!bad.empty()) return error(fn, bad.c_str());
-    if (target == nullptr) target = new Snapshot();
+    if (target == nullptr) target = register_state(std::make_unique<Snapshot>(), this);
     *target = std::move(parsed);
     *state = target;
     return fmi2OK;

@@ -164,7 +164,11 @@ private:
     /// Checks that variable vr may be set now; returns its row or nullptr after logging why not.
     const VarInfo* settable(fmi2ValueReference vr, VarType type, const char* fn);
     const VarInfo* readable(fmi2ValueReference vr, VarType type, const char* fn) const;
+    /// The live state behind a handle (looked up in the library's state table, never dereferenced
+    /// first); nullptr after logging why when it is null, foreign or freed.
     Snapshot* snapshot_from(fmi2FMUstate state, const char* fn) const;
+    /// Frees the FMU states this instance made that the importer did not free (fmi2FreeInstance).
+    void free_owned_states() noexcept;
     void take(Snapshot& s) const;
     fmi2Status restore(const Snapshot& s);
     void set_defaults();

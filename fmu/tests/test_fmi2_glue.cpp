@@ -275,6 +275,47 @@ void test_fmu_state() {
     fmi2FreeInstance(d);
 }
 
+// Regression (freed FMU state handle read after free): snapshot_from read the tag inside the pointee to
+// recognise a handle, so a freed handle was read after `delete` (heap-use-after-free under ASan) and a
+// small foreign buffer was read past its end. Handles are now looked up in the library's state table.
+void test_freed_fmu_state_handle_is_refused() {
+    Log log;
+    fmi2Component c = make(log);
+    start(c);
+    fmi2FMUstate state = nullptr, alias = nullptr;
+    expect(fmi2GetFMUstate(c, &state) == fmi2OK && state, "get state");
+    alias = state;
+    expect(fmi2FreeFMUstate(c, &state) == fmi2OK && state == nullptr, "free state");
+    expect(fmi2SetFMUstate(c, alias) == fmi2Error && log.has("already freed"), "a freed handle is refused");
+    fmi2Reset(c);
+    expect(fmi2FreeFMUstate(c, &alias) == fmi2Error, "a double free is refused");
+    fmi2Reset(c);
+    size_t size = 0;
+    expect(fmi2SerializedFMUstateSize(c, alias, &size) == fmi2Error, "size of a freed handle is refused");
+    fmi2Reset(c);
+    unsigned char tiny = 0;
+    expect(fmi2SetFMUstate(c, &tiny) == fmi2Error, "a 1-byte foreign buffer is refused without reading past it");
+    fmi2Reset(c);
+    fmi2FMUstate reuse = alias;
+    expect(fmi2GetFMUstate(c, &reuse) == fmi2Error, "get into a freed handle is refused");
+    fmi2FreeInstance(c);
+}
+
+// States the importer did not free are freed with their instance (no leak under ASan/valgrind); a state
+// of a freed instance is refused by another instance.
+void test_free_instance_frees_its_states() {
+    Log la, lb;
+    fmi2Component a = make(la), b = make(lb);
+    start(a);
+    start(b);
+    fmi2FMUstate kept = nullptr;
+    expect(fmi2GetFMUstate(a, &kept) == fmi2OK, "get state");
+    expect(fmi2SetFMUstate(b, kept) == fmi2OK, "a live state of another instance is accepted");
+    fmi2FreeInstance(a);
+    expect(fmi2SetFMUstate(b, kept) == fmi2Error && lb.has("already freed"), "a state of a freed instance is refused");
+    fmi2FreeInstance(b);
+}
+
 void test_step_does_not_allocate() {
     Log log;
     fmi2Component c = make(log);
@@ -326,6 +367,8 @@ int main() {
     test_end_of_terrain_discards();
     test_fmu_state();
     test_independent_instances();
+    test_freed_fmu_state_handle_is_refused();
+    test_free_instance_frees_its_states();
     test_step_does_not_allocate();
     if (failures == 0) std::printf("all FMI glue checks passed\n");
     return failures == 0 ? 0 : 1;
