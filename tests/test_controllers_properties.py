@@ -34,6 +34,11 @@ def real(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
+def signed(lo: float, hi: float) -> st.SearchStrategy[float]:
+    """0, or a value with lo <= |value| <= hi (no denormal speeds: powers would lose precision)."""
+    return st.just(0.0) | real(-hi, -lo) | real(lo, hi)
+
+
 @st.composite
 def models(draw) -> RobotModel:
     return RobotModel(
@@ -52,20 +57,20 @@ def states(draw, contact=st.just(True), delta=real(-1.3, 1.3)) -> dict[str, floa
     out = {
         "V_L": draw(real(-3.0, 5.0)),
         "alpha": alpha,
-        "omega": draw(st.just(0.0) | real(-3.0, 3.0)),
+        "omega": draw(signed(1e-6, 3.0)),
         "y": 7.0,
     }
     for i in (1, 2):
         # physical magnitudes only: the reference LPs (HiGHS, absolute tolerances ~1e-7), not
         # DRTC, lose accuracy on micro-newton rectangles
         out[f"wheel{i}.xi"] = draw(st.just(0.0) | real(-0.04, -1e-5))
-        out[f"wheel{i}.xi_dot"] = draw(st.just(0.0) | real(-0.5, -1e-4) | real(1e-4, 0.5))
+        out[f"wheel{i}.xi_dot"] = draw(signed(1e-4, 0.5))
         out[f"wheel{i}.gamma"] = alpha + draw(st.just(0.0) | delta)
         out[f"wheel{i}.contact"] = draw(contact)
     return out
 
 
-speeds = st.sampled_from([0.0, 1.0]) | real(-2.0, 5.0)
+speeds = st.just(1.0) | signed(1e-6, 5.0)
 
 
 def model_line(model: RobotModel, vd: float, s: dict[str, float]):
@@ -193,7 +198,7 @@ def test_vertex_fallback_is_the_closest_vertex(model, vd, s):
 
 
 @SETTINGS
-@given(model=models(), vd=real(-2.0, 5.0).filter(lambda v: abs(v) > 1e-3), s=states())
+@given(model=models(), vd=real(-2.0, -1e-3) | real(1e-3, 5.0), s=states())
 def test_degenerate_diamond_takes_least_utilisation(model, vd, s):
     """omega = 0: lambda_i = m |Vd| eta_i, every same-sign point of Gamma has the least power.
 
