@@ -14,13 +14,13 @@ import math
 import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, Union, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from controllers.params import RobotModel
 
 __all__ = ["Command", "Controller", "ControllerBase", "DesiredSpeed"]
 
-DesiredSpeed = Union[float, Callable[[float], float]]
+DesiredSpeed = float | Callable[[float], float]
 """Desired longitudinal speed Vd (m/s): a constant or a function of time t (s)."""
 
 

@@ -65,7 +65,7 @@ TIE_RTOL = 1e-6
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else (hi if x > hi else x)
+    return min(max(x, lo), hi)
 
 
 class DRTC(ControllerBase):
@@ -197,7 +197,7 @@ class DRTC(ControllerBase):
         p1 = (min(x, hi1), hi2) if x > lo1 else (lo1, _clamp((b - eta1 * lo1) / eta2, lo2, hi2))
         x = (b - eta2 * lo2) / eta1
         p2 = (max(x, lo1), lo2) if x < hi1 else (hi1, _clamp((b - eta1 * hi1) / eta2, lo2, hi2))
-        candidates = (p1, p2)
+        candidates: tuple[tuple[float, float], ...] = (p1, p2)
         if p1[0] <= 0.0 <= p2[0]:
             candidates += ((0.0, _clamp(b / eta2, lo2, hi2)),)
         if p2[1] <= 0.0 <= p1[1]:

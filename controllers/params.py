@@ -67,12 +67,14 @@ class RobotModel:
 
     Raises
     ------
+    TypeError
+        If a value is not a real number.
     ValueError
-        If a value is not a finite real number or is outside its range.
+        If a value is not finite or is outside its range.
     """
 
     m: float = 120.0
-    I: float = 15.22  # noqa: E741 - the paper's symbol
+    I: float = 15.22
     r: float = 0.3
     L1: float = 0.7
     L2: float = 0.7
@@ -91,7 +93,7 @@ class RobotModel:
         for name, (low, inclusive) in _LOWER_BOUNDS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"RobotModel.{name} must be a real number, got {value!r}")
+                raise TypeError(f"RobotModel.{name} must be a real number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"RobotModel.{name} must be finite, got {value!r}")
             if value < low or (value == low and not inclusive):
@@ -130,7 +132,9 @@ class RobotModel:
         Raises
         ------
         ValueError
-            If a name is not a RobotModel parameter, or a value is invalid.
+            If a name is not a RobotModel parameter, or a value is out of range.
+        TypeError
+            If a value is not a real number.
         """
         unknown = sorted(set(overrides) - set(_LOWER_BOUNDS))
         if unknown:

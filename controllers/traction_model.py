@@ -196,4 +196,4 @@ def utilisation(F1: float, F2: float, lo1: float, hi1: float, lo2: float, hi2: f
     """
     u1 = F1 / hi1 if F1 > 0.0 else (F1 / lo1 if F1 < 0.0 else 0.0)
     u2 = F2 / hi2 if F2 > 0.0 else (F2 / lo2 if F2 < 0.0 else 0.0)
-    return u1 if u1 > u2 else u2
+    return max(u1, u2)

@@ -51,8 +51,12 @@ def models(draw) -> RobotModel:
     )  # fmt: skip
 
 
+ALWAYS = st.just(True)
+MODERATE_DELTA = real(-1.3, 1.3)
+
+
 @st.composite
-def states(draw, contact=st.just(True), delta=real(-1.3, 1.3)) -> dict[str, float]:
+def states(draw, contact=ALWAYS, delta=MODERATE_DELTA) -> dict[str, float]:
     alpha = draw(real(-0.8, 0.8))
     out = {
         "V_L": draw(real(-3.0, 5.0)),
@@ -293,12 +297,18 @@ def test_robot_model_defaults_match_model_md():
     ("overrides", "message"),
     [({"m": 0.0}, r"RobotModel\.m must be > 0"), ({"mu": -0.1}, r"RobotModel\.mu must be > 0"),
      ({"c": -1.0}, r"RobotModel\.c must be >= 0"), ({"sf": math.nan}, "must be finite"),
-     ({"K": "1e5"}, "must be a real number"), ({"Fsat2": math.inf}, "must be finite"),
+     ({"Fsat2": math.inf}, "must be finite"),
      ({"mass": 100.0}, r"unknown RobotModel parameter\(s\) 'mass'")],
 )  # fmt: skip
 def test_robot_model_validation(overrides, message):
     with pytest.raises(ValueError, match=message):
         RobotModel().replace(**overrides)
+
+
+@pytest.mark.parametrize("value", ["1e5", True, None])
+def test_robot_model_rejects_non_numbers(value):
+    with pytest.raises(TypeError, match=r"RobotModel\.K must be a real number"):
+        RobotModel(K=value)
 
 
 def test_robot_model_replace_perturbs_a_copy():
