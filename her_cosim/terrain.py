@@ -1,4 +1,4 @@
-"""The paper's rough terrain and terrain tables (CSV ``x,y`` at constant spacing).
+"""The paper's rough terrain and terrain tables (CSV ``x,y`` or ``x,y,mu`` at constant spacing).
 
 The rough terrain (MODEL.md, "The paper's scenarios") is
 
@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["rough_coefficients", "rough_profile", "write_table", "read_table", "ROUGH_TABLE", "main"]
+__all__ = ["rough_coefficients", "rough_profile", "friction_patches", "write_table", "read_table", "read_friction",
+           "ROUGH_TABLE", "main"]
 
 #: Where the rough terrain table ships (inside the FMU's resources folder).
 ROUGH_TABLE = Path(__file__).resolve().parent.parent / "fmu" / "resources" / "rough_seed6.csv"
@@ -85,15 +87,44 @@ def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_
     return x, y
 
 
-def write_table(path: str | Path, x: np.ndarray, y: np.ndarray) -> Path:
-    """Write a terrain table: header ``x,y`` then one ``%.17g,%.17g`` row per sample, ``\\n`` line ends.
+def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float, float]] | tuple = ()) -> np.ndarray:
+    """A friction column: ``mu`` everywhere except on patches ``(x_start, x_end, mu_patch)`` (m, m, 1).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Abscissae of the table (m).
+    mu : float
+        Friction coefficient outside the patches (> 0).
+    patches : sequence of (float, float, float)
+        Slippery (or grippy) stretches ``x_start <= x < x_end`` with their coefficient; later ones win.
+
+    Returns
+    -------
+    numpy.ndarray
+        One coefficient per sample.
+    """
+    out = np.full(np.shape(x), float(mu))
+    for x0, x1, m in patches:
+        out[(x >= x0) & (x < x1)] = float(m)
+    if not np.all(np.isfinite(out) & (out > 0)):
+        raise ValueError("friction_patches: every friction coefficient must be finite and > 0")
+    return out
+
+
+def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray | None = None) -> Path:
+    """Write a terrain table: header ``x,y`` (``x,y,mu`` with friction) then one ``%.17g`` row per sample.
 
     Parameters
     ----------
     path : str | Path
-        Output file (parent folders are created).
+        Output file (parent folders are created). Written to a temporary file and renamed, so that
+        concurrent writers of the same table never leave a partial file.
     x, y : numpy.ndarray
         Abscissae (m, constant spacing) and heights (m), same length.
+    mu : numpy.ndarray, optional
+        True friction coefficient per sample (finite, > 0); the FMU interpolates it at the contact point
+        and uses it instead of its scalar ``mu`` parameter.
 
     Returns
     -------
@@ -106,15 +137,31 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray) -> Path:
         raise ValueError(f"write_table: x and y must be 1-D of equal length (got {x.shape} and {y.shape})")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    lines = ["x,y"] + ["%.17g,%.17g" % (xi, yi) for xi, yi in zip(x.tolist(), y.tolist())]
-    path.write_bytes(("\n".join(lines) + "\n").encode("ascii"))
+    if mu is None:
+        lines = ["x,y"] + ["%.17g,%.17g" % (xi, yi) for xi, yi in zip(x.tolist(), y.tolist())]
+    else:
+        mu = np.asarray(mu, dtype=np.float64)
+        if mu.shape != x.shape:
+            raise ValueError(f"write_table: mu must have the shape of x (got {mu.shape} and {x.shape})")
+        if not np.all(np.isfinite(mu) & (mu > 0)):
+            raise ValueError("write_table: every mu must be finite and > 0")
+        lines = ["x,y,mu"] + ["%.17g,%.17g,%.17g" % row for row in zip(x.tolist(), y.tolist(), mu.tolist())]
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(("\n".join(lines) + "\n").encode("ascii"))
+    os.replace(tmp, path)
     return path
 
 
 def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a terrain table written by :func:`write_table` (header ``x,y``)."""
+    """Read a terrain table written by :func:`write_table` (header line, then ``x,y`` or ``x,y,mu``)."""
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 0].copy(), data[:, 1].copy()
+
+
+def read_friction(path: str | Path) -> np.ndarray | None:
+    """The ``mu`` column of a terrain table, or None when it has only ``x,y``."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 2].copy() if data.shape[1] >= 3 else None
 
 
 def main(argv: list[str] | None = None) -> int:

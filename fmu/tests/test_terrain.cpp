@@ -1,4 +1,5 @@
-// Centers-curve checks (MODEL.md "Terrain and centers curve"): level ground, a circular bump, a step.
+// Centers-curve checks (MODEL.md "Terrain and centers curve"): level ground, a circular bump, a step;
+// the optional mu column of a terrain table (interpolation, fallback, validation).
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -124,6 +125,53 @@ void bad_tables() {
     expect(!t.build(spec, kR, "").empty(), "table without a file is refused");
 }
 
+void friction_column() {
+    const std::string path = std::string(TEST_TMP_DIR) + "/mu.csv";
+    {
+        std::ofstream out(path);
+        out << "x,y,mu\n";
+        out.precision(17);
+        for (long k = 0; k <= 400; ++k) {
+            const double x = -1.0 + 0.005 * static_cast<double>(k);
+            out << x << ',' << 0.0 << ',' << (x < 0.0 ? 0.5 : 0.5 + 0.25 * x) << '\n';  // ramp from x = 0
+        }
+    }
+    her::TerrainSpec spec;
+    spec.kind = her::TerrainKind::Table;
+    spec.file = path;
+    her::Terrain t;
+    const std::string err = t.build(spec, kR, "");
+    expect(err.empty(), "x,y,mu table builds: " + err);
+    expect(t.has_friction(), "mu column is detected");
+    expect(std::fabs(t.friction(-0.5, 9.0) - 0.5) < 1e-15, "mu on the constant part");
+    expect(std::fabs(t.friction(0.5012, 9.0) - (0.5 + 0.25 * 0.5012)) < 1e-12, "mu interpolates linearly between samples");
+    expect(std::fabs(t.friction(-7.0, 9.0) - 0.5) < 1e-15 && std::fabs(t.friction(7.0, 9.0) - 0.75) < 1e-12,
+           "mu is clamped to the end samples outside the table");
+    double g = 0, dg = 0;
+    t.centers(0.0, g, dg);
+    expect(std::fabs(g - kR) < 1e-12, "mu column does not change the centers curve");
+
+    her::TerrainSpec plain;  // analytic terrain: the plant's scalar mu applies
+    her::Terrain t2;
+    expect(t2.build(plain, kR, "").empty() && !t2.has_friction() && t2.friction(1.0, 0.37) == 0.37,
+           "without a mu column friction() returns the fallback");
+
+    const std::string bad = std::string(TEST_TMP_DIR) + "/mu_bad.csv";
+    auto refused = [&](const std::string& body, const std::string& needle, const std::string& what) {
+        std::ofstream(bad) << body;
+        spec.file = bad;
+        her::Terrain tb;
+        const std::string e = tb.build(spec, kR, "");
+        expect(e.find(needle) != std::string::npos, what + " (got '" + e + "')");
+    };
+    refused("x,y,mu\n0,0,0.5\n0.01,0,0\n", "line 3: mu must be finite and > 0", "mu = 0 is refused with its line");
+    refused("x,y,mu\n0,0,0.5\n0.01,0,-0.2\n", "mu must be finite and > 0", "negative mu is refused");
+    refused("x,y,mu\n0,0,0.5\n0.01,0,inf\n", "mu must be finite and > 0", "infinite mu is refused");
+    refused("x,y,mu\n0,0,0.5\n0.01,0,nan\n", "mu must be finite and > 0", "NaN mu is refused");
+    refused("x,y,mu\n0,0,0.5\n0.01,0\n", "line 3: has 2 columns but line 2 has 3", "a missing mu is refused");
+    refused("x,y\n0,0\n0.01,0,0.5\n", "line 3: has 3 columns but line 2 has 2", "a mu on some rows only is refused");
+}
+
 }  // namespace
 
 int main() {
@@ -132,6 +180,7 @@ int main() {
     circular_bump();
     step_terrain();
     bad_tables();
+    friction_column();
     if (failures) std::printf("%d failure(s)\n", failures);
     else std::printf("terrain: all checks passed\n");
     return failures ? 1 : 0;

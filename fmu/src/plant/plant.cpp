@@ -72,7 +72,7 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
     const double sarr[2] = {-p_.L1_m, p_.L2_m};
     const double harr[2] = {p_.h1_m, p_.h2_m};
     const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N};
-    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu = p_.mu;
+    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu_param = p_.mu;
     double Fx = 0.0, Fy = 0.0, M = 0.0;
     e.valid = true;
     e.power_W = e.power_cmd_W = e.damper_W = 0.0;
@@ -141,7 +141,9 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
         if (Fs > 0.0) {
             F = w.F_cmd_N;
             if (!p_.ideal_grip && !F_hold) {
-                // Conditions e, f with the true mu: |F| <= mu N, N from (7).
+                // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
+                // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
+                const double mu = terrain_.friction(xw + r * sg, mu_param);
                 const double dp = cd + mu * sd, dm = cd - mu * sd;
                 const double hiF = dp > 0.0 ? mu * Fs / dp : kInf;
                 const double loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
@@ -249,10 +251,28 @@ std::string Plant::solve_equilibrium() {
     if (!terrain_.centers(x0 - p_.L1_m, g1, dg) || !terrain_.centers(x0 + p_.L2_m, g2, dg))
         return "x0 = " + std::to_string(x0) + " m puts a wheel outside the terrain [" + std::to_string(terrain_.x_lo()) +
                ", " + std::to_string(terrain_.x_hi()) + "] m";
-    const double a0 = std::atan2(g2 - g1, p_.L1_m + p_.L2_m);
+    // Geometric start: the legs at their static length h_i - sag put both wheel centres on the centers curve,
+    // at the abscissae where the tilted legs meet it (a fixed point in alpha; on rough ground the legs' tilt
+    // moves the contacts by d sin(alpha), enough to matter where the terrain is steep).
     const double sag = p_.mass_kg * p_.gravity_m_per_s2 / (2.0 * p_.stiffness_N_per_m);
-    Eigen::Vector3d u(0.5 * (g1 + g2) + (0.5 * (p_.h1_m + p_.h2_m) - sag) * std::cos(a0), a0,
-                      0.5 * p_.mass_kg * p_.gravity_m_per_s2 * std::sin(a0));
+    const double d1 = p_.h1_m - sag, d2 = p_.h2_m - sag, base = p_.L1_m + p_.L2_m;
+    double a0 = std::atan2(g2 - g1, base);
+    for (int it = 0; it < 50; ++it) {
+        const double ca = std::cos(a0), sa = std::sin(a0);
+        double q1 = 0.0, q2 = 0.0;
+        if (!terrain_.centers(x0 - p_.L1_m * ca + d1 * sa, q1, dg) || !terrain_.centers(x0 + p_.L2_m * ca + d2 * sa, q2, dg))
+            break;
+        // (L1 + L2) sin(a) + (d1 - d2) cos(a) = q2 - q1
+        const double rho = std::hypot(base, d1 - d2), phi = std::atan2(d1 - d2, base);
+        const double a_new = std::asin(std::clamp((q2 - q1) / rho, -0.99, 0.99)) - phi;
+        g1 = q1;
+        g2 = q2;
+        const bool done = std::fabs(a_new - a0) < 1e-12;
+        a0 = a_new;
+        if (done) break;
+    }
+    const double yc0 = g1 + p_.L1_m * std::sin(a0) + d1 * std::cos(a0);
+    Eigen::Vector3d u(yc0, a0, 0.5 * p_.mass_kg * p_.gravity_m_per_s2 * std::sin(a0));
     auto residual = [&](const Eigen::Vector3d& v, bool& ok) {
         HerState s;
         s.q << x0, v[0], v[1], 0.0, 0.0, 0.0;
@@ -280,8 +300,21 @@ std::string Plant::solve_equilibrium() {
         }
         Eigen::Vector3d du = J.colPivHouseholderQr().solve(-res);
         const double lim = std::max(1.0, du.head<2>().norm() / 0.05);
-        u += du / lim;
-        res = residual(u, ok);
+        du /= lim;
+        // Backtracking: accept the first of du, du/2, ... that lowers the residual (and keeps a valid state),
+        // so that a poor step cannot carry the robot into the air, where the residual is flat (-g).
+        bool improved = false;
+        for (int half = 0; half < 30 && ok; ++half, du *= 0.5) {
+            bool ok_try = true;
+            const Eigen::Vector3d r_try = residual(u + du, ok_try);
+            if (ok_try && r_try.norm() < res.norm()) {
+                u += du;
+                res = r_try;
+                improved = true;
+                break;
+            }
+        }
+        if (!improved) break;
     }
     if (!ok || !(res.norm() < 1e-6))
         return "no static equilibrium found at x0 = " + std::to_string(x0) + " m (residual " +

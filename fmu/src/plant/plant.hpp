@@ -23,7 +23,7 @@ struct HerParams {
     double damping_Ns_per_m = 4.8e3;  ///< suspension damping c
     double Fsat1_N = 320.0;           ///< rear motor saturation as a traction force
     double Fsat2_N = 320.0;           ///< front motor saturation as a traction force
-    double mu = 0.5;                  ///< true wheel-terrain friction coefficient
+    double mu = 0.5;                  ///< true wheel-terrain friction (unless the terrain table has a mu column)
     double gravity_m_per_s2 = 9.8;    ///< gravity g
     double x0_m = 0.0;                ///< initial CM abscissa (start at rest in equilibrium)
     bool motor_reaction_torque = false;  ///< add r*F_i to the chassis pitch moment (lever h + r)

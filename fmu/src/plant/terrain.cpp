@@ -17,39 +17,58 @@ std::string join(const std::string& dir, const std::string& file) {
     return dir.back() == '/' ? dir + file : dir + "/" + file;
 }
 
-/// Parses "x,y" (further columns ignored); false when the line does not start with two numbers.
-bool parse_row(const std::string& line, double& x, double& y) {
+/// Parses "x,y" or "x,y,mu" (separator ',' or ';'); returns the count of numbers read (0 when the line does
+/// not start with two numbers; a third field that is not a number is ignored: count 2).
+int parse_row(const std::string& line, double& x, double& y, double& mu) {
     const char* s = line.c_str();
     char* end = nullptr;
     x = std::strtod(s, &end);
-    if (end == s) return false;
+    if (end == s) return 0;
     while (*end == ' ' || *end == '\t') ++end;
-    if (*end != ',' && *end != ';') return false;
+    if (*end != ',' && *end != ';') return 0;
     const char* s2 = end + 1;
     y = std::strtod(s2, &end);
-    return end != s2;
+    if (end == s2) return 0;
+    while (*end == ' ' || *end == '\t') ++end;
+    if (*end != ',' && *end != ';') return 2;
+    const char* s3 = end + 1;
+    mu = std::strtod(s3, &end);
+    return end == s3 ? 2 : 3;
 }
 
-std::string read_table(const std::string& path, double& x0, double& dx, std::vector<double>& y) {
+std::string read_table(const std::string& path, double& x0, double& dx, std::vector<double>& y,
+                       std::vector<double>& mu) {
     std::ifstream in(path);
     if (!in) return "terrain file '" + path + "' cannot be opened";
     std::string line;
-    std::size_t lineno = 0, rows = 0;
+    std::size_t lineno = 0, rows = 0, first_row_line = 0;
     double x_prev = 0.0, x_first = 0.0;
-    bool header_allowed = true;
+    bool header_allowed = true, with_mu = false;
     while (std::getline(in, line)) {
         ++lineno;
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line.empty() || line[0] == '#') continue;
-        double x = 0.0, v = 0.0;
-        if (!parse_row(line, x, v)) {
+        double x = 0.0, v = 0.0, m = 0.0;
+        const int cols = parse_row(line, x, v, m);
+        if (cols == 0) {
             if (header_allowed) { header_allowed = false; continue; }
-            return "terrain file '" + path + "' line " + std::to_string(lineno) + ": expected 'x,y', got '" +
+            return "terrain file '" + path + "' line " + std::to_string(lineno) + ": expected 'x,y' or 'x,y,mu', got '" +
                    line.substr(0, 60) + "'";
         }
         header_allowed = false;
+        if (rows == 0) {
+            with_mu = cols == 3;
+            first_row_line = lineno;
+        } else if ((cols == 3) != with_mu) {
+            return "terrain file '" + path + "' line " + std::to_string(lineno) + ": has " + std::to_string(cols) +
+                   " columns but line " + std::to_string(first_row_line) + " has " + (with_mu ? "3" : "2") +
+                   " (the mu column must be given on every row or on none)";
+        }
         if (!std::isfinite(x) || !std::isfinite(v))
             return "terrain file '" + path + "' line " + std::to_string(lineno) + ": value is not finite";
+        if (with_mu && !(m > 0.0 && std::isfinite(m)))
+            return "terrain file '" + path + "' line " + std::to_string(lineno) + ": mu must be finite and > 0, got '" +
+                   line.substr(0, 60) + "'";
         if (rows == 0) {
             x_first = x;
         } else if (rows == 1) {
@@ -65,6 +84,7 @@ std::string read_table(const std::string& path, double& x0, double& dx, std::vec
         }
         x_prev = x;
         y.push_back(v);
+        if (with_mu) mu.push_back(m);
         ++rows;
     }
     x0 = x_first;
@@ -77,10 +97,11 @@ std::string Terrain::build(const TerrainSpec& spec, double r, const std::string&
     y_.clear();
     g_.clear();
     dg_.clear();
+    mu_.clear();
     if (!(r > 0.0) || !std::isfinite(r)) return "wheel radius must be positive";
     if (spec.kind == TerrainKind::Table) {
         if (spec.file.empty()) return "terrain.kind is table (3) but terrain.file is empty";
-        const std::string err = read_table(join(resource_dir, spec.file), x0_, dx_, y_);
+        const std::string err = read_table(join(resource_dir, spec.file), x0_, dx_, y_, mu_);
         if (!err.empty()) return err;
     } else if (spec.kind == TerrainKind::Slope || spec.kind == TerrainKind::Sine) {
         if (!std::isfinite(spec.slope)) return "terrain.slope must be finite";
@@ -107,11 +128,14 @@ std::string Terrain::build(const TerrainSpec& spec, double r, const std::string&
     }
     if (dx_ > 0.25 * r) return "terrain spacing " + std::to_string(dx_) + " m is too coarse for wheel radius " +
                                std::to_string(r) + " m (need dx <= r/4)";
-    const auto m = static_cast<std::size_t>(std::ceil(r / dx_));
+    // Window half-width in samples, checked as a double first: a huge r (1e17 m) overflowed the size_t
+    // cast and 2 m + 8, and the envelope loop then ran with wrapped indices (UB, caught by UBSan).
+    const double m_real = std::ceil(r / dx_);
     const std::size_t n = y_.size();
-    if (n < 2 * m + 8)
+    if (!(2.0 * m_real + 8.0 <= static_cast<double>(n)))
         return "terrain has " + std::to_string(n) + " points: too short for a wheel of radius " + std::to_string(r) +
-               " m (need at least " + std::to_string(2 * m + 8) + ")";
+               " m (need at least " + std::to_string(2.0 * m_real + 8.0) + ")";
+    const auto m = static_cast<std::size_t>(m_real);
     // Upper envelope of the radius-r circles around every sample (valid where the full window exists).
     g_.assign(n, 0.0);
     dg_.assign(n, 0.0);
@@ -155,6 +179,16 @@ bool Terrain::height(double x, double& y) const {
     const double t = u - static_cast<double>(k);
     y = (1.0 - t) * y_[k] + t * y_[k + 1];
     return true;
+}
+
+double Terrain::friction(double x, double fallback) const {
+    if (mu_.size() < 2) return fallback;
+    const double u = (x - x0_) / dx_;
+    if (!(u > 0.0)) return mu_.front();  // also NaN
+    if (u >= static_cast<double>(mu_.size() - 1)) return mu_.back();
+    const auto k = static_cast<std::size_t>(u);
+    const double t = u - static_cast<double>(k);
+    return (1.0 - t) * mu_[k] + t * mu_[k + 1];
 }
 
 }  // namespace her

@@ -20,10 +20,11 @@ struct TerrainSpec {
     double x_min_m = -20.0;        ///< sampled range of an analytic terrain
     double x_max_m = 200.0;
     double dx_m = 0.005;           ///< grid spacing of an analytic terrain
-    std::string file;              ///< CSV "x,y" at constant spacing (Table); relative paths: resources folder
+    std::string file;              ///< CSV "x,y" or "x,y,mu" at constant spacing (Table); relative paths: resources folder
 };
 
-/// Sampled terrain and centers curve with O(1) cubic-Hermite lookup of g and g'.
+/// Sampled terrain and centers curve with O(1) cubic-Hermite lookup of g and g'; optionally a friction
+/// coefficient per sample (third table column "mu"), linearly interpolated.
 class Terrain {
 public:
     /// Samples or reads the terrain and builds g for wheel radius r. Returns "" or what is wrong and where.
@@ -33,6 +34,11 @@ public:
     bool centers(double x_m, double& g_m, double& dg) const;
     /// Terrain height f(x) (linear interpolation of the samples); false outside the range.
     bool height(double x_m, double& y_m) const;
+    /// True when the table carried a mu column.
+    bool has_friction() const { return !mu_.empty(); }
+    /// Friction coefficient at x (linear interpolation of the samples, clamped to the end samples);
+    /// `fallback` when the terrain has no mu column.
+    double friction(double x_m, double fallback) const;
 
     /// Range where the centers curve is valid (a wheel radius inside the sampled range).
     double x_lo() const { return x_lo_; }
@@ -42,7 +48,7 @@ public:
 
 private:
     double x0_ = 0.0, dx_ = 0.0, x_lo_ = 0.0, x_hi_ = 0.0;
-    std::vector<double> y_, g_, dg_;
+    std::vector<double> y_, g_, dg_, mu_;
 };
 
 }  // namespace her
