@@ -16,9 +16,13 @@ from controllers.params import RobotModel
 from controllers.traction_model import (
     drift_acceleration,
     eta,
+    friction_ratio,
     lever,
+    normal_force,
     power_weight,
+    predicted_acceleration,
     suspension_force,
+    traction_interval,
     utilisation,
 )
 from controllers.tvc import TVC
@@ -162,6 +166,25 @@ def test_command_lies_in_d_and_respects_physics(model, vd, s):
         else:
             assert d[f"ratio{i}"] == 0.0
     assert all(math.isfinite(v) for k, v in d.items() if not k.startswith("N"))
+
+
+@SETTINGS
+@given(model=models(), vd=speeds, s=states(contact=st.booleans(), delta=real(-4.0, 4.0)))
+def test_diagnostics_are_the_internal_model_exactly(model, vd, s):
+    """DRTC's diagnostics equal the traction_model functions composed by hand, bit for bit."""
+    d = DRTC(vd, model)(0.0, s).diag
+    et, b, lam, fs, dl = model_line(model, vd, s)
+    mu, fsat = model.mu / model.sf, (model.Fsat1 / model.sf, model.Fsat2 / model.sf)
+    a0 = drift_acceleration(fs[0], dl[0], fs[1], dl[1], s["alpha"], model.m, model.g)
+    for i in (1, 2):
+        assert d[f"Fs{i}"] == fs[i - 1]
+        assert (d[f"lo{i}"], d[f"hi{i}"]) == traction_interval(fs[i - 1], dl[i - 1], mu, fsat[i - 1])
+        n = normal_force(d[f"F{i}"], fs[i - 1], dl[i - 1]) if s[f"wheel{i}.contact"] else 0.0
+        assert d[f"N{i}_pred"] == pytest.approx(n, rel=0, abs=0, nan_ok=True)
+        assert d[f"ratio{i}"] == pytest.approx(friction_ratio(d[f"F{i}"], n), rel=0, abs=0, nan_ok=True)
+    assert d["a_pred"] == predicted_acceleration(d["F1"], d["F2"], et[0], et[1], a0)
+    assert d["P_pred"] == lam[0] * abs(d["F1"]) + lam[1] * abs(d["F2"])
+    assert d["a_des"] == model.Kp * (vd - s["V_L"])
 
 
 @SETTINGS
