@@ -33,18 +33,7 @@ from typing import Any, ClassVar, Literal
 
 from controllers.base import Command, ControllerBase, DesiredSpeed
 from controllers.params import RobotModel
-from controllers.traction_model import (
-    drift_acceleration,
-    eta,
-    friction_ratio,
-    lever,
-    normal_force,
-    power_weight,
-    predicted_acceleration,
-    suspension_force,
-    traction_interval,
-    utilisation,
-)
+from controllers.traction_model import COS_MIN, friction_ratio, utilisation
 
 __all__ = ["CASE_BOTH_LOST", "CASE_FRONT_LOST", "CASE_REAR_LOST", "CASE_SEGMENT", "CASE_VERTEX",
            "DRTC", "TIE_RTOL"]
@@ -125,21 +114,55 @@ class DRTC(ControllerBase):
         self._h1, self._h2, self._K, self._c = p.h1, p.h2, p.K, p.c
         self._mu, self._Fsat1, self._Fsat2 = p.mu_eff, p.Fsat1_eff, p.Fsat2_eff
 
+    def _wheel(self, xi: float, xi_dot: float, delta: float, contact: Any, Fsat: float, h: float,
+               vd: float, omega: float) -> tuple[float, float, float, float, float, float, float, float]:
+        """One wheel's terms with one cos/sin of delta: the same operations, in the same order, as
+        ``suspension_force``, ``traction_interval``, ``eta``, ``power_weight`` and the a0 term of
+        ``drift_acceleration`` (``controllers.traction_model``), so the results are bit-identical.
+
+        Returns ``(Fs, lo, hi, eta, lam, a0_term, cos_d, sin_d)``; ``cos_d <= COS_MIN`` marks a singular
+        contact (no a0 term, ``sin_d`` then unused).
+        """
+        Fs = max(0.0, -self._K * xi - self._c * xi_dot) if contact else 0.0
+        cos_d = math.cos(delta)
+        if cos_d <= COS_MIN:
+            return Fs, 0.0, 0.0, 0.0, 0.0, 0.0, cos_d, 0.0
+        sin_d = math.sin(delta)
+        if Fs <= 0.0:
+            lo = hi = 0.0
+        else:
+            mu = self._mu
+            lo = -Fsat  # a
+            hi = Fsat  # b
+            if sin_d > 0.0:  # c: N > 0
+                hi = min(hi, Fs / sin_d)
+            elif sin_d < 0.0:  # d: N > 0
+                lo = max(lo, Fs / sin_d)
+            den = cos_d + mu * sin_d  # e: F <= mu N
+            if den > 0.0:
+                hi = min(hi, mu * Fs / den)
+            den = cos_d - mu * sin_d  # f: -F <= mu N
+            if den > 0.0:
+                lo = max(lo, -mu * Fs / den)
+        return (Fs, lo, hi, 1.0 / (self._m * cos_d), abs(vd + omega * (h + xi)) / cos_d, Fs * sin_d / cos_d,
+                cos_d, sin_d)
+
     def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
+        # Hot path: the traction_model functions fused per wheel (see _wheel); tests check it against them.
         V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
-        m = self._m
-        Fs1 = suspension_force(xi1, xid1, self._K, self._c, c1)
-        Fs2 = suspension_force(xi2, xid2, self._K, self._c, c2)
         delta1 = gam1 - alpha
         delta2 = gam2 - alpha
-        lo1, hi1 = traction_interval(Fs1, delta1, self._mu, self._Fsat1)
-        lo2, hi2 = traction_interval(Fs2, delta2, self._mu, self._Fsat2)
-        eta1 = eta(delta1, m)
-        eta2 = eta(delta2, m)
-        a0 = drift_acceleration(Fs1, delta1, Fs2, delta2, alpha, m, self._g)
+        Fs1, lo1, hi1, eta1, lam1, tan1, cos1, sin1 = self._wheel(xi1, xid1, delta1, c1, self._Fsat1, self._h1,
+                                                                  vd, omega)
+        Fs2, lo2, hi2, eta2, lam2, tan2, cos2, sin2 = self._wheel(xi2, xid2, delta2, c2, self._Fsat2, self._h2,
+                                                                  vd, omega)
+        total = 0.0  # drift_acceleration (30)
+        if cos1 > COS_MIN:
+            total += tan1
+        if cos2 > COS_MIN:
+            total += tan2
+        a0 = -total / self._m - self._g * math.sin(alpha)
         a_des = self._Kp * (vd - V_L)
-        lam1 = power_weight(vd, omega, lever(xi1, self._h1), delta1)
-        lam2 = power_weight(vd, omega, lever(xi2, self._h2), delta2)
 
         if not (c1 and c2):
             if c1:
@@ -161,12 +184,13 @@ class DRTC(ControllerBase):
         power = lam1 * abs(F1) + lam2 * abs(F2)
         if case != CASE_SEGMENT:
             p_min = power
-        N1 = normal_force(F1, Fs1, delta1) if c1 else 0.0
-        N2 = normal_force(F2, Fs2, delta2) if c2 else 0.0
+        # normal_force (7): nan for a singular contact, 0 without contact
+        N1 = ((Fs1 - F1 * sin1) / cos1 if cos1 > COS_MIN else math.nan) if c1 else 0.0
+        N2 = ((Fs2 - F2 * sin2) / cos2 if cos2 > COS_MIN else math.nan) if c2 else 0.0
         r = self._r
         return Command(r * F1, r * F2, {
             "a_des": a_des,
-            "a_pred": predicted_acceleration(F1, F2, eta1, eta2, a0),
+            "a_pred": eta1 * F1 + eta2 * F2 + a0,
             "case": case,
             "F1": F1, "F2": F2,
             "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2,
@@ -203,13 +227,13 @@ class DRTC(ControllerBase):
         if p2[1] <= 0.0 <= p1[1]:
             candidates += ((_clamp(b / eta1, lo1, hi1), 0.0),)
 
-        p_min = min(lam1 * abs(f1) + lam2 * abs(f2) for f1, f2 in candidates)
+        powers = [lam1 * abs(f1) + lam2 * abs(f2) for f1, f2 in candidates]
+        p_min = min(powers)
         best = p1
         best_u = math.inf
         tied_lo = math.inf  # F1 range spanned by the tied candidates
         tied_hi = -math.inf
-        for f1, f2 in candidates:
-            p = lam1 * abs(f1) + lam2 * abs(f2)
+        for (f1, f2), p in zip(candidates, powers):
             if p - p_min > TIE_RTOL * p:
                 continue
             if not self._by_utilisation:

@@ -121,16 +121,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     if args.out is not None:  # fail before the run, not after it
         _check_writable(args.out)
-    res = simulate(scenario, args.controller)
+    pacer = None
+    if args.realtime:
+        from .realtime import Pacer
+
+        pacer = Pacer()
+    res = simulate(scenario, args.controller, pacer=pacer)
     if args.out is not None:
         res.to_csv(args.out)
     m = metrics(res, scenario.Vd)
+    if pacer is not None:
+        m["realtime"] = pacer.report().as_dict()
     if args.json:
         print(json.dumps(m))
     else:
         print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at t = {m['t_end']:.3f} s, "
               f"x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, t95 = {m['t95']}, P_ss = {m['P_ss']}, "
               f"ratio_max = {m['ratio_max']}, N2_min = {m['N2_min']:.1f} N")
+        if pacer is not None:
+            print(pacer.report().summary())
         if args.out is not None:
             print(f"wrote {args.out}")
     return 0
@@ -198,6 +207,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="controller (default: the scenario's, drtc for built-ins)")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the master to the wall clock and report step-start jitter (p50, p99, max), overruns "
+                        "and the achieved real-time factor")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME (controller); repeatable")
     p.set_defaults(func=_cmd_run)

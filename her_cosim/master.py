@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import operator
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,8 +96,19 @@ class RunResult:
         return cls(data=data, end_reason=end_reason, steps=max(len(data) - 1, 0))
 
 
+def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
+    """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for one name)."""
+    if not names:
+        return lambda d: ()
+    if len(names) == 1:
+        name = names[0]
+        return lambda d: (d[name],)
+    return operator.itemgetter(*names)
+
+
 def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, output_every: int = 1,
-        progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None) -> RunResult:
+        progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None,
+        pacer: Any = None) -> RunResult:
     """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
 
     Parameters
@@ -115,6 +127,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         Called with the simulated time every 0.1 s of simulated time.
     meta : dict, optional
         Stored in the result.
+    pacer : her_cosim.realtime.Pacer, optional
+        Paces the loop to the wall clock: ``pacer.start(h)`` before the first step, ``pacer.wait(k)`` at the
+        start of step k (before the outputs are read), ``pacer.stop()`` after the last.
 
     Returns
     -------
@@ -134,14 +149,39 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     n_steps = int(math.floor(t_end / h + 1e-9))
     n_rows = n_steps // output_every + 2
     buf = np.full((n_rows, len(columns)), np.nan)
+    # Hot path (a Plant with outputs_into): the FMU writes the Real outputs of a recorded row straight into
+    # buf and the Boolean ones into flags; time, torques and diagnostics go to tail. Both are copied into
+    # buf's columns at the end. Other plants: every row is built from plant.outputs().
+    fast = callable(getattr(plant, "outputs_into", None))
+    n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
+    flags = np.zeros((n_rows, n_bool), dtype=np.intc)
+    tail = np.full((n_rows, 1 + len(INPUT_COLUMNS) + len(diag_names)), np.nan)
+    real_p, real_stride = buf.ctypes.data + buf.strides[1], buf.strides[0]
+    flag_p, flag_stride = flags.ctypes.data, flags.strides[0]
+    bool_names = out_names[n_real:]
+    get_diag = _getter(diag_names)
     row = 0
     reason = "t_end"
     t0 = plant.time
     every_progress = max(1, int(round(0.1 / h)))
+
+    def put(t: float, meas: dict[str, float], T1: float, T2: float) -> None:
+        """A row from an outputs dictionary, without diagnostics (the final rows)."""
+        values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
+        buf[row] = values
+        tail[row] = [t, T1, T2, *values[len(values) - len(diag_names):]]
+        if n_bool:
+            flags[row] = [1 if meas[n] else 0 for n in bool_names]
+
+    pacer_wait = pacer.wait if pacer is not None else None
     wall0 = time.perf_counter()
+    if pacer is not None:
+        pacer.start(h)
     k = 0
     while True:
         t = t0 + k * h  # communication points from the step count: no drift
+        if pacer_wait is not None:
+            pacer_wait(k)
         meas = plant.outputs()
         T1 = T2 = math.nan
         diag: dict[str, float] = {}
@@ -158,27 +198,35 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
                 if not (math.isfinite(T1) and math.isfinite(T2)):
                     stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
         if stop is not None:
-            buf[row] = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
+            put(t, meas, T1, T2)
             row += 1
             reason = stop
             break
         plant.set_torques(T1, T2)
         if k % output_every == 0:
             # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
-            rec = plant.outputs()
-            buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *(float(diag[n]) for n in diag_names)]
+            if fast:
+                plant.outputs_into(real_p + row * real_stride, flag_p + row * flag_stride)
+                tail[row] = (t, T1, T2, *get_diag(diag))
+            else:
+                rec = plant.outputs()
+                buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *(float(diag[n]) for n in diag_names)]
             row += 1
         if not plant.step(h):
             reason = plant.end_reason or "terminated"
             k += 1
-            meas = plant.outputs()
-            buf[row] = [plant.time, *(float(meas[n]) for n in out_names), math.nan, math.nan,
-                        *(math.nan for _ in diag_names)]
+            put(plant.time, plant.outputs(), math.nan, math.nan)
             row += 1
             break
         k += 1
         if progress is not None and k % every_progress == 0:
             progress(t + h)
     wall = time.perf_counter() - wall0
+    if pacer is not None:
+        pacer.stop()
+    if fast and row:
+        buf[:row, 0] = tail[:row, 0]
+        buf[:row, 1 + n_real:1 + n_real + n_bool] = flags[:row] != 0
+        buf[:row, 1 + n_real + n_bool:] = tail[:row, 1:]
     data = np.rec.fromarrays(buf[:row].T, names=columns) if row else np.zeros(0, dtype=[(c, "f8") for c in columns])
     return RunResult(data=np.asarray(data), end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))

@@ -3,7 +3,9 @@
 The FMU is extracted once per process (cached by path, modification time and size); every
 :class:`Plant` loads its instance from that folder. The hot path (:meth:`Plant.set_torques`,
 :meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions directly with preallocated
-ctypes arrays, bypassing fmpy's convenience wrappers.
+ctypes arrays through prototypes of their own whose pointer arguments are ``c_void_p`` (fmpy's typed
+prototypes check every argument's type on each call, which costs about 1 us per call); masters can
+read the outputs straight into their record buffers with :meth:`Plant.outputs_into`.
 """
 
 from __future__ import annotations
@@ -47,6 +49,15 @@ _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
 END_REASONS = ("flipped", "end_of_terrain", "discard")
 _LOG_KEEP = 50
+
+# Hot-path prototypes: fmi2GetReal / fmi2GetBoolean / fmi2SetReal (component, vr*, n, values*) and fmi2DoStep.
+_RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+_RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+
+
+def _raw(function: Any, prototype: Any) -> Any:
+    """``function`` (a ctypes function of the FMU's library) called through ``prototype``."""
+    return prototype(ctypes.cast(function, ctypes.c_void_p).value)
 
 # --------------------------------------------------------------------------------------------------
 # One extraction per FMU file and process
@@ -231,10 +242,16 @@ class Plant:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unpacked.directory),
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
         f = self.fmu._functions
-        self._fDoStep = f["fmi2DoStep"]
-        self._fSetReal = f["fmi2SetReal"]
-        self._fGetReal = f["fmi2GetReal"]
-        self._fGetBoolean = f["fmi2GetBoolean"]
+        self._fDoStep = _raw(f["fmi2DoStep"], _RAW_DO_STEP)
+        self._fSetReal = _raw(f["fmi2SetReal"], _RAW_ARRAY_CALL)
+        self._fGetReal = _raw(f["fmi2GetReal"], _RAW_ARRAY_CALL)
+        self._fGetBoolean = _raw(f["fmi2GetBoolean"], _RAW_ARRAY_CALL)
+        self._torque_vr_p = ctypes.addressof(self._torque_vr)
+        self._torque_p = ctypes.addressof(self._torque)
+        self._out_real_vr_p = ctypes.addressof(self._out_real_vr)
+        self._out_real_p = ctypes.addressof(self._out_real)
+        self._out_bool_vr_p = ctypes.addressof(self._out_bool_vr)
+        self._out_bool_p = ctypes.addressof(self._out_bool)
         self._f = f
 
         self._callbacks = fmi2CallbackFunctions()
@@ -394,7 +411,7 @@ class Plant:
         t[0] = T1
         t[1] = T2
         n0 = self._nlog
-        status = self._fSetReal(self.component, self._torque_vr, 2, t)
+        status = self._fSetReal(self.component, self._torque_vr_p, 2, self._torque_p)
         if status >= fmi2Error:
             self._check("fmi2SetReal(T1, T2)", status, n0)
 
@@ -436,7 +453,7 @@ class Plant:
             if math.isfinite(last.value) and last.value >= self.time:
                 self.time = last.value  # the last valid sub-step inside the discarded step
         self.terminated = True  # a discarded step is not retried: the run is over
-        self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         reason = "discard"
         for name in ("flipped", "end_of_terrain"):
             i = self._flag_index.get(name)
@@ -465,10 +482,10 @@ class Plant:
     def outputs(self) -> dict[str, float]:
         """All outputs by name: Real outputs, then Boolean ones as 0.0/1.0 (see :attr:`output_names`)."""
         n0 = self._nlog
-        s = self._fGetReal(self.component, self._out_real_vr, self._nr, self._out_real)
+        s = self._fGetReal(self.component, self._out_real_vr_p, self._nr, self._out_real_p)
         if s >= fmi2Error:
             self._check("fmi2GetReal(outputs)", s, n0)
-        s = self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        s = self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         if s >= fmi2Error:
             self._check("fmi2GetBoolean(outputs)", s, n0)
         values = self._out_real[:]
@@ -477,11 +494,40 @@ class Plant:
 
     def output_values(self) -> list[float]:
         """The outputs as a list in :attr:`output_names` order (cheaper than :meth:`outputs`)."""
-        self._fGetReal(self.component, self._out_real_vr, self._nr, self._out_real)
-        self._fGetBoolean(self.component, self._out_bool_vr, self._nb, self._out_bool)
+        self._fGetReal(self.component, self._out_real_vr_p, self._nr, self._out_real_p)
+        self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         values = self._out_real[:]
         values.extend([1.0 if b else 0.0 for b in self._out_bool])
         return values
+
+    @property
+    def output_counts(self) -> tuple[int, int]:
+        """``(n_real, n_bool)``: :attr:`output_names` holds the Real outputs first, then the Boolean ones."""
+        return self._nr, self._nb
+
+    def outputs_into(self, real_address: int, bool_address: int) -> None:
+        """Low-level read for masters: no Python objects are made.
+
+        Parameters
+        ----------
+        real_address : int
+            Address of ``n_real`` contiguous C doubles (:attr:`output_counts`) that receive the Real
+            outputs in :attr:`output_names` order, e.g. ``array.ctypes.data`` of a float64 numpy row.
+        bool_address : int
+            Address of ``n_bool`` contiguous C ints (fmi2Boolean) that receive the Boolean outputs.
+
+        Raises
+        ------
+        FMUError
+            The FMU returned fmi2Error or worse.
+        """
+        n0 = self._nlog
+        s = self._fGetReal(self.component, self._out_real_vr_p, self._nr, real_address)
+        if s >= fmi2Error:
+            self._check("fmi2GetReal(outputs)", s, n0)
+        s = self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, bool_address)
+        if s >= fmi2Error:
+            self._check("fmi2GetBoolean(outputs)", s, n0)
 
     def get(self, name: str) -> float | int | bool | str:
         """Current value of any variable by name (parameter, calculated parameter, input or output)."""

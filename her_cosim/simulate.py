@@ -50,14 +50,18 @@ def make_controller(name: str, Vd: float | Callable[[float], float], overrides: 
 
 
 def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1, fmu: Path | None = None,
-             progress: Callable[[float], None] | None = None) -> RunResult:
-    """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result."""
+             progress: Callable[[float], None] | None = None, pacer: Any = None) -> RunResult:
+    """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result.
+
+    ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run to the wall clock (``her-cosim run --realtime``).
+    """
     name = controller or scenario.controller
     ctrl = make_controller(name, scenario.Vd, scenario.control)
     meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
             "t_end": scenario.t_end}
     with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
-        return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress, meta=meta)
+        return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress, meta=meta,
+                   pacer=pacer)
 
 
 def parse_set(item: str) -> tuple[str, Any]:

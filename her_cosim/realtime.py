@@ -1,0 +1,158 @@
+"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``): HIL rehearsal on a PC.
+
+Step k is due at wall time ``start + k h``. :meth:`Pacer.wait` sleeps until shortly before that, then spins
+on ``time.perf_counter_ns`` to the due time, and records how late the step actually started (the step-start
+jitter). A step that arrives after its due time is an *overrun*: the previous step's work (read outputs,
+controller, set inputs, doStep) plus its own start delay took longer than h. The schedule is kept after an
+overrun (the next steps start at once until the loop is back on the grid), so the communication points
+stay on ``t_k = k h`` in simulated time and the achieved real-time factor shows what was lost.
+
+This is soft real time on a general-purpose OS: the figures tell how far a PC is from a real-time target,
+not what the target will do (docs/hil.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from array import array
+from dataclasses import asdict, dataclass
+from typing import Any, Callable
+
+__all__ = ["Pacer", "PacingReport"]
+
+
+@dataclass(frozen=True)
+class PacingReport:
+    """What a paced run achieved.
+
+    Attributes
+    ----------
+    steps : int
+        Paced step starts (one per communication point, the final one included).
+    h_s : float
+        Communication step (s).
+    jitter_p50_us, jitter_p99_us, jitter_max_us : float
+        Step-start lateness (actual start - due time), median, 99th percentile and maximum (us).
+    overruns : int
+        Steps that arrived after their due time (the previous step did not fit in h).
+    work_max_us : float
+        Longest time from a step's start to the next wait (the master's per-step work), us.
+    work_p99_us : float
+        Its 99th percentile (us).
+    wall_s : float
+        Wall time from the first due time to the end of the run (s).
+    sim_s : float
+        Simulated time covered (s).
+    real_time_factor : float
+        ``sim_s / wall_s``: 1.0 when the run kept pace.
+    """
+
+    steps: int
+    h_s: float
+    jitter_p50_us: float
+    jitter_p99_us: float
+    jitter_max_us: float
+    overruns: int
+    work_max_us: float
+    work_p99_us: float
+    wall_s: float
+    sim_s: float
+    real_time_factor: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def summary(self) -> str:
+        """One line for the CLI."""
+        return (f"realtime: h = {self.h_s * 1e3:g} ms, {self.steps} steps, step-start jitter p50 "
+                f"{self.jitter_p50_us:.1f} us, p99 {self.jitter_p99_us:.1f} us, max {self.jitter_max_us:.1f} us; "
+                f"overruns {self.overruns}; work per step p99 {self.work_p99_us:.1f} us, max "
+                f"{self.work_max_us:.1f} us; achieved real-time factor {self.real_time_factor:.4f}")
+
+
+def _quantile(sorted_values: list[int], q: float) -> float:
+    if not sorted_values:
+        return math.nan
+    return float(sorted_values[min(len(sorted_values) - 1, int(round(q * (len(sorted_values) - 1))))])
+
+
+class Pacer:
+    """Paces :func:`her_cosim.master.run` to the wall clock (pass it as ``run(..., pacer=Pacer())``).
+
+    Parameters
+    ----------
+    spin_s : float
+        Busy-wait the last ``spin_s`` seconds before each due time instead of sleeping (the OS wakes a
+        sleeping thread up to a few hundred microseconds late). 0 sleeps only.
+    clock : callable
+        Monotonic clock in integer nanoseconds (tests pass a fake one).
+    sleep : callable
+        Sleep for a time in seconds.
+    """
+
+    def __init__(self, spin_s: float = 300e-6, clock: Callable[[], int] = time.perf_counter_ns,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        if not (spin_s >= 0.0 and math.isfinite(spin_s)):
+            raise ValueError(f"spin_s must be >= 0 and finite, not {spin_s!r}")
+        self._spin_ns = int(spin_s * 1e9)
+        self._clock = clock
+        self._sleep = sleep
+        self._h_ns = 0
+        self._h_s = 0.0
+        self._t0 = 0
+        self._last_start = 0
+        self._end = 0
+        self._late = array("q")
+        self._work = array("q")
+        self._overruns = 0
+
+    def start(self, h: float) -> None:
+        """Start the schedule: step 0 is due now."""
+        self._h_s = float(h)
+        self._h_ns = int(round(h * 1e9))
+        self._late = array("q")
+        self._work = array("q")
+        self._overruns = 0
+        self._t0 = self._clock()
+        self._last_start = self._end = 0
+
+    def wait(self, k: int) -> None:
+        """Block until step ``k`` is due, then record its start lateness."""
+        clock = self._clock
+        due = self._t0 + k * self._h_ns
+        now = clock()
+        if k:
+            self._work.append(now - self._last_start)
+        if now > due:
+            self._overruns += 1 if k else 0
+        else:
+            remaining = due - now
+            if remaining > self._spin_ns:
+                self._sleep((remaining - self._spin_ns) * 1e-9)
+            now = clock()
+            while now < due:
+                now = clock()
+        self._late.append(now - due)
+        self._last_start = now
+
+    def stop(self) -> None:
+        """End of the run (the time of the last step's end)."""
+        self._end = self._clock()
+        if len(self._late) > 0:
+            self._work.append(self._end - self._last_start)
+
+    def report(self) -> PacingReport:
+        """Jitter, overruns and the achieved real-time factor of the last paced run."""
+        late = sorted(self._late)
+        work = sorted(self._work)
+        steps = len(late)
+        wall = max(self._end - self._t0, 1) * 1e-9
+        sim = max(steps - 1, 0) * self._h_s
+        return PacingReport(
+            steps=steps, h_s=self._h_s,
+            jitter_p50_us=_quantile(late, 0.5) / 1e3, jitter_p99_us=_quantile(late, 0.99) / 1e3,
+            jitter_max_us=(late[-1] / 1e3 if late else math.nan), overruns=self._overruns,
+            work_max_us=(work[-1] / 1e3 if work else math.nan), work_p99_us=_quantile(work, 0.99) / 1e3,
+            wall_s=wall, sim_s=sim, real_time_factor=sim / wall if steps > 1 else math.nan,
+        )  # fmt: skip
