@@ -24,6 +24,37 @@ void* operator new(std::size_t n) {
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
+// And C allocations (malloc/calloc/realloc) on glibc, except under a sanitizer, which owns malloc.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define HER_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define HER_TEST_ASAN 1
+#endif
+#if defined(__GLIBC__) && !defined(HER_TEST_ASAN)
+#define HER_COUNT_MALLOC 1
+static long g_mallocs = 0;
+extern "C" void* __libc_malloc(std::size_t);
+extern "C" void* __libc_calloc(std::size_t, std::size_t);
+extern "C" void* __libc_realloc(void*, std::size_t);
+extern "C" void* malloc(std::size_t n) noexcept {
+    ++g_mallocs;
+    return __libc_malloc(n);
+}
+extern "C" void* calloc(std::size_t n, std::size_t size) noexcept {
+    ++g_mallocs;
+    return __libc_calloc(n, size);
+}
+extern "C" void* realloc(void* p, std::size_t n) noexcept {
+    ++g_mallocs;
+    return __libc_realloc(p, n);
+}
+#else
+static long g_mallocs = 0;  // not counted
+#endif
+
 namespace {
 
 int failures = 0;
@@ -316,31 +347,61 @@ void test_free_instance_frees_its_states() {
     fmi2FreeInstance(b);
 }
 
+// fmi2SetReal + fmi2DoStep + fmi2GetReal (all Real outputs) allocate nothing, on every terrain kind (slope,
+// sine, table), with changing torques (issue 6: HIL needs a doStep free of heap allocation).
 void test_step_does_not_allocate() {
-    Log log;
-    fmi2Component c = make(log);
-    set(c, "terrain.kind", 0.0);  // (a type error, logged: exercises the error path before the check)
-    fmi2Reset(c);
-    const fmi2ValueReference kind = vr_of("terrain.kind");
-    const fmi2Integer two = 2;
-    fmi2SetInteger(c, &kind, 1, &two);
-    set(c, "terrain.amplitude", 0.05);
-    start(c);
+    const std::string dir = std::string(TEST_TMP_DIR) + "/alloc";
+    std::string cmd = "mkdir -p '" + dir + "'";
+    expect(std::system(cmd.c_str()) == 0, "mkdir");
+    {
+        std::ofstream f(dir + "/bumpy.csv");
+        f << "x,y\n";
+        for (int k = 0; k <= 9000; ++k) {
+            const double x = -5.0 + 0.005 * k;
+            f << x << "," << 0.08 * std::sin(2.1 * x) + 0.03 * std::sin(7.3 * x) << "\n";
+        }
+    }
+    const std::string uri = "file://" + dir + "/";
     std::vector<fmi2ValueReference> outputs;
     for (const auto& v : her::fmi::kVariables)
         if (v.causality == her::fmi::Causality::output && v.type == her::fmi::VarType::Real) outputs.push_back(v.vr);
     std::vector<double> values(outputs.size());
-    const long before = g_allocations;
-    for (int k = 0; k < 1000; ++k) {
-        const double T[2] = {20.0 + 0.01 * k, 20.0};
-        fmi2SetReal(c, kT, 2, T);
-        fmi2DoStep(c, k * 1e-3, 1e-3, fmi2True);
-        fmi2GetReal(c, outputs.data(), outputs.size(), values.data());
+    const fmi2ValueReference kind = vr_of("terrain.kind"), file = vr_of("terrain.file");
+    const char* names[] = {"", "slope", "sine", "table"};
+    for (fmi2Integer k_kind = 1; k_kind <= 3; ++k_kind) {
+        Log log;
+        const long n0 = g_allocations, m0 = g_mallocs;
+        fmi2Component c = make(log, uri.c_str());
+#ifdef HER_COUNT_MALLOC
+        expect(g_mallocs > m0, "the malloc counter sees the instance's allocations");
+#endif
+        expect(g_allocations > n0 || m0 < 0, "the operator new counter sees the instance's allocations");
+        set(c, "terrain.kind", 0.0);  // (a type error, logged: exercises the error path before the check)
+        fmi2Reset(c);
+        fmi2SetInteger(c, &kind, 1, &k_kind);
+        if (k_kind == 1) set(c, "terrain.slope", 0.2);
+        if (k_kind == 2) set(c, "terrain.amplitude", 0.05);
+        if (k_kind == 3) {
+            const fmi2String name = "bumpy.csv";
+            fmi2SetString(c, &file, 1, &name);
+        }
+        expect(start(c) == fmi2OK, std::string("start on ") + names[k_kind]);
+        const long before = g_allocations, before_c = g_mallocs;
+        int ok_steps = 0;
+        for (int k = 0; k < 1000; ++k) {
+            const double T[2] = {20.0 + 0.05 * k, 20.0 + 0.03 * k};
+            fmi2SetReal(c, kT, 2, T);
+            ok_steps += fmi2DoStep(c, k * 1e-3, 1e-3, fmi2True) == fmi2OK;
+            fmi2GetReal(c, outputs.data(), outputs.size(), values.data());
+        }
+        const long allocated = g_allocations - before, c_allocated = g_mallocs - before_c;
+        expect(ok_steps == 1000, std::string("1000 steps on ") + names[k_kind]);
+        expect(allocated == 0, std::string("set inputs / doStep / get outputs do not allocate on ") + names[k_kind] +
+                                   " (" + std::to_string(allocated) + " operator new)");
+        expect(c_allocated == 0, std::string("no malloc/calloc/realloc in the step loop on ") + names[k_kind] + " (" +
+                                     std::to_string(c_allocated) + ")");
+        fmi2FreeInstance(c);
     }
-    const long allocated = g_allocations - before;
-    expect(allocated == 0, "set inputs / doStep / get outputs do not allocate (" +
-                                        std::to_string(allocated) + " allocations)");
-    fmi2FreeInstance(c);
 }
 
 void test_independent_instances() {
