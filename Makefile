@@ -11,10 +11,11 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo test fmu deps venv clean distclean
+.PHONY: help demo report test fmu deps venv clean distclean
 
 help:
-	@echo "make demo      build the FMU and drive on the 0.2 slope with constant torques"
+	@echo "make demo      build the FMU, drive on the 0.2 slope, then write the paper report (make report)"
+	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
@@ -23,6 +24,10 @@ help:
 
 demo: fmu venv
 	$(VENV)/bin/her-cosim demo
+	$(VENV)/bin/her-cosim report
+
+report: fmu venv
+	$(VENV)/bin/her-cosim report
 
 test: fmu venv
 	$(PY) -m pytest -q
