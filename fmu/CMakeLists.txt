@@ -27,7 +27,7 @@ if(HER_SANITIZE)
     message(FATAL_ERROR "HER_SANITIZE needs gcc or clang")
   endif()
   # Any UB report aborts (no recovery), so a sanitizer finding fails the test that triggered it.
-  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_compile_options(-fsanitize=address,undefined -fsanitize=float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -49,6 +49,17 @@ fmi2Status unsupported(fmi2Component c, const char* fn, const char* why) noexcep
     return fmi2Error;
 }
 
+/// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
+/// out-of-range value through the C++ enum type is undefined behaviour (UBSan: "not a valid value for
+/// type 'fmi2StatusKind'"), so enum arguments are copied out as their int bits and only compared as int.
+template <class E>
+int enum_bits(const E& e) noexcept {
+    static_assert(sizeof(E) == sizeof(int), "FMI enums are int-sized");
+    int v = 0;
+    std::memcpy(&v, &e, sizeof v);
+    return v;
+}
+
 constexpr const char* kNoModelExchange =
     "Model Exchange is not implemented by this FMU (Co-Simulation only)";
 
@@ -95,10 +106,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     try {
         if (functions == nullptr) return nullptr;
-        if (fmuType != fmi2CoSimulation) {
+        if (enum_bits(fmuType) != static_cast<int>(fmi2CoSimulation)) {
             log_instantiate(functions, instanceName,
                             "fmi2Instantiate: fmuType %d is not supported, this FMU implements Co-Simulation only",
-                            static_cast<int>(fmuType));
+                            enum_bits(fmuType));
             return nullptr;
         }
         if (fmuGUID == nullptr || std::strcmp(fmuGUID, her::fmi::kGuid) != 0) {
@@ -319,26 +330,26 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
-    return call(c, "fmi2GetStatus", mask::GetStatus, [&](Instance& in) { return in.get_status(s, value); });
+    return call(c, "fmi2GetStatus", mask::GetStatus, [&](Instance& in) { return in.get_status(enum_bits(s), value); });
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
-    return call(c, "fmi2GetRealStatus", mask::GetStatus, [&](Instance& in) { return in.get_real_status(s, value); });
+    return call(c, "fmi2GetRealStatus", mask::GetStatus, [&](Instance& in) { return in.get_real_status(enum_bits(s), value); });
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) {
     return call(c, "fmi2GetIntegerStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_integer_status(s, value); });
+                [&](Instance& in) { return in.get_integer_status(enum_bits(s), value); });
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
     return call(c, "fmi2GetBooleanStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_boolean_status(s, value); });
+                [&](Instance& in) { return in.get_boolean_status(enum_bits(s), value); });
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) {
     return call(c, "fmi2GetStringStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_string_status(s, value); });
+                [&](Instance& in) { return in.get_string_status(enum_bits(s), value); });
 }
 
 }  // extern "C"

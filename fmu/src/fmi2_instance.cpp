@@ -813,45 +813,45 @@ void Instance::latch_stop(StepStatus reason) noexcept {
     stop_reason_ = reason;
 }
 
-fmi2Status Instance::get_status(fmi2StatusKind kind, fmi2Status* value) {
+fmi2Status Instance::get_status(int kind, fmi2Status* value) {
     if (value == nullptr) return error("fmi2GetStatus", "value is a null pointer");
     log(fmi2Discard, "fmi2GetStatus: status kind %d is not available (fmi2DoStep never returns fmi2Pending)",
-        static_cast<int>(kind));
+        kind);
     return fmi2Discard;
 }
 
-fmi2Status Instance::get_real_status(fmi2StatusKind kind, fmi2Real* value) {
+fmi2Status Instance::get_real_status(int kind, fmi2Real* value) {
     if (value == nullptr) return error("fmi2GetRealStatus", "value is a null pointer");
-    if (kind == fmi2LastSuccessfulTime) {
+    if (kind == static_cast<int>(fmi2LastSuccessfulTime)) {
         *value = last_successful_time_;
         return fmi2OK;
     }
     log(fmi2Discard, "fmi2GetRealStatus: status kind %d is not available (only fmi2LastSuccessfulTime)",
-        static_cast<int>(kind));
+        kind);
     return fmi2Discard;
 }
 
-fmi2Status Instance::get_integer_status(fmi2StatusKind kind, fmi2Integer* value) {
+fmi2Status Instance::get_integer_status(int kind, fmi2Integer* value) {
     if (value == nullptr) return error("fmi2GetIntegerStatus", "value is a null pointer");
-    log(fmi2Discard, "fmi2GetIntegerStatus: status kind %d is not available", static_cast<int>(kind));
+    log(fmi2Discard, "fmi2GetIntegerStatus: status kind %d is not available", kind);
     return fmi2Discard;
 }
 
-fmi2Status Instance::get_boolean_status(fmi2StatusKind kind, fmi2Boolean* value) {
+fmi2Status Instance::get_boolean_status(int kind, fmi2Boolean* value) {
     if (value == nullptr) return error("fmi2GetBooleanStatus", "value is a null pointer");
-    if (kind == fmi2Terminated) {
+    if (kind == static_cast<int>(fmi2Terminated)) {
         *value = terminated() ? fmi2True : fmi2False;
         return fmi2OK;
     }
     log(fmi2Discard, "fmi2GetBooleanStatus: status kind %d is not available (only fmi2Terminated)",
-        static_cast<int>(kind));
+        kind);
     return fmi2Discard;
 }
 
-fmi2Status Instance::get_string_status(fmi2StatusKind kind, fmi2String* value) {
+fmi2Status Instance::get_string_status(int kind, fmi2String* value) {
     if (value == nullptr) return error("fmi2GetStringStatus", "value is a null pointer");
     log(fmi2Discard, "fmi2GetStringStatus: status kind %d is not available (fmi2DoStep is synchronous)",
-        static_cast<int>(kind));
+        kind);
     return fmi2Discard;
 }
 

@@ -137,11 +137,12 @@ public:
 
     // --- co-simulation -----------------------------------------------------------------------------
     fmi2Status do_step(double t, double h);
-    fmi2Status get_status(fmi2StatusKind kind, fmi2Status* value);
-    fmi2Status get_real_status(fmi2StatusKind kind, fmi2Real* value);
-    fmi2Status get_integer_status(fmi2StatusKind kind, fmi2Integer* value);
-    fmi2Status get_boolean_status(fmi2StatusKind kind, fmi2Boolean* value);
-    fmi2Status get_string_status(fmi2StatusKind kind, fmi2String* value);
+    // Status kinds arrive as int (see enum_bits in fmi2_functions.cpp): any value is answered.
+    fmi2Status get_status(int kind, fmi2Status* value);
+    fmi2Status get_real_status(int kind, fmi2Real* value);
+    fmi2Status get_integer_status(int kind, fmi2Integer* value);
+    fmi2Status get_boolean_status(int kind, fmi2Boolean* value);
+    fmi2Status get_string_status(int kind, fmi2String* value);
 
     // --- FMU state ---------------------------------------------------------------------------------
     fmi2Status get_fmu_state(fmi2FMUstate* state);
