@@ -11,12 +11,13 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo report test fmu deps venv clean distclean
+.PHONY: help demo bench report test fmu deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, drive on the 0.2 slope, then write the paper report (make report)"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
+	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
@@ -31,6 +32,10 @@ report: fmu venv
 
 test: fmu venv
 	$(PY) -m pytest -q
+
+# Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
+bench: fmu venv
+	$(PY) -m her_cosim.bench --out reports/performance
 
 # System packages, only those missing; apt-get update only when a first install attempt fails.
 deps:

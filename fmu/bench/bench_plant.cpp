@@ -154,7 +154,7 @@ FmiStats bench_fmi(const Api& api, const Kind& k, const std::string& resource_ur
     fmi2Component c = api.instantiate("bench", fmi2CoSimulation, her::fmi::kGuid, resource_uri.c_str(), &cb,
                                       fmi2False, fmi2False);
     if (!c) {
-        err = "fmi2Instantiate failed";
+        err = "fmi2Instantiate failed (an FMU built from other sources than this benchmark? its GUID differs)";
         return {};
     }
     const fmi2ValueReference kind_vr = vr_of("terrain.kind");
