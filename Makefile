@@ -19,6 +19,9 @@ help:
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
+	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
+	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
+	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
@@ -60,6 +63,39 @@ $(STAMP): pyproject.toml | deps
 fmu: deps
 	cmake -S fmu -B build/cmake -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DHER_FMU_DIR=$(CURDIR)/build/fmu
 	cmake --build build/cmake -j$(JOBS)
+
+# ---- robustness: sanitizers, valgrind, fuzzing (issue 7) --------------------------------------------
+.PHONY: check-native asan fuzz robustness-report
+ASAN_DIR      := build/asan
+ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu
+FUZZ_EXAMPLES ?= 3000
+CHECK_FUZZ_EXAMPLES ?= 150
+# libasan must be the first library of the Python process that loads the ASan HER.so.
+ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
+           UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 HER_FMU=$(ASAN_FMU)
+ASAN_TESTS := tests/test_fmu_api.py tests/test_fmu_errors.py tests/test_robustness_fmu.py tests/test_robustness_fuzz.py
+
+asan: deps
+	cmake -S fmu -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHER_SANITIZE=ON -DHER_FMU_DIR=$(ASAN_FMU:/HER.fmu=)
+	cmake --build $(ASAN_DIR) -j$(JOBS)
+
+# ctest under ASan+UBSan (leak checking on), the FMU suites and a bounded fuzz run with the ASan HER.so,
+# then valgrind memcheck on a full scenario run with the Release FMU.
+check-native: asan fmu venv
+	@command -v valgrind >/dev/null 2>&1 || { $(APT) install valgrind || { $(APT) update && $(APT) install valgrind; }; }
+	ctest --test-dir $(ASAN_DIR) --output-on-failure
+	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(CHECK_FUZZ_EXAMPLES) $(PY) -m pytest -q -p no:cacheprovider $(ASAN_TESTS)
+	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
+
+fuzz: asan venv
+	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py
+
+ROBUSTNESS_LOG := $(CURDIR)/build/robustness/log.jsonl
+robustness-report: asan fmu venv
+	rm -f $(ROBUSTNESS_LOG) && mkdir -p $(dir $(ROBUSTNESS_LOG))
+	HER_ROBUSTNESS_LOG=$(ROBUSTNESS_LOG) $(MAKE) check-native CHECK_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES)
+	HER_ROBUSTNESS_LOG=$(ROBUSTNESS_LOG) $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_master.py
+	$(PY) tools/robustness_report.py $(ROBUSTNESS_LOG) reports/robustness/README.md
 
 clean:
 	rm -rf build .pytest_cache .hypothesis .benchmarks

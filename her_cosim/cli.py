@@ -24,6 +24,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from .errors import HerError
 
@@ -189,8 +190,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the CLI's error format: one line on stderr, exit status 2 (argparse printed the
+    usage block first: four lines for an unknown --controller)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} -h')\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="her-cosim", description="HER plant FMU co-simulation toolkit")
+    ap = _Parser(prog="her-cosim", description="HER plant FMU co-simulation toolkit")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("build-fmu", help="(re)build build/fmu/HER.fmu with CMake")
     p.set_defaults(func=_cmd_build)

@@ -191,7 +191,10 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         else:
             try:
                 cmd = controller(t, meas)
-                T1, T2, diag = float(cmd.T1), float(cmd.T2), cmd.diag
+                T1, T2 = float(cmd.T1), float(cmd.T2)
+                # Checked here, not when the row is written: a missing or non-numeric diagnostic ended the
+                # run with a KeyError/TypeError traceback and lost the results.
+                diag = {n: float(cmd.diag[n]) for n in diag_names}
             except Exception as exc:  # a user controller may raise anything: stop and keep the results
                 stop = f"controller_error: {type(exc).__name__}: {exc}"
             else:

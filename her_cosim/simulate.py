@@ -94,7 +94,12 @@ def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
     for item in items:
         name, value = parse_set(item)
         if name in _SCENARIO_FIELDS:
-            changes[name] = float(value) if name != "controller" else value
+            if name == "controller":
+                changes[name] = value
+            elif isinstance(value, (int, float)) and not isinstance(value, bool):
+                changes[name] = float(value)
+            else:  # float("abc") said only "could not convert string to float: 'abc'"
+                raise ScenarioError(f"--set {name}: expected a number, got {value!r}")
         elif name.startswith("plant."):
             plant[name[len("plant."):]] = value
         elif name.startswith("control."):
