@@ -11,12 +11,13 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report test fmu deps venv clean distclean
+.PHONY: help demo bench report stability test fmu deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, drive on the 0.2 slope, then write the paper report (make report)"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
+	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
@@ -32,6 +33,9 @@ demo: fmu venv
 
 report: fmu venv
 	$(VENV)/bin/her-cosim report
+
+stability: fmu venv
+	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
 
 test: fmu venv
 	$(PY) -m pytest -q

@@ -1,4 +1,4 @@
-// The exported FMI 2.0 API of HER.so (common, Co-Simulation, and Model Exchange functions that refuse).
+// The exported FMI 2.0 API of HER.so: common, Co-Simulation and Model Exchange functions.
 // Every function checks the instance handle and its state against the call's mask, runs inside one
 // try/catch (nothing crosses the C boundary), and leaves through one exit that records the worst status.
 #include <cstdarg>
@@ -7,6 +7,7 @@
 #include <exception>
 #include <new>
 #include <string>
+#include <utility>
 
 #include "fmi2/fmi2Functions.h"
 #include "fmi2_instance.hpp"
@@ -60,8 +61,18 @@ int enum_bits(const E& e) noexcept {
     return v;
 }
 
-constexpr const char* kNoModelExchange =
-    "Model Exchange is not implemented by this FMU (Co-Simulation only)";
+/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it with a message that says so.
+template <class Body>
+fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
+    Instance* in = Instance::from(c);
+    if (in == nullptr) return fmi2Error;
+    if (!in->model_exchange()) {
+        in->log(fmi2Error, "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation", fn);
+        in->after_call(fmi2Error);
+        return fmi2Error;
+    }
+    return call(c, fn, legal, std::forward<Body>(body));
+}
 
 /// Logs through the importer's callback before an instance exists.
 void log_instantiate(const fmi2CallbackFunctions* f, fmi2String name, const char* fmt, ...) noexcept
@@ -106,10 +117,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     try {
         if (functions == nullptr) return nullptr;
-        if (enum_bits(fmuType) != static_cast<int>(fmi2CoSimulation)) {
+        const int type = enum_bits(fmuType);
+        if (type != static_cast<int>(fmi2CoSimulation) && type != static_cast<int>(fmi2ModelExchange)) {
             log_instantiate(functions, instanceName,
-                            "fmi2Instantiate: fmuType %d is not supported, this FMU implements Co-Simulation only",
-                            enum_bits(fmuType));
+                            "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)",
+                            type);
             return nullptr;
         }
         if (fmuGUID == nullptr || std::strcmp(fmuGUID, her::fmi::kGuid) != 0) {
@@ -123,7 +135,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             log_instantiate(functions, instanceName, "fmi2Instantiate: %s", bad.c_str());
             return nullptr;
         }
-        return new Instance(instanceName, *functions, loggingOn != fmi2False, std::move(dir));
+        return new Instance(instanceName, *functions, loggingOn != fmi2False, std::move(dir),
+                            type == static_cast<int>(fmi2ModelExchange));
     } catch (const std::bad_alloc&) {
         log_instantiate(functions, instanceName, "fmi2Instantiate: out of memory");
     } catch (...) {
@@ -227,60 +240,62 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    return call(c, "fmi2GetDirectionalDerivative", mask::GetDirectionalDerivative, [](Instance& in) {
-        return in.error("fmi2GetDirectionalDerivative",
-                        "directional derivatives are not provided (providesDirectionalDerivative=false)");
+    return call(c, "fmi2GetDirectionalDerivative", mask::GetDirectionalDerivative, [&](Instance& in) {
+        return in.get_directional_derivative(vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown);
     });
 }
 
-// ---- Model Exchange: not implemented --------------------------------------------------------------
+// ---- Model Exchange -------------------------------------------------------------------------------
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return unsupported(c, "fmi2EnterEventMode", kNoModelExchange); }
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    return me_call(c, "fmi2EnterEventMode", mask::EnterEventMode, [](Instance& in) { return in.enter_event_mode(); });
+}
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* fmi2eventInfo) {
-    (void)fmi2eventInfo;
-    return unsupported(c, "fmi2NewDiscreteStates", kNoModelExchange);
+    return me_call(c, "fmi2NewDiscreteStates", mask::NewDiscreteStates,
+                   [&](Instance& in) { return in.new_discrete_states(fmi2eventInfo); });
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
-    return unsupported(c, "fmi2EnterContinuousTimeMode", kNoModelExchange);
+    return me_call(c, "fmi2EnterContinuousTimeMode", mask::EnterContinuousTimeMode,
+                   [](Instance& in) { return in.enter_continuous_time_mode(); });
 }
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean* enterEventMode, fmi2Boolean* terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
-    return unsupported(c, "fmi2CompletedIntegratorStep", kNoModelExchange);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    return me_call(c, "fmi2CompletedIntegratorStep", mask::CompletedIntegratorStep, [&](Instance& in) {
+        return in.completed_integrator_step(enterEventMode, terminateSimulation);
+    });
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    return unsupported(c, "fmi2SetTime", kNoModelExchange);
+    return me_call(c, "fmi2SetTime", mask::SetTime, [&](Instance& in) { return in.set_time(time); });
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x, (void)nx;
-    return unsupported(c, "fmi2SetContinuousStates", kNoModelExchange);
+    return me_call(c, "fmi2SetContinuousStates", mask::SetContinuousStates,
+                   [&](Instance& in) { return in.set_continuous_states(x, nx); });
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives, (void)nx;
-    return unsupported(c, "fmi2GetDerivatives", kNoModelExchange);
+    return me_call(c, "fmi2GetDerivatives", mask::GetDerivatives,
+                   [&](Instance& in) { return in.get_derivatives(derivatives, nx); });
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators, (void)ni;
-    return unsupported(c, "fmi2GetEventIndicators", kNoModelExchange);
+    return me_call(c, "fmi2GetEventIndicators", mask::GetEventIndicators,
+                   [&](Instance& in) { return in.get_event_indicators(eventIndicators, ni); });
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x, (void)nx;
-    return unsupported(c, "fmi2GetContinuousStates", kNoModelExchange);
+    return me_call(c, "fmi2GetContinuousStates", mask::GetContinuousStates,
+                   [&](Instance& in) { return in.get_continuous_states(x, nx); });
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal, (void)nx;
-    return unsupported(c, "fmi2GetNominalsOfContinuousStates", kNoModelExchange);
+    return me_call(c, "fmi2GetNominalsOfContinuousStates", mask::GetNominalsOfContinuousStates,
+                   [&](Instance& in) { return in.get_nominals_of_continuous_states(x_nominal, nx); });
 }
 
 // ---- Co-Simulation --------------------------------------------------------------------------------

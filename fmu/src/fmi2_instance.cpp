@@ -1,8 +1,10 @@
-// Implementation of one FMI 2.0 Co-Simulation instance (see fmi2_instance.hpp): logging, state machine,
-// table-driven variable access, stepping, FMU state copies and their byte layout.
+// Implementation of one FMI 2.0 instance (see fmi2_instance.hpp): logging, state machine, table-driven
+// variable access, stepping (CS), continuous states and (directional) derivatives (ME), FMU state copies and
+// their byte layout.
 // Nothing here allocates on the success path of do_step; messages are formatted into stack buffers.
 #include "fmi2_instance.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -13,6 +15,7 @@
 #include <type_traits>
 #include <unordered_map>
 #include <utility>
+#include <vector>
 
 namespace her::fmi {
 namespace {
@@ -35,6 +38,7 @@ const char* causality_name(Causality c) {
         case Causality::calculatedParameter: return "calculatedParameter";
         case Causality::input: return "input";
         case Causality::output: return "output";
+        case Causality::local: return "local";
     }
     return "?";
 }
@@ -85,7 +89,8 @@ bool starts_with_nocase(const char* s, const char* prefix) {
 // 16       8    layout hash: FNV-1a of the GUID and every variable's name and type
 // 24       8    total size in bytes, checksum included
 // 32       ..   payload: phase u32, flags 4 x u8 (plant_ready, stop_time_defined, terminated, 0),
-//               (flag 3 is the stop reason: 0 none, else the StepStatus of the discarded step),
+//               (flag 2: 1 for a Model Exchange instance's state; flag 3 is the stop reason: 0 none, else
+//               the StepStatus of the discarded step),
 //               f64 time, start_time, stop_time, last_successful_time, T1, T2,
 //               HerState f64 time_s, q[6], energy_J, energy_cmd_J, damper_J, d_guess_m[2],
 //               every parameter in table order: Real f64, Integer i32, Boolean u8, String u32 length + bytes
@@ -184,7 +189,7 @@ std::size_t write_snapshot(const Snapshot& s, unsigned char* out) {
     const std::size_t total_at = w.size();
     w.put(std::uint64_t{0});  // total size, patched below
     w.put(static_cast<std::uint32_t>(s.phase));
-    const std::uint8_t flags[4] = {s.plant_ready, s.stop_time_defined, 0, s.stop_reason};
+    const std::uint8_t flags[4] = {s.plant_ready, s.stop_time_defined, s.model_exchange, s.stop_reason};
     w.bytes(flags, sizeof flags);
     for (double v : {s.time, s.start_time, s.stop_time, s.last_successful_time, s.torque[0], s.torque[1]}) w.put(v);
     const HerState& st = s.plant_state;
@@ -225,7 +230,7 @@ std::size_t write_snapshot(const Snapshot& s, unsigned char* out) {
 bool known_phase(std::uint32_t p) {
     switch (p) {
         case kInstantiated: case kInitializationMode: case kStepComplete: case kStepFailed:
-        case kStepCanceled: case kTerminated: case kError:
+        case kStepCanceled: case kTerminated: case kError: case kEventMode: case kContinuousTimeMode:
             return true;
         default:
             return false;
@@ -299,11 +304,12 @@ std::string deserialize(const unsigned char* in, std::size_t size, Snapshot& s) 
     std::uint8_t flags[4] = {0, 0, 0, 0};
     bool ok = p.get(phase) && p.get(flags);
     if (!ok || !known_phase(phase)) return "the serialized state is corrupted (bad instance state)";
-    if (flags[0] > 1 || flags[1] > 1 || flags[2] != 0 || flags[3] > static_cast<std::uint8_t>(StepStatus::Diverged))
+    if (flags[0] > 1 || flags[1] > 1 || flags[2] > 1 || flags[3] > static_cast<std::uint8_t>(StepStatus::Diverged))
         return "the serialized state is corrupted (bad flag)";
     out.phase = phase;
     out.plant_ready = flags[0] == 1;
     out.stop_time_defined = flags[1] == 1;
+    out.model_exchange = flags[2] == 1;
     out.stop_reason = flags[3];
     HerState& st = out.plant_state;
     ok = p.real(out.time) && p.real(out.start_time) && p.real(out.stop_time) && p.real(out.last_successful_time) &&
@@ -391,13 +397,15 @@ std::string resource_directory(const char* location, std::string& dir) {
 
 // ---- instance -------------------------------------------------------------------------------------
 
-Instance::Instance(const char* name, const fmi2CallbackFunctions& callbacks, bool logging_on, std::string resource_dir)
+Instance::Instance(const char* name, const fmi2CallbackFunctions& callbacks, bool logging_on, std::string resource_dir,
+                   bool model_exchange)
     : name_(name ? name : "HER"),
       logger_(callbacks.logger),
       env_(callbacks.componentEnvironment),
       logging_on_(logging_on),
       categories_on_(kAllCategories),
-      resource_dir_(std::move(resource_dir)) {
+      resource_dir_(std::move(resource_dir)),
+      model_exchange_(model_exchange) {
     set_defaults();
 }
 
@@ -422,12 +430,20 @@ void Instance::set_defaults() {
     stop_reason_ = StepStatus::Ok;
 }
 
-Bindings Instance::bindings(const double* F_hold) noexcept {
+Bindings Instance::bindings(const double* F_hold, const double* der) noexcept {
     static_assert(std::is_same_v<fmi2ValueReference, unsigned int> && sizeof(unsigned int) == sizeof(std::uint32_t));
     // Outputs are only bound (and lazily recomputed by the plant) when the plant is initialized.
     const HerOutputs* out = !plant_ready_ ? &blank_outputs_ : stop_reason_ != StepStatus::Ok ? &final_outputs_
                                                                                               : &plant_.outputs();
-    return Bindings{&params_, &terrain_, torque_, out, F_hold ? F_hold : &blank_F_hold_};
+    Bindings b{&params_, &terrain_, torque_, out, F_hold ? F_hold : &blank_F_hold_};
+    if (der) b.der = der;
+    return b;
+}
+
+bool Instance::reads_derivatives(const fmi2ValueReference vr[], std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n; ++i)
+        if (derivative_index(vr[i]) >= 0) return true;
+    return false;
 }
 
 // ---- logging --------------------------------------------------------------------------------------
@@ -502,6 +518,8 @@ const char* Instance::phase_name(unsigned phase) noexcept {
         case kTerminated: return "Terminated";
         case kError: return "Error";
         case kFatal: return "Fatal";
+        case kEventMode: return "EventMode";
+        case kContinuousTimeMode: return "ContinuousTimeMode";
         default: return "?";
     }
 }
@@ -564,7 +582,7 @@ fmi2Status Instance::exit_initialization_mode() {
     if (s != fmi2OK) return s;
     time_ = last_successful_time_ = start_time_;
     stop_reason_ = StepStatus::Ok;
-    phase_ = kStepComplete;
+    phase_ = model_exchange_ ? kEventMode : kStepComplete;
     return fmi2OK;
 }
 
@@ -616,6 +634,7 @@ fmi2Status Instance::prepare_read(const fmi2ValueReference vr[], std::size_t n, 
     bool needs_plant = false;
     for (std::size_t i = 0; i < n && !needs_plant; ++i)
         needs_plant = vr[i] < kNumVariables && (kVariables[vr[i]].causality == Causality::output ||
+                                                kVariables[vr[i]].causality == Causality::local ||
                                                 kVariables[vr[i]].causality == Causality::calculatedParameter);
     if (!needs_plant || plant_ready_) return fmi2OK;
     if (phase_ == kInitializationMode) return ensure_plant(fn);
@@ -658,7 +677,9 @@ bool read_binding(std::uint32_t vr, Bindings& b, Out& out) {
         const fmi2Status s = prepare_read(vr, n, fn);                                                         \
         if (s != fmi2OK) return s;                                                                            \
         const double F_hold = plant_ready_ ? plant_.holding_force_N() : 0.0;                                 \
-        Bindings b = bindings(&F_hold);                                                                       \
+        Eigen::Matrix<double, 6, 1> der = Eigen::Matrix<double, 6, 1>::Zero();                               \
+        if (plant_ready_ && reads_derivatives(vr, n)) der = plant_.derivative(plant_.state());               \
+        Bindings b = bindings(&F_hold, der.data());                                                           \
         for (std::size_t i = 0; i < n; ++i) {                                                                 \
             if (readable(vr[i], vtype, fn) == nullptr) return fmi2Error;                                     \
             if (!read_binding<vtype>(vr[i], b, value[i])) return error(fn, "internal error: binding type");  \
@@ -855,6 +876,247 @@ fmi2Status Instance::get_string_status(int kind, fmi2String* value) {
     return fmi2Discard;
 }
 
+// ---- model exchange -------------------------------------------------------------------------------
+
+fmi2Status Instance::need_plant(const char* fn) {
+    if (plant_ready_) return fmi2OK;
+    if (phase_ == kInitializationMode) return ensure_plant(fn);
+    log(fmi2Error, "%s: the plant was never initialized (state %s)", fn, phase_name(phase_));
+    return fmi2Error;
+}
+
+fmi2Status Instance::enter_event_mode() {
+    phase_ = kEventMode;
+    return fmi2OK;
+}
+
+fmi2Status Instance::new_discrete_states(fmi2EventInfo* info) {
+    if (info == nullptr) return error("fmi2NewDiscreteStates", "fmi2eventInfo is a null pointer");
+    // No discrete states, no event indicators, no time events: nothing changes at an event.
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = terminated() ? fmi2True : fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status Instance::enter_continuous_time_mode() {
+    phase_ = kContinuousTimeMode;
+    return fmi2OK;
+}
+
+fmi2Status Instance::completed_integrator_step(fmi2Boolean* enter_event_mode, fmi2Boolean* terminate_simulation) {
+    const char* fn = "fmi2CompletedIntegratorStep";
+    if (enter_event_mode == nullptr || terminate_simulation == nullptr)
+        return error(fn, "enterEventMode or terminateSimulation is a null pointer");
+    *enter_event_mode = fmi2False;
+    *terminate_simulation = fmi2False;
+    if (terminated()) {
+        *terminate_simulation = fmi2True;
+        return fmi2OK;
+    }
+    const HerState& st = plant_.state();
+    if (!st.q.allFinite()) {
+        log(fmi2Discard, "%s: the plant state is not finite at t = %.17g s", fn, time_);
+        *terminate_simulation = fmi2True;
+        return fmi2Discard;
+    }
+    const HerOutputs& o = plant_.outputs();
+    StepStatus reason = StepStatus::Ok;
+    if (o.flipped) reason = StepStatus::Flipped;
+    else if (o.end_of_terrain) reason = StepStatus::EndOfTerrain;
+    if (reason == StepStatus::Ok) return fmi2OK;
+    last_successful_time_ = time_;
+    latch_stop(reason);
+    *terminate_simulation = fmi2True;
+    log(fmi2Warning, "%s: %s at t = %.17g s; terminateSimulation", fn,
+        reason == StepStatus::Flipped ? "the robot flipped over (|alpha| > 90 deg)" : "a wheel reached the end of the terrain",
+        time_);
+    return fmi2OK;
+}
+
+fmi2Status Instance::set_time(double t) {
+    if (!std::isfinite(t)) {
+        log(fmi2Error, "fmi2SetTime: time = %g is not finite", t);
+        return fmi2Error;
+    }
+    time_ = t;
+    if (plant_ready_) {
+        HerState s = plant_.state();
+        s.time_s = t;
+        plant_.set_state(s);
+    }
+    return fmi2OK;
+}
+
+namespace {
+
+fmi2Status check_state_array(const Instance& in, const void* p, std::size_t nx, const char* fn, const char* what) {
+    if (nx != kNumStates) {
+        char text[160];
+        std::snprintf(text, sizeof text, "nx = %zu, this FMU has %zu continuous states", nx, kNumStates);
+        return in.error(fn, text);
+    }
+    if (p == nullptr) return in.error(fn, what);
+    return fmi2OK;
+}
+
+}  // namespace
+
+fmi2Status Instance::set_continuous_states(const fmi2Real x[], std::size_t nx) {
+    const char* fn = "fmi2SetContinuousStates";
+    fmi2Status st = check_state_array(*this, x, nx, fn, "x[] is a null pointer");
+    if (st != fmi2OK) return st;
+    for (std::size_t i = 0; i < nx; ++i) {
+        if (!std::isfinite(x[i])) {
+            log(fmi2Error, "%s: %s = %g is not finite", fn, kVariables[kStateVr[i]].name, x[i]);
+            return fmi2Error;
+        }
+    }
+    HerState s = plant_.state();  // keeps the internal warm start of the wheel-position solve
+    for (std::size_t i = 0; i < nx; ++i) s.q[static_cast<Eigen::Index>(i)] = x[i];
+    plant_.set_state(s);
+    return fmi2OK;
+}
+
+fmi2Status Instance::get_derivatives(fmi2Real dx[], std::size_t nx) {
+    const char* fn = "fmi2GetDerivatives";
+    fmi2Status st = check_state_array(*this, dx, nx, fn, "derivatives[] is a null pointer");
+    if (st != fmi2OK) return st;
+    const Eigen::Matrix<double, 6, 1> d = plant_.derivative(plant_.state());
+    for (std::size_t i = 0; i < nx; ++i) dx[i] = d[static_cast<Eigen::Index>(i)];
+    if (!terminated() && plant_.outputs().end_of_terrain) {
+        log(fmi2Discard, "%s: a wheel is outside the terrain at t = %.17g s", fn, time_);
+        return fmi2Discard;
+    }
+    if (!d.allFinite()) {
+        log(fmi2Discard, "%s: the derivatives are not finite at t = %.17g s", fn, time_);
+        return fmi2Discard;
+    }
+    return fmi2OK;
+}
+
+fmi2Status Instance::get_event_indicators(fmi2Real z[], std::size_t nz) {
+    (void)z;
+    if (nz != 0) {
+        log(fmi2Error, "fmi2GetEventIndicators: ni = %zu, this FMU has no event indicators", nz);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status Instance::get_continuous_states(fmi2Real x[], std::size_t nx) {
+    const char* fn = "fmi2GetContinuousStates";
+    fmi2Status st = check_state_array(*this, x, nx, fn, "x[] is a null pointer");
+    if (st != fmi2OK) return st;
+    st = need_plant(fn);
+    if (st != fmi2OK) return st;
+    for (std::size_t i = 0; i < nx; ++i) x[i] = plant_.state().q[static_cast<Eigen::Index>(i)];
+    return fmi2OK;
+}
+
+fmi2Status Instance::get_nominals_of_continuous_states(fmi2Real x_nominal[], std::size_t nx) {
+    fmi2Status st = check_state_array(*this, x_nominal, nx, "fmi2GetNominalsOfContinuousStates",
+                                      "x_nominal[] is a null pointer");
+    if (st != fmi2OK) return st;
+    for (std::size_t i = 0; i < nx; ++i) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+fmi2Status Instance::get_directional_derivative(const fmi2ValueReference unknown[], std::size_t n_unknown,
+                                                const fmi2ValueReference known[], std::size_t n_known,
+                                                const fmi2Real dv_known[], fmi2Real dv_unknown[]) {
+    const char* fn = "fmi2GetDirectionalDerivative";
+    if (!model_exchange_)
+        return error(fn, "directional derivatives are provided by Model Exchange instances only "
+                         "(CoSimulation providesDirectionalDerivative=false)");
+    if (n_unknown == 0) return fmi2OK;
+    if (unknown == nullptr || dv_unknown == nullptr) return error(fn, "vUnknown_ref[] or dvUnknown[] is a null pointer");
+    if (n_known > 0 && (known == nullptr || dv_known == nullptr))
+        return error(fn, "vKnown_ref[] or dvKnown[] is a null pointer");
+    // Knowns: states (index 0..5 of p) and inputs T1, T2 (index 6, 7).
+    constexpr std::uint32_t kT1 = 27, kT2 = 28;
+    static_assert(kVariables[kT1].causality == Causality::input && kVariables[kT2].causality == Causality::input,
+                  "T1, T2 rows moved: update get_directional_derivative");
+    int where[2 * kNumStates + 2];
+    const std::size_t nk = std::min<std::size_t>(n_known, sizeof where / sizeof where[0]);
+    if (n_known > nk) return error(fn, "too many knowns (a state or input may appear once)");
+    for (std::size_t k = 0; k < n_known; ++k) {
+        const int i = state_index(known[k]);
+        where[k] = i >= 0 ? i : known[k] == kT1 ? 6 : known[k] == kT2 ? 7 : -1;
+        if (where[k] < 0) {
+            log(fmi2Error, "%s: known value reference %u (%s) is neither a continuous state nor an input", fn,
+                known[k], known[k] < kNumVariables ? kVariables[known[k]].name : "unknown");
+            return fmi2Error;
+        }
+        if (!std::isfinite(dv_known[k])) {
+            log(fmi2Error, "%s: dvKnown[%zu] = %g is not finite", fn, k, dv_known[k]);
+            return fmi2Error;
+        }
+    }
+    for (std::size_t u = 0; u < n_unknown; ++u) {
+        const fmi2ValueReference vr = unknown[u];
+        const bool ok = vr < kNumVariables && kVariables[vr].type == VarType::Real &&
+                        (kVariables[vr].causality == Causality::output || derivative_index(vr) >= 0);
+        if (!ok) {
+            log(fmi2Error, "%s: unknown value reference %u (%s) is neither a state derivative nor a Real output", fn,
+                vr, vr < kNumVariables ? kVariables[vr].name : "unknown");
+            return fmi2Error;
+        }
+    }
+    fmi2Status st = need_plant(fn);
+    if (st != fmi2OK) return st;
+
+    const HerState saved = plant_.state();
+    double p0[kNumStates + 2];
+    for (std::size_t i = 0; i < kNumStates; ++i) p0[i] = saved.q[static_cast<Eigen::Index>(i)];
+    p0[6] = torque_[0];
+    p0[7] = torque_[1];
+    std::vector<double> plus(n_unknown), minus(n_unknown);
+    // Evaluates every unknown at the plant state/inputs p (the warm start stays the saved one).
+    auto evaluate = [&](const double* p, std::vector<double>& out) {
+        HerState s = saved;
+        for (std::size_t i = 0; i < kNumStates; ++i) s.q[static_cast<Eigen::Index>(i)] = p[i];
+        plant_.set_state(s);
+        plant_.set_torques(p[6], p[7]);
+        const Eigen::Matrix<double, 6, 1> der = plant_.derivative(plant_.state());
+        const double F_hold = plant_.holding_force_N();
+        Bindings b{&params_, &terrain_, torque_, &plant_.outputs(), &F_hold, der.data()};
+        for (std::size_t u = 0; u < n_unknown; ++u) {
+            visit_variable(unknown[u], b, [&](auto&& x) {
+                if constexpr (std::is_same_v<std::decay_t<decltype(x)>, double>) out[u] = x;
+                return 0;
+            });
+        }
+    };
+    for (std::size_t u = 0; u < n_unknown; ++u) dv_unknown[u] = 0.0;
+    for (std::size_t k = 0; k < n_known; ++k) {
+        if (dv_known[k] == 0.0) continue;
+        const int j = where[k];
+        const double step = 1e-6 * std::fmax(1.0, std::fabs(p0[j]));
+        double p[kNumStates + 2];
+        std::copy(p0, p0 + kNumStates + 2, p);
+        p[j] = p0[j] + step;
+        evaluate(p, plus);
+        p[j] = p0[j] - step;
+        evaluate(p, minus);
+        const double scale = dv_known[k] / ((p0[j] + step) - (p0[j] - step));
+        for (std::size_t u = 0; u < n_unknown; ++u) dv_unknown[u] += scale * (plus[u] - minus[u]);
+    }
+    plant_.set_state(saved);
+    plant_.set_torques(torque_[0], torque_[1]);
+    for (std::size_t u = 0; u < n_unknown; ++u) {
+        if (!std::isfinite(dv_unknown[u])) {
+            log(fmi2Discard, "%s: the derivative of %s is not finite at t = %.17g s", fn, kVariables[unknown[u]].name,
+                time_);
+            return fmi2Discard;
+        }
+    }
+    return fmi2OK;
+}
+
 // ---- FMU state ------------------------------------------------------------------------------------
 
 namespace {
@@ -943,10 +1205,14 @@ void Instance::take(Snapshot& s) const {
     s.last_successful_time = last_successful_time_;
     s.stop_time_defined = stop_time_defined_;
     s.stop_reason = static_cast<std::uint8_t>(stop_reason_);
+    s.model_exchange = model_exchange_;
 }
 
 fmi2Status Instance::restore(const Snapshot& s) {
     const char* fn = "fmi2SetFMUstate";
+    if (s.model_exchange != model_exchange_)
+        return error(fn, s.model_exchange ? "the FMU state was made by a Model Exchange instance, this one is Co-Simulation"
+                                          : "the FMU state was made by a Co-Simulation instance, this one is Model Exchange");
     if (s.plant_ready) {
         if (!plant_ready_ || !same_parameters(params_, terrain_, s.params, s.terrain)) {
             params_ = s.params;

@@ -1,6 +1,7 @@
-// One FMI 2.0 Co-Simulation instance of the HER plant: the state machine (a bitmask of legal states per
-// call, as in the modelica Reference-FMUs), logging through the importer's callback, variable access through
-// the value-reference table (variables.hpp), stepping and FMU states. Knows nothing of wheels.
+// One FMI 2.0 instance of the HER plant, Co-Simulation or Model Exchange: the state machine (a bitmask of
+// legal states per call, as in the modelica Reference-FMUs), logging through the importer's callback, variable
+// access through the value-reference table (variables.hpp), stepping (CS), continuous states, derivatives and
+// directional derivatives (ME), and FMU states. Knows nothing of wheels.
 #pragma once
 
 #include <cstddef>
@@ -20,7 +21,8 @@
 
 namespace her::fmi {
 
-/// The FMI 2.0 Co-Simulation states (FMI 2.0 section 4.2.4), one bit each.
+/// The FMI 2.0 Co-Simulation (section 4.2.4) and Model Exchange (section 3.2.3) states, one bit each.
+/// A CS instance never enters the ME-only states and vice versa, so one mask per call serves both.
 enum Phase : unsigned {
     kInstantiated = 1u << 0,
     kInitializationMode = 1u << 1,
@@ -31,22 +33,26 @@ enum Phase : unsigned {
     kTerminated = 1u << 6,
     kError = 1u << 7,
     kFatal = 1u << 8,
+    kEventMode = 1u << 9,           ///< Model Exchange only
+    kContinuousTimeMode = 1u << 10, ///< Model Exchange only
 };
 
-/// Legal states of every call (FMI 2.0 Co-Simulation state table).
+/// Legal states of every call (FMI 2.0 Co-Simulation and Model Exchange state tables).
 namespace mask {
 inline constexpr unsigned kAny = kInstantiated | kInitializationMode | kStepComplete | kStepInProgress | kStepFailed |
-                                 kStepCanceled | kTerminated | kError;
+                                 kStepCanceled | kTerminated | kError | kEventMode | kContinuousTimeMode;
+inline constexpr unsigned kModelExchangeRunning = kEventMode | kContinuousTimeMode;
 inline constexpr unsigned SetDebugLogging = kAny;
 inline constexpr unsigned FreeInstance = kAny & ~kStepInProgress;
 inline constexpr unsigned SetupExperiment = kInstantiated;
 inline constexpr unsigned EnterInitializationMode = kInstantiated;
 inline constexpr unsigned ExitInitializationMode = kInitializationMode;
-inline constexpr unsigned Terminate = kStepComplete | kStepFailed;
+inline constexpr unsigned Terminate = kStepComplete | kStepFailed | kModelExchangeRunning;
 inline constexpr unsigned Reset = FreeInstance;
-inline constexpr unsigned Get = kInitializationMode | kStepComplete | kStepFailed | kStepCanceled | kTerminated | kError;
-inline constexpr unsigned SetReal = kInstantiated | kInitializationMode | kStepComplete;
-inline constexpr unsigned SetOther = kInstantiated | kInitializationMode | kStepComplete;
+inline constexpr unsigned Get = kInitializationMode | kStepComplete | kStepFailed | kStepCanceled | kTerminated | kError |
+                                kModelExchangeRunning;
+inline constexpr unsigned SetReal = kInstantiated | kInitializationMode | kStepComplete | kModelExchangeRunning;
+inline constexpr unsigned SetOther = kInstantiated | kInitializationMode | kStepComplete | kEventMode;
 inline constexpr unsigned FMUstate = FreeInstance;
 inline constexpr unsigned GetDirectionalDerivative = Get;
 inline constexpr unsigned SetRealInputDerivatives = kInstantiated | kInitializationMode | kStepComplete;
@@ -54,6 +60,17 @@ inline constexpr unsigned GetRealOutputDerivatives = kStepComplete | kStepFailed
 inline constexpr unsigned DoStep = kStepComplete;
 inline constexpr unsigned CancelStep = kStepInProgress;
 inline constexpr unsigned GetStatus = kStepComplete | kStepInProgress | kStepFailed | kTerminated;
+// Model Exchange
+inline constexpr unsigned EnterEventMode = kModelExchangeRunning;
+inline constexpr unsigned NewDiscreteStates = kEventMode;
+inline constexpr unsigned EnterContinuousTimeMode = kEventMode;
+inline constexpr unsigned CompletedIntegratorStep = kContinuousTimeMode;
+inline constexpr unsigned SetTime = kModelExchangeRunning;
+inline constexpr unsigned SetContinuousStates = kModelExchangeRunning;  ///< FMI 2.0.1 also allows Event Mode
+inline constexpr unsigned GetEventIndicators = kInitializationMode | kModelExchangeRunning | kTerminated | kError;
+inline constexpr unsigned GetContinuousStates = GetEventIndicators;
+inline constexpr unsigned GetDerivatives = kModelExchangeRunning | kTerminated | kError;
+inline constexpr unsigned GetNominalsOfContinuousStates = kInstantiated | kModelExchangeRunning | kTerminated | kError;
 }  // namespace mask
 
 /// Log categories of modelDescription.xml, in this order.
@@ -78,6 +95,7 @@ struct Snapshot {
     double time = 0.0, start_time = 0.0, stop_time = 0.0, last_successful_time = 0.0;
     bool stop_time_defined = false;
     std::uint8_t stop_reason = 0;  ///< StepStatus of the step that failed (0: Ok, none)
+    bool model_exchange = false;   ///< made by a Model Exchange instance (restored only into one)
 };
 
 /// Serialized FMU state: header, payload, FNV-1a checksum (see fmi2_instance.cpp).
@@ -94,7 +112,8 @@ class Instance {
 public:
     static constexpr std::uint64_t kTag = 0x48455246'4d553230ull;  // "HERFMU20"
 
-    Instance(const char* name, const fmi2CallbackFunctions& callbacks, bool logging_on, std::string resource_dir);
+    Instance(const char* name, const fmi2CallbackFunctions& callbacks, bool logging_on, std::string resource_dir,
+             bool model_exchange = false);
     ~Instance();
     Instance(const Instance&) = delete;
     Instance& operator=(const Instance&) = delete;
@@ -112,6 +131,8 @@ public:
 
     // --- state machine -----------------------------------------------------------------------------
     unsigned phase() const noexcept { return phase_; }
+    /// Instantiated as fmi2ModelExchange (otherwise fmi2CoSimulation).
+    bool model_exchange() const noexcept { return model_exchange_; }
     /// Checks the current state against `legal`; logs "fn: illegal call in state X" and returns false otherwise.
     bool allowed(unsigned legal, const char* fn) const noexcept;
     /// Records the outcome of a call: fmi2Error moves to the Error state, fmi2Fatal to Fatal.
@@ -144,6 +165,27 @@ public:
     fmi2Status get_boolean_status(int kind, fmi2Boolean* value);
     fmi2Status get_string_status(int kind, fmi2String* value);
 
+    // --- model exchange ----------------------------------------------------------------------------
+    // The continuous states are HerState::q (x, y, alpha, vx, vy, omega). The warm start of the wheel-position
+    // solve is internal: the one of the initialization (or of the last FMU state restored), never changed by
+    // fmi2SetContinuousStates, so derivatives and outputs are a pure function of (states, inputs).
+    fmi2Status enter_event_mode();
+    fmi2Status new_discrete_states(fmi2EventInfo* info);
+    fmi2Status enter_continuous_time_mode();
+    fmi2Status completed_integrator_step(fmi2Boolean* enter_event_mode, fmi2Boolean* terminate_simulation);
+    fmi2Status set_time(double t);
+    fmi2Status set_continuous_states(const fmi2Real x[], std::size_t nx);
+    fmi2Status get_derivatives(fmi2Real dx[], std::size_t nx);
+    fmi2Status get_event_indicators(fmi2Real z[], std::size_t nz);
+    fmi2Status get_continuous_states(fmi2Real x[], std::size_t nx);
+    fmi2Status get_nominals_of_continuous_states(fmi2Real x_nominal[], std::size_t nx);
+    /// Directional derivative of derivatives/Real outputs (unknowns) along states/inputs (knowns), by
+    /// central finite differences of the plant: one pair of model evaluations per known with a non-zero
+    /// seed, step 1e-6 max(1, |value|). Model Exchange instances only.
+    fmi2Status get_directional_derivative(const fmi2ValueReference unknown[], std::size_t n_unknown,
+                                          const fmi2ValueReference known[], std::size_t n_known,
+                                          const fmi2Real dv_known[], fmi2Real dv_unknown[]);
+
     // --- FMU state ---------------------------------------------------------------------------------
     fmi2Status get_fmu_state(fmi2FMUstate* state);
     fmi2Status set_fmu_state(fmi2FMUstate state);
@@ -157,7 +199,11 @@ public:
 
 private:
     /// The table's view of this instance; F_hold may be null when no calculated parameter is read.
-    Bindings bindings(const double* F_hold) noexcept;
+    Bindings bindings(const double* F_hold, const double* der = nullptr) noexcept;
+    /// True when one of vr[0..n) is a state-derivative row (the reader must compute dq/dt).
+    static bool reads_derivatives(const fmi2ValueReference vr[], std::size_t n) noexcept;
+    /// Plant readiness check shared by the ME functions (initializes it in initialization mode).
+    fmi2Status need_plant(const char* fn);
     /// Initializes the plant if parameters changed since the last initialization (init mode only).
     fmi2Status ensure_plant(const char* fn);
     /// Before reading calculated parameters or outputs: the plant must be initialized and see the inputs.
@@ -183,6 +229,7 @@ private:
     std::string resource_dir_;
 
     unsigned phase_ = kInstantiated;
+    bool model_exchange_ = false;
     HerParams params_;
     TerrainSpec terrain_;
     double torque_[2] = {0.0, 0.0};

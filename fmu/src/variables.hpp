@@ -5,12 +5,14 @@
 // Rules of the table:
 // - the value reference is the row number (0-based); the ModelVariables index is vr + 1;
 // - rows are grouped parameters, calculated parameters, inputs, outputs (Model Exchange states and
-//   derivatives will be appended after the outputs, keeping every existing value reference);
+//   derivatives are appended after the outputs as locals, keeping every existing value reference);
+// - the continuous states of Model Exchange are the outputs x, y, alpha, vx, vy, omega (Plant's HerState::q);
+//   their derivative rows are the locals der(...) bound with HER_DER(i); HER_STATES below pairs them;
 // - `start` is the XML start value as text ("" = none); for parameters and inputs the generator checks that
 //   it equals the default of the mapped HerParams / TerrainSpec field, so the table and the physics agree;
 // - `bind` is an lvalue expression in terms of a `Bindings b` (below): HER_PAR(field) a HerParams field,
 //   HER_TER(field) a TerrainSpec field, HER_IN(i) the torque input i, HER_CALC() the holding force,
-//   HER_OUT(field) a HerOutputs field (read-only). Its C++ type must match the FMI type (checked at compile
+//   HER_OUT(field) a HerOutputs field (read-only), HER_DER(i) the state derivative dq_i/dt. Its C++ type must match the FMI type (checked at compile
 //   time; TerrainKind counts as Integer).
 #pragma once
 
@@ -26,10 +28,10 @@
 namespace her::fmi {
 
 /// GUID of the model description; fmi2Instantiate refuses any other. Change it when the table changes.
-inline constexpr const char* kGuid = "{5b0f7f3e-9c1a-4d2e-8f64-2a7c1e9d4b31}";
+inline constexpr const char* kGuid = "{c3d6a2e1-7b4f-4e0a-9d15-6f2b8a1c4e73}";
 inline constexpr const char* kModelName = "HER";
 inline constexpr const char* kModelDescription =
-    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 2.0 Co-Simulation)";
+    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 2.0 Model Exchange and Co-Simulation)";
 
 // clang-format off
 //                vr  name                     type     causality            variability  initial     unit     start    description                                                        bind
@@ -79,7 +81,17 @@ inline constexpr const char* kModelDescription =
     X(64, "energy_damper",         Real,    output,              continuous, calculated, "J",     "",      "damper dissipation, integral of sum c xi_dot_i^2",                HER_OUT(damper_J)) \
     X(65, "energy_mech",           Real,    output,              continuous, calculated, "J",     "",      "1/2 m v^2 + 1/2 I omega^2 + m g y + sum 1/2 K xi_i^2",            HER_OUT(mech_energy_J)) \
     X(66, "flipped",               Boolean, output,              discrete,   calculated, "",      "",      "abs(alpha) > 90 deg",                                             HER_OUT(flipped)) \
-    X(67, "end_of_terrain",        Boolean, output,              discrete,   calculated, "",      "",      "a wheel reached the end of the terrain",                          HER_OUT(end_of_terrain))
+    X(67, "end_of_terrain",        Boolean, output,              discrete,   calculated, "",      "",      "a wheel reached the end of the terrain",                          HER_OUT(end_of_terrain)) \
+    X(68, "der(x)",                Real,    local,               continuous, calculated, "m/s",   "",      "state derivative dx/dt (Model Exchange)",                         HER_DER(0)) \
+    X(69, "der(y)",                Real,    local,               continuous, calculated, "m/s",   "",      "state derivative dy/dt (Model Exchange)",                         HER_DER(1)) \
+    X(70, "der(alpha)",            Real,    local,               continuous, calculated, "rad/s", "",      "state derivative dalpha/dt (Model Exchange)",                     HER_DER(2)) \
+    X(71, "der(vx)",               Real,    local,               continuous, calculated, "m/s2",  "",      "state derivative dvx/dt (Model Exchange)",                        HER_DER(3)) \
+    X(72, "der(vy)",               Real,    local,               continuous, calculated, "m/s2",  "",      "state derivative dvy/dt (Model Exchange)",                        HER_DER(4)) \
+    X(73, "der(omega)",            Real,    local,               continuous, calculated, "rad/s2", "",     "state derivative domega/dt (Model Exchange)",                     HER_DER(5))
+
+/// Model Exchange continuous states: X(i, state vr, derivative vr), i the index in HerState::q.
+#define HER_STATES(X) \
+    X(0, 29, 68) X(1, 30, 69) X(2, 31, 70) X(3, 32, 71) X(4, 33, 72) X(5, 34, 73)
 
 /// The twelve outputs of wheel I (1 rear, 2 front) from value reference V0 on; W is HerOutputs::wheel's index.
 #define HER_WHEEL_VARIABLES(X, V0, I, W) \
@@ -98,7 +110,7 @@ inline constexpr const char* kModelDescription =
 // clang-format on
 
 enum class VarType { Real, Integer, Boolean, String };
-enum class Causality { parameter, calculatedParameter, input, output };
+enum class Causality { parameter, calculatedParameter, input, output, local };
 enum class Variability { constant, fixed, tunable, discrete, continuous };
 enum class Initial { none, exact, approx, calculated };
 
@@ -122,6 +134,50 @@ inline constexpr VarInfo kVariables[] = {HER_VARIABLES(HER_VAR_INFO)};
 
 inline constexpr std::size_t kNumVariables = sizeof(kVariables) / sizeof(kVariables[0]);
 
+/// Number of Model Exchange continuous states (HerState::q).
+inline constexpr std::size_t kNumStates = 6;
+#define HER_STATE_VR(i_, s_, d_) std::uint32_t{s_},
+#define HER_DERIVATIVE_VR(i_, s_, d_) std::uint32_t{d_},
+/// Value references of the states and of their derivatives, in HerState::q order.
+inline constexpr std::uint32_t kStateVr[kNumStates] = {HER_STATES(HER_STATE_VR)};
+inline constexpr std::uint32_t kDerivativeVr[kNumStates] = {HER_STATES(HER_DERIVATIVE_VR)};
+#undef HER_STATE_VR
+#undef HER_DERIVATIVE_VR
+
+/// State index i (0..5) of value reference vr, or -1 when vr is not a state.
+constexpr int state_index(std::uint32_t vr) {
+    for (std::size_t i = 0; i < kNumStates; ++i)
+        if (kStateVr[i] == vr) return static_cast<int>(i);
+    return -1;
+}
+/// State index i whose derivative has value reference vr, or -1.
+constexpr int derivative_index(std::uint32_t vr) {
+    for (std::size_t i = 0; i < kNumStates; ++i)
+        if (kDerivativeVr[i] == vr) return static_cast<int>(i);
+    return -1;
+}
+
+/// Every derivative row is named der(<state>), is a continuous Real local, and its state a continuous Real output.
+constexpr bool states_are_consistent() {
+    for (std::size_t i = 0; i < kNumStates; ++i) {
+        const VarInfo& s = kVariables[kStateVr[i]];
+        const VarInfo& d = kVariables[kDerivativeVr[i]];
+        if (s.type != VarType::Real || s.causality != Causality::output || s.variability != Variability::continuous)
+            return false;
+        if (d.type != VarType::Real || d.causality != Causality::local || d.variability != Variability::continuous)
+            return false;
+        const char* n = d.name;
+        const char* prefix = "der(";
+        while (*prefix)
+            if (*n++ != *prefix++) return false;
+        const char* m = s.name;
+        while (*m && *m == *n) ++m, ++n;
+        if (*m != '\0' || n[0] != ')' || n[1] != '\0') return false;
+    }
+    return true;
+}
+static_assert(states_are_consistent(), "HER_STATES: each derivative row must be der(<state>) of a continuous output");
+
 constexpr bool value_references_are_row_numbers() {
     for (std::size_t i = 0; i < kNumVariables; ++i)
         if (kVariables[i].vr != i) return false;
@@ -136,6 +192,8 @@ struct Bindings {
     double* torque;            ///< [2]: T1, T2
     const HerOutputs* out;
     const double* F_hold;
+    const double* der = kNoDerivatives;  ///< [6]: dq/dt, bound by HER_DER(i) (zeros unless the reader computed it)
+    static constexpr double kNoDerivatives[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
 };
 
 #define HER_PAR(field) (b.params->field)
@@ -143,6 +201,7 @@ struct Bindings {
 #define HER_IN(i) (b.torque[i])
 #define HER_CALC() (*b.F_hold)
 #define HER_OUT(field) (std::as_const(b.out->field))
+#define HER_DER(i) (std::as_const(b.der[i]))
 
 /// The C++ type a binding of FMI type T may have.
 template <VarType T, class C> inline constexpr bool kBindsAs = false;

@@ -1,5 +1,6 @@
 // FMI glue checks against the built HER shared library: instantiation checks, the state machine, null and
-// bad arguments, step/time checks, discard at the end of the terrain, FMU states and their serialization.
+// bad arguments, step/time checks, discard at the end of the terrain, FMU states and their serialization,
+// the Model Exchange face (states, derivatives, directional derivatives, termination).
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -123,7 +124,11 @@ void test_instantiate() {
     fmi2CallbackFunctions cb = callbacks(log);
     expect(fmi2Instantiate("a", fmi2CoSimulation, "{wrong}", nullptr, &cb, 0, 0) == nullptr, "wrong GUID refused");
     expect(log.has("GUID"), "wrong GUID logged");
-    expect(fmi2Instantiate("a", fmi2ModelExchange, her::fmi::kGuid, nullptr, &cb, 0, 0) == nullptr, "ME refused");
+    fmi2Component me = fmi2Instantiate("a", fmi2ModelExchange, her::fmi::kGuid, nullptr, &cb, 0, 0);
+    expect(me != nullptr, "ME instantiated");
+    fmi2FreeInstance(me);
+    expect(fmi2Instantiate("a", static_cast<fmi2Type>(7), her::fmi::kGuid, nullptr, &cb, 0, 0) == nullptr,
+           "unknown fmuType refused");
     expect(fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, nullptr, nullptr, 0, 0) == nullptr,
            "null callbacks refused");
     expect(fmi2Instantiate("a", fmi2CoSimulation, her::fmi::kGuid, "http://x/y", &cb, 0, 0) == nullptr,
@@ -204,7 +209,7 @@ void test_lifecycle_and_errors() {
     const fmi2String none[] = {"logNothing"};
     expect(fmi2SetDebugLogging(c, fmi2True, 1, none) == fmi2Error && log.has("unknown log category"), "category");
     fmi2Reset(c);
-    expect(fmi2EnterEventMode(c) == fmi2Error && log.has("Model Exchange"), "ME function refused");
+    expect(fmi2EnterEventMode(c) == fmi2Error && log.has("Model Exchange"), "ME function refused by a CS instance");
     fmi2Reset(c);
     start(c);
     const fmi2Integer order = 1;
@@ -421,6 +426,81 @@ void test_independent_instances() {
 
 }  // namespace
 
+void test_model_exchange() {
+    Log log;
+    const fmi2CallbackFunctions cb = callbacks(log);
+    fmi2Component c = fmi2Instantiate("me", fmi2ModelExchange, her::fmi::kGuid, nullptr, &cb, fmi2False, fmi2False);
+    expect(c != nullptr, "ME instance");
+    double nominal[6] = {0, 0, 0, 0, 0, 0};
+    expect(fmi2GetNominalsOfContinuousStates(c, nominal, 6) == fmi2OK && nominal[0] == 1.0, "nominals");
+    expect(set(c, "terrain.slope", 0.2) == fmi2OK && start(c) == fmi2OK, "ME start");
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2Error && log.has("illegal call in state EventMode"),
+           "no doStep in ME");
+    fmi2Reset(c);
+    expect(set(c, "terrain.slope", 0.2) == fmi2OK && start(c) == fmi2OK, "ME restart");
+    fmi2EventInfo info{};
+    info.newDiscreteStatesNeeded = fmi2True;
+    expect(fmi2NewDiscreteStates(c, &info) == fmi2OK && !info.newDiscreteStatesNeeded && !info.terminateSimulation,
+           "new discrete states");
+    expect(fmi2EnterContinuousTimeMode(c) == fmi2OK, "continuous time mode");
+    double x[6], dx[6];
+    expect(fmi2GetContinuousStates(c, x, 6) == fmi2OK && x[0] == 0.0 && std::fabs(x[2] - std::atan(0.2)) < 0.05,
+           "states at rest on the slope");
+    expect(fmi2GetContinuousStates(c, x, 5) == fmi2Error && log.has("6 continuous states"), "nx checked");
+    fmi2Reset(c);
+    set(c, "terrain.slope", 0.2);
+    start(c);
+    fmi2EnterContinuousTimeMode(c);
+    fmi2GetContinuousStates(c, x, 6);
+    const double F_hold = get(c, "F_hold");
+    const double T[2] = {F_hold * 0.3, F_hold * 0.3};
+    expect(fmi2SetReal(c, kT, 2, T) == fmi2OK, "inputs in CT mode");
+    expect(fmi2GetDerivatives(c, dx, 6) == fmi2OK, "derivatives");
+    double worst = 0.0;
+    for (double v : dx) worst = std::fmax(worst, std::fabs(v));
+    expect(worst < 1e-6, "at rest, held by F_hold: zero derivatives");
+    const fmi2ValueReference der_vx = vr_of("der(vx)");
+    expect(std::fabs(get(c, "der(vx)") - dx[3]) < 1e-15 && der_vx == 71, "der(vx) readable by value reference");
+    // d der(vx) / d T1 = cos(gamma) / (r m cos(delta)) ~ 1 / (0.3 * 120) along the slope
+    const fmi2ValueReference unk[2] = {vr_of("der(vx)"), vr_of("V_L")}, kn[1] = {vr_of("T1")};
+    const double seed[1] = {1.0};
+    double dd[2] = {0, 0};
+    expect(fmi2GetDirectionalDerivative(c, unk, 2, kn, 1, seed, dd) == fmi2OK, "directional derivative");
+    expect(std::fabs(dd[0] - std::cos(std::atan(0.2)) / 36.0) < 2e-3 && std::fabs(dd[1]) < 1e-9,
+           "d der(vx)/d T1 and d V_L/d T1");
+    double again[6];
+    fmi2GetDerivatives(c, again, 6);
+    expect(std::memcmp(again, dx, sizeof dx) == 0, "directional derivative leaves the state unchanged");
+    const fmi2ValueReference bad_known[1] = {vr_of("m")};
+    expect(fmi2GetDirectionalDerivative(c, unk, 2, bad_known, 1, seed, dd) == fmi2Error &&
+           log.has("neither a continuous state nor an input"), "parameter as known refused");
+    fmi2Reset(c);
+    set(c, "terrain.slope", 0.2);
+    start(c);
+    fmi2EnterContinuousTimeMode(c);
+    fmi2GetContinuousStates(c, x, 6);
+    x[2] = 2.0;  // > 90 deg
+    fmi2Boolean enter = fmi2True, stop = fmi2False;
+    expect(fmi2SetContinuousStates(c, x, 6) == fmi2OK, "set states");
+    expect(fmi2CompletedIntegratorStep(c, fmi2True, &enter, &stop) == fmi2OK && stop && !enter,
+           "flip-over terminates the simulation");
+    bool flipped_flag = false;
+    const fmi2ValueReference flipped = vr_of("flipped");
+    fmi2Boolean b = fmi2False;
+    flipped_flag = fmi2GetBoolean(c, &flipped, 1, &b) == fmi2OK && b;
+    expect(flipped_flag, "flipped output set");
+    expect(fmi2Terminate(c) == fmi2OK, "terminate from CT mode");
+    // An ME FMU state is not restored into a CS instance.
+    fmi2FMUstate st = nullptr;
+    expect(fmi2GetFMUstate(c, &st) == fmi2OK, "ME FMU state");
+    Log cs_log;
+    fmi2Component cs = make(cs_log);
+    expect(fmi2SetFMUstate(cs, st) == fmi2Error && cs_log.has("Model Exchange instance"), "ME state refused by CS");
+    fmi2FreeFMUstate(c, &st);
+    fmi2FreeInstance(cs);
+    fmi2FreeInstance(c);
+}
+
 int main() {
     test_instantiate();
     test_resources_percent_decoded();
@@ -431,6 +511,7 @@ int main() {
     test_freed_fmu_state_handle_is_refused();
     test_free_instance_frees_its_states();
     test_step_does_not_allocate();
+    test_model_exchange();
     if (failures == 0) std::printf("all FMI glue checks passed\n");
     return failures == 0 ? 0 : 1;
 }

@@ -36,7 +36,7 @@ constexpr Unit kUnits[] = {
     {"kg", 1, 0, 0, 0},    {"m", 0, 1, 0, 0},     {"s", 0, 0, 1, 0},     {"rad", 0, 0, 0, 1},
     {"N", 1, 1, -2, 0},    {"N.m", 1, 2, -2, 0},  {"N/m", 1, 0, -2, 0},  {"N.s/m", 1, 0, -1, 0},
     {"kg.m2", 1, 2, 0, 0}, {"m/s", 0, 1, -1, 0},  {"m/s2", 0, 1, -2, 0}, {"rad/s", 0, 0, -1, 1},
-    {"W", 1, 2, -3, 0},    {"J", 1, 2, -2, 0},    {"1", 0, 0, 0, 0},
+    {"W", 1, 2, -3, 0},    {"J", 1, 2, -2, 0},    {"1", 0, 0, 0, 0},    {"rad/s2", 0, 0, -2, 1},
 };
 
 const char* str(Causality c) {
@@ -45,6 +45,7 @@ const char* str(Causality c) {
         case Causality::calculatedParameter: return "calculatedParameter";
         case Causality::input: return "input";
         case Causality::output: return "output";
+        case Causality::local: return "local";
     }
     return "";
 }
@@ -109,6 +110,11 @@ bool legal(Causality c, Variability v, Initial i) {
         case Causality::output:
             if (v == Variability::constant) return i == Initial::exact;
             return (v == Variability::discrete || v == Variability::continuous) && i != Initial::none;
+        case Causality::local:
+            if (v == Variability::constant) return i == Initial::exact;
+            if (v == Variability::fixed || v == Variability::tunable)
+                return i == Initial::calculated || i == Initial::approx;
+            return i != Initial::none;
     }
     return false;
 }
@@ -155,7 +161,7 @@ std::vector<std::string> check_table() {
     HerOutputs outputs;
     const double F_hold = 0.0;
     Bindings b{&params, &terrain, torque, &outputs, &F_hold};
-    bool seen_output = false;
+    bool seen_output = false, seen_local = false;
     for (const VarInfo& v : kVariables) {
         const std::string name = v.name;
         if (!names.insert(name).second) problems.push_back(name + ": duplicate name");
@@ -170,9 +176,20 @@ std::vector<std::string> check_table() {
                                  v.causality == Causality::input;
         if (needs_start) check_start(v, b, problems);
         else if (*v.start) problems.push_back(name + ": initial=calculated must not have a start value");
-        if (v.causality == Causality::output) seen_output = true;
-        else if (seen_output) problems.push_back(name + ": outputs must come last in the table");
+        if (v.causality == Causality::output) {
+            if (seen_local) problems.push_back(name + ": outputs must come before the locals (state derivatives)");
+            seen_output = true;
+        } else if (v.causality == Causality::local) {
+            seen_local = true;
+        } else if (seen_output || seen_local) {
+            problems.push_back(name + ": outputs and locals must come last in the table");
+        }
+        if (v.causality == Causality::local && derivative_index(v.vr) < 0)
+            problems.push_back(name + ": a local that is not a state derivative (HER_STATES)");
     }
+    for (std::size_t i = 0; i < kNumStates; ++i)
+        if (kVariables[kStateVr[i]].initial == Initial::none || kVariables[kDerivativeVr[i]].initial == Initial::none)
+            problems.push_back(std::string(kVariables[kDerivativeVr[i]].name) + ": states and derivatives need initial");
     return problems;
 }
 
@@ -193,7 +210,19 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
       << "  variableNamingConvention=\"structured\"\n"
       << "  numberOfEventIndicators=\"0\">\n\n";
 
-    // Co-Simulation interface. A <ModelExchange> element will be added next to it (same sources).
+    // Model Exchange and Co-Simulation interfaces: one binary, the same variables and sources.
+    o << "  <ModelExchange\n"
+      << "    modelIdentifier=\"HER\"\n"
+      << "    completedIntegratorStepNotNeeded=\"false\"\n"
+      << "    canGetAndSetFMUstate=\"true\"\n"
+      << "    canSerializeFMUstate=\"true\"\n"
+      << "    canNotUseMemoryManagementFunctions=\"true\"\n"
+      << "    canBeInstantiatedOnlyOncePerProcess=\"false\"\n"
+      << "    providesDirectionalDerivative=\"true\">\n"
+      << "    <SourceFiles>\n";
+    for (const std::string& s : sources) o << "      <File name=\"" << xml_escape(s) << "\"/>\n";
+    o << "    </SourceFiles>\n"
+      << "  </ModelExchange>\n\n";
     o << "  <CoSimulation\n"
       << "    modelIdentifier=\"HER\"\n"
       << "    canHandleVariableCommunicationStepSize=\"true\"\n"
@@ -234,6 +263,7 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
         if (v.initial != Initial::none) o << " initial=\"" << str(v.initial) << '"';
         o << ">\n      <" << str(v.type);
         if (v.type == VarType::Real && *v.unit) o << " unit=\"" << xml_escape(v.unit) << '"';
+        if (const int i = derivative_index(v.vr); i >= 0) o << " derivative=\"" << kStateVr[i] + 1 << '"';
         write_start(o, v);
         o << "/>\n    </ScalarVariable>\n";
     }
@@ -242,12 +272,16 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
     o << "  <ModelStructure>\n    <Outputs>\n";
     for (const VarInfo& v : kVariables)
         if (v.causality == Causality::output) o << "      <Unknown index=\"" << v.vr + 1 << "\"/>\n";
-    o << "    </Outputs>\n    <InitialUnknowns>\n";
-    // FMI 2.0: outputs with initial approx/calculated and all calculated parameters, by ascending index.
+    o << "    </Outputs>\n    <Derivatives>\n";
+    for (std::size_t i = 0; i < kNumStates; ++i) o << "      <Unknown index=\"" << kDerivativeVr[i] + 1 << "\"/>\n";
+    o << "    </Derivatives>\n    <InitialUnknowns>\n";
+    // FMI 2.0: outputs with initial approx/calculated, all calculated parameters, and the continuous states and
+    // state derivatives with initial approx/calculated, by ascending index.
     for (const VarInfo& v : kVariables) {
+        const bool computed = v.initial == Initial::approx || v.initial == Initial::calculated;
         const bool unknown = v.causality == Causality::calculatedParameter ||
-                             (v.causality == Causality::output &&
-                              (v.initial == Initial::approx || v.initial == Initial::calculated));
+                             (v.causality == Causality::output && computed) ||
+                             ((state_index(v.vr) >= 0 || derivative_index(v.vr) >= 0) && computed);
         if (unknown) o << "      <Unknown index=\"" << v.vr + 1 << "\"/>\n";
     }
     o << "    </InitialUnknowns>\n  </ModelStructure>\n\n";

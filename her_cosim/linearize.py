@@ -1,0 +1,452 @@
+"""Linear models of the HER plant, taken from the FMU itself (its Model Exchange face).
+
+The physics lives in the FMU only (``fmu/src/plant``); nothing here re-models it. A
+:class:`ModelExchangePlant` is one FMI 2.0 Model Exchange instance of the same ``HER.fmu`` that the
+co-simulation uses: the continuous states are ``x, y, alpha, vx, vy, omega`` (the plant's ``HerState.q``)
+and ``fmi2GetDirectionalDerivative`` gives the Jacobians (the FMU computes them by central differences of
+its own model, see fmu/README.md). :func:`linearize` turns an :class:`OperatingPoint` into a
+``control.StateSpace`` with named states, inputs (``T1``, ``T2``) and outputs.
+
+Operating points:
+
+* :func:`rest_point` -- at rest in static equilibrium at ``x0`` (held by ``F_hold``);
+* :func:`trim_slope` -- steady motion at ``Vd`` on a constant slope with a controller in the loop (the
+  terrain is translation-invariant there, so the trim is exact);
+* :func:`frozen_points` -- the state and torques at given times of a co-simulated scenario run.
+
+:func:`along_terrain` removes the position ``x`` along the terrain (change of coordinates
+``y -> y - s x`` with the local slope ``s``): on a slope ``x`` is then an exactly decoupled integrator; at a
+frozen point of an uneven terrain its coupling (the terrain shape under the wheels) is dropped, as in any
+frozen-time analysis.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import control
+import numpy as np
+from fmpy.fmi2 import FMU2Model, fmi2CallbackFunctions
+
+from . import plant as _plant
+from .errors import FMUError, HerError, ParameterError
+from .fmu import fmu_path
+
+__all__ = ["STATES", "INPUTS", "DEFAULT_OUTPUTS", "ModelExchangePlant", "OperatingPoint", "rest_point",
+           "trim_slope", "frozen_points", "linearize", "label", "along_terrain", "simulate_me", "LinearizeError"]
+
+#: Continuous states of the FMU's Model Exchange face (HerState.q), in order.
+STATES = ("x", "y", "alpha", "vx", "vy", "omega")
+#: Inputs of the plant (N.m).
+INPUTS = ("T1", "T2")
+#: Outputs of :func:`linearize` unless others are asked for.
+DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi", "wheel2.xi",
+                   "wheel1.xi_dot", "wheel2.xi_dot", "wheel1.gamma", "wheel2.gamma", "a_L")
+
+
+class LinearizeError(HerError):
+    """An operating point that cannot be found or linearised (trim did not converge, bad signal name)."""
+
+
+class ModelExchangePlant:
+    """One Model Exchange instance of the HER FMU, initialised and in continuous-time mode.
+
+    Parameters
+    ----------
+    params : Mapping[str, Any] | None
+        FMU parameters by name (as for :class:`her_cosim.plant.Plant`).
+    fmu : Path | str | None
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+    instance_name : str
+        FMI instance name.
+
+    Notes
+    -----
+    ``set_point(q, u)`` sets the six states and the two torques; ``derivatives()``, ``outputs()`` and
+    ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the FMU's outputs and
+    derivatives are a pure function of (states, inputs).
+    """
+
+    def __init__(self, params: Mapping[str, Any] | None = None, fmu: Path | str | None = None,
+                 instance_name: str = "her-me") -> None:
+        self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
+        unpacked = _plant._unpack(self.fmu_file)
+        md = self.model_description = unpacked.model_description
+        if md.modelExchange is None:
+            raise FMUError(f"{self.fmu_file} does not implement FMI 2.0 Model Exchange (rebuild it: make fmu)")
+        self.instance_name = instance_name
+        self.variables = {v.name: v for v in md.modelVariables}
+        for name in (*STATES, *INPUTS, *(f"der({s})" for s in STATES)):
+            if name not in self.variables:
+                raise FMUError(f"{self.fmu_file}: the FMU has no variable {name!r}")
+        self._state_vr = [self.variables[s].valueReference for s in STATES]
+        self._der_vr = [self.variables[f"der({s})"].valueReference for s in STATES]
+        self._input_vr = [self.variables[n].valueReference for n in INPUTS]
+        self.log: list[str] = []
+        self._id = next(_plant._ids)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = _plant._LOGGER
+        self._callbacks.allocateMemory = _plant._ALLOC
+        self._callbacks.freeMemory = _plant._FREE
+        self._callbacks.componentEnvironment = self._id
+        _plant._add_proxy(self._callbacks)
+        _plant._sinks[self._id] = lambda status, cat, msg: self.log.append(msg)
+        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=str(unpacked.directory),
+                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=instance_name)
+        self._open = False
+        try:
+            self._guard("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks))
+            self._open = True
+            for name, value in (params or {}).items():
+                self._set_param(name, value)
+            self._guard("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=0.0))
+            self._guard("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+            self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+            self._guard("fmi2NewDiscreteStates", self.fmu.newDiscreteStates)
+            self._guard("fmi2EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
+        except BaseException:
+            self.close()
+            raise
+        self._x = (ctypes.c_double * 6)()
+        self._dx = (ctypes.c_double * 6)()
+        self.q0 = self.states()
+        self.F_hold = float(self.get_real(["F_hold"])[0])
+
+    # ----------------------------------------------------------------------------------------------
+
+    def _guard(self, fname: str, fn: Callable[[], Any]) -> Any:
+        n0 = len(self.log)
+        try:
+            return fn()
+        except Exception as exc:
+            msgs = "; ".join(self.log[n0:][-3:]) or str(exc) or type(exc).__name__
+            raise FMUError(f"{self.instance_name}: {fname} failed: {msgs}", fname) from None
+
+    def _set_param(self, name: str, value: Any) -> None:
+        v = self.variables.get(name)
+        if v is None or v.causality not in ("parameter", "input"):
+            raise ParameterError(f"unknown parameter {name!r}")
+        value = _plant.Plant._convert(name, v.type, value)
+        vr = [v.valueReference]
+        if v.type == "Real":
+            self._guard("fmi2SetReal", lambda: self.fmu.setReal(vr, [value]))
+        elif v.type in ("Integer", "Enumeration"):
+            self._guard("fmi2SetInteger", lambda: self.fmu.setInteger(vr, [value]))
+        elif v.type == "Boolean":
+            self._guard("fmi2SetBoolean", lambda: self.fmu.setBoolean(vr, [value]))
+        else:
+            self._guard("fmi2SetString", lambda: self.fmu.setString(vr, [value]))
+
+    def _vrs(self, names: Sequence[str]) -> list[int]:
+        out = []
+        for n in names:
+            v = self.variables.get(n)
+            if v is None or v.type != "Real":
+                raise LinearizeError(f"{n!r} is not a Real variable of the FMU")
+            out.append(v.valueReference)
+        return out
+
+    # ----------------------------------------------------------------------------------------------
+
+    def set_point(self, q: Sequence[float], u: Sequence[float]) -> None:
+        """Set the six continuous states ``q`` (SI, :data:`STATES` order) and the torques ``u`` (N.m)."""
+        q = [float(v) for v in q]
+        if len(q) != 6:
+            raise LinearizeError(f"an operating point has 6 states, not {len(q)}")
+        self._x[:] = q
+        self._guard("fmi2SetContinuousStates", lambda: self.fmu.setContinuousStates(self._x, 6))
+        self._guard("fmi2SetReal(T1, T2)", lambda: self.fmu.setReal(self._input_vr, [float(u[0]), float(u[1])]))
+
+    def states(self) -> np.ndarray:
+        """The current continuous states."""
+        x = (ctypes.c_double * 6)()
+        self._guard("fmi2GetContinuousStates", lambda: self.fmu.getContinuousStates(x, 6))
+        return np.array(x[:])
+
+    def derivatives(self) -> np.ndarray:
+        """dq/dt at the current point (fmi2GetDerivatives)."""
+        self._guard("fmi2GetDerivatives", lambda: self.fmu.getDerivatives(self._dx, 6))
+        return np.array(self._dx[:])
+
+    def get_real(self, names: Sequence[str]) -> np.ndarray:
+        """Real variables by name at the current point."""
+        vrs = self._vrs(names)
+        return np.array(self._guard("fmi2GetReal", lambda: self.fmu.getReal(vrs)), dtype=float)
+
+    def outputs(self) -> dict[str, float]:
+        """Every Real and Boolean output by name (Booleans as 0.0/1.0), at the current point."""
+        md = self.model_description
+        real = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        boo = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
+        rv = self._guard("fmi2GetReal", lambda: self.fmu.getReal([v.valueReference for v in real]))
+        bv = self._guard("fmi2GetBoolean", lambda: self.fmu.getBoolean([v.valueReference for v in boo]))
+        out = {v.name: float(x) for v, x in zip(real, rv)}
+        out.update({v.name: 1.0 if b else 0.0 for v, b in zip(boo, bv)})
+        return out
+
+    def jacobian(self, unknowns: Sequence[str], knowns: Sequence[str]) -> np.ndarray:
+        """d unknowns / d knowns (len(unknowns) x len(knowns)) by fmi2GetDirectionalDerivative, one
+        column per known (a state or an input)."""
+        uvr, kvr = self._vrs(unknowns), self._vrs(knowns)
+        cols = [self._guard("fmi2GetDirectionalDerivative",
+                            lambda k=k: self.fmu.getDirectionalDerivative(uvr, [k], [1.0])) for k in kvr]
+        return np.array(cols, dtype=float).T.reshape(len(uvr), len(kvr))
+
+    def close(self) -> None:
+        """Terminate and free the instance; idempotent."""
+        if self._open:
+            self._open = False
+            try:
+                self.fmu.terminate()
+            except Exception:  # already failed: free anyway
+                pass
+            try:
+                self.fmu.freeInstance()
+            finally:
+                _plant._sinks.pop(self._id, None)
+
+    def __enter__(self) -> ModelExchangePlant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Where the plant is linearised.
+
+    Attributes
+    ----------
+    q : tuple of 6 floats
+        States x, y (m), alpha (rad), vx, vy (m/s), omega (rad/s).
+    u : tuple of 2 floats
+        Torques T1, T2 (N.m) held there.
+    params : Mapping[str, Any]
+        FMU parameters of the plant (terrain, x0, overrides).
+    label : str
+        Short description for tables.
+    slope : float
+        Local terrain slope dy/dx used by :func:`along_terrain` (on a constant slope, the slope itself;
+        at a frozen point the chord through the two wheel centres).
+    Vd : float
+        Desired speed of the loop there (m/s).
+    time : float | None
+        Time of a frozen point in its run (s).
+    meas : Mapping[str, float]
+        The FMU outputs there (what a controller reads).
+    residual : float
+        Norm of the accelerations (der(vx), der(vy), der(omega)) there: ~0 for a trim, not for a frozen point.
+    """
+
+    q: tuple[float, ...]
+    u: tuple[float, float]
+    params: Mapping[str, Any]
+    label: str = ""
+    slope: float = 0.0
+    Vd: float = 0.0
+    time: float | None = None
+    meas: Mapping[str, float] = field(default_factory=dict)
+    residual: float = 0.0
+
+
+def rest_point(params: Mapping[str, Any] | None = None, fmu: Path | str | None = None) -> OperatingPoint:
+    """At rest in static equilibrium at ``x0``, held by equal torques ``F_hold r``."""
+    params = dict(params or {})
+    with ModelExchangePlant(params, fmu) as me:
+        r = float(params.get("r", 0.3))
+        u = (me.F_hold * r, me.F_hold * r)
+        me.set_point(me.q0, u)
+        meas = me.outputs()
+        res = float(np.linalg.norm(me.derivatives()[3:]))
+        slope = float(params.get("terrain.slope", 0.0)) if int(params.get("terrain.kind", 1)) == 1 else _chord(meas)
+        return OperatingPoint(tuple(me.q0), u, params, "at rest", slope, 0.0, 0.0, meas, res)
+
+
+def _chord(meas: Mapping[str, float]) -> float:
+    dx = meas["wheel2.x"] - meas["wheel1.x"]
+    return (meas["wheel2.y"] - meas["wheel1.y"]) / dx if dx > 1e-9 else 0.0
+
+
+def trim_slope(slope: float, Vd: float, controller: Callable[[float, Mapping[str, float]], Any],
+               params: Mapping[str, Any] | None = None, fmu: Path | str | None = None,
+               tol: float = 1e-10, max_iter: int = 50) -> OperatingPoint:
+    """Steady motion at about ``Vd`` along a constant slope with ``controller`` in the loop.
+
+    Unknowns: the height ``y``, the pitch ``alpha`` and the speed ``V`` along the slope, with
+    ``vx = V cos(theta)``, ``vy = V sin(theta)``, ``omega = 0`` and the torques ``ctrl(0, outputs)``; the
+    equations are der(vx) = der(vy) = der(omega) = 0 (Newton with finite differences of the FMU's
+    derivatives). A proportional loop settles where its command balances the slope, so ``V`` may differ
+    from ``Vd`` by the steady-state error (TVC); DRTC's model is exact on a slope, so there V = Vd.
+
+    Parameters
+    ----------
+    slope : float
+        dy/dx of the terrain.
+    Vd : float
+        Desired speed (m/s), the starting guess for V.
+    controller : callable
+        ``ctrl(t, meas) -> Command``; it must command a constant desired speed.
+    params : Mapping, optional
+        Further FMU parameters (``terrain.kind``/``terrain.slope`` are set here).
+
+    Raises
+    ------
+    LinearizeError
+        Newton did not converge.
+    """
+    params = {**dict(params or {}), "terrain.kind": 1, "terrain.slope": float(slope)}
+    th = math.atan(slope)
+    with ModelExchangePlant(params, fmu, instance_name="her-trim") as me:
+        x0 = me.q0[0]
+
+        def point(z: np.ndarray) -> tuple[list[float], tuple[float, float], dict[str, float]]:
+            q = [x0, z[0], z[1], z[2] * math.cos(th), z[2] * math.sin(th), 0.0]
+            me.set_point(q, (0.0, 0.0))
+            meas = me.outputs()
+            cmd = controller(0.0, meas)
+            u = (float(cmd.T1), float(cmd.T2))
+            me.set_point(q, u)
+            return q, u, meas
+
+        def residual(z: np.ndarray) -> np.ndarray:
+            point(z)
+            return me.derivatives()[3:]
+
+        z = np.array([me.q0[1], me.q0[2], float(Vd)])
+        r = residual(z)
+        steps = np.array([1e-7, 1e-7, 1e-7])
+        for _ in range(max_iter):
+            if np.linalg.norm(r) < tol:
+                break
+            J = np.empty((3, 3))
+            for j in range(3):
+                dz = np.zeros(3)
+                dz[j] = steps[j]
+                J[:, j] = (residual(z + dz) - residual(z - dz)) / (2 * steps[j])
+            try:
+                dz = np.linalg.solve(J, -r)
+            except np.linalg.LinAlgError:
+                raise LinearizeError("trim on the slope: singular Jacobian") from None
+            scale = max(1.0, float(np.max(np.abs(dz[:2]))) / 0.02)
+            z = z + dz / scale
+            r = residual(z)
+        if not np.linalg.norm(r) < 1e-7:
+            raise LinearizeError(f"no steady motion found on slope {slope:g} at Vd = {Vd:g} m/s "
+                                 f"(residual {np.linalg.norm(r):.3g} m/s2)")
+        q, u, meas = point(z)
+        meas = me.outputs()
+        return OperatingPoint(tuple(q), u, params, f"trim, slope {slope:g}, V = {z[2]:.6g} m/s", float(slope),
+                              float(Vd), None, meas, float(np.linalg.norm(r)))
+
+
+def frozen_points(result: Any, times: Sequence[float], params: Mapping[str, Any], Vd: float,
+                  fmu: Path | str | None = None) -> list[OperatingPoint]:
+    """Operating points at the recorded rows of a co-simulation ``result`` nearest to ``times`` (s).
+
+    The states are the recorded outputs x, y, alpha, vx, vy, omega; the torques those the controller
+    commanded in that row. Rows without a command (the final one) are skipped.
+    """
+    t = np.asarray(result["time"])
+    ok = np.isfinite(np.asarray(result["T1"]))
+    points = []
+    with ModelExchangePlant(params, fmu, instance_name="her-frozen") as me:
+        for ti in times:
+            idx = np.flatnonzero(ok)
+            if idx.size == 0:
+                break
+            k = int(idx[np.argmin(np.abs(t[idx] - ti))])
+            q = tuple(float(result[s][k]) for s in STATES)
+            u = (float(result["T1"][k]), float(result["T2"][k]))
+            me.set_point(q, u)
+            meas = me.outputs()
+            res = float(np.linalg.norm(me.derivatives()[3:]))
+            points.append(OperatingPoint(q, u, dict(params), f"t = {t[k]:.3g} s", _chord(meas), float(Vd),
+                                         float(t[k]), meas, res))
+    return points
+
+
+def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, fmu: Path | str | None = None,
+              me: ModelExchangePlant | None = None, name: str = "her") -> control.StateSpace:
+    """Continuous-time linear model at ``point`` from the FMU's directional derivatives.
+
+    Returns
+    -------
+    control.StateSpace
+        States :data:`STATES`, inputs ``T1``, ``T2`` (N.m), outputs ``outputs`` (SI; labels through :func:`label`),
+        deviations from the point.
+    """
+    own = me is None
+    if own:
+        me = ModelExchangePlant(point.params, fmu, instance_name="her-lin")
+    try:
+        me.set_point(point.q, point.u)
+        ders = [f"der({s})" for s in STATES]
+        A = me.jacobian(ders, STATES)
+        B = me.jacobian(ders, INPUTS)
+        C = me.jacobian(list(outputs), STATES)
+        D = me.jacobian(list(outputs), INPUTS)
+    finally:
+        if own:
+            me.close()
+    return control.ss(A, B, C, D, states=list(STATES), inputs=list(INPUTS),
+                      outputs=[label(n) for n in outputs], name=name)
+
+
+def label(name: str) -> str:
+    """python-control signal label of an FMU variable name ('.' is not allowed there: ``wheel1.N -> wheel1_N``)."""
+    return name.replace(".", "_")
+
+
+def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
+    """Drop the position x along the terrain: states (y - s x, alpha, vx, vy, omega).
+
+    With ``e = y - s x`` the state map is ``q = T z``; the column of ``A`` along ``(1, s, 0, 0, 0, 0)`` (how the
+    model depends on sliding along the local slope ``s``) is exactly zero on a constant slope and is dropped.
+    """
+    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+    Tinv = np.eye(6)          # q = Tinv z, z = (x, e, alpha, vx, vy, omega)
+    Tinv[1, 0] = slope
+    T = np.linalg.inv(Tinv)
+    Az, Bz, Cz = T @ A @ Tinv, T @ B, C @ Tinv
+    keep = [1, 2, 3, 4, 5]
+    names = ["y_rel", *STATES[2:]]
+    return control.ss(Az[np.ix_(keep, keep)], Bz[keep, :], Cz[:, keep], D, states=names,
+                      inputs=list(sys.input_labels), outputs=list(sys.output_labels), name=sys.name + "_rel")
+
+
+def simulate_me(params: Mapping[str, Any], time: np.ndarray, T1: np.ndarray, T2: np.ndarray,
+                outputs: Sequence[str], t_end: float, fmu: Path | str | None = None,
+                rtol: float = 1e-8) -> np.ndarray:
+    """Replay piecewise-constant torques (zero-order hold from ``time[k]``) through the FMU's Model
+    Exchange face with fmpy's CVODE; returns fmpy's result array sampled at ``time``."""
+    import fmpy
+
+    fmu_file = Path(fmu) if fmu is not None else fmu_path()
+    rows = []
+    for k in range(len(time)):
+        if k > 0:
+            rows.append((time[k], T1[k - 1], T2[k - 1]))
+        rows.append((time[k], T1[k], T2[k]))
+    rows.append((t_end, T1[-1], T2[-1]))
+    sig = np.array(rows, dtype=[("time", "f8"), ("T1", "f8"), ("T2", "f8")])
+    h = float(np.min(np.diff(time))) if len(time) > 1 else t_end
+    try:
+        return fmpy.simulate_fmu(str(fmu_file), fmi_type="ModelExchange", solver="CVode", start_values=dict(params),
+                                 input=sig, output=list(outputs), stop_time=t_end, output_interval=h,
+                                 relative_tolerance=rtol)
+    except Exception as exc:
+        raise FMUError(f"Model Exchange run failed: {exc}", "simulate_fmu") from None
+
+
+def with_params(point: OperatingPoint, **changes: Any) -> OperatingPoint:
+    """A copy of ``point`` with some fields replaced."""
+    return replace(point, **changes)
