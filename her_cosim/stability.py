@@ -661,6 +661,13 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
 
     sid = an.scenario.id
     made = []
+
+    def critical(c: str) -> PointModel:
+        """The point with the smallest largest-stable Kp at h_locus (the only one on a slope)."""
+        models = an.models[c]
+        kk = [k if math.isfinite(k) else math.inf for k in an.max_kp_points[c][h_locus][an.delays[0]]]
+        return models[int(np.argmin(kk))] if kk else models[0]
+
     colors = {"drtc": "tab:blue", "tvc": "tab:red"}
     styles = {0: "-", 1: "--", 2: ":"}
     wN = math.pi / h
@@ -668,8 +675,9 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     for c, models in an.models.items():
         for d in an.delays:
-            L = models[0].loop(kp, h, d).open_loops["V_L"]
+            L = critical(c).loop(kp, h, d).open_loops["V_L"]
             Lw = _freq(L, w)
+            Lw = np.where(np.abs(Lw) > 1e-300, Lw, 1e-300)
             ls = styles.get(d, "-.")
             lw = 3.5 if c == "drtc" else 1.4
             ax1.semilogx(w, 20 * np.log10(np.abs(Lw)), ls, color=colors.get(c), lw=lw, alpha=0.8,
@@ -690,7 +698,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
     made.append((name, f"Bode plot of the speed-loop return ratio L at V_L ({sid}, h = {h * 1e3:g} ms, "
-                       f"Kp = {kp:g} 1/s)."))
+                       f"Kp = {kp:g} 1/s; points: " + ", ".join(f"{c.upper()} {critical(c).point.label}"
+                                                               for c in an.models) + ")."))
 
     fig, ax = plt.subplots(figsize=(7, 6.5))
     wL = np.geomspace(math.pi / h_locus * 1e-5, math.pi / h_locus, 1500)
@@ -700,7 +709,7 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
             for kk, ls in ((kp, "-"), (0.8 * kmax, "--")):
                 if not math.isfinite(kk):
                     continue
-                L = models[0].loop(kk, h_locus, d).open_loops["V_L"]
+                L = critical(c).loop(kk, h_locus, d).open_loops["V_L"]
                 Lw = _freq(L, wL)
                 mk = "o" if d == 0 else "s"
                 line, = ax.plot(Lw.real, Lw.imag, ls, color=colors.get(c), lw=2.5 if c == "drtc" else 1.2,
@@ -728,7 +737,7 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
 
     fig, axes = plt.subplots(1, len(an.models), figsize=(6 * len(an.models), 5.5), squeeze=False)
     for ax, (c, models) in zip(axes[0], an.models.items()):
-        m = models[0]
+        m = critical(c)
         for d in an.delays:
             kmax = an.max_kp[c][h_locus][d]
             top = 1.5 * kmax if math.isfinite(kmax) else 100.0 / h_locus
@@ -746,7 +755,7 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
         ax.set_xlim(-1.6, 1.3)
         ax.set_ylim(-1.3, 1.3)
         ax.grid(True, alpha=0.3)
-        ax.set_title(f"{c.upper()}: closed-loop poles vs Kp, h = {h_locus * 1e3:g} ms\n"
+        ax.set_title(f"{c.upper()} ({m.point.label}): closed-loop poles vs Kp, h = {h_locus * 1e3:g} ms\n"
                      f"o: no extra delay, x: {max(an.delays)} sample(s) of delay")
         ax.set_xlabel("Re z")
         ax.set_ylabel("Im z")
@@ -754,8 +763,9 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     name = f"rootlocus_{sid}.png"
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
-    made.append((name, f"Root locus in Kp ({sid}, h = {h_locus * 1e3:g} ms, {m.point.label}): the closed-loop "
-                       "poles from the numerical linearisation at each Kp; unit circle in black."))
+    made.append((name, f"Root locus in Kp ({sid}, h = {h_locus * 1e3:g} ms, at the point of each controller with "
+                       "the smallest largest-stable Kp): the closed-loop poles from the numerical linearisation at "
+                       "each Kp; unit circle in black."))
     return made
 
 
