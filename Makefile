@@ -11,7 +11,7 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report stability test fmu deps venv clean distclean
+.PHONY: help demo bench report studies stability test fmu deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, drive on the 0.2 slope, then write the paper report (make report)"
@@ -19,6 +19,7 @@ help:
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
+	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
@@ -43,6 +44,12 @@ test: fmu venv
 # Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv
 	$(PY) -m her_cosim.bench --out reports/performance
+
+# The built-in robustness studies: tables in build/studies/NAME (resumed if interrupted), summary in reports/studies.
+STUDIES := rough_terrains mu_mismatch
+studies: fmu venv
+	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --workers $(JOBS) --out build/studies/$$s || exit 1; done
+	$(PY) -m her_cosim.sweep report $(addprefix build/studies/,$(STUDIES)) --out reports/studies
 
 # System packages, only those missing; apt-get update only when a first install attempt fails.
 deps:

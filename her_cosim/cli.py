@@ -228,6 +228,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--t-end", type=float, default=3.0, help="duration, s (default %(default)s)")
     p.add_argument("--h", type=float, default=1e-3, help="communication step, s (default %(default)s)")
     p.set_defaults(func=_cmd_drive)
+    __import__("her_cosim.sweep", fromlist=["add_parser"]).add_parser(sub)
     __import__("her_cosim.report", fromlist=["add_parser"]).add_parser(sub)
     __import__("her_cosim.stability", fromlist=["add_parser"]).add_parser(sub)
     return ap
