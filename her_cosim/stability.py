@@ -786,7 +786,7 @@ def write_report(analyses: Sequence[Analysis], out: Path, command: str = "") -> 
         h0 = an.hs[0]
         md += [f"## {sc.id}: {sc.description}", ""]
         body.append(f"<h2>{sc.id}: {sc.description}</h2>")
-        pts = ["| controller | point | q (x, y, α, vx, vy, ω) | T1, T2 (N.m) | slope | |accel. residual| |",
+        pts = ["| controller | point | q (x, y, α, vx, vy, ω) | T1, T2 (N.m) | slope | accel. residual (m/s2) |",
                "|---|---|---|---|---|---|"]
         for c, models in an.models.items():
             for m in models:
