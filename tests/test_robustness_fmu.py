@@ -99,30 +99,30 @@ _cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_fro
 @st.composite
 def tables(draw):
     """CSV text of a terrain table: often nearly valid (uniform x, a few defects), sometimes junk."""
-    n = draw(st.sampled_from([0, 1, 2, 3, 50, 400]))
-    dx = draw(st.sampled_from([0.005, 0.01, 0.05, -0.01, 0.0]))
-    x0 = draw(st.sampled_from([0.0, -1.0, 1e300]))
+    n = draw(st.sampled_from([0, 1, 2, 3, 50, 400, 400, 400]))
+    dx = draw(st.sampled_from([0.01, 0.01, 0.01, 0.005, 0.05, -0.01, 0.0]))
+    x0 = draw(st.sampled_from([-1.0, -1.0, 0.0, 1e300]))
     rows = [[repr(x0 + k * dx), repr(0.01 * math.sin(k))] for k in range(n)]
-    for _ in range(draw(st.integers(0, 3)) if n else 0):
-        k = draw(st.integers(0, n - 1))
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 2, 3]))):
+        if not rows:
+            break
+        k = draw(st.integers(0, len(rows) - 1))
         action = draw(st.sampled_from(["cell", "swap", "drop", "dup", "extra", "blank"]))
         if action == "cell":
-            rows[k][draw(st.integers(0, 1))] = str(draw(_cell))
-        elif action == "swap" and n > 1:
-            j = draw(st.integers(0, n - 1))
+            if len(rows[k]) == 2:
+                rows[k][draw(st.integers(0, 1))] = str(draw(_cell))
+        elif action == "swap":
+            j = draw(st.integers(0, len(rows) - 1))
             rows[k], rows[j] = rows[j], rows[k]
         elif action == "drop":
             rows.pop(k)
-            n -= 1
-            if not n:
-                break
         elif action == "dup":
             rows.insert(k, list(rows[k]))
         elif action == "extra":
             rows[k].append(draw(st.sampled_from(["0.5", "nan", "x"])))
         elif action == "blank":
             rows[k] = []
-    header = draw(st.sampled_from(["x,y\n", "", "x;y\n", "\ufeffx,y\n"]))
+    header = draw(st.sampled_from(["x,y\n", "x,y\n", "", "x;y\n", "\ufeffx,y\n"]))
     eol = draw(st.sampled_from(["\n", "\r\n"]))
     return header + eol.join(",".join(r) for r in rows) + eol
 
