@@ -890,7 +890,8 @@ def _plot_axis(path: Path, rows: Sequence[Mapping[str, Any]], axis: str, control
 
     unit = _CHECKS[axis][2]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    styles = ["-", "--", ":", "-."]
+    styles = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1))]
+    markers = ["o", "s", "^", "v", "D", "P"]
     for c in controllers:
         color, label = _CTRL_STYLE.get(c, ("tab:gray", c))
         sub_vals: list[Any] = [None]
@@ -906,20 +907,20 @@ def _plot_axis(path: Path, rows: Sequence[Mapping[str, Any]], axis: str, control
             q1 = [float(np.percentile(v, 25)) if v else math.nan for v in e]
             q3 = [float(np.percentile(v, 75)) if v else math.nan for v in e]
             lab = label + (f", {lines_by} = {sv:g}" if sv is not None else "")
-            ls = styles[j % len(styles)]
-            ax1.plot(xs, succ, ls, marker="o", color=color, label=lab)
-            ax2.plot(xs, med, ls, marker="o", color=color, label=lab)
+            ls, mk = styles[j % len(styles)], markers[j % len(markers)]
+            ax1.plot(xs, succ, ls=ls, marker=mk, color=color, label=lab)
+            ax2.plot(xs, med, ls=ls, marker=mk, color=color, label=lab)
             if len(sub_vals) == 1:
                 ax2.fill_between(xs, q1, q3, color=color, alpha=0.15, linewidth=0)
     xl = f"{axis} [{unit}]" if unit else axis
-    ax1.set(xlabel=xl, ylabel="success rate [%]", ylim=(-3, 103), title="reached the end without stalling")
-    ax2.set(xlabel=xl, ylabel="energy per metre [J/m]", title="energy per metre of the successful runs (median" +
-            (", IQR band)" if not lines_by else ")"))
+    ax1.set(xlabel=xl, ylabel="success rate [%]", ylim=(-3, 103), title="success rate\n(reached the end without stalling)")
+    ax2.set(xlabel=xl, ylabel="energy per metre [J/m]",
+            title="energy per metre, successful runs\n(median" + (", IQR band)" if not lines_by else ")"))
     if any(r["energy_per_m"] for r in rows):
         ax2.set_yscale("log")
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
-    ax1.legend(fontsize=8)
+    ax1.legend(fontsize=7, ncol=2 if len(ax1.lines) > 5 else 1)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -104,7 +104,7 @@ def test_one_and_two_workers_give_the_same_table(serial, small_spec, tmp_path, h
 
 def test_local_dask_cluster_gives_the_same_table(serial, small_spec, tmp_path, her_fmu):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   scheduler_port=0, host="127.0.0.1") as cluster:
         res = run_sweep(small_spec, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
                         fmu=her_fmu)
