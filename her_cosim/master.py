@@ -116,7 +116,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     plant : Plant
         An initialised plant instance at its start time.
     controller : Controller
-        Called once per communication step with the time (s) and the FMU outputs by name.
+        Called once per communication step with the time (s) and the FMU outputs by name: the ones it
+        lists in ``controller.inputs`` when it has that attribute, all of them otherwise.
     t_end : float
         Stop time (s); the run also stops when the FMU reports termination.
     h : float
@@ -173,6 +174,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         if n_bool:
             flags[row] = [1 if meas[n] else 0 for n in bool_names]
 
+    # A controller that declares the outputs it measures (``inputs``) gets only those, read cheaply.
+    wanted = getattr(controller, "inputs", None)
+    measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
     pacer_wait = pacer.wait if pacer is not None else None
     wall0 = time.perf_counter()
     if pacer is not None:
@@ -182,9 +186,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         t = t0 + k * h  # communication points from the step count: no drift
         if pacer_wait is not None:
             pacer_wait(k)
-        meas = plant.outputs()
+        meas = measure()
         T1 = T2 = math.nan
-        diag: dict[str, float] = {}
+        diag: tuple[float, ...] = ()
         stop = None
         if k >= n_steps:
             stop = "t_end"
@@ -194,14 +198,14 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
                 T1, T2 = float(cmd.T1), float(cmd.T2)
                 # Checked here, not when the row is written: a missing or non-numeric diagnostic ended the
                 # run with a KeyError/TypeError traceback and lost the results.
-                diag = {n: float(cmd.diag[n]) for n in diag_names}
+                diag = tuple(map(float, get_diag(cmd.diag)))
             except Exception as exc:  # a user controller may raise anything: stop and keep the results
                 stop = f"controller_error: {type(exc).__name__}: {exc}"
             else:
                 if not (math.isfinite(T1) and math.isfinite(T2)):
                     stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
         if stop is not None:
-            put(t, meas, T1, T2)
+            put(t, plant.outputs(), T1, T2)
             row += 1
             reason = stop
             break
@@ -210,10 +214,10 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
             if fast:
                 plant.outputs_into(real_p + row * real_stride, flag_p + row * flag_stride)
-                tail[row] = (t, T1, T2, *get_diag(diag))
+                tail[row] = (t, T1, T2, *diag)
             else:
                 rec = plant.outputs()
-                buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *(float(diag[n]) for n in diag_names)]
+                buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *diag]
             row += 1
         if not plant.step(h):
             reason = plant.end_reason or "terminated"

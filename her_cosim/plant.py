@@ -21,7 +21,7 @@ import struct
 import tempfile
 import threading
 import weakref
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -499,6 +499,54 @@ class Plant:
         values = self._out_real[:]
         values.extend([1.0 if b else 0.0 for b in self._out_bool])
         return values
+
+    def reader(self, names: Sequence[str]) -> Callable[[], dict[str, float]]:
+        """A fast reader of a few outputs, for a controller that declares what it measures.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Output names (docs/signals.md).
+
+        Returns
+        -------
+        callable
+            ``read() -> dict[str, float]`` with just those outputs (Boolean ones as 0.0/1.0), read with two
+            FMI calls into preallocated arrays.
+
+        Raises
+        ------
+        ParameterError
+            A name that is not an output of the FMU.
+        """
+        unknown = [n for n in names if n not in self.output_names]
+        if unknown:
+            raise ParameterError(f"not an output of the FMU: {', '.join(unknown)}")
+        real = [n for n in names if self._vr[n][1] == "Real"]
+        boolean = [n for n in names if self._vr[n][1] == "Boolean"]
+        r_vr = (ctypes.c_uint * max(1, len(real)))(*[self._vr[n][0] for n in real])
+        r_val = (ctypes.c_double * max(1, len(real)))()
+        b_vr = (ctypes.c_uint * max(1, len(boolean)))(*[self._vr[n][0] for n in boolean])
+        b_val = (ctypes.c_int * max(1, len(boolean)))()
+        r_vr_p, r_val_p = ctypes.addressof(r_vr), ctypes.addressof(r_val)
+        b_vr_p, b_val_p = ctypes.addressof(b_vr), ctypes.addressof(b_val)
+        nr, nb = len(real), len(boolean)
+        get_real, get_bool, comp = self._fGetReal, self._fGetBoolean, self.component
+        def read(_keep: tuple = (r_vr, b_vr)) -> dict[str, float]:  # _keep: the arrays behind r_vr_p, b_vr_p
+            n0 = self._nlog
+            status = get_real(comp, r_vr_p, nr, r_val_p)
+            if status >= fmi2Error:
+                self._check("fmi2GetReal(measurement)", status, n0)
+            values = dict(zip(real, r_val[:nr]))
+            if nb:
+                status = get_bool(comp, b_vr_p, nb, b_val_p)
+                if status >= fmi2Error:
+                    self._check("fmi2GetBoolean(measurement)", status, n0)
+                for name, b in zip(boolean, b_val[:nb]):
+                    values[name] = 1.0 if b else 0.0
+            return values
+
+        return read
 
     @property
     def output_counts(self) -> tuple[int, int]:

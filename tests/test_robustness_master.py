@@ -129,6 +129,10 @@ class _NaNSensor:
     def __getattr__(self, attr):
         return getattr(self.plant, attr)
 
+    def reader(self, names):
+        """The controller's measurement path (the master reads declared inputs through it)."""
+        return self.outputs
+
     def outputs(self):
         out = self.plant.outputs()
         k = round(self.plant.time / self.h)

@@ -189,3 +189,29 @@ def test_cli_errors_are_one_line(her_fmu, capsys, argv, match):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert match in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_controller_sees_only_what_it_declares(her_fmu):
+    """A controller with ``inputs`` gets just those outputs (same values as the full read)."""
+    from her_cosim.errors import ParameterError
+    from her_cosim.plant import Plant
+
+    seen = []
+
+    class Probe:
+        inputs = ("V_L", "wheel2.contact", "wheel1.gamma")
+        diag_names = ()
+
+        def __call__(self, t, meas):
+            seen.append(dict(meas))
+            return type("C", (), {"T1": 5.0, "T2": 5.0, "diag": {}})()
+
+    with Plant(BUILTIN["flat"].fmu_parameters(), fmu=her_fmu) as plant:
+        res = run(plant, Probe(), 0.01, 1e-3)
+        full = plant.outputs()
+        last = plant.reader(Probe.inputs)()
+        with pytest.raises(ParameterError, match="not an output"):
+            plant.reader(["V_L", "m"])
+    assert set(seen[0]) == set(Probe.inputs) and len(seen) == 10
+    assert last == {n: full[n] for n in Probe.inputs}
+    assert res.steps == 10
