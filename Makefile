@@ -14,11 +14,11 @@ APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 .PHONY: help demo bench report studies stability test fmu deps venv clean distclean
 
 help:
-	@echo "make demo      build the FMU, drive on the 0.2 slope, then write the paper report (make report)"
+	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and run the test suite (pytest -q)"
-	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
+	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
@@ -31,6 +31,7 @@ help:
 demo: fmu venv
 	$(VENV)/bin/her-cosim demo
 	$(VENV)/bin/her-cosim report
+	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
 
 report: fmu venv
 	$(VENV)/bin/her-cosim report
