@@ -93,6 +93,8 @@ class Model:
 
 
 class Handle:
+    """An FMU state pointer the fuzzer holds; ``live`` False once freed (kept to abuse it later)."""
+
     def __init__(self, ptr: int, snap: tuple, owner: int) -> None:
         self.ptr, self.snap, self.owner, self.live = ptr, snap, owner, True
 
@@ -146,6 +148,11 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             if status == ERROR:
                 m.phase = ERR
             return status
+
+        def _new_handle(self, ptr: int, snap: tuple, owner: int) -> None:
+            # The allocator may hand a freed state's address to a new state: that old pointer is live again.
+            self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
+            self.handles.append(Handle(ptr, snap, owner))
 
         def legal(self, i: int, key: str) -> bool:
             return self.models[i].phase in LEGAL[key]
@@ -375,7 +382,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                     assert ptr.value == target.ptr
                     target.snap = snap
                 else:
-                    self.handles.append(Handle(ptr.value, snap, i))
+                    self._new_handle(ptr.value, snap, i)
 
         def _pick(self, data):
             choices = [("handle", h) for h in self.handles] + [("foreign", None), ("null", None)]
@@ -450,7 +457,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                     assert ptr.value == into.ptr
                     into.snap = snap
                 else:
-                    self.handles.append(Handle(ptr.value, snap, i))
+                    self._new_handle(ptr.value, snap, i)
             else:
                 stats["corrupted states refused"] += 1 if not good else 0
 
