@@ -156,7 +156,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     fast = callable(getattr(plant, "outputs_into", None))
     n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
     flags = np.zeros((n_rows, n_bool), dtype=np.intc)
-    tail = np.full((n_rows, 1 + len(INPUT_COLUMNS) + len(diag_names)), np.nan)
+    tail: list[tuple[float, ...]] = []  # one (t, T1, T2, *diagnostics) per row; a list append is the cheapest
     real_p, real_stride = buf.ctypes.data + buf.strides[1], buf.strides[0]
     flag_p, flag_stride = flags.ctypes.data, flags.strides[0]
     bool_names = out_names[n_real:]
@@ -170,7 +170,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         """A row from an outputs dictionary, without diagnostics (the final rows)."""
         values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
         buf[row] = values
-        tail[row] = [t, T1, T2, *values[len(values) - len(diag_names):]]
+        tail.append((t, T1, T2, *values[len(values) - len(diag_names):]))
         if n_bool:
             flags[row] = [1 if meas[n] else 0 for n in bool_names]
 
@@ -214,7 +214,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
             if fast:
                 plant.outputs_into(real_p + row * real_stride, flag_p + row * flag_stride)
-                tail[row] = (t, T1, T2, *diag)
+                tail.append((t, T1, T2, *diag))
             else:
                 rec = plant.outputs()
                 buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *diag]
@@ -232,8 +232,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     if pacer is not None:
         pacer.stop()
     if fast and row:
-        buf[:row, 0] = tail[:row, 0]
+        rows = np.array(tail, dtype=float).reshape(row, -1)
+        buf[:row, 0] = rows[:, 0]
         buf[:row, 1 + n_real:1 + n_real + n_bool] = flags[:row] != 0
-        buf[:row, 1 + n_real + n_bool:] = tail[:row, 1:]
+        buf[:row, 1 + n_real + n_bool:] = rows[:, 1:]
     data = np.rec.fromarrays(buf[:row].T, names=columns) if row else np.zeros(0, dtype=[(c, "f8") for c in columns])
     return RunResult(data=np.asarray(data), end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))
