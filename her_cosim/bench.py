@@ -398,17 +398,18 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
         buf = np.zeros((4, 1 + nr + nb + 2 + len(ctrl.diag_names)))
         flags = np.zeros((4, nb), dtype=np.intc)
         cmd = ctrl(0.0, meas)
-        tail = np.zeros((4, 3 + len(ctrl.diag_names)))
+        tail: list[tuple[float, ...]] = []
         import operator
 
         get = operator.itemgetter(*ctrl.diag_names)
+        measure = p.reader(ctrl.inputs)
         parts = {
-            "outputs() -> dict (controller input)": lambda: p.outputs(),
+            "reader(DRTC.inputs) -> dict (controller input)": measure,
             "DRTC call": lambda: ctrl(0.0, meas),
             "set_torques": lambda: p.set_torques(cmd.T1, cmd.T2),
             "outputs_into (record row)": lambda: p.outputs_into(buf.ctypes.data + 8, flags.ctypes.data),
-            "time, torques, diagnostics into the row": lambda: tail.__setitem__(1, (0.0, cmd.T1, cmd.T2,
-                                                                                     *get(cmd.diag))),
+            "time, torques, diagnostics into the row": lambda: tail.append((0.0, cmd.T1, cmd.T2,
+                                                                           *map(float, get(cmd.diag)))),
         }
         out = {name: _q(_per_call_ns(fn, n), 0.5) / 1e3 for name, fn in parts.items()}
         start = p.get_state()
@@ -643,7 +644,9 @@ def render(r: dict[str, Any]) -> str:
             f"baseline showed DRTC ~40 % of a step, two `Plant.outputs()` dictionaries ~20 %, the row built from "
             f"dictionaries ~15 %, fmpy's typed ctypes prototypes ~1 µs per call. Changes: raw `c_void_p` "
             f"prototypes for the hot FMI calls; the recorded row read by fmi2GetReal straight into the result "
-            f"buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel). Results are "
+            f"buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel); the controller's "
+            f"measurement read as just the outputs it declares (`Plant.reader`, 11 of 40); time, torques and "
+            f"diagnostics appended to a list and made one array at the end. Results are "
             f"bit-identical (the test suite and a byte comparison of every scenario's recorded data).")
         add("")
         add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after |")
