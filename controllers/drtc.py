@@ -33,7 +33,7 @@ from typing import Any, ClassVar, Literal
 
 from controllers.base import Command, ControllerBase, DesiredSpeed
 from controllers.params import RobotModel
-from controllers.traction_model import COS_MIN, friction_ratio, utilisation
+from controllers.traction_model import COS_MIN, friction_ratio, traction_bounds, utilisation
 
 __all__ = ["CASE_BOTH_LOST", "CASE_FRONT_LOST", "CASE_REAR_LOST", "CASE_SEGMENT", "CASE_VERTEX",
            "DRTC", "TIE_RTOL"]
@@ -128,22 +128,7 @@ class DRTC(ControllerBase):
         if cos_d <= COS_MIN:
             return Fs, 0.0, 0.0, 0.0, 0.0, 0.0, cos_d, 0.0
         sin_d = math.sin(delta)
-        if Fs <= 0.0:
-            lo = hi = 0.0
-        else:
-            mu = self._mu
-            lo = -Fsat  # a
-            hi = Fsat  # b
-            if sin_d > 0.0:  # c: N > 0
-                hi = min(hi, Fs / sin_d)
-            elif sin_d < 0.0:  # d: N > 0
-                lo = max(lo, Fs / sin_d)
-            den = cos_d + mu * sin_d  # e: F <= mu N
-            if den > 0.0:
-                hi = min(hi, mu * Fs / den)
-            den = cos_d - mu * sin_d  # f: -F <= mu N
-            if den > 0.0:
-                lo = max(lo, -mu * Fs / den)
+        lo, hi = traction_bounds(Fs, cos_d, sin_d, self._mu, Fsat) if Fs > 0.0 else (0.0, 0.0)
         return (Fs, lo, hi, 1.0 / (self._m * cos_d), abs(vd + omega * (h + xi)) / cos_d, Fs * sin_d / cos_d,
                 cos_d, sin_d)
 

@@ -27,6 +27,7 @@ __all__ = [
     "power_weight",
     "predicted_acceleration",
     "suspension_force",
+    "traction_bounds",
     "traction_interval",
     "utilisation",
 ]
@@ -89,7 +90,14 @@ def traction_interval(Fs: float, delta: float, mu: float, Fsat: float) -> tuple[
     cos_d = math.cos(delta)
     if Fs <= 0.0 or cos_d <= COS_MIN:
         return 0.0, 0.0
-    sin_d = math.sin(delta)
+    return traction_bounds(Fs, cos_d, math.sin(delta), mu, Fsat)
+
+
+def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float, Fsat: float) -> tuple[float, float]:
+    """Conditions a-f for a wheel that pushes (Fs > 0, cos(delta) > COS_MIN), from cos and sin of delta (N).
+
+    The core of :func:`traction_interval`, for callers that already hold cos(delta) and sin(delta).
+    """
     lo = -Fsat  # a
     hi = Fsat  # b
     if sin_d > 0.0:  # c: N > 0
