@@ -22,27 +22,6 @@ namespace {
 
 constexpr unsigned kAllCategories = (1u << kNumLogCategories) - 1u;
 
-const char* type_name(VarType t) {
-    switch (t) {
-        case VarType::Real: return "Real";
-        case VarType::Integer: return "Integer";
-        case VarType::Boolean: return "Boolean";
-        case VarType::String: return "String";
-    }
-    return "?";
-}
-
-const char* causality_name(Causality c) {
-    switch (c) {
-        case Causality::parameter: return "parameter";
-        case Causality::calculatedParameter: return "calculatedParameter";
-        case Causality::input: return "input";
-        case Causality::output: return "output";
-        case Causality::local: return "local";
-    }
-    return "?";
-}
-
 LogCategory category_of(fmi2Status s) {
     switch (s) {
         case fmi2Warning: return LogCategory::StatusWarning;
@@ -607,8 +586,8 @@ const VarInfo* Instance::readable(fmi2ValueReference vr, VarType type, const cha
     }
     const VarInfo& v = kVariables[vr];
     if (v.type != type) {
-        log(fmi2Error, "%s: value reference %u (%s) is a %s, not a %s", fn, vr, v.name, type_name(v.type),
-            type_name(type));
+        log(fmi2Error, "%s: value reference %u (%s) is a %s, not a %s", fn, vr, v.name, str(v.type),
+            str(type));
         return nullptr;
     }
     return &v;
@@ -626,7 +605,7 @@ const VarInfo* Instance::settable(fmi2ValueReference vr, VarType type, const cha
         return v;
     }
     if (v->causality == Causality::input) return v;
-    log(fmi2Error, "%s: %s (causality %s) cannot be set", fn, v->name, causality_name(v->causality));
+    log(fmi2Error, "%s: %s (causality %s) cannot be set", fn, v->name, str(v->causality));
     return nullptr;
 }
 

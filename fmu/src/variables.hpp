@@ -114,6 +114,49 @@ enum class Causality { parameter, calculatedParameter, input, output, local };
 enum class Variability { constant, fixed, tunable, discrete, continuous };
 enum class Initial { none, exact, approx, calculated };
 
+/// FMI attribute spellings of the table's enums (modelDescription.xml and log messages).
+inline const char* str(Causality c) {
+    switch (c) {
+        case Causality::parameter: return "parameter";
+        case Causality::calculatedParameter: return "calculatedParameter";
+        case Causality::input: return "input";
+        case Causality::output: return "output";
+        case Causality::local: return "local";
+    }
+    return "";
+}
+
+inline const char* str(Variability v) {
+    switch (v) {
+        case Variability::constant: return "constant";
+        case Variability::fixed: return "fixed";
+        case Variability::tunable: return "tunable";
+        case Variability::discrete: return "discrete";
+        case Variability::continuous: return "continuous";
+    }
+    return "";
+}
+
+inline const char* str(Initial i) {
+    switch (i) {
+        case Initial::none: return "";
+        case Initial::exact: return "exact";
+        case Initial::approx: return "approx";
+        case Initial::calculated: return "calculated";
+    }
+    return "";
+}
+
+inline const char* str(VarType t) {
+    switch (t) {
+        case VarType::Real: return "Real";
+        case VarType::Integer: return "Integer";
+        case VarType::Boolean: return "Boolean";
+        case VarType::String: return "String";
+    }
+    return "";
+}
+
 /// One row of the table, without its binding.
 struct VarInfo {
     std::uint32_t vr;

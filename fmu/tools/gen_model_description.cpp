@@ -39,48 +39,6 @@ constexpr Unit kUnits[] = {
     {"W", 1, 2, -3, 0},    {"J", 1, 2, -2, 0},    {"1", 0, 0, 0, 0},    {"rad/s2", 0, 0, -2, 1},
 };
 
-const char* str(Causality c) {
-    switch (c) {
-        case Causality::parameter: return "parameter";
-        case Causality::calculatedParameter: return "calculatedParameter";
-        case Causality::input: return "input";
-        case Causality::output: return "output";
-        case Causality::local: return "local";
-    }
-    return "";
-}
-
-const char* str(Variability v) {
-    switch (v) {
-        case Variability::constant: return "constant";
-        case Variability::fixed: return "fixed";
-        case Variability::tunable: return "tunable";
-        case Variability::discrete: return "discrete";
-        case Variability::continuous: return "continuous";
-    }
-    return "";
-}
-
-const char* str(Initial i) {
-    switch (i) {
-        case Initial::none: return "";
-        case Initial::exact: return "exact";
-        case Initial::approx: return "approx";
-        case Initial::calculated: return "calculated";
-    }
-    return "";
-}
-
-const char* str(VarType t) {
-    switch (t) {
-        case VarType::Real: return "Real";
-        case VarType::Integer: return "Integer";
-        case VarType::Boolean: return "Boolean";
-        case VarType::String: return "String";
-    }
-    return "";
-}
-
 std::string xml_escape(const std::string& s) {
     std::string out;
     for (char c : s) {
