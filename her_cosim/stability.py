@@ -44,7 +44,7 @@ from .linearize import (OperatingPoint, along_terrain, frozen_points, label, lin
 from .scenarios import CONTROLLERS, Scenario, get_scenario
 
 __all__ = ["ControllerGains", "SampledLoop", "Margins", "controller_gains", "sampled_loop", "loop_margins",
-           "max_stable_kp", "analyse", "write_report", "add_parser", "DEFAULT_H", "StabilityError"]
+           "max_stable_kp", "kp_limit", "KpLimit", "analyse", "write_report", "add_parser", "DEFAULT_H", "StabilityError"]
 
 #: Master steps of the default sweep (s).
 DEFAULT_H = (0.001, 0.005, 0.01, 0.02, 0.05)
@@ -481,6 +481,154 @@ class PointModel:
         return sampled_loop(self._zoh[h], g, h, delay)
 
 
+_CASES = {0.0: "segment of S in D", 1.0: "vertex of D (S misses D)", 2.0: "front contact lost",
+          3.0: "rear contact lost", 4.0: "both contacts lost"}
+
+
+@dataclass
+class KpLimit:
+    """What sets the largest stable Kp of one point: the closed loop just below and just above the limit.
+
+    Attributes
+    ----------
+    point : int
+        Index of the point; ``label`` its label.
+    kp : float
+        The largest stable Kp there (inf when none was found up to 50/h).
+    kp_above : float
+        The Kp the unstable loop is examined at (``kp (1 + rtol)``; 50/h when ``kp`` is inf).
+    radius_below : float
+        Spectral radius at ``kp``.
+    z : complex
+        The closed-loop eigenvalue of largest modulus at ``kp_above``; ``s = ln(z) / h`` (1/s),
+        ``freq`` = |Im s| / (2 pi) (Hz), ``damping`` = -Re s / |s|.
+    state : str
+        The state with the largest eigenvector component of ``z`` (SI units).
+    dTdV_below, dTdV_above : float
+        max_i |dT_i/dV_L| of the controller's linearisation at ``kp`` and at ``kp_above`` (N.m s/m): 0 means
+        the speed loop is open (the torques do not depend on the speed).
+    case_below, case_above : str
+        DRTC's case at the two gains (module ``controllers.drtc``; "" for a controller without one).
+    kp_vertex : float
+        DRTC above the limit on a vertex of D: the Kp at which ``Kp (Vd - V_L)`` equals the vertex's predicted
+        a_L (the demanded acceleration leaves the admissible range), else nan.
+    jump : bool
+        The controller's linearisation switches between the two gains (its chosen case changes or its
+        Jacobian ``Ky`` changes by more than 5 %, for a 0.2 % change of Kp): the loop changes structure, the
+        limit is not a sampled-loop pole moving out continuously.
+    plant_mode : complex
+        The least stable eigenvalue of the continuous plant alone (torques frozen), 1/s.
+    """
+
+    point: int
+    label: str
+    kp: float
+    kp_above: float
+    radius_below: float
+    z: complex
+    s: complex
+    freq: float
+    damping: float
+    state: str
+    dTdV_below: float
+    dTdV_above: float
+    case_below: str
+    case_above: str
+    kp_vertex: float
+    jump: bool
+    plant_mode: complex = 0j
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k in ("z", "s", "plant_mode"):
+            d[k] = [d[k].real, d[k].imag]
+        return {k: (None if isinstance(v, float) and math.isnan(v) else
+                    ("inf" if isinstance(v, float) and math.isinf(v) else v)) for k, v in d.items()}
+
+    def sentence(self, h: float) -> str:
+        """One generated sentence on the mechanism."""
+        if math.isnan(self.kp):
+            return f"{self.label} is unstable at every Kp of the grid"
+        if not math.isfinite(self.kp):
+            txt = (f"no limit up to 50/h = {self.kp_above:.4g} 1/s at {self.label} (spectral radius "
+                   f"{abs(self.z):.6g} there")
+            if self.case_above:
+                txt += f"; DRTC on a {self.case_above}"
+            if self.dTdV_above == 0.0:
+                txt += (", dT/dV_L = 0: the speed loop is open, and the plant's least stable mode with the torques "
+                        f"frozen, s = {self.plant_mode.real:.3g} 1/s, is stable")
+            return txt + ")"
+        f = f"{self.freq:.3g} Hz" if self.freq > 0 else "real"
+        txt = (f"Kp = {self.kp:.4g} 1/s set by {self.label}: above it the eigenvalue z = {self.z.real:.7g}"
+               f"{self.z.imag:+.3g}j (s = {self.s.real:.4g}{self.s.imag:+.4g}j 1/s, {f}, damping "
+               f"{self.damping:.3g}, dominant state {self.state}) leaves the unit circle")
+        if self.jump:
+            txt += (f" (spectral radius {self.radius_below:.4g} at the limit): the controller's linearisation "
+                    f"switches (max |dT/dV_L| {self.dTdV_below:.4g} -> {self.dTdV_above:.4g} N.m s/m")
+            if self.case_below != self.case_above:
+                txt += f"; DRTC's chosen point: {self.case_below} -> {self.case_above}"
+            txt += ")"
+            if self.dTdV_above == 0.0:
+                txt += (", the speed loop opens and the plant's own drift mode (torques frozen: s = "
+                        f"{self.plant_mode.real:.3g} 1/s) is left")
+            if math.isfinite(self.kp_vertex):
+                txt += (f"; Kp (Vd - V_L) reaches the vertex's predicted a_L at Kp = {self.kp_vertex:.4g} 1/s, "
+                        "independent of h and of the delay")
+        else:
+            txt += f" continuously (a sampled-loop pole; radius {self.radius_below:.6g} at the limit)"
+        return txt
+
+
+def _state_names(model: "PointModel", lp: SampledLoop) -> list[str]:
+    names = list(model.plant.state_labels)
+    names += [f"T{i + 1} delayed {k + 1}" for k in range(lp.delay) for i in range(2)]
+    names += [f"T{i + 1} applied" for i in range(lp.A.shape[0] - len(names))]
+    return names
+
+
+def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int, rtol: float = 2e-3) -> KpLimit:
+    """Examine the closed loop of ``model`` at its largest stable Kp ``kp`` and just above it."""
+    from .simulate import make_controller
+
+    p = model.point
+    top = 50.0 / h
+    k_hi = kp * (1 + rtol) if math.isfinite(kp) else top
+    k_lo = kp if math.isfinite(kp) else top
+    below, above = model.loop(k_lo, h, delay), model.loop(k_hi, h, delay)
+    w, V = np.linalg.eig(above.A)
+    j = int(np.argmax(np.abs(w)))
+    z = complex(w[j])
+    s = complex(np.log(z + 0j)) / h
+    v = np.abs(V[:, j])
+    state = _state_names(model, above)[int(np.argmax(v))]
+
+    g_lo = controller_gains(model.controller, k_lo, p.meas, p.Vd, model.overrides)
+    g_hi = controller_gains(model.controller, k_hi, p.meas, p.Vd, model.overrides)
+
+    def dtdv(g: ControllerGains) -> float:
+        return float(np.max(np.abs(g.Ky[:, g.inputs.index("V_L")]))) if "V_L" in g.inputs else math.nan
+
+    def diag(k: float) -> dict[str, float]:
+        ctrl = make_controller(model.controller, p.Vd, {**dict(model.overrides), "Kp": float(k)})
+        return dict(ctrl(0.0, p.meas).diag)
+
+    d_lo, d_hi = diag(k_lo), diag(k_hi)
+    case_lo = _CASES.get(d_lo.get("case"), "") if "case" in d_lo else ""
+    case_hi = _CASES.get(d_hi.get("case"), "") if "case" in d_hi else ""
+    e = p.Vd - float(p.meas["V_L"])
+    kv = math.nan
+    if d_hi.get("case") == 1.0 and e != 0.0 and "a_pred" in d_hi:
+        kv = float(d_hi["a_pred"]) / e
+        kv = kv if kv > 0 else math.nan
+    switched = (d_lo.get("case") != d_hi.get("case")
+                or np.linalg.norm(g_hi.Ky - g_lo.Ky) > 0.05 * max(np.linalg.norm(g_lo.Ky), 1e-300))
+    wp = np.linalg.eigvals(np.asarray(model.plant.A, dtype=float))
+    pm = complex(wp[int(np.argmax(wp.real))]) if wp.size else 0j
+    return KpLimit(index, p.label, float(kp), float(k_hi), below.spectral_radius, z, s, abs(s.imag) / (2 * math.pi),
+                   -s.real / abs(s) if abs(s) > 0 else 0.0, state, dtdv(g_lo), dtdv(g_hi), case_lo, case_hi, kv,
+                   bool(switched and math.isfinite(kp)), pm)
+
+
 def operating_points(scenario: Scenario, controller: str, times: Sequence[float] | None = None,
                      fmu: Path | None = None) -> list[PointModel]:
     """The points a scenario is analysed at: the trim for a constant slope, otherwise frozen points of a
@@ -520,6 +668,8 @@ class Analysis:
     rows: list[dict[str, Any]] = field(default_factory=list)
     max_kp: dict[str, dict[float, dict[int, float]]] = field(default_factory=dict)
     max_kp_points: dict[str, dict[float, dict[int, list[float]]]] = field(default_factory=dict)
+    limits: dict[str, dict[float, dict[int, KpLimit]]] = field(default_factory=dict)
+    point_limits: dict[str, dict[int, list[KpLimit]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         def num(v: Any) -> Any:
@@ -538,6 +688,12 @@ class Analysis:
                             for r in self.rows if r["controller"] == c],
                 "max_stable_kp": {f"{h:g}": {str(d): num(v) for d, v in by_d.items()}
                                   for h, by_d in self.max_kp[c].items()},
+                "max_stable_kp_points": {f"{h:g}": {str(d): [num(v) for v in vs] for d, vs in by_d.items()}
+                                         for h, by_d in self.max_kp_points[c].items()},
+                "kp_limit": {f"{h:g}": {str(d): lim.to_json() for d, lim in by_d.items()}
+                             for h, by_d in self.limits.get(c, {}).items()},
+                "kp_limit_points": {str(d): [lim.to_json() for lim in lims]
+                                    for d, lims in self.point_limits.get(c, {}).items()},
             }
         return out
 
@@ -570,6 +726,13 @@ def analyse(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS, hs: Se
                 per_point = [max_stable_kp(lambda kp, m=m: m.loop(kp, h, d).stable, h) for m in models]
                 an.max_kp_points[c][h][d] = per_point
                 an.max_kp[c][h][d] = float(np.nanmin(per_point)) if per_point else math.nan
+                if per_point:  # the point that sets the limit (as nanmin: a point with no stable Kp is left out)
+                    kk = [math.inf if math.isnan(k) else k for k in per_point]
+                    i = int(np.argmin(kk))
+                    an.limits.setdefault(c, {}).setdefault(h, {})[d] = kp_limit(models[i], i, per_point[i], h, d)
+                    if h == an.hs[0]:
+                        an.point_limits.setdefault(c, {})[d] = [kp_limit(m, j, k, h, d)
+                                                                for j, (m, k) in enumerate(zip(models, per_point))]
             for kp in an.kps:
                 for d in an.delays:
                     for i, m in enumerate(models):
@@ -635,6 +798,47 @@ def kp_rows(an: Analysis) -> tuple[list[str], list[list[str]]]:
             lines.append([c.upper(), str(d)] + [_fmt(an.max_kp[c][h][d], digits=4) for h in an.hs])
     header2 = header + []
     return header2, lines
+
+
+def _html_escape(text: str) -> str:
+    import html
+
+    return html.escape(text)
+
+
+LIMIT_HEADER = ["controller", "delay", "h", "largest stable Kp", "point", "z above", "s (1/s)", "dominant state",
+                "mechanism"]
+
+
+def limit_rows(an: Analysis) -> tuple[list[str], list[list[str]], list[str]]:
+    """Table of what sets each largest stable Kp, and generated sentences at the first h (the limiting point of
+    each controller and delay, then the points with no limit)."""
+    rows, notes = [], []
+    for c in an.models:
+        for d in an.delays:
+            for h in an.hs:
+                lim = an.limits.get(c, {}).get(h, {}).get(d)
+                if lim is None or not math.isfinite(lim.kp):
+                    continue
+                if lim.jump:
+                    mech = "switch"
+                    if lim.case_below != lim.case_above:
+                        mech += f": {lim.case_below} -> {lim.case_above}"
+                    if lim.dTdV_above == 0.0:
+                        mech += ", speed loop open"
+                else:
+                    mech = "pole"
+                rows.append([c.upper(), str(d), f"{h * 1e3:g} ms", _fmt(lim.kp, digits=4), lim.label,
+                             f"{lim.z.real:.7g}{lim.z.imag:+.3g}j", f"{lim.s.real:.3g}{lim.s.imag:+.4g}j",
+                             lim.state, mech])
+            h0 = an.hs[0]
+            lim = an.limits.get(c, {}).get(h0, {}).get(d)
+            if lim is not None:
+                notes.append(f"{c.upper()}, delay {d}: " + lim.sentence(h0) + ".")
+            others = [x for x in an.point_limits.get(c, {}).get(d, []) if not math.isfinite(x.kp)]
+            for x in others:
+                notes.append(f"{c.upper()}, delay {d}: " + x.sentence(h0) + ".")
+    return LIMIT_HEADER, rows, notes
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
@@ -804,6 +1008,17 @@ def write_report(analyses: Sequence[Analysis], out: Path, command: str = "") -> 
         md += ["Largest stable Kp (1/s) by master step and extra delay (samples); theory for a pure sampled "
                "integrator: 2/h without delay, 1/h with one sample:", "", _md_table(hdr, rows), ""]
         body.append("<p>Largest stable Kp (1/s) by master step and extra delay:</p>" + _html_table(hdr, rows))
+        lhdr, lrows, notes = limit_rows(an)
+        if lrows:
+            intro = ("What sets each largest stable Kp: the point with the smallest limit and the closed-loop eigenvalue "
+                     "of largest modulus just above it (0.2 % higher Kp; s = ln(z)/h, dominant state = largest "
+                     "eigenvector component, SI units); 'switch' when the controller's own linearisation changes "
+                     "there (its chosen case, or its Jacobian by > 5 %), 'pole' when a sampled-loop pole moves out "
+                     "continuously:")
+            md += [intro, "", _md_table(lhdr, lrows), "", f"At h = {h0 * 1e3:g} ms:", ""]
+            md += [f"- {n}" for n in notes] + [""]
+            body.append(f"<p>{intro}</p>" + _html_table(lhdr, lrows) + f"<p>At h = {h0 * 1e3:g} ms:</p><ul>"
+                        + "".join(f"<li>{_html_escape(n)}</li>" for n in notes) + "</ul>")
         h_locus = 0.02 if 0.02 in an.hs else an.hs[-1]
         for name, cap in figures(an, out, h0, an.kps[0], h_locus):
             md += [f"![{cap}]({name})", "", f"*{cap}*", ""]

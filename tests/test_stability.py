@@ -167,3 +167,32 @@ def test_cli_bad_option_is_one_line_exit_2(her_fmu, monkeypatch):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert out.stderr.strip().count("\n") == 0 and "--h values must be positive" in out.stderr
+
+
+@pytest.fixture(scope="module")
+def rough_drtc(her_fmu):
+    return S.operating_points(get_scenario("rough"), "drtc", fmu=her_fmu)
+
+
+def test_rough_drtc_limit_at_1_ms_is_the_switch_to_a_vertex_not_a_sampled_pole(rough_drtc):
+    """On rough terrain DRTC's largest stable Kp at h = 1 ms (~550 1/s, with and without delay, far below 2/h and
+    1/h) is set by the frozen point t = 2 s, where V_L > Vd: Kp (Vd - V_L) leaves the admissible range there, the
+    chosen point moves from the segment to the vertex (lo1, lo2) of D, dT/dV_L drops to 0 and the open loop's
+    slightly unstable speed (vx) drift mode is left (z = 1 + 1.8e-5)."""
+    h = 0.001
+    m = rough_drtc[1]
+    assert m.point.label == "t = 2 s"
+    for d in (0, 1):
+        kmax = S.max_stable_kp(lambda k: m.loop(k, h, d).stable, h)
+        lim = S.kp_limit(m, 1, kmax, h, d)
+        assert kmax == pytest.approx(lim.kp_vertex, rel=2e-3) and 500 < kmax < 600
+        assert lim.jump and lim.case_above.startswith("vertex") and lim.case_below.startswith("segment")
+        assert lim.dTdV_below > 1e3 and lim.dTdV_above == 0.0
+        assert lim.state == "vx" and abs(lim.z.imag) < 1e-12 and 1.0 < lim.z.real < 1.0001
+        assert lim.radius_below < 0.99
+        assert lim.plant_mode.real > 0  # the plant alone (torques frozen) drifts away in speed
+    # t = 1 s: on the vertex of D already at the nominal gain, the loop never closes on V_L and stays stable
+    m1 = rough_drtc[0]
+    g = S.controller_gains("drtc", KP, m1.point.meas, m1.point.Vd, m1.overrides)
+    assert np.all(g.Ky[:, g.inputs.index("V_L")] == 0.0)
+    assert math.isinf(S.max_stable_kp(lambda k: m1.loop(k, h, 0).stable, h))
