@@ -85,7 +85,7 @@ CHECK_FUZZ_EXAMPLES ?= 150
 # libasan must be the first library of the Python process that loads the ASan HER.so.
 ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
            UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 HER_FMU=$(ASAN_FMU)
-ASAN_TESTS := tests/test_fmu_api.py tests/test_fmu_errors.py tests/test_robustness_fmu.py tests/test_robustness_fuzz.py
+ASAN_TESTS := tests/test_fmu_api.py tests/test_fmu_errors.py tests/test_robustness_fmu.py tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
 
 asan: deps
 	cmake -S fmu -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHER_SANITIZE=ON -DHER_FMU_DIR=$(ASAN_FMU:/HER.fmu=)
@@ -100,7 +100,7 @@ check-native: asan fmu venv
 	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
 
 fuzz: asan venv
-	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py
+	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
 
 ROBUSTNESS_LOG := $(CURDIR)/build/robustness/log.jsonl
 robustness-report: asan fmu venv

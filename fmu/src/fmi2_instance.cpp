@@ -964,6 +964,8 @@ fmi2Status Instance::get_derivatives(fmi2Real dx[], std::size_t nx) {
     const char* fn = "fmi2GetDerivatives";
     fmi2Status st = check_state_array(*this, dx, nx, fn, "derivatives[] is a null pointer");
     if (st != fmi2OK) return st;
+    st = need_plant(fn);  // legal in the Error state, reachable before (or after a reset of) the initialization
+    if (st != fmi2OK) return st;
     const Eigen::Matrix<double, 6, 1> d = plant_.derivative(plant_.state());
     for (std::size_t i = 0; i < nx; ++i) dx[i] = d[static_cast<Eigen::Index>(i)];
     if (!terminated() && plant_.outputs().end_of_terrain) {
