@@ -27,15 +27,17 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 from fmpy.fmi2 import FMU2Model, fmi2CallbackFunctions
 
 from . import plant as _plant
 from .errors import FMUError, HerError, ParameterError
 from .fmu import fmu_path
+
+if TYPE_CHECKING:  # python-control imports matplotlib: only the functions that build systems load it
+    import control
 
 __all__ = ["STATES", "INPUTS", "DEFAULT_OUTPUTS", "ModelExchangePlant", "OperatingPoint", "rest_point",
            "trim_slope", "frozen_points", "linearize", "label", "along_terrain", "simulate_me", "LinearizeError"]
@@ -397,6 +399,8 @@ def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, f
     finally:
         if own:
             me.close()
+    import control
+
     return control.ss(A, B, C, D, states=list(STATES), inputs=list(INPUTS),
                       outputs=[label(n) for n in outputs], name=name)
 
@@ -419,6 +423,8 @@ def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
     Az, Bz, Cz = T @ A @ Tinv, T @ B, C @ Tinv
     keep = [1, 2, 3, 4, 5]
     names = ["y_rel", *STATES[2:]]
+    import control
+
     return control.ss(Az[np.ix_(keep, keep)], Bz[keep, :], Cz[:, keep], D, states=names,
                       inputs=list(sys.input_labels), outputs=list(sys.output_labels), name=sys.name + "_rel")
 
