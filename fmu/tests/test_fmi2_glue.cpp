@@ -14,6 +14,7 @@
 
 #include "fmi2/fmi2Functions.h"
 #include "variables.hpp"
+#include "expect.hpp"
 
 // Counts heap allocations of the whole process (HER.so's operator new resolves to this one).
 static long g_allocations = 0;
@@ -57,15 +58,6 @@ static long g_mallocs = 0;  // not counted
 #endif
 
 namespace {
-
-int failures = 0;
-
-void expect(bool ok, const std::string& what) {
-    if (!ok) {
-        std::printf("FAIL: %s\n", what.c_str());
-        ++failures;
-    }
-}
 
 struct Log {
     std::vector<std::string> messages;

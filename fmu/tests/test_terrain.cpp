@@ -6,17 +6,9 @@
 #include <string>
 
 #include "plant/terrain.hpp"
+#include "expect.hpp"
 
 namespace {
-
-int failures = 0;
-
-void expect(bool ok, const std::string& what) {
-    if (!ok) {
-        std::printf("FAIL: %s\n", what.c_str());
-        ++failures;
-    }
-}
 
 std::string write_table(const std::string& name, double x_min, double x_max, double dx, double (*f)(double)) {
     const std::string path = std::string(TEST_TMP_DIR) + "/" + name;
