@@ -47,3 +47,11 @@ def drive(plant: Plant, t_end: float, T1: float = 0.0, T2: float = 0.0, h: float
             break
         rows.append(plant.output_values())
     return np.array(rows)
+
+
+@pytest.fixture(scope="session")
+def paper_quantities_now(her_fmu) -> dict:
+    """The paper report's quantities ``{case: {controller: ...}}`` from today's runs (no figures, ~3 s)."""
+    from reference_runs import paper_quantities
+
+    return paper_quantities(her_fmu)

@@ -4,6 +4,7 @@ inlines: the command and every diagnostic must be bit-identical (issue 6: optimi
 from __future__ import annotations
 
 import math
+import os
 import struct
 
 from hypothesis import HealthCheck, given, settings
@@ -79,7 +80,9 @@ def real(lo: float, hi: float) -> st.SearchStrategy[float]:
 DELTA = real(-1.6, 1.6) | st.sampled_from([math.pi / 2, -math.pi / 2, math.pi / 2 - 5e-4, 0.0])
 
 
-@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# HER_PROPERTY_EXAMPLES lowers the budget for `make mutate` (one run per mutant).
+@settings(max_examples=int(os.environ.get("HER_PROPERTY_EXAMPLES", 600)), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(
     m=real(30.0, 300.0), mu=real(0.05, 2.0), Kp=real(0.0, 10.0), tie=st.sampled_from(["utilisation", "paper"]),
     vd=real(-3.0, 3.0), V_L=real(-3.0, 3.0), alpha=real(-1.2, 1.2), omega=real(-3.0, 3.0),

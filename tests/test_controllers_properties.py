@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -27,8 +28,9 @@ from controllers.traction_model import (
 )
 from controllers.tvc import TVC
 
+# HER_PROPERTY_EXAMPLES lowers the budget for `make mutate` (one run per mutant).
 SETTINGS = settings(
-    max_examples=400,
+    max_examples=int(os.environ.get("HER_PROPERTY_EXAMPLES", 400)),
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
@@ -206,7 +208,8 @@ def test_least_power_on_gamma_matches_linprog(model, vd, s, tie_break):
     assert power == pytest.approx(d["P_pred"], rel=1e-12, abs=1e-12)
     # the least candidate power is the LP optimum; a tie-break may pay at most TIE_RTOL of it
     assert d["P_min"] == pytest.approx(p_min, rel=1e-9, abs=1e-9 * power_scale(lam, box_of(d)))
-    assert d["P_min"] * (1 - 1e-12) <= power <= d["P_min"] * (1 + TIE_RTOL) + 1e-12
+    # abs 1e-12 on both sides: with subnormal powers (gamma = 5e-324) the relative margin rounds away
+    assert d["P_min"] * (1 - 1e-12) - 1e-12 <= power <= d["P_min"] * (1 + TIE_RTOL) + 1e-12
 
 
 @SETTINGS

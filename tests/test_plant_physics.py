@@ -7,10 +7,37 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import fsolve
 
 from her_cosim.terrain import rough_profile, write_table
 
 M, G, K, R, MU, FSAT = 120.0, 9.8, 1e5, 0.3, 0.5, 320.0
+L1 = L2 = 0.7  # m, CM to each axle
+H = 0.425  # m, unloaded leg length h1 = h2
+
+
+def slope_statics(F1: float, F2: float, theta: float) -> tuple[float, float, float]:
+    """Normal forces N1, N2 (N) and chassis pitch alpha (rad) of the robot at rest (or at constant speed)
+    on a straight slope theta with traction F1, F2 (N), solved by hand from MODEL.md's equations.
+
+    Unknowns Fs1, Fs2 and beta = alpha - theta (so delta_i = -beta): both wheel centres lie on the line
+    offset by r, so tan(beta) = (d2 - d1) / (L1 + L2) with legs d_i = h - Fs_i / K; the ground forces
+    N_i = (Fs_i - F_i sin delta) / cos delta (7) carry the weight's normal component; the moment about the
+    CM, -L1 Fs1 + L2 Fs2 + d1 A1 + d2 A2 with A_i = F_i / cos delta - Fs_i tan delta (6), vanishes.
+    """
+
+    def equations(u):
+        Fs1, Fs2, beta = u
+        cd, sd = math.cos(-beta), math.sin(-beta)
+        d1, d2 = H - Fs1 / K, H - Fs2 / K
+        A1, A2 = F1 / cd - Fs1 * sd / cd, F2 / cd - Fs2 * sd / cd
+        N = (Fs1 - F1 * sd) / cd + (Fs2 - F2 * sd) / cd
+        return [N - M * G * math.cos(theta), -L1 * Fs1 + L2 * Fs2 + d1 * A1 + d2 * A2,
+                math.tan(beta) - (d2 - d1) / (L1 + L2)]
+
+    Fs1, Fs2, beta = fsolve(equations, [M * G / 2, M * G / 2, 0.0], xtol=1e-13)
+    cd, sd = math.cos(-beta), math.sin(-beta)
+    return (Fs1 - F1 * sd) / cd, (Fs2 - F2 * sd) / cd, theta + beta
 
 
 def _run(plant, t, T1=0.0, T2=0.0, h=1e-3):
@@ -35,15 +62,21 @@ def test_level_ground_at_rest(make_plant):
 
 def test_slope_at_rest_and_holding_force(make_plant):
     p = make_plant({"terrain.slope": 0.2})
-    o = p.outputs()
     theta = math.atan(0.2)
-    assert o["wheel1.N"] > o["wheel2.N"]
-    assert o["wheel1.N"] + o["wheel2.N"] == pytest.approx(M * G * math.cos(theta), rel=5e-3)
     F_hold = p.get("F_hold")
-    # Equal holding forces carry the weight's slope component (the chassis pitch is close to the slope).
-    assert 2 * F_hold == pytest.approx(M * G * math.sin(theta), rel=1e-2)
-    o = _run(p, 1.0, F_hold * R, F_hold * R)  # the equilibrium really holds
-    assert abs(o["V_L"]) < 1e-9 and abs(o["x"]) < 1e-9
+    # Equal holding forces carry the weight's slope component exactly (measured 1.7e-13 relative).
+    assert 2 * F_hold == pytest.approx(M * G * math.sin(theta), rel=2e-11)
+    p.set_torques(F_hold * R, F_hold * R)
+    o = p.outputs()
+    N1, N2, alpha = slope_statics(F_hold, F_hold, theta)
+    # Against the hand statics: measured 2.4e-14 relative (N) and 1.4e-16 rad, the equilibrium solve's
+    # residual; N1 + N2 = m g cos(theta) to 5e-15 relative.
+    assert o["wheel1.N"] == pytest.approx(N1, rel=3e-12) and o["wheel2.N"] == pytest.approx(N2, rel=3e-12)
+    assert o["alpha"] == pytest.approx(alpha, abs=1e-13)
+    assert o["wheel1.N"] + o["wheel2.N"] == pytest.approx(M * G * math.cos(theta), rel=1e-12)
+    assert o["wheel1.N"] > o["wheel2.N"]  # MODEL.md: about 646 N and 507 N
+    o = _run(p, 1.0, F_hold * R, F_hold * R)  # the equilibrium really holds (measured 1e-15 m/s, 2e-17 m)
+    assert abs(o["V_L"]) < 1e-12 and abs(o["x"]) < 1e-12
 
 
 @pytest.mark.parametrize("terrain", ["slope", "rough"])
@@ -61,7 +94,10 @@ def test_energy_balance_zero_torque(make_plant, tmp_path, terrain):
     potential_lost = M * G * (y0 - o["y"])
     assert potential_lost > 50.0  # it really rolled downhill
     balance = e0 - o["energy_mech"] - o["energy_damper"]
-    assert abs(balance) < 1e-2 * potential_lost, (balance, potential_lost)
+    # Measured: slope 5.7e-10 (RK4 at 1 ms), rough 1.9e-4 of the potential energy lost (contact and
+    # slip switching make the integration first order there). A 0.1 % error in g gives 1e-3.
+    tol = {"slope": 6e-8, "rough": 1e-2}[terrain]
+    assert abs(balance) < tol * potential_lost, (balance, potential_lost)
     assert o["energy"] == 0.0  # no traction, no power
 
 
@@ -69,16 +105,20 @@ def test_equal_torques_level_ground_acceleration(make_plant):
     p = make_plant()
     T = 30.0
     o = _run(p, 1.0, T, T)
-    assert o["a_L"] == pytest.approx(2 * T / (R * M), rel=1e-6)
+    # measured 3.7e-7: the chassis pitches back a little as it accelerates (a_L is along the chassis)
+    assert o["a_L"] == pytest.approx(2 * T / (R * M), rel=4e-5)
     assert not o["wheel1.slip"] and not o["wheel2.slip"]
 
 
-def test_saturation_clips_at_fsat(make_plant):
-    p = make_plant({"mu": 2.0})
-    p.set_torques(200.0, -500.0)
+@pytest.mark.parametrize("fsat, torques", [((FSAT, FSAT), (200.0, -500.0)), ((200.0, 320.0), (200.0, -500.0)),
+                                           ((320.0, 150.0), (-500.0, 200.0))])
+def test_saturation_clips_at_fsat(make_plant, fsat, torques):
+    """Each wheel clips at its own Fsat_i, in both directions (mu = 2: friction does not limit)."""
+    p = make_plant({"mu": 2.0, "Fsat1": fsat[0], "Fsat2": fsat[1]})
+    p.set_torques(*torques)
     o = p.outputs()
-    assert o["wheel1.F_cmd"] == FSAT and o["wheel1.F"] == FSAT
-    assert o["wheel2.F_cmd"] == -FSAT and o["wheel2.F"] == -FSAT
+    for i, (F, T) in enumerate(zip(fsat, torques), start=1):
+        assert o[f"wheel{i}.F_cmd"] == math.copysign(F, T) == o[f"wheel{i}.F"]
 
 
 def test_torque_above_mu_n_slips_and_transmits_mu_n(make_plant):

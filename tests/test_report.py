@@ -1,5 +1,5 @@
 """The paper report (``her-cosim report``): it builds, its figures are real PNGs, the claims table has a row
-per claim whose verdict follows from the metrics, and two builds give the same tables.
+per claim with the expected verdicts, and two builds give the same tables.
 
 The full paper report is built once per session (module fixture, ~15-30 s on 2 cores); the user-TOML path
 uses a 1 s scenario.
@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 from PIL import Image
+from reference_runs import CLAIM_ROWS
+from test_claims import EXPECTED
 
 from her_cosim import claims as C
 from her_cosim.cli import main
@@ -96,33 +98,13 @@ def test_claims_table_has_a_row_per_claim(paper):
 
 
 @pytest.mark.slow
-def test_claim_verdicts_agree_with_metrics(paper):
-    R = json.loads((paper.out / "metrics.json").read_text(encoding="utf-8"))
-    v = {r["id"]: r for r in json.loads((paper.out / "claims.json").read_text(encoding="utf-8"))}
-    mu, fsat = 0.5, 320.0
-    assert (v["flat-drtc-ratio"]["verdict"] == "reproduced") == (R["flat"]["drtc"]["ratio_max"] <= mu * (1 + 1e-6))
-    assert f"{R['flat']['drtc']['ratio_max']:.4f}" in v["flat-drtc-ratio"]["ours"]
-    assert (v["flat-tvc-ratio"]["verdict"] != "not") == (R["flat"]["tvc"]["ratio2_max_1s"] > mu)
-    assert f"{R['flat']['tvc']['ratio2_max_1s']:.3f}" in v["flat-tvc-ratio"]["ours"]
-    assert f"{R['flat_hr']['tvc']['ratio2_max_1s']:.3f}" in v["flat-tvc-ratio"]["ours"]
-    p_ok = all(abs(R["flat"][c]["P_ss"] / 231 - 1) <= C.P_TOL for c in ("drtc", "tvc"))
-    assert (v["flat-power"]["verdict"] == "reproduced") == (
-        p_ok and abs(R["flat"]["drtc"]["P_ss"] / R["flat"]["tvc"]["P_ss"] - 1) <= C.P_TOL)
-    assert (v["sine-drtc-power"]["verdict"] == "reproduced") == (R["sine"]["drtc"]["P_peak"] < 1000)
-    assert (v["rough-fsat"]["verdict"] == "reproduced") == (R["rough"]["drtc"]["F_cmd_max"] <= fsat * (1 + 1e-9))
-    assert (v["rough-n2min"]["verdict"] != "not") == (R["rough"]["drtc"]["N2_min"] > R["rough"]["tvc"]["N2_min"])
-    assert f"{R['rough']['drtc']['N2_min']:.0f} N" in v["rough-n2min"]["ours"]
-    steep = R["steep"]["tvc"]
-    assert (v["steep-tvc-flip"]["verdict"] == "reproduced") == (
-        steep["flipped"] and steep["t_first_contact_loss"] is not None)
-    fast = R["rough_fast"]
-    tvc_lost = fast["tvc"]["t_first_contact_loss"] is not None
-    drtc_kept = fast["drtc"]["t_first_contact_loss"] is None
-    expected = "reproduced" if tvc_lost and drtc_kept else ("partly" if tvc_lost or drtc_kept else "not")
-    assert v["rough-fast-contact"]["verdict"] == expected
-    sine = R["sine"]
-    assert (v["sine-recover"]["verdict"] == "reproduced") == (
-        abs(sine["drtc"]["V_end"] - 1.0) <= 0.05 and sine["tvc"]["V_end"] < 0.5)
+def test_report_claims_are_the_expected_outcomes(paper):
+    """The report's table is the committed one (tests/reference/paper_claims.json): the verdicts of
+    test_claims.EXPECTED, with our values and reasons computed from today's runs."""
+    rows = json.loads((paper.out / "claims.json").read_text(encoding="utf-8"))
+    assert {r["id"]: r["verdict"] for r in rows} == EXPECTED
+    assert rows == json.loads(CLAIM_ROWS.read_text(encoding="utf-8"))
+    assert [r.as_dict() for r in paper.claims] == rows
 
 
 @pytest.mark.slow

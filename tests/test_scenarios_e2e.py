@@ -26,20 +26,53 @@ def result(her_fmu, sid: str, ctrl: str) -> tuple[RunResult, dict]:
     return _cache[sid, ctrl]
 
 
+KP = 2.45  # 1/s, both controllers' speed gain
+SLOPE = math.atan(0.2)  # the flat scenario's slope (rad)
+M, G = 120.0, 9.8
+
+
+def test_flat_drtc_speed_is_the_sampled_first_order_response(her_fmu):
+    """DRTC's model is exact on the slope, so V_k = Vd (1 - (1 - Kp h)^k): t95 = ln 20 / Kp = 1.2227 s
+    to within a step (the first k with (1 - Kp h)^k <= 0.05 is 1222)."""
+    res, m = result(her_fmu, "flat", "drtc")
+    h, Vd = BUILTIN["flat"].h, BUILTIN["flat"].Vd
+    k = np.arange(len(res.data))
+    # measured 3.0e-7 m/s: the plant's a_L drifts a little within each held step (pitch, suspension)
+    np.testing.assert_allclose(res["V_L"], Vd * (1 - (1 - KP * h) ** k), rtol=0, atol=3e-5)
+    k95 = math.ceil(math.log(0.05) / math.log(1 - KP * h))
+    assert m["t95"] == pytest.approx(k95 * h, abs=1e-12) and abs(m["t95"] - math.log(20) / KP) < h
+
+
 @pytest.mark.parametrize("ctrl", ["drtc", "tvc"])
-def test_flat_reaches_speed_and_paper_power(her_fmu, ctrl):
-    _, m = result(her_fmu, "flat", ctrl)
+def test_flat_steady_power_and_normal_forces_are_the_statics(her_fmu, ctrl):
+    """P_ss = m g sin(theta) V_ss; N1, N2 = the hand statics of the slope with the controller's F1, F2."""
+    from test_plant_physics import slope_statics
+
+    res, m = result(her_fmu, "flat", ctrl)
     assert m["end_reason"] == "t_end"
-    assert m["t95"] is not None and m["t95"] <= 2.0
-    assert m["P_ss"] == pytest.approx(231.0, abs=5.0)  # m g sin(theta) * 1 m/s
-    assert m["N1_ss"] > m["N2_ss"]
+    last = res.data[-2]  # the last row with a command
+    # TVC compensates g sin(alpha), but the chassis pitches beta = alpha - theta ~ 1e-3 rad up the slope,
+    # so it settles where Kp (Vd - V) = g (sin theta - sin alpha): 3.9 mm/s fast. DRTC settles at Vd.
+    Vd = BUILTIN["flat"].Vd
+    V_ss = Vd + (G * (math.sin(last["alpha"]) - math.sin(SLOPE)) / KP if ctrl == "tvc" else 0.0)
+    assert last["V_L"] == pytest.approx(V_ss, rel=4e-5)  # measured 4.1e-7 (DRTC), 3.9e-7 (TVC)
+    # measured 3.5e-6 and 3.6e-6: the 2 s window starts while V is still 5e-5 from V_ss
+    assert m["P_ss"] == pytest.approx(M * G * math.sin(SLOPE) * V_ss, rel=4e-4)
+    N1, N2, alpha = slope_statics(last["wheel1.F"], last["wheel2.F"], SLOPE)
+    # measured 1.0e-10 relative and 6.8e-11 rad at the last command (the residual acceleration)
+    assert (last["wheel1.N"], last["wheel2.N"]) == pytest.approx((N1, N2), rel=1e-8)
+    assert last["alpha"] == pytest.approx(alpha, abs=7e-9)
+    # the 2 s means: measured 1.9e-6 relative
+    assert m["N1_ss"] == pytest.approx(N1, rel=2e-4) and m["N2_ss"] == pytest.approx(N2, rel=2e-4)
 
 
 def test_flat_drtc_respects_friction_and_tvc_overshoots(her_fmu):
     _, d = result(her_fmu, "flat", "drtc")
     _, t = result(her_fmu, "flat", "tvc")
-    assert d["ratio_max"] <= 0.5 + 1e-3
-    assert 0.55 <= t["ratio2_max_1s"] <= 0.70  # paper: 0.64 > mu at the start
+    assert d["ratio_max"] <= 0.5 * (1 + 1e-12)  # on the friction bound at the start, never above
+    assert d["ratio_max"] == pytest.approx(0.5, rel=1e-12)
+    assert t["ratio2_max_1s"] == pytest.approx(0.6019, abs=1e-4)  # lever h; the paper reports 0.64 > mu
+    assert t["slip_fraction"] > 0 == d["slip_fraction"]
 
 
 def test_rough_drtc_converges_and_keeps_more_normal_force(her_fmu):
@@ -52,15 +85,17 @@ def test_rough_drtc_converges_and_keeps_more_normal_force(her_fmu):
 
 
 def test_drtc_model_predicts_the_plant_acceleration(her_fmu):
-    """Where nothing saturates or slips, DRTC's a_L prediction equals the plant's realised a_L (1 %)."""
+    """Where DRTC's command lies on its segment and no wheel slips (saturated or not: D holds Fsat), its a_L
+    prediction equals the plant's realised a_L."""
     res, _ = result(her_fmu, "rough", "drtc")
     d = res.data[:-1]
-    free = ((d["wheel1.slip"] == 0) & (d["wheel2.slip"] == 0) & (np.abs(d["wheel1.F_cmd"]) < 319.0)
-            & (np.abs(d["wheel2.F_cmd"]) < 319.0) & (d["ctrl.case"] == 0) & (np.abs(d["a_L"]) > 0.05))
-    assert free.sum() > 100
-    np.testing.assert_allclose(d["ctrl.a_pred"][free], d["a_L"][free], rtol=1e-2, atol=1e-3)
-    # and the plant really applies what DRTC commanded
-    np.testing.assert_allclose(d["wheel1.F"][free], d["ctrl.F1"][free], rtol=1e-12, atol=1e-9)
+    free = (d["wheel1.slip"] == 0) & (d["wheel2.slip"] == 0) & (d["ctrl.case"] == 0)
+    assert free.sum() > 7000
+    # measured 2.2e-15 m/s2 (2.2e-14 relative): the same equations in Python and C++, rounding apart
+    np.testing.assert_allclose(d["ctrl.a_pred"][free], d["a_L"][free], rtol=0, atol=2e-13)
+    # and the plant really applies what DRTC commanded (measured 2.8e-14 N)
+    np.testing.assert_allclose(d["wheel1.F"][free], d["ctrl.F1"][free], rtol=0, atol=3e-12)
+    np.testing.assert_allclose(d["wheel2.F"][free], d["ctrl.F2"][free], rtol=0, atol=3e-12)
 
 
 def test_master_records_every_step_and_roundtrips_csv(her_fmu, tmp_path):
@@ -94,8 +129,9 @@ def test_time_varying_desired_speed(her_fmu):
         res = run(plant, ctrl, 3.0, 1e-3)
     v = res["V_L"]
     t = res["time"]
-    assert np.max(np.abs(v[t < 1.0])) < 1e-3  # holds still on the slope
-    assert v[-1] == pytest.approx(0.5, abs=0.02)
+    assert np.max(np.abs(v[t < 1.0])) < 1e-10  # holds still on the slope (measured 3.2e-13 m/s)
+    # then the sampled first-order response to 0.5 m/s over 2 s (measured 6.0e-9 m/s off)
+    assert v[-1] == pytest.approx(0.5 * (1 - (1 - KP * 1e-3) ** 2000), abs=6e-7)
 
 
 class _Boom:

@@ -79,7 +79,8 @@ def flat_models(her_fmu):
 def test_drtc_dominant_speed_pole_is_one_minus_kp_h(flat_models, h):
     z = flat_models["drtc"].loop(KP, h, 0).dominant_speed_pole()
     assert abs(z.imag) < 1e-9
-    assert (1 - z.real) == pytest.approx(KP * h, rel=0.02)
+    # measured 1.4e-6 to 1.5e-6 relative (the suspension and pitch modes couple in slightly)
+    assert (1 - z.real) == pytest.approx(KP * h, rel=2e-4)
 
 
 @pytest.mark.parametrize("h", [0.001, 0.01, 0.02])
@@ -88,8 +89,9 @@ def test_drtc_largest_stable_kp_is_two_over_h_and_shrinks_with_delay(flat_models
     k0 = S.max_stable_kp(lambda k: m.loop(k, h, 0).stable, h)
     k1 = S.max_stable_kp(lambda k: m.loop(k, h, 1).stable, h)
     # z^(n+1) - z^n + k h = 0 is stable for k h < 2 sin(pi / (2 (2 n + 1))): 2 without delay, 1 with one sample
-    assert k0 * h == pytest.approx(2.0, rel=0.02)
-    assert k1 * h == pytest.approx(1.0, rel=0.02)
+    # measured within 5.7e-4 (below): max_stable_kp bisects to rtol 1e-3 and returns the stable end
+    assert k0 * h == pytest.approx(2.0, rel=2e-3) and k0 * h <= 2.0
+    assert k1 * h == pytest.approx(1.0, rel=2e-3)
 
 
 def test_loop_at_the_nominal_gain_is_stable_with_margins(flat_models):
