@@ -11,7 +11,7 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test fmu deps venv clean distclean
+.PHONY: help demo bench report studies stability test fmu controller-fmus deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
@@ -21,6 +21,7 @@ help:
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
+	@echo "make controller-fmus  build build/fmu/DRTC.fmu and TVC.fmu from controllers/ (pythonfmu)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
@@ -39,7 +40,7 @@ report: fmu venv
 stability: fmu venv
 	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
 
-test: fmu venv
+test: fmu venv controller-fmus
 	$(PY) -m pytest -q
 
 # Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
@@ -75,6 +76,10 @@ $(STAMP): pyproject.toml | deps
 fmu: deps
 	cmake -S fmu -B build/cmake -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DHER_FMU_DIR=$(CURDIR)/build/fmu
 	cmake --build build/cmake -j$(JOBS)
+
+# DRTC.fmu and TVC.fmu from the classes in controllers/ (rebuilt only when a source or HER.fmu is newer).
+controller-fmus: fmu venv
+	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
 # ---- robustness: sanitizers, valgrind, fuzzing (issue 7) --------------------------------------------
 .PHONY: check-native asan fuzz robustness-report

@@ -1,0 +1,131 @@
+"""Build ``DRTC.fmu`` / ``TVC.fmu`` with pythonfmu from the classes in ``controllers/``.
+
+The archive holds the slave (``slave.py`` as ``resources/her_controller_slave.py``), the interface
+(``resources/her_controller.json``, :func:`~her_cosim.controller_fmu.interface.controller_interface`),
+the ``controllers`` package itself and pythonfmu's own Python files and loader library.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..errors import FMUBuildError
+from ..fmu import fmu_path, repo_root
+from .interface import CONTROLLERS_DIR, LAWS, MODEL_IDENTIFIERS, controller_interface
+from .slave import CONFIG_FILE
+
+__all__ = ["build_controller_fmu", "controller_fmu_path", "default_controller_fmu", "is_stale"]
+
+_SLAVE = Path(__file__).resolve().parent / "slave.py"
+_MODULE = "her_controller_slave"
+
+
+def default_controller_fmu(law: str) -> Path:
+    """Where the build puts a controller FMU: ``<repo>/build/fmu/DRTC.fmu`` or ``TVC.fmu``."""
+    return repo_root() / "build" / "fmu" / f"{MODEL_IDENTIFIERS[law]}.fmu"
+
+
+def _sources() -> list[Path]:
+    here = Path(__file__).resolve().parent
+    return [*CONTROLLERS_DIR.glob("*.py"), *here.glob("*.py")]
+
+
+def is_stale(fmu_file: Path) -> bool:
+    """True when ``fmu_file`` is missing or older than the controllers, the builder or HER.fmu."""
+    if not fmu_file.is_file():
+        return True
+    newest = max(p.stat().st_mtime for p in _sources())
+    plant = repo_root() / "build" / "fmu" / "HER.fmu"
+    if plant.is_file():
+        newest = max(newest, plant.stat().st_mtime)
+    return newest > fmu_file.stat().st_mtime
+
+
+def build_controller_fmu(law: str, out_dir: str | Path | None = None, control: Mapping[str, Any] | None = None,
+                         vd: float = 1.0, plant_fmu: Path | None = None) -> Path:
+    """Build the ``law`` controller FMU.
+
+    Parameters
+    ----------
+    law : {"drtc", "tvc"}
+        The controller class of ``controllers/``.
+    out_dir : path, optional
+        Output folder (default ``<repo>/build/fmu``); the file is ``DRTC.fmu`` or ``TVC.fmu``.
+    control : mapping, optional
+        Parameter start values (``RobotModel`` fields, DRTC's ``tie_break``), as ``--set control.NAME``.
+    vd : float
+        Start value of the ``Vd`` input (m/s).
+    plant_fmu : Path, optional
+        HER.fmu whose output variables the inputs copy (default: :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    Path
+        The FMU written (atomically: a concurrent reader never sees a partial file).
+
+    Raises
+    ------
+    FMUBuildError
+        pythonfmu is not installed or failed.
+    ScenarioError
+        An unknown law or parameter, or a value the controller refuses.
+    """
+    cfg = controller_interface(law, plant_fmu or fmu_path(), control, vd)
+    try:
+        from pythonfmu import FmuBuilder
+    except ImportError:
+        raise FMUBuildError("pythonfmu is not installed (pip install -e '.[cosim]')") from None
+    out_dir = Path(out_dir) if out_dir is not None else default_controller_fmu(law).parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{cfg['model_identifier']}.fmu"
+    saved_path, saved_module = list(sys.path), sys.modules.get(_MODULE)
+    with tempfile.TemporaryDirectory(prefix="her-ctrl-fmu-") as tmp:
+        src = Path(tmp) / "src"
+        src.mkdir()
+        script = src / f"{_MODULE}.py"
+        shutil.copyfile(_SLAVE, script)
+        config = src / CONFIG_FILE
+        config.write_text(json.dumps(cfg, indent=1), encoding="utf-8")
+        package = src / "controllers"
+        shutil.copytree(CONTROLLERS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        partial = Path(tmp) / target.name
+        try:
+            FmuBuilder.build_FMU(script, dest=partial, project_files=[config, package],
+                                 needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+                                 canHandleVariableCommunicationStepSize=True)
+        except Exception as exc:  # pythonfmu raises plain exceptions
+            raise FMUBuildError(f"pythonfmu could not build {target.name}: {type(exc).__name__}: {exc}") from None
+        finally:  # pythonfmu leaves its script folder on sys.path and the slave module imported
+            sys.path[:] = saved_path
+            if saved_module is None:
+                sys.modules.pop(_MODULE, None)
+        tmp_target = out_dir / f".{target.name}.{os.getpid()}.tmp"
+        shutil.copyfile(partial, tmp_target)
+        os.replace(tmp_target, target)
+    return target
+
+
+def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:
+    """Path of ``build/fmu/DRTC.fmu`` / ``TVC.fmu`` with the default parameters, built when needed.
+
+    Parameters
+    ----------
+    law : {"drtc", "tvc"}
+    rebuild : bool | None
+        ``None``: build when missing or stale (:func:`is_stale`); ``True``: always; ``False``: never.
+    """
+    if law not in LAWS:
+        raise FMUBuildError(f"unknown controller {law!r}: use one of {', '.join(LAWS)}")
+    target = default_controller_fmu(law)
+    if rebuild or (rebuild is None and is_stale(target)):
+        return build_controller_fmu(law)
+    if not target.is_file():
+        raise FMUBuildError(f"{target} does not exist (run 'her-cosim export-fmu {law}' or 'make controller-fmus')")
+    return target

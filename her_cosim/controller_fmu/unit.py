@@ -1,0 +1,138 @@
+"""A controller FMU (DRTC.fmu, TVC.fmu, any FMU with that contract) behind the master's controller
+protocol: ``unit(t, meas) -> Command`` with ``inputs`` and ``diag_names``, driven through fmpy."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import fmpy
+from fmpy.fmi2 import FMU2Slave
+
+from controllers.base import Command
+
+from ..errors import FMUError
+from .slave import DIAG_PREFIX
+
+__all__ = ["ControllerFMU"]
+
+
+class ControllerFMU:
+    """One instance of a controller FMU, called by :func:`her_cosim.master.run` like a Python controller.
+
+    At each call the FMU is stepped to ``t`` (from the previous call's time), its inputs are set from
+    ``meas`` and its direct-feedthrough outputs ``T1``, ``T2`` and ``ctrl.*`` are read: Gauss-Seidel.
+
+    Parameters
+    ----------
+    fmu : path
+        The controller FMU.
+    parameters : mapping, optional
+        Parameter values by FMU name (``mu``, ``Kp``, ``tie_break``, ...), set before initialisation.
+    vd : float, optional
+        Value of the ``Vd`` input (m/s); default: the FMU's start value.
+    instance_name : str
+
+    Raises
+    ------
+    FMUError
+        An FMU without the contract's variables, an unknown parameter, or a failing FMI call.
+    """
+
+    def __init__(self, fmu: str | Path, parameters: Mapping[str, Any] | None = None, vd: float | None = None,
+                 instance_name: str = "controller") -> None:
+        self.fmu = Path(fmu)
+        self._dir = tempfile.mkdtemp(prefix="her-ctrl-")
+        self._slave: FMU2Slave | None = None
+        try:
+            md = fmpy.read_model_description(str(self.fmu), validate=False)
+            fmpy.extract(str(self.fmu), self._dir)
+        except Exception as exc:  # a broken zip or XML
+            self.close()
+            raise FMUError(f"cannot load the controller FMU {self.fmu}: {exc}") from None
+        if md.coSimulation is None:
+            self.close()
+            raise FMUError(f"{self.fmu} does not implement FMI 2.0 co-simulation")
+        by_name = {v.name: v for v in md.modelVariables}
+        ins = [v for v in md.modelVariables if v.causality == "input" and v.name != "Vd"]
+        outs = [v.name for v in md.modelVariables if v.causality == "output"]
+        if "Vd" not in by_name or outs[:2] != ["T1", "T2"]:
+            self.close()
+            raise FMUError(f"{self.fmu}: not a controller FMU (needs input Vd and outputs T1, T2 first)")
+        self.inputs = tuple(v.name for v in ins)
+        self.diag_names = tuple(n[len(DIAG_PREFIX):] for n in outs[2:])
+        self._real = [(v.name, v.valueReference) for v in ins if v.type == "Real"]
+        self._bool = [(v.name, v.valueReference) for v in ins if v.type == "Boolean"]
+        self._real_vr = [vr for _, vr in self._real]
+        self._bool_vr = [vr for _, vr in self._bool]
+        self._out_vr = [by_name[n].valueReference for n in outs]
+        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        try:
+            self._slave.instantiate()
+            self._slave.setupExperiment(startTime=0.0)
+            self._slave.enterInitializationMode()
+            for name, value in dict(parameters or {}).items():
+                v = by_name.get(name)
+                if v is None or v.causality != "parameter":
+                    raise FMUError(f"{self.fmu}: no parameter {name!r}")
+                self._set(v, value)
+            if vd is not None:
+                self._set(by_name["Vd"], float(vd))
+            self._slave.exitInitializationMode()
+        except FMUError:
+            self.close()
+            raise
+        except Exception as exc:  # fmpy raises FMICallException on fmi2Error
+            self.close()
+            raise FMUError(f"{self.fmu}: initialisation failed: {exc}") from None
+        self._t = 0.0
+
+    def _set(self, v: Any, value: Any) -> None:
+        if v.type == "Real":
+            self._slave.setReal([v.valueReference], [float(value)])
+        elif v.type == "Boolean":
+            self._slave.setBoolean([v.valueReference], [bool(value)])
+        elif v.type == "Integer":
+            self._slave.setInteger([v.valueReference], [int(value)])
+        else:
+            self._slave.setString([v.valueReference], [str(value)])
+
+    def __call__(self, t: float, meas: Mapping[str, Any]) -> Command:
+        """Step the FMU to ``t`` (s), set its inputs from ``meas`` and return its outputs."""
+        s = self._slave
+        if t > self._t:
+            s.doStep(self._t, t - self._t)
+            self._t = t
+        if self._real_vr:
+            s.setReal(self._real_vr, [float(meas[n]) for n, _ in self._real])
+        if self._bool_vr:
+            s.setBoolean(self._bool_vr, [bool(meas[n]) for n, _ in self._bool])
+        out = s.getReal(self._out_vr)
+        return Command(out[0], out[1], dict(zip(self.diag_names, out[2:])))
+
+    def reset(self) -> None:
+        """Nothing to forget: the laws are memoryless (the FMU keeps only its inputs)."""
+
+    def close(self) -> None:
+        """Terminate and free the instance, remove the extracted files (idempotent)."""
+        if self._slave is not None:
+            slave, self._slave = self._slave, None
+            try:
+                slave.terminate()
+            except Exception:  # noqa: BLE001 - freeing must go on
+                pass
+            slave.freeInstance()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self) -> ControllerFMU:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"ControllerFMU({str(self.fmu)!r}, inputs={len(self.inputs)}, diag={len(self.diag_names)})"
