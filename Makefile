@@ -44,13 +44,13 @@ test: fmu venv
 
 # Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv
-	$(PY) -m her_cosim.bench --out reports/performance
+	$(VENV)/bin/her-cosim bench --out reports/performance
 
 # The built-in robustness studies: tables in build/studies/NAME (resumed if interrupted), summary in reports/studies.
 STUDIES := rough_terrains mu_mismatch
 studies: fmu venv
 	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --workers $(JOBS) --out build/studies/$$s || exit 1; done
-	$(PY) -m her_cosim.sweep report $(addprefix build/studies/,$(STUDIES)) --out reports/studies
+	$(VENV)/bin/her-cosim sweep-report $(addprefix build/studies/,$(STUDIES)) --out reports/studies
 
 # System packages, only those missing; apt-get update only when a first install attempt fails.
 deps:

@@ -12,7 +12,6 @@ which are deterministic: two builds give the same bytes. Wall-clock times go to 
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import dataclasses
 import html
@@ -27,11 +26,11 @@ from typing import Any, Iterable, Mapping
 
 from controllers.params import RobotModel
 
-from .claims import CLAIMS, VERDICTS, ClaimRow, evaluate, run_quantities, steep_argument
+from .claims import VERDICTS, ClaimRow, evaluate, run_quantities, steep_argument
 from .scenarios import BUILTIN, CONTROLLERS, Scenario, get_scenario
 
 __all__ = ["Case", "CaseResult", "Report", "paper_cases", "user_cases", "plant_params", "run_case",
-           "build_report", "add_parser", "DEFAULT_OUT", "TABLE_KEYS"]
+           "build_report", "DEFAULT_OUT", "TABLE_KEYS"]
 
 #: Default output folder of the paper report.
 DEFAULT_OUT = Path("reports/paper")
@@ -434,31 +433,3 @@ def _np_array(v: list[float]):
     import numpy as np
 
     return np.asarray(v, dtype=float)
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Command line
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    rep = build_report(args.out, args.scenario, jobs=args.jobs, progress=not args.quiet)
-    print(f"wrote {rep.index} and {rep.readme} ({len(rep.figures)} figures) in {rep.wall_s:.1f} s")
-    if rep.claims:
-        counts = {v: sum(r.verdict == v for r in rep.claims) for v in VERDICTS}
-        print(f"claims: {counts['reproduced']} reproduced, {counts['partly']} partly, {counts['not']} not "
-              f"(of {len(CLAIMS)})")
-    return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``her-cosim report`` on an argparse subparsers object."""
-    p = subparsers.add_parser("report", help="run the paper's scenarios (or a TOML scenario) and write an HTML/Markdown "
-                                             "report with figures and the claims table")
-    p.add_argument("scenario", nargs="?", default=None, metavar="TOML",
-                   help="a user scenario file (default: the paper's scenarios and claims)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: reports/paper, or reports/<id> for a TOML scenario)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_report)
-    return p

@@ -25,10 +25,8 @@ the disk margin and of Ms ends exactly at pi / h.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -39,12 +37,12 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import HerError, ScenarioError
+from .errors import HerError
 from .linearize import (OperatingPoint, along_terrain, frozen_points, label, linearize, trim_slope)
-from .scenarios import CONTROLLERS, Scenario, get_scenario
+from .scenarios import CONTROLLERS, Scenario
 
 __all__ = ["ControllerGains", "SampledLoop", "Margins", "controller_gains", "sampled_loop", "loop_margins",
-           "max_stable_kp", "kp_limit", "KpLimit", "analyse", "write_report", "add_parser", "DEFAULT_H", "StabilityError"]
+           "max_stable_kp", "kp_limit", "KpLimit", "analyse", "write_report", "summary_text", "DEFAULT_H", "StabilityError"]
 
 #: Master steps of the default sweep (s).
 DEFAULT_H = (0.001, 0.005, 0.01, 0.02, 0.05)
@@ -354,9 +352,9 @@ def loop_margins(L: control.StateSpace, n_grid: int = 1500) -> Margins:
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")
         try:
-            gms, pms, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
+            _, _, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
         except Exception:  # a failure of the polynomial method leaves the grid search alone
-            gms, pms, wpcs, wgcs = [], [], [], []
+            wpcs, wgcs = [], []
 
     def im(w: float) -> float:
         return float(_freq(L, np.array([w]))[0].imag)
@@ -1041,58 +1039,24 @@ def _md_to_html_table(lines: list[str]) -> str:
     return _html_table(cells[0], cells[1:])
 
 
-# --------------------------------------------------------------------------------------------------
-# CLI
+def summary_text(an: Analysis) -> str:
+    """The margins tables at the first h (one per Kp) and the largest stable Kp table, as text.
 
+    Parameters
+    ----------
+    an : Analysis
+        The result of :func:`analyse`.
 
-def _cmd(args: argparse.Namespace) -> int:
-    names = args.scenario or ["flat", "rough"]
-    scenarios = []
-    for n in names:
-        try:
-            scenarios.append(get_scenario(n))
-        except ScenarioError:
-            raise
-    if args.delay < 0:
-        raise StabilityError(f"--delay must be >= 0, not {args.delay}")
-    delays = sorted({0, int(args.delay)})
-    hs = tuple(args.h) if args.h else DEFAULT_H
-    analyses = [analyse(s, hs=hs, kps=tuple(args.kp) if args.kp else None, delays=delays) for s in scenarios]
-    if args.json:
-        print(json.dumps({a.scenario.id: a.to_json() for a in analyses}))
-    else:
-        for an in analyses:
-            print(f"== {an.scenario.id}: margins at h = {an.hs[0] * 1e3:g} ms")
-            for kp in an.kps:
-                print(f"Kp = {kp:g} 1/s")
-                print(_md_table(SUMMARY_HEADER, summary_rows(an, an.hs[0], kp)))
-            hdr, rows = kp_rows(an)
-            print("largest stable Kp (1/s)")
-            print(_md_table(hdr, rows))
-    if args.out is not None or not args.json:
-        out = Path(args.out) if args.out is not None else Path("reports/stability")
-        cmd = "her-cosim stability " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
-        index = write_report(analyses, out, cmd.strip())
-        print(f"report: {index}", file=sys.stderr if args.json else sys.stdout)
-    return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``her-cosim stability`` on the CLI's subparsers."""
-    p = subparsers.add_parser("stability", help="margins and largest stable Kp of the sampled speed loops",
-                              description="Linearise the FMU (Model Exchange) and both controllers, close the "
-                                          "sampled loop (ZOH at h, optional delay) and report margins, the "
-                                          "largest stable Kp per h, Bode/Nyquist/root-locus figures.")
-    p.add_argument("scenario", nargs="*", metavar="SCENARIO|TOML",
-                   help="built-in scenario ids or TOML files (default: flat rough)")
-    p.add_argument("--h", type=float, nargs="+", default=None, metavar="H",
-                   help=f"master steps in s; the first is used for the margins (default {' '.join(map(str, DEFAULT_H))})")
-    p.add_argument("--kp", type=float, nargs="+", default=None, metavar="KP",
-                   help="speed gains for the margins table, 1/s (default: the scenario's, 2.45)")
-    p.add_argument("--delay", type=int, default=1, metavar="N",
-                   help="extra samples of delay analysed besides none (default %(default)s)")
-    p.add_argument("--json", action="store_true", help="print the margins table as one JSON object")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="report folder (default reports/stability; with --json only when given)")
-    p.set_defaults(func=_cmd)
-    return p
+    Returns
+    -------
+    str
+        Markdown: a heading line, the margins tables and the largest stable Kp table.
+    """
+    out = [f"== {an.scenario.id}: margins at h = {an.hs[0] * 1e3:g} ms"]
+    for kp in an.kps:
+        out.append(f"Kp = {kp:g} 1/s")
+        out.append(_md_table(SUMMARY_HEADER, summary_rows(an, an.hs[0], kp)))
+    hdr, rows = kp_rows(an)
+    out.append("largest stable Kp (1/s)")
+    out.append(_md_table(hdr, rows))
+    return "\n".join(out)

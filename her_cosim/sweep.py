@@ -55,7 +55,6 @@ wheel left the ground, or carried no load, at some time), ``progress`` (x_end - 
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import csv
 import hashlib
@@ -78,7 +77,7 @@ from .errors import HerError, ScenarioError
 from .scenarios import BUILTIN, CONTROLLERS, Scenario, Terrain, load_toml
 
 __all__ = ["AXES", "SweepSpec", "RunTask", "SweepResult", "load_spec", "plan", "run_task", "run_sweep",
-           "read_rows", "write_report", "write_studies_report", "add_parser", "COLUMNS"]
+           "read_rows", "write_report", "write_studies_report", "COLUMNS"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 #: Default parent of a sweep's output folder.
@@ -1090,57 +1089,3 @@ def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path, intr
     path = out / "README.md"
     path.write_text("\n".join(md), encoding="utf-8")
     return path
-
-
-# ---- command line ----------------------------------------------------------------------------------
-
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    spec = load_spec(args.spec)
-    if args.workers is not None and args.workers < 1:
-        raise HerError(f"--workers must be >= 1, not {args.workers}")
-    res = run_sweep(spec, out=args.out, workers=args.workers, scheduler=args.scheduler,
-                    progress=not args.quiet)
-    n_ok = sum(1 for r in res.rows if r.get("success"))
-    print(f"{spec.name}: {len(res.rows)} runs ({res.ran} run now in {res.wall_s:.1f} s"
-          f"{' on ' + res.executor if res.executor else ''}, {res.reused} reused), {n_ok} succeeded"
-          f"{f', {res.errors} could not start' if res.errors else ''}")
-    print(f"table:  {res.table}")
-    print(f"report: {res.report}")
-    return 0
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``her-cosim sweep SPEC.toml [--workers N] [--scheduler ADDRESS] [--out DIR]``."""
-    p = subparsers.add_parser("sweep", help="run a parameter sweep / Monte Carlo study from a TOML spec",
-                              description="Run every combination of a sweep spec's axes for each controller; "
-                                          "resumes an interrupted sweep in the same --out folder.")
-    p.add_argument("spec", type=Path, help="sweep spec (TOML; see her_cosim/sweep.py)")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPU count)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask.distributed scheduler address (tcp://host:8786) instead of local processes")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="output folder (default: build/sweeps/NAME)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_cmd_sweep)
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m her_cosim.sweep report DIR... --out REPORT_DIR``: summarise finished sweeps."""
-    ap = argparse.ArgumentParser(prog="python -m her_cosim.sweep", description="summarise finished sweeps")
-    sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("report", help="write REPORT_DIR/README.md and figures from sweep output folders")
-    p.add_argument("dirs", nargs="+", type=Path)
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--intro", default="")
-    args = ap.parse_args(argv)
-    try:
-        print(write_studies_report(args.dirs, args.out, intro=args.intro))
-    except (HerError, OSError) as exc:
-        print(f"her-cosim: error: {str(exc).splitlines()[0]}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

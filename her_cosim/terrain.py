@@ -10,14 +10,13 @@ with ``rng = numpy.random.default_rng(6)`` drawn in this order::
     p = rng.uniform(0, 2 pi, 12)
     a = 0.2 (l / 6) rng.uniform(0.5, 1, 12)
 
-``python -m her_cosim.terrain`` regenerates ``fmu/resources/rough_seed6.csv``, which ships inside the FMU.
+``her-cosim terrain`` regenerates ``fmu/resources/rough_seed6.csv``, which ships inside the FMU.
 Transcendental functions are evaluated with :mod:`math` (the C library), not numpy's SIMD loops, so the
 table is the same bytes on every machine.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 from pathlib import Path
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["rough_coefficients", "rough_profile", "friction_patches", "write_table", "read_table", "read_friction",
-           "ROUGH_TABLE", "main"]
+           "ROUGH_TABLE"]
 
 #: Where the rough terrain table ships (inside the FMU's resources folder).
 ROUGH_TABLE = Path(__file__).resolve().parent.parent / "fmu" / "resources" / "rough_seed6.csv"
@@ -162,23 +161,3 @@ def read_friction(path: str | Path) -> np.ndarray | None:
     """The ``mu`` column of a terrain table, or None when it has only ``x,y``."""
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 2].copy() if data.shape[1] >= 3 else None
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m her_cosim.terrain [--out FILE]``: regenerate the rough terrain table."""
-    ap = argparse.ArgumentParser(prog="python -m her_cosim.terrain", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROUGH_TABLE, help="output CSV (default: %(default)s)")
-    ap.add_argument("--seed", type=int, default=6)
-    ap.add_argument("--amplitude", type=float, default=0.2)
-    ap.add_argument("--x-min", type=float, default=-5.0)
-    ap.add_argument("--x-max", type=float, default=40.0)
-    ap.add_argument("--dx", type=float, default=0.005)
-    args = ap.parse_args(argv)
-    x, y = rough_profile(args.seed, args.amplitude, args.x_min, args.x_max, args.dx)
-    out = write_table(args.out, x, y)
-    print(f"wrote {out} ({len(x)} samples, x in [{x[0]:g}, {x[-1]:g}] m, y in [{y.min():.3f}, {y.max():.3f}] m)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
-from her_cosim import terrain
+from her_cosim import cli, terrain
 
 
 def test_regenerating_rough_table_gives_identical_bytes(tmp_path):
     out = tmp_path / "rough.csv"
-    assert terrain.main(["--out", str(out)]) == 0
+    assert cli.main(["terrain", "--out", str(out)]) == 0
     assert out.read_bytes() == terrain.ROUGH_TABLE.read_bytes()
 
 

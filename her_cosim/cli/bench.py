@@ -1,0 +1,45 @@
+"""``her-cosim bench``: the benchmarks (``make bench``), written to reports/performance."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from ..bench import run_all
+    from ..fmu import fmu_path
+
+    fmu = args.fmu or fmu_path()
+    r = run_all(args.out, fmu, args.repeat, args.native_steps, args.py_steps, args.baseline or None,
+                args.paced_s)
+    for row in r["targets"]:
+        print(f"{'met ' if row['met'] else 'MISS'}  {row['target']}: {row['measured']}")
+    print(f"wrote {args.out / 'README.md'} and {args.out / 'results.json'}")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``bench`` to the CLI's subparsers."""
+    from ..bench import BASELINE_REV
+
+    p = subparsers.add_parser("bench", help="time the plant (C++ and fmpy), controllers and "
+                                            "co-simulation: README.md and results.json in --out")
+    p.add_argument("--out", type=Path, default=Path("reports/performance"),
+                   help="output folder (default %(default)s)")
+    p.add_argument("--fmu", type=Path, default=None,
+                   help="FMU (default: build/fmu/HER.fmu, built when stale)")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="repeats of each measurement, median reported (default %(default)s)")
+    p.add_argument("--native-steps", type=int, default=100_000,
+                   help="steps of the C++ plant benchmark (default %(default)s)")
+    p.add_argument("--py-steps", type=int, default=100_000,
+                   help="steps of the fmpy plant benchmark (default %(default)s)")
+    p.add_argument("--baseline", default=BASELINE_REV,
+                   help="git revision for before/after ('' to skip; default %(default)s)")
+    p.add_argument("--paced-s", type=float, default=5.0,
+                   help="simulated (= wall) seconds of the paced run (default %(default)s)")
+    p.set_defaults(func=_cmd)

@@ -1,0 +1,138 @@
+"""``her-cosim list``, ``run`` and ``demo``: the built-in scenarios and single runs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, TextIO
+
+from ..errors import HerError
+
+__all__ = ["register", "compare"]
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from ..scenarios import BUILTIN
+
+    print(f"{'id':<11} {'Vd [m/s]':>8} {'x0 [m]':>7} {'t_end [s]':>9}  description")
+    for s in BUILTIN.values():
+        print(f"{s.id:<11} {s.Vd:8g} {s.x0:7g} {s.t_end:9g}  {s.description}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    import json
+
+    from ..metrics import metrics
+    from ..scenarios import get_scenario
+    from ..simulate import apply_sets, simulate
+
+    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    if args.out is not None:  # fail before the run, not after it
+        _check_writable(args.out)
+    pacer = None
+    if args.realtime:
+        from ..realtime import Pacer
+
+        pacer = Pacer()
+    res = simulate(scenario, args.controller, pacer=pacer)
+    if args.out is not None:
+        res.to_csv(args.out)
+    m = metrics(res, scenario.Vd)
+    if pacer is not None:
+        m["realtime"] = pacer.report().as_dict()
+    if args.json:
+        print(json.dumps(m))
+    else:
+        print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at "
+              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
+              f"t95 = {m['t95']}, P_ss = {m['P_ss']}, ratio_max = {m['ratio_max']}, "
+              f"N2_min = {m['N2_min']:.1f} N")
+        if pacer is not None:
+            print(pacer.report().summary())
+        if args.out is not None:
+            print(f"wrote {args.out}")
+    return 0
+
+
+def _check_writable(path: Path) -> None:
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise HerError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
+    try:
+        with path.open("a"):
+            pass
+    except OSError as exc:
+        raise HerError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def compare(out: TextIO | None = None) -> list[dict]:
+    """Run every built-in scenario with DRTC and TVC and print one comparison table.
+
+    Parameters
+    ----------
+    out : text stream, optional
+        Where to print (default: stdout).
+
+    Returns
+    -------
+    list of dict
+        The metrics of each run (:func:`her_cosim.metrics.metrics`) plus ``scenario`` and
+        ``controller``.
+    """
+    from ..metrics import metrics
+    from ..scenarios import BUILTIN
+    from ..simulate import simulate
+
+    out = out or sys.stdout
+    cols = [("t95", "t95 [s]", "8.3f"), ("V_end", "V_end", "6.3f"), ("V_rms_err", "Vrms_err", "8.3f"),
+            ("P_mean", "P_mean [W]", "10.1f"), ("P_peak", "P_peak [W]", "10.1f"),
+            ("ratio_max", "ratio_max", "9.3f"), ("N1_min", "N1_min [N]", "10.1f"),
+            ("N2_min", "N2_min [N]", "10.1f"), ("slip_fraction", "slip", "5.3f"),
+            ("end_reason", "end", "8s")]
+
+    def width(head: str, fmt: str) -> int:
+        return len(head) if fmt.endswith("s") else int(fmt.split(".")[0])
+
+    print(f"{'scenario':<11} {'ctrl':<5} " + " ".join(f"{h:>{width(h, f)}}" for _, h, f in cols),
+          file=out)
+    rows = []
+    for s in BUILTIN.values():
+        for c in ("drtc", "tvc"):
+            m = metrics(simulate(s, c), s.Vd)
+            m.update(scenario=s.id, controller=c)
+            rows.append(m)
+            cells = []
+            for key, head, fmt in cols:
+                v = m[key]
+                w = width(head, fmt)
+                cells.append(f"{'-':>{w}}" if v is None else format(v, fmt).rjust(w))
+            print(f"{s.id:<11} {c:<5} " + " ".join(cells), file=out)
+    return rows
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    compare()
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers."""
+    p = subparsers.add_parser("demo", help="every built-in scenario with DRTC and TVC: a comparison table")
+    p.set_defaults(func=_cmd_demo)
+    p = subparsers.add_parser("list", help="the built-in scenarios")
+    p.set_defaults(func=_cmd_list)
+    p = subparsers.add_parser("run", help="run one scenario with one controller")
+    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
+                   help="controller (default: the scenario's, drtc for built-ins)")
+    p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the master to the wall clock and report step-start jitter (p50, p99, "
+                        "max), overruns and the achieved real-time factor")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME "
+                        "(controller); repeatable")
+    p.set_defaults(func=_cmd_run)

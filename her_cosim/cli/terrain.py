@@ -1,0 +1,34 @@
+"""``her-cosim terrain``: regenerate the rough terrain table shipped inside the FMU."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from ..terrain import rough_profile, write_table
+
+    x, y = rough_profile(args.seed, args.amplitude, args.x_min, args.x_max, args.dx)
+    out = write_table(args.out, x, y)
+    print(f"wrote {out} ({len(x)} samples, x in [{x[0]:g}, {x[-1]:g}] m, "
+          f"y in [{y.min():.3f}, {y.max():.3f}] m)")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``terrain`` to the CLI's subparsers."""
+    from ..terrain import ROUGH_TABLE
+
+    p = subparsers.add_parser("terrain", help="regenerate the rough terrain table "
+                                              "(fmu/resources/rough_seed6.csv)")
+    p.add_argument("--out", type=Path, default=ROUGH_TABLE, help="output CSV (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=6, help="random seed (default %(default)s)")
+    p.add_argument("--amplitude", type=float, default=0.2, help="amplitude, m (default %(default)s)")
+    p.add_argument("--x-min", type=float, default=-5.0, help="first x, m (default %(default)s)")
+    p.add_argument("--x-max", type=float, default=40.0, help="last x, m (default %(default)s)")
+    p.add_argument("--dx", type=float, default=0.005, help="sample spacing, m (default %(default)s)")
+    p.set_defaults(func=_cmd)
