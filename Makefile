@@ -24,6 +24,8 @@ help:
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
+	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
+	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
@@ -115,3 +117,34 @@ clean:
 
 distclean: clean
 	rm -rf $(VENV)
+
+# ---- aarch64 target: cross build with Debian's g++-aarch64-linux-gnu, tests under qemu-user -----------
+.PHONY: cross cross-deps cross-test
+CROSS_ARCH      := aarch64
+CROSS_DIR       := build/cross/$(CROSS_ARCH)
+CROSS_TOOLCHAIN := $(CURDIR)/fmu/cmake/$(CROSS_ARCH)-linux-gnu.cmake
+CROSS_CXX       ?= $(CROSS_ARCH)-linux-gnu-g++
+CROSS_QEMU      ?= qemu-$(CROSS_ARCH)
+# off: the same arithmetic as the x86-64 build (see the toolchain file); fast: fused multiply-adds.
+CROSS_FP_CONTRACT ?= off
+
+# Installs the cross compiler and qemu-user when missing; if that fails, says what to install.
+cross-deps:
+	@missing=""; \
+	command -v $(CROSS_CXX) >/dev/null 2>&1 || missing="$$missing g++-$(CROSS_ARCH)-linux-gnu"; \
+	command -v $(CROSS_QEMU) >/dev/null 2>&1 || missing="$$missing qemu-user"; \
+	if [ -n "$$missing" ]; then \
+	  echo "apt-get install$$missing"; \
+	  $(APT) install $$missing || { $(APT) update && $(APT) install $$missing; } || \
+	    { echo "make cross: the $(CROSS_ARCH) cross toolchain is missing; install it with: apt-get install$$missing" >&2; exit 1; }; \
+	fi
+
+# HER.so, the model description (generated under qemu), the packed FMU and the C++ tests for aarch64.
+cross: deps cross-deps
+	cmake -S fmu -B $(CROSS_DIR) -DCMAKE_TOOLCHAIN_FILE=$(CROSS_TOOLCHAIN) -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) \
+	      -DHER_FP_CONTRACT=$(CROSS_FP_CONTRACT) -DHER_FMU_DIR=$(CURDIR)/$(CROSS_DIR)/fmu
+	cmake --build $(CROSS_DIR) -j$(JOBS) --target all her_tests
+
+# The C++ tests under qemu-aarch64, then the aarch64 closed loop against the x86-64 one.
+cross-test: cross fmu venv
+	ctest --test-dir $(CROSS_DIR) --output-on-failure
