@@ -140,3 +140,112 @@ def test_bad_parameter_at_run_time_is_an_fmi_error():
 
     with pytest.raises(FMUError, match="initialisation failed"):
         ControllerFMU(controller_fmu_path("drtc"), parameters={"sf": -2.0})
+
+
+def test_errors_are_logged_and_outputs_nan_never_raised():
+    """Bad values reach the slave as logged fmi2Error messages, nan outputs and a refused step."""
+    import math
+
+    with ControllerFMU(controller_fmu_path("tvc")) as unit:
+        slave = unit._slave
+        vd = next(v.valueReference for v in fmpy_vars(unit.fmu) if v.name == "Vd")
+        slave.setReal([vd], [math.inf])
+        cmd = unit(0.0, {"V_L": 0.0, "alpha": 0.0})
+        assert math.isnan(cmd.T1) and math.isnan(cmd.T2)
+        assert unit.errors and "desired speed" in unit.errors[-1]
+        slave.setBoolean([vd], [True])  # a Real variable set as Boolean
+        assert "is not of type Boolean" in unit.errors[-1]
+        with pytest.raises(Exception, match="discard"):
+            slave.doStep(0.0, 1e-3)
+
+
+def fmpy_vars(path):
+    import fmpy
+
+    return fmpy.read_model_description(str(path)).modelVariables
+
+
+_REPEATED_FAILURES = """
+import gc, sys
+sys.path[:0] = [{root!r}]
+{setup}
+for i in range(20):
+    {body}
+for i in range(5):
+    junk = [dict(a=i) for i in range(50000)]
+    gc.collect()
+print("survived")
+"""
+
+
+def _run_child(setup: str, body: str):
+    import subprocess
+    import sys
+
+    from her_cosim.fmu import repo_root
+
+    code = _REPEATED_FAILURES.format(root=str(repo_root()), setup=setup, body=body)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+def test_failing_initialisations_do_not_corrupt_the_process():
+    """20 instances refusing their parameters, freed, then garbage collection: the process lives.
+    (pythonfmu 0.7 releases the slave's Python objects twice after an exception inside an FMI call,
+    which corrupted the heap: the slave logs errors instead of raising.)"""
+    proc = _run_child(
+        "from her_cosim.controller_fmu.unit import ControllerFMU\n"
+        "from her_cosim.errors import FMUError\n"
+        f"fmu = {str(controller_fmu_path('drtc'))!r}",
+        "try:\n        ControllerFMU(fmu, parameters={'sf': -2.0})\n    except FMUError:\n        pass")
+    assert proc.returncode == 0 and "survived" in proc.stdout, proc.stderr[-2000:]
+
+
+def test_pythonfmu_double_release_after_an_exception(tmp_path):
+    """Where the ``free(): corrupted`` abort comes from: a pythonfmu 0.7 slave that raises in an FMI
+    call (here exitInitializationMode), instantiated and freed 20 times, kills the process."""
+    from pythonfmu import FmuBuilder
+
+    script = tmp_path / "raising_slave.py"
+    script.write_text(
+        "from pythonfmu import Fmi2Slave, Real, Fmi2Causality\n\n\n"
+        "class Raising(Fmi2Slave):\n"
+        "    def __init__(self, **kwargs):\n"
+        "        super().__init__(**kwargs)\n"
+        "        self.y = 0.0\n"
+        "        self.register_variable(Real('y', causality=Fmi2Causality.output))\n\n"
+        "    def exit_initialization_mode(self):\n"
+        "        raise ValueError('refused')\n\n"
+        "    def do_step(self, t, h):\n"
+        "        return True\n")
+    import sys
+
+    saved = list(sys.path)
+    try:
+        fmu = FmuBuilder.build_FMU(script, dest=tmp_path)
+    finally:
+        sys.path[:] = saved
+        sys.modules.pop("raising_slave", None)
+    proc = _run_child(
+        "import fmpy\nfrom fmpy.fmi2 import FMU2Slave\n"
+        f"fmu = {str(fmu)!r}\nmd = fmpy.read_model_description(fmu)\nd = fmpy.extract(fmu)",
+        "s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier='Raising', instanceName='r')\n"
+        "    s.instantiate()\n    s.setupExperiment(startTime=0)\n    s.enterInitializationMode()\n"
+        "    try:\n        s.exitInitializationMode()\n    except Exception:\n        pass\n"
+        "    s.freeInstance()")
+    # If this starts passing, pythonfmu fixed cleanPyObject and the slave may raise again.
+    assert proc.returncode in (-11, -6), (proc.returncode, proc.stderr[-500:])  # SIGSEGV or SIGABRT
+
+
+def test_export_fmu_command(tmp_path, capsys):
+    from her_cosim.cli import main
+
+    assert main(["export-fmu", "drtc", "--out", str(tmp_path), "--set", "control.mu=0.4",
+                 "--set", "control.tie_break=paper"]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / "DRTC.fmu")
+    import fmpy
+
+    params = {v.name: v.start for v in fmpy_vars(tmp_path / "DRTC.fmu") if v.causality == "parameter"}
+    assert (float(params["mu"]), params["tie_break"]) == (0.4, "paper")
+    assert main(["export-fmu", "tvc", "--out", str(tmp_path), "--set", "plant.mu=0.4"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "control.NAME=VALUE" in err

@@ -50,7 +50,14 @@ class ControllerSlave(Fmi2Slave):
     ------
     RuntimeError
         When the ``controllers`` package already imported in this interpreter is not the one bundled
-        in the FMU (a host that imported another version first); fmi2Instantiate then fails.
+        in the FMU (a host that imported another version first); fmi2Instantiate then fails (an
+        exception in the constructor is safe: pythonfmu has no instance to free twice).
+
+    Notes
+    -----
+    Every other error (parameters the law refuses, a non-finite ``Vd``, a value reference of the
+    wrong type, a foreign FMU state) is logged with fmi2Error status and never raised (see
+    :meth:`_logged`): the outputs are then nan and ``fmi2DoStep`` returns fmi2Discard.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -75,6 +82,7 @@ class ControllerSlave(Fmi2Slave):
         self._params: dict[str, Any] = {}
         self._law: Any = None
         self._cmd: tuple[float, ...] | None = None
+        self._error: str | None = None
         self._diag_names = tuple(cfg["diag_names"])
         self._unit_xml = cfg["units"]
         self._var_units: dict[str, str] = {}
@@ -125,30 +133,67 @@ class ControllerSlave(Fmi2Slave):
         model = self._model_class(**params)
         return self._law_class(lambda t: self._values["Vd"], model, **options)
 
-    def _logged(self, fn: Any) -> Any:
-        """``fn()``; a TypeError/ValueError (bad parameter, non-finite Vd) is logged, then re-raised
-        (pythonfmu turns it into fmi2Error)."""
+    def _logged(self, fn: Any, *args: Any, fallback: Any = None) -> Any:
+        """``fn(*args)``, or ``fallback`` after logging the exception with fmi2Error status.
+
+        No exception may leave an FMI call: pythonfmu 0.7 then releases the slave class, instance and
+        log list (``cleanPyObject`` in ``handle_py_exception``) and releases them again when the
+        instance is freed, which corrupts the heap (segfault or ``free(): corrupted unsorted chunks``
+        later, often at exit).
+        """
         try:
-            return fn()
-        except (TypeError, ValueError) as exc:
-            self.log(f"{self.modelName}: {exc}", Fmi2Status.error)
-            raise
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - see above
+            self._error = f"{self.modelName}: {type(exc).__name__}: {exc}"
+            self.log(self._error, Fmi2Status.error)
+            return fallback
+
+    def _compute(self) -> tuple[float, ...]:
+        if self._law is None:
+            self._law = self._make_law()
+        cmd = self._law(0.0, self._values)
+        return (cmd.T1, cmd.T2, *(cmd.diag[n] for n in self._diag_names))
 
     def _command(self) -> tuple[float, ...]:
-        """``(T1, T2, *diag)`` for the current inputs, computed once per change of inputs/parameters."""
+        """``(T1, T2, *diag)`` for the current inputs, computed once per change of inputs/parameters;
+        all nan (and an error logged) when the law refuses its parameters or ``Vd``."""
         if self._cmd is None:
-            if self._law is None:
-                self._law = self._logged(self._make_law)
-            cmd = self._logged(lambda: self._law(0.0, self._values))
-            self._cmd = (cmd.T1, cmd.T2, *(cmd.diag[n] for n in self._diag_names))
+            nan = (math.nan,) * (2 + len(self._diag_names))
+            self._cmd = self._logged(self._compute, fallback=nan)
         return self._cmd
 
     def exit_initialization_mode(self) -> None:
-        self._law = self._logged(self._make_law)  # bad parameters fail here
+        self._law = self._logged(self._make_law)  # bad parameters: logged here, outputs nan
         self._cmd = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        return math.isfinite(current_time) and step_size > 0
+        """Accept the step (the laws are memoryless); refused (fmi2Discard) after a logged error."""
+        return self._error is None and math.isfinite(current_time) and step_size > 0
+
+    # pythonfmu's accessors raise TypeError/KeyError for a wrong type or value reference: logged instead.
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._logged(super().get_real, vrs, fallback=[math.nan] * len(vrs))
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._logged(super().get_boolean, vrs, fallback=[False] * len(vrs))
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._logged(super().get_integer, vrs, fallback=[0] * len(vrs))
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._logged(super().get_string, vrs, fallback=[""] * len(vrs))
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._logged(super().set_real, vrs, values)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._logged(super().set_boolean, vrs, values)
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._logged(super().set_integer, vrs, values)
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._logged(super().set_string, vrs, values)
 
     # -- FMU state: inputs and parameters (the laws are memoryless) --------------------------------
 
@@ -156,10 +201,24 @@ class ControllerSlave(Fmi2Slave):
         return {"inputs": dict(self._values), "parameters": dict(self._params)}
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        self._values.update(state["inputs"])
-        self._params.update(state["parameters"])
-        self._law = None
-        self._cmd = None
+        def restore() -> None:
+            inputs, params = dict(state["inputs"]), dict(state["parameters"])
+            if inputs.keys() != self._values.keys() or params.keys() != self._params.keys():
+                raise ValueError("the FMU state is not one of this model's")
+            self._values.update(inputs)
+            self._params.update(params)
+            self._law = None
+            self._cmd = None
+
+        self._logged(restore)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> Any:
+        """The state dictionary, or ``{}`` for bytes that are not one (refused by :meth:`_set_fmu_state`)."""
+        try:
+            return json.loads(state.decode("utf-8"))
+        except ValueError:
+            return {}
 
     # -- model description: units, dependencies, InitialUnknowns (pythonfmu writes none of these) --
 

@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 import fmpy
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 from controllers.base import Command
 
@@ -71,8 +77,19 @@ class ControllerFMU:
         self._out_vr = [by_name[n].valueReference for n in outs]
         self._slave = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.errors: list[str] = []
+        """Messages the FMU logged with status fmi2Error or worse."""
+
+        def log(env: Any, name: Any, status: int, category: Any, message: Any) -> None:
+            if status >= 3:
+                self.errors.append((message or b"").decode("utf-8", "replace"))
+
+        self._callbacks = fmi2CallbackFunctions()  # kept alive as long as the instance
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         try:
-            self._slave.instantiate()
+            self._slave.instantiate(callbacks=self._callbacks, loggingOn=True)
             self._slave.setupExperiment(startTime=0.0)
             self._slave.enterInitializationMode()
             for name, value in dict(parameters or {}).items():
@@ -83,6 +100,8 @@ class ControllerFMU:
             if vd is not None:
                 self._set(by_name["Vd"], float(vd))
             self._slave.exitInitializationMode()
+            if self.errors:
+                raise FMUError(f"{self.fmu}: initialisation failed: {self.errors[0]}")
         except FMUError:
             self.close()
             raise

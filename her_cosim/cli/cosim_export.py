@@ -1,0 +1,50 @@
+"""``her-cosim export-fmu`` (DRTC.fmu / TVC.fmu) and ``export-ssp`` (the closed loop as SSP 1.0)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..errors import HerError
+
+__all__ = ["register"]
+
+
+def _control_sets(items: list[str]) -> tuple[dict[str, Any], float | None]:
+    """``--set control.NAME=VALUE`` / ``Vd=VALUE`` items -> (parameter starts, Vd start)."""
+    from ..simulate import parse_set
+
+    control: dict[str, Any] = {}
+    vd = None
+    for item in items:
+        name, value = parse_set(item)
+        if name == "Vd" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            vd = float(value)
+        elif name.startswith("control."):
+            control[name[len("control."):]] = value
+        else:
+            raise HerError(f"--set {item!r}: export-fmu takes control.NAME=VALUE (a parameter) or Vd=VALUE")
+    return control, vd
+
+
+def _cmd_export_fmu(args: argparse.Namespace) -> int:
+    try:
+        from ..controller_fmu import build_controller_fmu
+    except ImportError as exc:
+        raise HerError(f"export-fmu needs pythonfmu (pip install -e '.[cosim]'): {exc}") from None
+    control, vd = _control_sets(args.set or [])
+    path = build_controller_fmu(args.controller, args.out, control=control, vd=1.0 if vd is None else vd)
+    print(path)
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``export-fmu`` to the CLI's subparsers."""
+    p = subparsers.add_parser("export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)")
+    p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: build/fmu)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
+                        "tie_break), or of the input Vd=VALUE (m/s); repeatable")
+    p.set_defaults(func=_cmd_export_fmu)
