@@ -120,6 +120,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .simulate import apply_sets, simulate
 
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    options = {k: v for k, v in (("coupling", args.coupling), ("controller_period", args.controller_period),
+                                 ("delay", args.delay)) if v is not None}
+    if options:
+        scenario = scenario.with_overrides(**options)
     if args.out is not None:  # fail before the run, not after it
         _check_writable(args.out)
     pacer = None
@@ -221,6 +225,13 @@ def _parser() -> argparse.ArgumentParser:
                         "and the achieved real-time factor")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME (controller); repeatable")
+    p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="master coupling: gauss-seidel applies the command from y(t_k) from t_k, jacobi from t_k+1 "
+                        "(default: the scenario's, gauss-seidel)")
+    p.add_argument("--controller-period", type=float, default=None, metavar="SECONDS",
+                   help="call the controller every SECONDS (a multiple of h) and hold its command (default: h)")
+    p.add_argument("--delay", type=int, default=None, metavar="N",
+                   help="actuation delay in master steps: the command reaches the plant N h later (default 0)")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("drive", help="short drive on the 0.2 slope with constant torques")
     p.add_argument("--T1", type=float, default=60.0, help="rear torque, N.m (default %(default)s)")

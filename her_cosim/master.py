@@ -1,11 +1,30 @@
-"""Fixed-step master algorithm: the Python controller and the plant FMU exchange signals at every
-communication point with zero-order hold (MODEL.md, "Plant semantics").
+"""Fixed-step master algorithm: the Python controller and the plant FMU exchange signals at the
+communication points ``t_k = k h`` with zero-order hold (MODEL.md, "Plant semantics").
 
-At ``t_k``: read the FMU outputs, call the controller, set the torques, ``doStep(t_k, h)``.
+Gauss-Seidel (the default), at ``t_k``: read the FMU outputs ``y_k``, call the controller, set the
+torques, ``doStep(t_k, h)``: the torques applied over ``[t_k, t_k+1)`` are ``u_k = C(t_k, y_k)``.
+
+Options (:func:`run`):
+
+* ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its command
+  is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
+* ``delay = N`` (master steps): the command reaches the plant ``N h`` later.
+* ``coupling = "jacobi"``: every unit steps from the values at ``t_k``. The plant's input at ``t_k``
+  is the controller's output at ``t_k``, i.e. the command computed from ``y`` at the previous
+  communication point (a direct-feedthrough controller FMU whose inputs are set at ``t_k`` after its
+  outputs were read): one more master step of delay.
+
+Together: ``u_k = z_max(k - d, 0)`` with ``d = delay + (1 if jacobi else 0)``. Before the first
+command arrives (``k < d``) the plant gets the first command ``z_0``: the robot is at rest before
+``t = 0``, so ``z_0`` is what its controller had been issuing (libcosim's initialisation iterations
+give the same start). Hence ``jacobi`` equals ``gauss-seidel`` with one more step of ``delay``, bit
+for bit. Each recorded row holds the applied torques ``u_k`` and the diagnostics of the controller
+call that produced them.
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import math
 import operator
@@ -18,12 +37,48 @@ import numpy as np
 
 from .errors import HerError
 
-__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX"]
+__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX", "COUPLINGS", "controller_steps",
+           "check_delay", "check_coupling"]
 
 #: Columns recording the torques the controller commanded (N.m).
 INPUT_COLUMNS = ("T1", "T2")
 #: Prefix of controller-diagnostic columns (``ctrl.a_des`` ...).
 CTRL_PREFIX = "ctrl."
+#: Values of ``coupling``: the default first.
+COUPLINGS = ("gauss-seidel", "jacobi")
+
+
+def check_coupling(coupling: Any) -> str:
+    """``coupling`` if it is one of :data:`COUPLINGS`, else a :class:`HerError`."""
+    if coupling not in COUPLINGS:
+        raise HerError(f"coupling must be one of {', '.join(COUPLINGS)}, not {coupling!r}")
+    return coupling
+
+
+def check_delay(delay: Any) -> int:
+    """``delay`` (master steps) as an int >= 0, else a :class:`HerError`."""
+    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay < 0 or delay != int(delay):
+        raise HerError(f"delay must be a whole number of master steps >= 0, not {delay!r}")
+    return int(delay)
+
+
+def controller_steps(controller_period: float | None, h: float) -> int:
+    """Master steps per controller call: ``controller_period / h`` (1 for ``None``).
+
+    Raises
+    ------
+    HerError
+        ``controller_period`` is not a positive finite multiple of ``h`` (within 1e-9 relative).
+    """
+    if controller_period is None:
+        return 1
+    p = controller_period
+    if isinstance(p, bool) or not isinstance(p, (int, float)) or not (p > 0 and math.isfinite(p)):
+        raise HerError(f"controller_period must be a positive number of seconds, not {p!r}")
+    n = round(p / h)
+    if n < 1 or abs(n * h - p) > 1e-9 * p:
+        raise HerError(f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s")
+    return int(n)
 
 
 class Controller(Protocol):
@@ -108,7 +163,8 @@ def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...
 
 def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, output_every: int = 1,
         progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None,
-        pacer: Any = None) -> RunResult:
+        pacer: Any = None, coupling: str = "gauss-seidel", controller_period: float | None = None,
+        delay: int = 0) -> RunResult:
     """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
 
     Parameters
@@ -116,8 +172,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     plant : Plant
         An initialised plant instance at its start time.
     controller : Controller
-        Called once per communication step with the time (s) and the FMU outputs by name: the ones it
-        lists in ``controller.inputs`` when it has that attribute, all of them otherwise.
+        Called with the time (s) and the FMU outputs by name: the ones it lists in
+        ``controller.inputs`` when it has that attribute, all of them otherwise.
     t_end : float
         Stop time (s); the run also stops when the FMU reports termination.
     h : float
@@ -131,6 +187,13 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     pacer : her_cosim.realtime.Pacer, optional
         Paces the loop to the wall clock: ``pacer.start(h)`` before the first step, ``pacer.wait(k)`` at the
         start of step k (before the outputs are read), ``pacer.stop()`` after the last.
+    coupling : {"gauss-seidel", "jacobi"}
+        Gauss-Seidel: the command from ``y(t_k)`` is applied from ``t_k``. Jacobi: every unit steps
+        from the values at ``t_k``, so it is applied from ``t_k+1`` (module docstring).
+    controller_period : float, optional
+        Controller period (s), a multiple of ``h``; the command is held between calls. Default ``h``.
+    delay : int
+        Actuation delay in master steps (``delay h`` s); the first command fills the delay line.
 
     Returns
     -------
@@ -144,6 +207,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         raise HerError(f"t_end must be positive and finite, not {t_end!r}")
     if not (isinstance(output_every, int) and output_every >= 1):
         raise HerError(f"output_every must be a positive integer, not {output_every!r}")
+    n_ctrl = controller_steps(controller_period, h)
+    lag = check_delay(delay) + (check_coupling(coupling) == "jacobi")
     out_names: Sequence[str] = plant.output_names
     diag_names: Sequence[str] = tuple(getattr(controller, "diag_names", ()))
     columns = ["time", *out_names, *INPUT_COLUMNS, *(CTRL_PREFIX + n for n in diag_names)]
@@ -178,6 +243,10 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     wanted = getattr(controller, "inputs", None)
     measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
     pacer_wait = pacer.wait if pacer is not None else None
+    # Commands on their way to the plant (delay line of ``lag`` steps), each (T1, T2, diagnostics).
+    line: collections.deque[tuple[float, float, tuple[float, ...]]] = collections.deque()
+    T1 = T2 = math.nan
+    diag: tuple[float, ...] = ()
     wall0 = time.perf_counter()
     if pacer is not None:
         pacer.start(h)
@@ -186,13 +255,14 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         t = t0 + k * h  # communication points from the step count: no drift
         if pacer_wait is not None:
             pacer_wait(k)
-        meas = measure()
-        T1 = T2 = math.nan
-        diag: tuple[float, ...] = ()
         stop = None
         if k >= n_steps:
             stop = "t_end"
-        else:
+            T1 = T2 = math.nan
+        elif k % n_ctrl == 0:
+            meas = measure()
+            T1 = T2 = math.nan
+            diag = ()
             try:
                 cmd = controller(t, meas)
                 T1, T2 = float(cmd.T1), float(cmd.T2)
@@ -209,15 +279,22 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             row += 1
             reason = stop
             break
-        plant.set_torques(T1, T2)
+        if lag:
+            if k == 0:
+                line.extend([(T1, T2, diag)] * lag)
+            line.append((T1, T2, diag))
+            uT1, uT2, udiag = line.popleft()
+        else:
+            uT1, uT2, udiag = T1, T2, diag
+        plant.set_torques(uT1, uT2)
         if k % output_every == 0:
             # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
             if fast:
                 plant.outputs_into(real_p + row * real_stride, flag_p + row * flag_stride)
-                tail.append((t, T1, T2, *diag))
+                tail.append((t, uT1, uT2, *udiag))
             else:
                 rec = plant.outputs()
-                buf[row] = [t, *(float(rec[n]) for n in out_names), T1, T2, *diag]
+                buf[row] = [t, *(float(rec[n]) for n in out_names), uT1, uT2, *udiag]
             row += 1
         if not plant.step(h):
             reason = plant.end_reason or "terminated"

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from .errors import ScenarioError
+from .errors import HerError, ScenarioError
+from .master import check_coupling, check_delay, controller_steps
 from .terrain import ROUGH_TABLE
 
 __all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS"]
@@ -94,6 +95,12 @@ class Scenario:
         Overrides of FMU parameters by name (``m``, ``mu``, ``motor_reaction_torque``, ...).
     control : Mapping[str, Any]
         Overrides of the controller's model (``mu``, ``sf``, ``Kp``, ``m``, ...).
+    coupling : str
+        Master coupling, ``"gauss-seidel"`` (default) or ``"jacobi"`` (:mod:`her_cosim.master`).
+    controller_period : float or None
+        Controller period (s), a multiple of ``h``; None: every master step.
+    delay : int
+        Actuation delay (master steps).
     """
 
     id: str
@@ -106,6 +113,9 @@ class Scenario:
     controller: str = "drtc"
     plant: Mapping[str, Any] = field(default_factory=dict)
     control: Mapping[str, Any] = field(default_factory=dict)
+    coupling: str = "gauss-seidel"
+    controller_period: float | None = None
+    delay: int = 0
 
     def __post_init__(self) -> None:
         for name in ("x0", "Vd", "t_end", "h"):
@@ -117,6 +127,17 @@ class Scenario:
         if self.controller not in CONTROLLERS:
             raise ScenarioError(f"scenario {self.id!r}: controller must be one of {', '.join(CONTROLLERS)}, "
                                 f"not {self.controller!r}")
+        try:
+            check_coupling(self.coupling)
+            check_delay(self.delay)
+            controller_steps(self.controller_period, self.h)
+        except HerError as exc:
+            raise ScenarioError(f"scenario {self.id!r}: {exc}") from None
+
+    @property
+    def master_options(self) -> dict[str, Any]:
+        """The master options of :func:`her_cosim.master.run`: coupling, controller_period, delay."""
+        return {"coupling": self.coupling, "controller_period": self.controller_period, "delay": int(self.delay)}
 
     def fmu_parameters(self) -> dict[str, Any]:
         """All FMU parameters this scenario sets: terrain, x0, then the plant overrides."""
@@ -174,6 +195,9 @@ def load_toml(path: str | Path) -> Scenario:
         t_end = 4.0
         h = 0.002
         controller = "tvc"
+        coupling = "jacobi"      # or "gauss-seidel" (default)
+        controller_period = 0.01 # s, a multiple of h (default: h)
+        delay = 2                # actuation delay, master steps (default 0)
         [terrain]                # kind = "slope" | "sine" | "table"; file relative to this file
         kind = "sine"
         amplitude = 0.2

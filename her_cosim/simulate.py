@@ -53,15 +53,17 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
              progress: Callable[[float], None] | None = None, pacer: Any = None) -> RunResult:
     """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result.
 
-    ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run to the wall clock (``her-cosim run --realtime``).
+    The master options (coupling, controller period, delay) are the scenario's
+    (:attr:`Scenario.master_options`). ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run
+    to the wall clock (``her-cosim run --realtime``).
     """
     name = controller or scenario.controller
     ctrl = make_controller(name, scenario.Vd, scenario.control)
     meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
-            "t_end": scenario.t_end}
+            "t_end": scenario.t_end, **scenario.master_options}
     with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
         return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress, meta=meta,
-                   pacer=pacer)
+                   pacer=pacer, **scenario.master_options)
 
 
 def parse_set(item: str) -> tuple[str, Any]:
