@@ -39,8 +39,18 @@ def _cmd_export_fmu(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from ..scenarios import get_scenario
+    from ..simulate import apply_sets
+    from ..ssp import export_ssp
+
+    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    print(export_ssp(scenario, args.out, controller=args.controller))
+    return 0
+
+
 def register(subparsers: Any) -> None:
-    """Add ``export-fmu`` to the CLI's subparsers."""
+    """Add ``export-fmu`` and ``export-ssp`` to the CLI's subparsers."""
     p = subparsers.add_parser("export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)")
     p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: build/fmu)")
@@ -48,3 +58,34 @@ def register(subparsers: Any) -> None:
                    help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
                         "tie_break), or of the input Vd=VALUE (m/s); repeatable")
     p.set_defaults(func=_cmd_export_fmu)
+    p = subparsers.add_parser("export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0")
+    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
+                   help="controller (default: the scenario's)")
+    p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)")
+    p.set_defaults(func=_cmd_export_ssp)
+
+
+def load_ssp_for_run(args: argparse.Namespace) -> tuple[Any, Any]:
+    """``run FILE.ssp``: the SSP's scenario (for the metrics) and ``run(**master options) -> RunResult``."""
+    from ..ssp import load_ssp, run_ssp
+
+    for flag, value in (("--set", args.set), ("--realtime", args.realtime)):
+        if value:
+            raise HerError(f"run {args.scenario}: {flag} does not apply to an SSP (edit the scenario and "
+                           f"export it again)")
+    system = load_ssp(args.scenario)
+    if args.controller is not None and args.controller != system.law:
+        system.close()
+        raise HerError(f"run {args.scenario}: the SSP's controller is {system.law}, not {args.controller}")
+    scenario = system.scenario()
+
+    def run(**options: Any) -> Any:
+        try:
+            return run_ssp(system, **options)
+        finally:
+            system.close()
+
+    return scenario, run

@@ -28,10 +28,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ..scenarios import get_scenario
     from ..simulate import apply_sets, simulate
 
-    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     options = {k: v for k, v in (("coupling", args.coupling),
                                  ("controller_period", args.controller_period),
                                  ("delay", args.delay)) if v is not None}
+    if str(args.scenario).endswith(".ssp"):
+        from .cosim_export import load_ssp_for_run
+
+        scenario, run_ssp_file = load_ssp_for_run(args)
+    else:
+        scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+        run_ssp_file = None
     if options:
         scenario = scenario.with_overrides(**options)
     if args.out is not None:  # fail before the run, not after it
@@ -41,7 +47,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from ..realtime import Pacer
 
         pacer = Pacer()
-    res = simulate(scenario, args.controller, pacer=pacer)
+    if run_ssp_file is not None:  # the archive's FMUs in our master (her_cosim.ssp.run_ssp)
+        res = run_ssp_file(**options)
+    else:
+        res = simulate(scenario, args.controller, pacer=pacer)
     if args.out is not None:
         res.to_csv(args.out)
     m = metrics(res, scenario.Vd)
@@ -129,7 +138,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
-    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("scenario", help="built-in id (see 'list'), a TOML file or an SSP archive (.ssp)")
     p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
                    help="controller (default: the scenario's, drtc for built-ins)")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
