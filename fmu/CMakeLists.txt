@@ -183,3 +183,6 @@ if(HER_BUILD_TESTS)
            COMMAND "${CMAKE_COMMAND}" --build "${CMAKE_BINARY_DIR}" --target her_tests fmu --config $<CONFIG>)
   set_tests_properties(her_build_tests PROPERTIES FIXTURES_SETUP her_build_tests)
 endif()
+
+# ---- the native control laws and HERControl.fmu (fmu/control), the bench loop her-hil (fmu/hil) ---------
+add_subdirectory(control)

@@ -1,0 +1,122 @@
+// HERControl.so through its FMI 2.0 API (linked directly): direct feedthrough before fmi2DoStep, both laws,
+// parameters, refusals (wrong GUID, bad law, fixed parameter after initialization, Model out of range), two
+// independent instances.
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "expect.hpp"
+#include "fmi2/fmi2Functions.h"
+#include "fmi2/variables.hpp"
+
+namespace {
+
+std::string last_message;
+
+void logger(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String message, ...) {
+    char text[1024];
+    std::va_list args;
+    va_start(args, message);
+    std::vsnprintf(text, sizeof text, message, args);
+    va_end(args);
+    last_message = text;
+}
+
+const fmi2CallbackFunctions kCallbacks = {logger, std::calloc, std::free, nullptr, nullptr};
+
+fmi2Component make(const char* name, const char* guid = her::control::fmi::kGuid) {
+    return fmi2Instantiate(name, fmi2CoSimulation, guid, "file:///tmp", &kCallbacks, fmi2False, fmi2False);
+}
+
+/// The level-ground case of test_control_laws: Fs = 500 N per wheel, Vd = 1 m/s -> T = 44.1 N m each.
+void set_level(fmi2Component c) {
+    const fmi2ValueReference vr[] = {17, 18, 19, 20, 21, 22, 24, 25, 26, 28};
+    const fmi2Real v[] = {0.0, 0.0, 0.0, -0.005, 0.0, 0.0, -0.005, 0.0, 0.0, 1.0};
+    expect(fmi2SetReal(c, vr, 10, v) == fmi2OK, "set the inputs");
+    const fmi2ValueReference cvr[] = {23, 27};
+    const fmi2Boolean cv[] = {fmi2True, fmi2True};
+    expect(fmi2SetBoolean(c, cvr, 2, cv) == fmi2OK, "set the contacts");
+}
+
+void test_feedthrough_and_laws() {
+    fmi2Component c = make("drtc");
+    expect(c != nullptr, "instantiate");
+    expect(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK, "setup");
+    expect(fmi2EnterInitializationMode(c) == fmi2OK && fmi2ExitInitializationMode(c) == fmi2OK, "initialize");
+    set_level(c);
+    const fmi2ValueReference out[] = {29, 30, 33, 48};
+    fmi2Real y[4] = {};
+    expect(fmi2GetReal(c, out, 4, y) == fmi2OK, "get the outputs before doStep");
+    expect(std::fabs(y[0] - 44.1) < 1e-9 && std::fabs(y[1] - 44.1) < 1e-9 && y[2] == 0.0 && y[3] == 0.0,
+           "DRTC on level ground: 44.1 N m each, segment, no fault");
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2OK, "doStep");
+    const fmi2ValueReference mu = 12;
+    const fmi2Real half = 0.25;
+    expect(fmi2SetReal(c, &mu, 1, &half) == fmi2Error, "a fixed parameter is refused after initialization");
+    expect(last_message.find("fixed") != std::string::npos, "and the log says why: " + last_message);
+    fmi2FreeInstance(c);
+
+    fmi2Component t = make("tvc");
+    const fmi2ValueReference law = her::control::fmi::kLawVr;
+    const fmi2String tvc = "tvc";
+    expect(fmi2SetString(t, &law, 1, &tvc) == fmi2OK, "law = tvc");
+    const fmi2String bad = "pid";
+    expect(fmi2SetString(t, &law, 1, &bad) == fmi2Error && last_message.find("drtc or tvc") != std::string::npos,
+           "law = pid is refused: " + last_message);
+    fmi2FreeInstance(t);
+    t = make("tvc");
+    expect(fmi2SetString(t, &law, 1, &tvc) == fmi2OK, "law = tvc again");
+    fmi2EnterInitializationMode(t);
+    fmi2ExitInitializationMode(t);
+    set_level(t);
+    expect(fmi2GetReal(t, out, 4, y) == fmi2OK && std::fabs(y[0] - 44.1) < 1e-9 && std::isnan(y[2]),
+           "TVC: 44.1 N m, case nan");
+    fmi2FreeInstance(t);
+}
+
+void test_refusals() {
+    expect(make("x", "{00000000-0000-0000-0000-000000000000}") == nullptr, "a wrong GUID is refused");
+    expect(last_message.find("does not match") != std::string::npos, "with a message: " + last_message);
+    fmi2Component c = make("bad-mu");
+    const fmi2ValueReference mu = 12;
+    const fmi2Real zero = 0.0;
+    expect(fmi2SetReal(c, &mu, 1, &zero) == fmi2OK, "mu = 0 can be set before initialization");
+    fmi2EnterInitializationMode(c);
+    expect(fmi2ExitInitializationMode(c) == fmi2Error && last_message.find("mu") != std::string::npos,
+           "but initialization refuses it: " + last_message);
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2Error, "an instance in error refuses doStep");
+    expect(fmi2Reset(c) == fmi2OK, "reset leaves the error state");
+    fmi2FreeInstance(c);
+}
+
+void test_instances_independent() {
+    fmi2Component a = make("a"), b = make("b");
+    const fmi2ValueReference tb = her::control::fmi::kTieBreakVr;
+    const fmi2String paper = "paper";
+    fmi2SetString(a, &tb, 1, &paper);
+    for (fmi2Component c : {a, b}) {
+        fmi2EnterInitializationMode(c);
+        fmi2ExitInitializationMode(c);
+        set_level(c);
+    }
+    const fmi2ValueReference F1 = 34;
+    fmi2Real fa = 0, fb = 0;
+    fmi2GetReal(a, &F1, 1, &fa);
+    fmi2GetReal(b, &F1, 1, &fb);
+    expect(std::fabs(fa - 44.0) < 1e-9 && std::fabs(fb - 147.0) < 1e-9, "paper (44 N) beside utilisation (147 N)");
+    fmi2FreeInstance(a);
+    fmi2FreeInstance(b);
+}
+
+}  // namespace
+
+int main() {
+    test_feedthrough_and_laws();
+    test_refusals();
+    test_instances_independent();
+    if (failures) std::printf("%d check(s) failed\n", failures);
+    return failures ? 1 : 0;
+}
