@@ -199,6 +199,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .scenarios import RUNNABLE_CONTROLLERS
+
     ap = _Parser(prog="her-cosim", description="HER plant FMU co-simulation toolkit")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("build-fmu", help="(re)build build/fmu/HER.fmu with CMake")
@@ -212,8 +214,9 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_list)
     p = sub.add_parser("run", help="run one scenario with one controller")
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
-                   help="controller (default: the scenario's, drtc for built-ins)")
+    p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
+                   help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
+                        "are the C++ laws of fmu/control through HERControl.fmu")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--realtime", action="store_true",

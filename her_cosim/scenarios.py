@@ -15,10 +15,13 @@ from typing import Any, Mapping
 from .errors import ScenarioError
 from .terrain import ROUGH_TABLE
 
-__all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS"]
+__all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS", "RUNNABLE_CONTROLLERS"]
 
-#: Controller names a scenario may ask for.
+#: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
+#: Every controller name a scenario or ``run --controller`` may ask for: also the C++ laws of fmu/control
+#: through HERControl.fmu.
+RUNNABLE_CONTROLLERS = (*CONTROLLERS, "drtc-native", "tvc-native")
 
 
 @dataclass(frozen=True)
@@ -89,7 +92,7 @@ class Scenario:
     h : float
         Master (communication) step (s).
     controller : str
-        Default controller, ``"drtc"`` or ``"tvc"``.
+        Default controller, ``"drtc"`` or ``"tvc"`` (or their C++ laws ``"drtc-native"``, ``"tvc-native"``).
     plant : Mapping[str, Any]
         Overrides of FMU parameters by name (``m``, ``mu``, ``motor_reaction_torque``, ...).
     control : Mapping[str, Any]
@@ -114,8 +117,8 @@ class Scenario:
                 raise ScenarioError(f"scenario {self.id!r}: {name} must be a finite number, not {v!r}")
         if not self.t_end > 0 or not self.h > 0:
             raise ScenarioError(f"scenario {self.id!r}: t_end and h must be positive (t_end={self.t_end}, h={self.h})")
-        if self.controller not in CONTROLLERS:
-            raise ScenarioError(f"scenario {self.id!r}: controller must be one of {', '.join(CONTROLLERS)}, "
+        if self.controller not in RUNNABLE_CONTROLLERS:
+            raise ScenarioError(f"scenario {self.id!r}: controller must be one of {', '.join(RUNNABLE_CONTROLLERS)}, "
                                 f"not {self.controller!r}")
 
     def fmu_parameters(self) -> dict[str, Any]:

@@ -13,8 +13,9 @@ from controllers.tvc import TVC
 
 from .errors import ScenarioError
 from .master import RunResult, run
+from .native.controller import NATIVE_CONTROLLERS, NativeController
 from .plant import Plant
-from .scenarios import CONTROLLERS, Scenario
+from .scenarios import RUNNABLE_CONTROLLERS, Scenario
 
 __all__ = ["make_controller", "simulate", "parse_set", "apply_sets"]
 
@@ -28,20 +29,23 @@ def make_controller(name: str, Vd: float | Callable[[float], float], overrides: 
     Parameters
     ----------
     name : str
-        ``"drtc"`` or ``"tvc"``.
+        ``"drtc"``, ``"tvc"`` (the Python classes) or ``"drtc-native"``, ``"tvc-native"`` (the C++ laws of
+        ``fmu/control`` through HERControl.fmu).
     Vd : float or callable
         Desired speed (m/s), constant or a function of time (s).
     overrides : mapping, optional
         RobotModel fields (``m``, ``mu``, ``sf``, ``Kp``, ...) and controller options (``tie_break`` for DRTC).
     """
-    if name not in _CLASSES:
-        raise ScenarioError(f"unknown controller {name!r}: use one of {', '.join(CONTROLLERS)}")
+    if name not in _CLASSES and name not in NATIVE_CONTROLLERS:
+        raise ScenarioError(f"unknown controller {name!r}: use one of {', '.join(RUNNABLE_CONTROLLERS)}")
     overrides = dict(overrides or {})
     model_fields = {f.name for f in dataclasses.fields(RobotModel)}
     model_kw = {k: v for k, v in overrides.items() if k in model_fields}
     options = {k: v for k, v in overrides.items() if k not in model_fields}
     try:
         model = RobotModel(**model_kw)
+        if name in NATIVE_CONTROLLERS:  # the C++ law through HERControl.fmu
+            return NativeController(NATIVE_CONTROLLERS[name], Vd, model, **options)
         return _CLASSES[name](Vd, model, **options)
     except TypeError as exc:
         raise ScenarioError(f"bad controller option for {name}: {exc}") from None
@@ -59,9 +63,14 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
     ctrl = make_controller(name, scenario.Vd, scenario.control)
     meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
             "t_end": scenario.t_end}
-    with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
-        return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress, meta=meta,
-                   pacer=pacer)
+    try:
+        with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
+            return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress,
+                       meta=meta, pacer=pacer)
+    finally:
+        close = getattr(ctrl, "close", None)  # a native controller holds an FMU instance
+        if close is not None:
+            close()
 
 
 def parse_set(item: str) -> tuple[str, Any]:

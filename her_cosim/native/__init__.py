@@ -1,0 +1,12 @@
+"""The native C++ control laws and the native bench loop, seen from Python.
+
+- :class:`NativeController`: ``HERControl.fmu`` (DRTC or TVC in C++, ``fmu/control``) behind the controller
+  protocol of :mod:`controllers.base`, so that ``her-cosim run --controller drtc-native`` closes the loop
+  through the C++ law while our master stays in Python;
+- :func:`run_hil`: the native bench loop ``build/hil/her-hil`` (plant and controller FMU binaries driven
+  through the FMI 2.0 C API, no Python per step), with the same metrics as ``run``.
+"""
+
+from .controller import NATIVE_CONTROLLERS, NativeController, control_fmu_path
+
+__all__ = ["NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
