@@ -188,9 +188,9 @@ def python_steps(fmu: Path, steps: int) -> dict[str, Any]:
 
 
 def _unpacked_dir(plant: Any) -> Path:
-    from .plant import _unpack
+    from .fmu import unpack
 
-    return _unpack(plant.fmu_file).directory
+    return unpack(plant.fmu_file).directory
 
 
 # --------------------------------------------------------------------------------------------------

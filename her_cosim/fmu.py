@@ -1,19 +1,26 @@
-"""Locate the plant FMU ``build/fmu/HER.fmu`` and (re)build it with CMake when its sources are newer.
+"""The plant FMU file: locate ``build/fmu/HER.fmu``, (re)build it with CMake when its sources are
+newer, extract it once per process and describe its variables.
 
 The environment variable ``HER_FMU`` points to another FMU file to use instead (never rebuilt).
 """
 
 from __future__ import annotations
 
+import atexit
 import fcntl
 import os
 import shutil
 import subprocess
+import tempfile
+import threading
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from .errors import FMUBuildError
+from .errors import FMUBuildError, FMUError
 
-__all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "describe_variables", "FMU_SOURCE_DIR"]
+__all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "describe_variables", "unpack",
+           "Unpacked", "variable_unit", "temp_dir", "FMU_SOURCE_DIR"]
 
 #: Repository root: the folder that holds this package (an editable install or a checkout).
 _ROOT = Path(__file__).resolve().parent.parent
@@ -137,11 +144,135 @@ def fmu_path(rebuild: bool | None = None) -> Path:
     return target
 
 
-def describe_variables(fmu: Path | None = None) -> list[dict[str, str]]:
-    """The FMU's variables as rows: name, causality, variability, type, unit, start, description."""
-    from .plant import _unpack, _variable_unit
+# --------------------------------------------------------------------------------------------------
+# One extraction per FMU file and process
 
-    md = _unpack(Path(fmu) if fmu else fmu_path()).model_description
+_temp_dirs: list[str] = []
+
+
+@atexit.register
+def _cleanup() -> None:
+    for d in _temp_dirs:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def temp_dir(prefix: str) -> Path:
+    """A new temporary folder, removed when the process exits.
+
+    Parameters
+    ----------
+    prefix : str
+        Start of the folder's name.
+
+    Returns
+    -------
+    Path
+        The folder (created).
+    """
+    tmp = tempfile.mkdtemp(prefix=prefix)
+    _temp_dirs.append(tmp)
+    return Path(tmp)
+
+
+@dataclass(frozen=True)
+class Unpacked:
+    """An FMU extracted by :func:`unpack`.
+
+    Attributes
+    ----------
+    directory : Path
+        The folder holding ``modelDescription.xml``, ``binaries/`` and ``resources/``.
+    model_description : fmpy.model_description.ModelDescription
+        The parsed model description.
+    """
+
+    directory: Path
+    model_description: Any
+
+
+_cache: dict[tuple[str, int, int], Unpacked] = {}
+_cache_lock = threading.Lock()
+
+
+def unpack(fmu_file: Path | str) -> Unpacked:
+    """Extract an FMU once per process (cached by path, modification time and size).
+
+    Parameters
+    ----------
+    fmu_file : Path or str
+        The ``.fmu`` archive.
+
+    Returns
+    -------
+    Unpacked
+        Its folder and model description.
+
+    Raises
+    ------
+    FMUError
+        The file cannot be read, or it is not a valid FMU (broken zip or XML).
+    """
+    import fmpy
+
+    fmu_file = Path(fmu_file).resolve()
+    try:
+        st = fmu_file.stat()
+    except OSError as exc:
+        raise FMUError(f"cannot read the FMU {fmu_file}: {exc}") from None
+    key = (str(fmu_file), st.st_mtime_ns, st.st_size)
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is None:
+            tmp = temp_dir("her-fmu-")
+            try:
+                fmpy.extract(str(fmu_file), str(tmp))
+                md = fmpy.read_model_description(str(tmp), validate=False)
+            except Exception as exc:  # a broken zip or XML: say which file
+                raise FMUError(f"cannot load the FMU {fmu_file}: {exc}") from None
+            hit = _cache[key] = Unpacked(tmp, md)
+    return hit
+
+
+def variable_unit(v: Any) -> str:
+    """The unit of a model variable: its own or its declared type's (``""`` when none).
+
+    Parameters
+    ----------
+    v : fmpy.model_description.ScalarVariable
+        A variable of a model description.
+
+    Returns
+    -------
+    str
+        The unit name.
+    """
+    if v.unit:
+        return v.unit
+    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
+        return v.declaredType.unit
+    return ""
+
+
+def describe_variables(fmu: Path | None = None) -> list[dict[str, str]]:
+    """The FMU's variables as table rows.
+
+    Parameters
+    ----------
+    fmu : Path, optional
+        The FMU file (default :func:`fmu_path`).
+
+    Returns
+    -------
+    list of dict
+        One row per variable with the keys name, causality, variability, type, unit, start and
+        description (all strings).
+
+    Raises
+    ------
+    FMUError
+        The file is not a readable FMU.
+    """
+    md = unpack(Path(fmu) if fmu else fmu_path()).model_description
     rows = []
     for v in md.modelVariables:
         rows.append({
@@ -149,7 +280,7 @@ def describe_variables(fmu: Path | None = None) -> list[dict[str, str]]:
             "causality": v.causality or "",
             "variability": v.variability or "",
             "type": v.type or "",
-            "unit": _variable_unit(v),
+            "unit": variable_unit(v),
             "start": "" if v.start is None else str(v.start),
             "description": v.description or "",
         })

@@ -1,11 +1,9 @@
 """Linear models of the HER plant, taken from the FMU itself (its Model Exchange face).
 
-The physics lives in the FMU only (``fmu/src/plant``); nothing here re-models it. A
-:class:`ModelExchangePlant` is one FMI 2.0 Model Exchange instance of the same ``HER.fmu`` that the
-co-simulation uses: the continuous states are ``x, y, alpha, vx, vy, omega`` (the plant's ``HerState.q``)
-and ``fmi2GetDirectionalDerivative`` gives the Jacobians (the FMU computes them by central differences of
-its own model, see fmu/README.md). :func:`linearize` turns an :class:`OperatingPoint` into a
-``control.StateSpace`` with named states, inputs (``T1``, ``T2``) and outputs.
+The physics lives in the FMU only (``fmu/src/plant``); nothing here re-models it. The model is the
+FMU's Model Exchange face (:class:`her_cosim.model_exchange.ModelExchangePlant`, re-exported here);
+:func:`linearize` turns an :class:`OperatingPoint` into a ``control.StateSpace`` with named states,
+inputs (``T1``, ``T2``) and outputs.
 
 Operating points:
 
@@ -22,7 +20,6 @@ frozen-time analysis.
 
 from __future__ import annotations
 
-import ctypes
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -30,11 +27,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from fmpy.fmi2 import FMU2Model, fmi2CallbackFunctions
 
-from . import plant as _plant
-from .errors import FMUError, HerError, ParameterError
+from .errors import FMUError, HerError
 from .fmu import fmu_path
+from .model_exchange import INPUTS, STATES, ModelExchangePlant
 
 if TYPE_CHECKING:  # python-control imports matplotlib: only the functions that build systems load it
     import control
@@ -42,10 +38,6 @@ if TYPE_CHECKING:  # python-control imports matplotlib: only the functions that 
 __all__ = ["STATES", "INPUTS", "DEFAULT_OUTPUTS", "ModelExchangePlant", "OperatingPoint", "rest_point",
            "trim_slope", "frozen_points", "linearize", "label", "along_terrain", "simulate_me", "LinearizeError"]
 
-#: Continuous states of the FMU's Model Exchange face (HerState.q), in order.
-STATES = ("x", "y", "alpha", "vx", "vy", "omega")
-#: Inputs of the plant (N.m).
-INPUTS = ("T1", "T2")
 #: Outputs of :func:`linearize` unless others are asked for.
 DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi", "wheel2.xi",
                    "wheel1.xi_dot", "wheel2.xi_dot", "wheel1.gamma", "wheel2.gamma", "a_L")
@@ -53,170 +45,6 @@ DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi",
 
 class LinearizeError(HerError):
     """An operating point that cannot be found or linearised (trim did not converge, bad signal name)."""
-
-
-class ModelExchangePlant:
-    """One Model Exchange instance of the HER FMU, initialised and in continuous-time mode.
-
-    Parameters
-    ----------
-    params : Mapping[str, Any] | None
-        FMU parameters by name (as for :class:`her_cosim.plant.Plant`).
-    fmu : Path | str | None
-        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
-    instance_name : str
-        FMI instance name.
-
-    Notes
-    -----
-    ``set_point(q, u)`` sets the six states and the two torques; ``derivatives()``, ``outputs()`` and
-    ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the FMU's outputs and
-    derivatives are a pure function of (states, inputs).
-    """
-
-    def __init__(self, params: Mapping[str, Any] | None = None, fmu: Path | str | None = None,
-                 instance_name: str = "her-me") -> None:
-        self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
-        unpacked = _plant._unpack(self.fmu_file)
-        md = self.model_description = unpacked.model_description
-        if md.modelExchange is None:
-            raise FMUError(f"{self.fmu_file} does not implement FMI 2.0 Model Exchange (rebuild it: make fmu)")
-        self.instance_name = instance_name
-        self.variables = {v.name: v for v in md.modelVariables}
-        for name in (*STATES, *INPUTS, *(f"der({s})" for s in STATES)):
-            if name not in self.variables:
-                raise FMUError(f"{self.fmu_file}: the FMU has no variable {name!r}")
-        self._state_vr = [self.variables[s].valueReference for s in STATES]
-        self._der_vr = [self.variables[f"der({s})"].valueReference for s in STATES]
-        self._input_vr = [self.variables[n].valueReference for n in INPUTS]
-        self.log: list[str] = []
-        self._id = next(_plant._ids)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = _plant._LOGGER
-        self._callbacks.allocateMemory = _plant._ALLOC
-        self._callbacks.freeMemory = _plant._FREE
-        self._callbacks.componentEnvironment = self._id
-        _plant._add_proxy(self._callbacks)
-        _plant._sinks[self._id] = lambda status, cat, msg: self.log.append(msg)
-        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=str(unpacked.directory),
-                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=instance_name)
-        self._open = False
-        try:
-            self._guard("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks))
-            self._open = True
-            for name, value in (params or {}).items():
-                self._set_param(name, value)
-            self._guard("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=0.0))
-            self._guard("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
-            self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
-            self._guard("fmi2NewDiscreteStates", self.fmu.newDiscreteStates)
-            self._guard("fmi2EnterContinuousTimeMode", self.fmu.enterContinuousTimeMode)
-        except BaseException:
-            self.close()
-            raise
-        self._x = (ctypes.c_double * 6)()
-        self._dx = (ctypes.c_double * 6)()
-        self.q0 = self.states()
-        self.F_hold = float(self.get_real(["F_hold"])[0])
-
-    # ----------------------------------------------------------------------------------------------
-
-    def _guard(self, fname: str, fn: Callable[[], Any]) -> Any:
-        n0 = len(self.log)
-        try:
-            return fn()
-        except Exception as exc:
-            msgs = "; ".join(self.log[n0:][-3:]) or str(exc) or type(exc).__name__
-            raise FMUError(f"{self.instance_name}: {fname} failed: {msgs}", fname) from None
-
-    def _set_param(self, name: str, value: Any) -> None:
-        v = self.variables.get(name)
-        if v is None or v.causality not in ("parameter", "input"):
-            raise ParameterError(f"unknown parameter {name!r}")
-        value = _plant.Plant._convert(name, v.type, value)
-        vr = [v.valueReference]
-        if v.type == "Real":
-            self._guard("fmi2SetReal", lambda: self.fmu.setReal(vr, [value]))
-        elif v.type in ("Integer", "Enumeration"):
-            self._guard("fmi2SetInteger", lambda: self.fmu.setInteger(vr, [value]))
-        elif v.type == "Boolean":
-            self._guard("fmi2SetBoolean", lambda: self.fmu.setBoolean(vr, [value]))
-        else:
-            self._guard("fmi2SetString", lambda: self.fmu.setString(vr, [value]))
-
-    def _vrs(self, names: Sequence[str]) -> list[int]:
-        out = []
-        for n in names:
-            v = self.variables.get(n)
-            if v is None or v.type != "Real":
-                raise LinearizeError(f"{n!r} is not a Real variable of the FMU")
-            out.append(v.valueReference)
-        return out
-
-    # ----------------------------------------------------------------------------------------------
-
-    def set_point(self, q: Sequence[float], u: Sequence[float]) -> None:
-        """Set the six continuous states ``q`` (SI, :data:`STATES` order) and the torques ``u`` (N.m)."""
-        q = [float(v) for v in q]
-        if len(q) != 6:
-            raise LinearizeError(f"an operating point has 6 states, not {len(q)}")
-        self._x[:] = q
-        self._guard("fmi2SetContinuousStates", lambda: self.fmu.setContinuousStates(self._x, 6))
-        self._guard("fmi2SetReal(T1, T2)", lambda: self.fmu.setReal(self._input_vr, [float(u[0]), float(u[1])]))
-
-    def states(self) -> np.ndarray:
-        """The current continuous states."""
-        x = (ctypes.c_double * 6)()
-        self._guard("fmi2GetContinuousStates", lambda: self.fmu.getContinuousStates(x, 6))
-        return np.array(x[:])
-
-    def derivatives(self) -> np.ndarray:
-        """dq/dt at the current point (fmi2GetDerivatives)."""
-        self._guard("fmi2GetDerivatives", lambda: self.fmu.getDerivatives(self._dx, 6))
-        return np.array(self._dx[:])
-
-    def get_real(self, names: Sequence[str]) -> np.ndarray:
-        """Real variables by name at the current point."""
-        vrs = self._vrs(names)
-        return np.array(self._guard("fmi2GetReal", lambda: self.fmu.getReal(vrs)), dtype=float)
-
-    def outputs(self) -> dict[str, float]:
-        """Every Real and Boolean output by name (Booleans as 0.0/1.0), at the current point."""
-        md = self.model_description
-        real = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-        boo = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
-        rv = self._guard("fmi2GetReal", lambda: self.fmu.getReal([v.valueReference for v in real]))
-        bv = self._guard("fmi2GetBoolean", lambda: self.fmu.getBoolean([v.valueReference for v in boo]))
-        out = {v.name: float(x) for v, x in zip(real, rv)}
-        out.update({v.name: 1.0 if b else 0.0 for v, b in zip(boo, bv)})
-        return out
-
-    def jacobian(self, unknowns: Sequence[str], knowns: Sequence[str]) -> np.ndarray:
-        """d unknowns / d knowns (len(unknowns) x len(knowns)) by fmi2GetDirectionalDerivative, one
-        column per known (a state or an input)."""
-        uvr, kvr = self._vrs(unknowns), self._vrs(knowns)
-        cols = [self._guard("fmi2GetDirectionalDerivative",
-                            lambda k=k: self.fmu.getDirectionalDerivative(uvr, [k], [1.0])) for k in kvr]
-        return np.array(cols, dtype=float).T.reshape(len(uvr), len(kvr))
-
-    def close(self) -> None:
-        """Terminate and free the instance; idempotent."""
-        if self._open:
-            self._open = False
-            try:
-                self.fmu.terminate()
-            except Exception:  # already failed: free anyway
-                pass
-            try:
-                self.fmu.freeInstance()
-            finally:
-                _plant._sinks.pop(self._id, None)
-
-    def __enter__(self) -> ModelExchangePlant:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 # --------------------------------------------------------------------------------------------------

@@ -1,16 +1,16 @@
-"""The HER plant FMU as a Python object: one FMI 2.0 co-simulation instance driven through fmpy.
+"""The HER plant FMU as Python objects: FMI 2.0 instances driven through fmpy's ctypes functions.
 
-The FMU is extracted once per process (cached by path, modification time and size); every
-:class:`Plant` loads its instance from that folder. The hot path (:meth:`Plant.set_torques`,
+:class:`FMUInstance` is the base of both faces (extraction, library loading, logging, parameter
+conversion, variable access, life cycle); :class:`Plant` is a Co-Simulation instance,
+:class:`her_cosim.model_exchange.ModelExchangePlant` a Model Exchange one. The hot path (:meth:`Plant.set_torques`,
 :meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions directly with preallocated
-ctypes arrays through prototypes of their own whose pointer arguments are ``c_void_p`` (fmpy's typed
-prototypes check every argument's type on each call, which costs about 1 us per call); masters can
-read the outputs straight into their record buffers with :meth:`Plant.outputs_into`.
+ctypes arrays through prototypes whose pointer arguments are ``c_void_p`` (fmpy's typed prototypes
+check every argument on each call, about 1 us per call); masters read the outputs straight into their
+record buffers with :meth:`Plant.outputs_into`.
 """
 
 from __future__ import annotations
 
-import atexit
 import collections
 import ctypes
 import itertools
@@ -18,8 +18,6 @@ import logging
 import math
 import shutil
 import struct
-import tempfile
-import threading
 import weakref
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -28,6 +26,7 @@ from typing import Any
 
 import fmpy
 from fmpy.fmi2 import (
+    FMU2Model,
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
@@ -41,79 +40,39 @@ from fmpy.fmi2 import (
 )
 
 from .errors import FMUError, ParameterError
-from .fmu import fmu_path
+from .fmu import fmu_path, temp_dir, unpack
 
-__all__ = ["Plant", "PlantState", "END_REASONS"]
+__all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value"]
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
 END_REASONS = ("flipped", "end_of_terrain", "discard")
 _LOG_KEEP = 50
 
-# Hot-path prototypes: fmi2GetReal / fmi2GetBoolean / fmi2SetReal (component, vr*, n, values*) and fmi2DoStep.
-_RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
-_RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+# Hot-path prototypes: fmi2GetReal / fmi2GetBoolean / fmi2SetReal (component, vr*, n, values*) and
+# fmi2DoStep.
+_RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
+                                   ctypes.c_void_p)
+_RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                ctypes.c_int)
 
 
 def _raw(function: Any, prototype: Any) -> Any:
     """``function`` (a ctypes function of the FMU's library) called through ``prototype``."""
     return prototype(ctypes.cast(function, ctypes.c_void_p).value)
 
-# --------------------------------------------------------------------------------------------------
-# One extraction per FMU file and process
-
-
-@dataclass(frozen=True)
-class _Unpacked:
-    directory: Path
-    model_description: Any
-
-
-_cache: dict[tuple[str, int, int], _Unpacked] = {}
-_cache_lock = threading.Lock()
-_temp_dirs: list[str] = []
-
-
-@atexit.register
-def _cleanup() -> None:
-    for d in _temp_dirs:
-        shutil.rmtree(d, ignore_errors=True)
-
-
-def _unpack(fmu_file: Path) -> _Unpacked:
-    fmu_file = fmu_file.resolve()
-    try:
-        st = fmu_file.stat()
-    except OSError as exc:
-        raise FMUError(f"cannot read the FMU {fmu_file}: {exc}") from None
-    key = (str(fmu_file), st.st_mtime_ns, st.st_size)
-    with _cache_lock:
-        hit = _cache.get(key)
-        if hit is None:
-            tmp = tempfile.mkdtemp(prefix="her-fmu-")
-            _temp_dirs.append(tmp)
-            try:
-                fmpy.extract(str(fmu_file), tmp)
-                md = fmpy.read_model_description(tmp, validate=False)
-            except Exception as exc:  # a broken zip or XML: say which file
-                raise FMUError(f"cannot load the FMU {fmu_file}: {exc}") from None
-            if md.coSimulation is None:
-                raise FMUError(f"{fmu_file} does not implement FMI 2.0 co-simulation")
-            hit = _cache[key] = _Unpacked(Path(tmp), md)
-    return hit
-
 
 # --------------------------------------------------------------------------------------------------
 # Logger callback. fmpy formats the variadic message in a small C proxy whose target is a global of
 # its shared library; we load a private copy of that library so that other fmpy users in the process
-# (simulate_fmu) cannot redirect our instances' messages. Messages are dispatched to the Plant whose
-# id is in componentEnvironment.
+# (simulate_fmu) cannot redirect our instances' messages. Messages are dispatched to the instance
+# whose id is in componentEnvironment.
 
 _sinks: dict[int, Callable[[int, str, str], None]] = {}
 _ids = itertools.count(1)
 
 
-def _py_logger(env, instance_name, status, category, message) -> None:  # pragma: no cover - C callback
+def _py_logger(env, instance_name, status, category, message) -> None:  # pragma: no cover - C call
     try:
         sink = _sinks.get(env or 0)
         if sink is not None:
@@ -132,10 +91,9 @@ _proxy: Callable[[Any], None] | None = None
 def _add_proxy(callbacks: fmi2CallbackFunctions) -> None:
     global _proxy
     if _proxy is None:
-        src = Path(fmpy.__file__).parent / "logging" / fmpy.platform / ("logging" + fmpy.sharedLibraryExtension)
-        tmp = tempfile.mkdtemp(prefix="her-log-")
-        _temp_dirs.append(tmp)
-        dst = Path(tmp) / ("her_logging" + fmpy.sharedLibraryExtension)
+        src = (Path(fmpy.__file__).parent / "logging" / fmpy.platform
+               / ("logging" + fmpy.sharedLibraryExtension))
+        dst = temp_dir("her-log-") / ("her_logging" + fmpy.sharedLibraryExtension)
         shutil.copyfile(src, dst)
         lib = ctypes.CDLL(str(dst))
         fn = lib.addLoggerProxy
@@ -162,29 +120,88 @@ _HEADER = struct.Struct("<8sdBB")
 _MAGIC = b"HERSTAT1"
 
 
-def _variable_unit(v: Any) -> str:
-    if v.unit:
-        return v.unit
-    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
-        return v.declaredType.unit
-    return ""
+def convert_value(name: str, typ: str, value: Any) -> Any:
+    """A parameter value converted to an FMI type; strings are parsed (for ``--set NAME=VALUE``).
+
+    Parameters
+    ----------
+    name : str
+        The variable's name (for the error message).
+    typ : str
+        Its FMI type: ``"Real"``, ``"Integer"``, ``"Enumeration"``, ``"Boolean"`` or ``"String"``.
+    value : float, int, bool, str or Path
+        The value.
+
+    Returns
+    -------
+    float, int, bool or str
+        The value as the type asks (an Integer within 32 bits, a Boolean from 0/1/true/false/yes/no/
+        on/off).
+
+    Raises
+    ------
+    ParameterError
+        The value cannot be converted without loss.
+    """
+    try:
+        if typ == "Real":
+            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+                raise TypeError
+            return float(value)
+        if typ in ("Integer", "Enumeration"):
+            if isinstance(value, bool):
+                raise TypeError
+            if isinstance(value, str):
+                value = float(value.strip())
+            if isinstance(value, float):
+                if not value.is_integer():
+                    raise TypeError
+                value = int(value)
+            if not isinstance(value, int) or not -2**31 <= value < 2**31:
+                raise TypeError
+            return value
+        if typ == "Boolean":
+            if isinstance(value, str):
+                s = value.strip().lower()
+                if s in ("1", "true", "yes", "on"):
+                    return True
+                if s in ("0", "false", "no", "off"):
+                    return False
+                raise TypeError
+            if isinstance(value, (bool, int)) and value in (0, 1):
+                return bool(value)
+            raise TypeError
+        if typ == "String":
+            if not isinstance(value, (str, Path)):
+                raise TypeError
+            return str(value)
+    except (TypeError, ValueError, OverflowError):
+        pass
+    raise ParameterError(f"bad value for parameter {name!r}: {value!r} is not a valid {typ}")
 
 
-class Plant:
-    """One instance of the HER plant FMU (FMI 2.0 co-simulation), initialised and ready to step.
+class FMUInstance:
+    """Internal base of :class:`Plant` and :class:`~her_cosim.model_exchange.ModelExchangePlant`.
+
+    It extracts the FMU (:func:`her_cosim.fmu.unpack`), loads its library, routes its log messages,
+    converts and sets parameters, reads variables by name and frees the instance. The FMI 2.0
+    specifics of loading and instantiation sit in :meth:`_instantiate`; a subclass names its
+    interface (:attr:`interface`) and initialises the instance.
 
     Parameters
     ----------
     params : Mapping[str, float | bool | int | str] | None
-        Start values of parameters by FMU name (``"m"``, ``"terrain.kind"``, ...). Strings are
-        converted to the variable's type, so ``{"m": "130"}`` works (for ``--set NAME=VALUE``).
-    fmu : Path | None
-        The FMU file; default :func:`her_cosim.fmu.fmu_path` (builds it when needed, honours ``HER_FMU``).
+        Start values of parameters (or inputs) by FMU name; strings are converted to the variable's
+        type (:func:`convert_value`).
+    fmu : Path | str | None
+        The FMU file; default :func:`her_cosim.fmu.fmu_path` (builds it when needed, honours
+        ``HER_FMU``).
     instance_name : str
         FMI instance name (appears in the FMU's log messages).
     logger : logging.Logger | Callable[[int, str, str], None] | None
-        Receives every message the FMU logs: a :class:`logging.Logger` (level from the FMI status) or
-        a callable ``(status, category, message)``. The last messages are always kept in :attr:`log`.
+        Receives every message the FMU logs: a :class:`logging.Logger` (level from the FMI status)
+        or a callable ``(status, category, message)``. The last messages are always kept in
+        :attr:`log`.
     debug_logging : bool
         Passed as ``loggingOn`` to fmi2Instantiate (all categories).
 
@@ -193,67 +210,51 @@ class Plant:
     ParameterError
         An unknown parameter name, or a value that cannot be converted to the variable's type.
     FMUError
-        The FMU refused a value or failed to initialise; the message holds what the FMU logged.
+        The file is not an FMU with this interface, or fmi2Instantiate failed.
     """
+
+    #: The model description's interface attribute (``"coSimulation"`` or ``"modelExchange"``).
+    interface = ""
+    #: fmpy's class that loads the library for that interface.
+    _fmpy_class: Any = None
+    #: fmi2Type of fmi2Instantiate (fmi2ModelExchange = 0, fmi2CoSimulation = 1).
+    _fmi_type = -1
+    #: Statuses from this one up raise :class:`FMUError` in :meth:`_call`.
+    _raise_from = fmi2Error
 
     def __init__(self, params: Mapping[str, float | bool | int | str] | None = None,
                  fmu: Path | str | None = None, instance_name: str = "her",
                  logger: logging.Logger | Callable[[int, str, str], None] | None = None,
                  debug_logging: bool = False) -> None:
         self.component: int | None = None
-        self.fmu: FMU2Slave | None = None
+        self.fmu: FMU2Slave | FMU2Model | None = None
         self._failed = False
         self._id = next(_ids)
         self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
-        unpacked = _unpack(self.fmu_file)
-        md = self.model_description = unpacked.model_description
+        self._unpacked = unpack(self.fmu_file)
+        md = self.model_description = self._unpacked.model_description
+        if getattr(md, self.interface) is None:
+            kind = {"coSimulation": "co-simulation", "modelExchange": "Model Exchange"}[self.interface]
+            raise FMUError(f"{self.fmu_file} does not implement FMI 2.0 {kind}")
         self.instance_name = instance_name
         self.log: collections.deque[tuple[int, str, str]] = collections.deque(maxlen=_LOG_KEEP)
         self._nlog = 0
         self._user_logger = logger
-
+        self._debug_logging = debug_logging
         # name -> (value reference, type); all variables, and the parameters apart
         self.variables = {v.name: v for v in md.modelVariables}
         self._vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
         self.parameter_names = [v.name for v in md.modelVariables if v.causality == "parameter"]
         self.input_names = [v.name for v in md.modelVariables if v.causality == "input"]
-        real_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-        bool_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
-        other = [v.name for v in md.modelVariables if v.causality == "output" and v.type not in ("Real", "Boolean")]
-        if other:
-            raise FMUError(f"outputs of a type Plant does not read: {other}")
-        self._out_real_names = [v.name for v in real_out]
-        self._out_bool_names = [v.name for v in bool_out]
-        self.output_names: list[str] = self._out_real_names + self._out_bool_names
-        self._nr, self._nb = len(real_out), len(bool_out)
-        self._out_real_vr = (ctypes.c_uint * self._nr)(*[v.valueReference for v in real_out])
-        self._out_real = (ctypes.c_double * self._nr)()
-        self._out_bool_vr = (ctypes.c_uint * self._nb)(*[v.valueReference for v in bool_out])
-        self._out_bool = (ctypes.c_int * self._nb)()
-        self._flag_index = {n: i for i, n in enumerate(self._out_bool_names) if n in ("flipped", "end_of_terrain")}
-        for name in ("T1", "T2"):
-            if self._vr.get(name, (None, None))[1] != "Real":
-                raise FMUError(f"the FMU has no Real input {name!r}")
-        self._torque_vr = (ctypes.c_uint * 2)(self._vr["T1"][0], self._vr["T2"][0])
-        self._torque = (ctypes.c_double * 2)()
-        self._one_vr = (ctypes.c_uint * 1)()
         self._params = self._convert_params(params or {})
 
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unpacked.directory),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
-        f = self.fmu._functions
-        self._fDoStep = _raw(f["fmi2DoStep"], _RAW_DO_STEP)
-        self._fSetReal = _raw(f["fmi2SetReal"], _RAW_ARRAY_CALL)
-        self._fGetReal = _raw(f["fmi2GetReal"], _RAW_ARRAY_CALL)
-        self._fGetBoolean = _raw(f["fmi2GetBoolean"], _RAW_ARRAY_CALL)
-        self._torque_vr_p = ctypes.addressof(self._torque_vr)
-        self._torque_p = ctypes.addressof(self._torque)
-        self._out_real_vr_p = ctypes.addressof(self._out_real_vr)
-        self._out_real_p = ctypes.addressof(self._out_real)
-        self._out_bool_vr_p = ctypes.addressof(self._out_bool_vr)
-        self._out_bool_p = ctypes.addressof(self._out_bool)
-        self._f = f
-
+    def _instantiate(self) -> None:
+        """Load the library and call fmi2Instantiate (the FMI 2.0 specifics of the life cycle)."""
+        md, unpacked = self.model_description, self._unpacked
+        self.fmu = self._fmpy_class(guid=md.guid, unzipDirectory=str(unpacked.directory),
+                                    modelIdentifier=getattr(md, self.interface).modelIdentifier,
+                                    instanceName=self.instance_name)
+        f = self._f = self.fmu._functions
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = _LOGGER
         self._callbacks.allocateMemory = _ALLOC
@@ -265,19 +266,21 @@ class Plant:
 
         resources = (unpacked.directory / "resources").as_uri()
         n0 = self._nlog
-        comp = f["fmi2Instantiate"](instance_name.encode(), 1, md.guid.encode(), resources.encode(),
-                                    ctypes.byref(self._callbacks), 0, 1 if debug_logging else 0)
+        comp = f["fmi2Instantiate"](self.instance_name.encode(), self._fmi_type, md.guid.encode(),
+                                    resources.encode(), ctypes.byref(self._callbacks), 0,
+                                    1 if self._debug_logging else 0)
         if not comp:
             self._release()
-            raise FMUError(self._message("fmi2Instantiate", None, n0), "fmi2Instantiate", None, self._since(n0))
+            raise FMUError(self._message("fmi2Instantiate", None, n0), "fmi2Instantiate", None,
+                           self._since(n0))
         self.component = comp
         self.fmu.component = comp
-        self._finalizer = weakref.finalize(self, Plant._free, f, comp, self.fmu, self._id)
-        try:
-            self._initialize()
-        except BaseException:
-            self.close()
-            raise
+        self._finalizer = weakref.finalize(self, FMUInstance._free, f, comp, self.fmu, self._id)
+
+    @property
+    def functions(self) -> dict[str, Any]:
+        """The FMU library's FMI functions by name (fmpy's typed ctypes functions)."""
+        return self._f
 
     # ----------------------------------------------------------------------------------------------
     # logging and errors
@@ -313,7 +316,7 @@ class Plant:
         return f"{self.instance_name}: {fname} failed{label}: {detail}"
 
     def _check(self, fname: str, status: int, n0: int) -> int:
-        if status >= fmi2Error:
+        if status >= self._raise_from:
             self._failed = True
             raise FMUError(self._message(fname, status, n0), fname, status, self._since(n0))
         return status
@@ -322,8 +325,28 @@ class Plant:
         n0 = self._nlog
         return self._check(fname, self._f[fname](self.component, *args), n0)
 
+    @property
+    def log_count(self) -> int:
+        """How many messages the FMU has logged so far (:attr:`log` keeps the last 50)."""
+        return self._nlog
+
+    def messages_since(self, count: int) -> list[str]:
+        """The messages logged after :attr:`log_count` was ``count`` (at most the last 50).
+
+        Parameters
+        ----------
+        count : int
+            An earlier value of :attr:`log_count`.
+
+        Returns
+        -------
+        list of str
+            The messages, oldest first.
+        """
+        return self._since(count)
+
     # ----------------------------------------------------------------------------------------------
-    # set-up
+    # parameters and variables
 
     def _convert_params(self, params: Mapping[str, Any]) -> dict[str, tuple[int, str, Any]]:
         out: dict[str, tuple[int, str, Any]] = {}
@@ -333,46 +356,8 @@ class Plant:
                 raise ParameterError(f"unknown parameter {name!r} (known: {', '.join(self.parameter_names)})")
             if v.causality == "parameter" and v.variability not in ("fixed", "tunable"):
                 raise ParameterError(f"parameter {name!r} is {v.variability}: it cannot be set")
-            out[name] = (v.valueReference, v.type, self._convert(name, v.type, value))
+            out[name] = (v.valueReference, v.type, convert_value(name, v.type, value))
         return out
-
-    @staticmethod
-    def _convert(name: str, typ: str, value: Any) -> Any:
-        try:
-            if typ == "Real":
-                if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-                    raise TypeError
-                return float(value)
-            if typ in ("Integer", "Enumeration"):
-                if isinstance(value, bool):
-                    raise TypeError
-                if isinstance(value, str):
-                    value = float(value.strip())
-                if isinstance(value, float):
-                    if not value.is_integer():
-                        raise TypeError
-                    value = int(value)
-                if not isinstance(value, int) or not -2**31 <= value < 2**31:
-                    raise TypeError
-                return value
-            if typ == "Boolean":
-                if isinstance(value, str):
-                    s = value.strip().lower()
-                    if s in ("1", "true", "yes", "on"):
-                        return True
-                    if s in ("0", "false", "no", "off"):
-                        return False
-                    raise TypeError
-                if isinstance(value, (bool, int)) and value in (0, 1):
-                    return bool(value)
-                raise TypeError
-            if typ == "String":
-                if not isinstance(value, (str, Path)):
-                    raise TypeError
-                return str(value)
-        except (TypeError, ValueError, OverflowError):
-            pass
-        raise ParameterError(f"bad value for parameter {name!r}: {value!r} is not a valid {typ}")
 
     def _set_value(self, vr: int, typ: str, value: Any) -> None:
         vrs = (ctypes.c_uint * 1)(vr)
@@ -385,6 +370,156 @@ class Plant:
         else:
             self._call("fmi2SetString", vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")))
 
+    def _set_params(self) -> None:
+        for name, (vr, typ, value) in self._params.items():
+            try:
+                self._set_value(vr, typ, value)
+            except FMUError as exc:
+                raise FMUError(f"parameter {name}={value!r} refused: {exc}", exc.function, exc.status,
+                               exc.log) from None
+
+    def get(self, name: str) -> float | int | bool | str:
+        """Current value of any variable by name (parameter, calculated parameter, input or output)."""
+        try:
+            vr, typ = self._vr[name]
+        except KeyError:
+            raise ParameterError(f"unknown variable {name!r}") from None
+        vrs = (ctypes.c_uint * 1)(vr)
+        if typ == "Real":
+            val: Any = (ctypes.c_double * 1)()
+            self._call("fmi2GetReal", vrs, 1, val)
+            return float(val[0])
+        if typ in ("Integer", "Enumeration"):
+            val = (ctypes.c_int * 1)()
+            self._call("fmi2GetInteger", vrs, 1, val)
+            return int(val[0])
+        if typ == "Boolean":
+            val = (ctypes.c_int * 1)()
+            self._call("fmi2GetBoolean", vrs, 1, val)
+            return bool(val[0])
+        val = (ctypes.c_char_p * 1)()
+        self._call("fmi2GetString", vrs, 1, val)
+        return (val[0] or b"").decode("utf-8")
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """The parameter values given to the constructor (converted to the FMU's types)."""
+        return {name: value for name, (_, _, value) in self._params.items()}
+
+    # ----------------------------------------------------------------------------------------------
+    # life cycle
+
+    @staticmethod
+    def _free(functions: dict, component: int, library: FMU2Slave | FMU2Model, ident: int) -> None:
+        try:
+            functions["fmi2FreeInstance"](component)
+        finally:
+            try:
+                library.freeLibrary()
+            finally:
+                _sinks.pop(ident, None)
+
+    def _release(self) -> None:
+        _sinks.pop(self._id, None)
+        if self.fmu is not None:
+            self.fmu.freeLibrary()
+            self.fmu = None
+
+    def close(self) -> None:
+        """Terminate (when possible) and free the instance; idempotent."""
+        if self.component is None:
+            return
+        if not self._failed:
+            self._f["fmi2Terminate"](self.component)
+        self.component = None
+        self._finalizer()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Plant(FMUInstance):
+    """One Co-Simulation instance of the HER plant FMU, initialised and ready to step.
+
+    Parameters
+    ----------
+    params : Mapping[str, float | bool | int | str] | None
+        Start values of parameters by FMU name (``"m"``, ``"terrain.kind"``, ...). Strings are
+        converted to the variable's type, so ``{"m": "130"}`` works (for ``--set NAME=VALUE``).
+    fmu : Path | str | None
+        The FMU file; default :func:`her_cosim.fmu.fmu_path` (builds it when needed, honours
+        ``HER_FMU``).
+    instance_name : str
+        FMI instance name (appears in the FMU's log messages).
+    logger : logging.Logger | Callable[[int, str, str], None] | None
+        Receives every message the FMU logs: a :class:`logging.Logger` (level from the FMI status)
+        or a callable ``(status, category, message)``. The last messages are always kept in
+        :attr:`log`.
+    debug_logging : bool
+        Passed as ``loggingOn`` to fmi2Instantiate (all categories).
+
+    Raises
+    ------
+    ParameterError
+        An unknown parameter name, or a value that cannot be converted to the variable's type.
+    FMUError
+        The FMU refused a value or failed to initialise; the message holds what the FMU logged.
+    """
+
+    interface = "coSimulation"
+    _fmpy_class = FMU2Slave
+    _fmi_type = 1
+
+    def __init__(self, params: Mapping[str, float | bool | int | str] | None = None,
+                 fmu: Path | str | None = None, instance_name: str = "her",
+                 logger: logging.Logger | Callable[[int, str, str], None] | None = None,
+                 debug_logging: bool = False) -> None:
+        super().__init__(params, fmu, instance_name, logger, debug_logging)
+        md = self.model_description
+        real_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        bool_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
+        other = [v.name for v in md.modelVariables
+                 if v.causality == "output" and v.type not in ("Real", "Boolean")]
+        if other:
+            raise FMUError(f"outputs of a type Plant does not read: {other}")
+        self._out_real_names = [v.name for v in real_out]
+        self._out_bool_names = [v.name for v in bool_out]
+        self.output_names: list[str] = self._out_real_names + self._out_bool_names
+        self._nr, self._nb = len(real_out), len(bool_out)
+        self._out_real_vr = (ctypes.c_uint * self._nr)(*[v.valueReference for v in real_out])
+        self._out_real = (ctypes.c_double * self._nr)()
+        self._out_bool_vr = (ctypes.c_uint * self._nb)(*[v.valueReference for v in bool_out])
+        self._out_bool = (ctypes.c_int * self._nb)()
+        self._flag_index = {n: i for i, n in enumerate(self._out_bool_names)
+                            if n in ("flipped", "end_of_terrain")}
+        for name in ("T1", "T2"):
+            if self._vr.get(name, (None, None))[1] != "Real":
+                raise FMUError(f"the FMU has no Real input {name!r}")
+        self._torque_vr = (ctypes.c_uint * 2)(self._vr["T1"][0], self._vr["T2"][0])
+        self._torque = (ctypes.c_double * 2)()
+        self._one_vr = (ctypes.c_uint * 1)()
+
+        self._instantiate()
+        f = self._f
+        self._fDoStep = _raw(f["fmi2DoStep"], _RAW_DO_STEP)
+        self._fSetReal = _raw(f["fmi2SetReal"], _RAW_ARRAY_CALL)
+        self._fGetReal = _raw(f["fmi2GetReal"], _RAW_ARRAY_CALL)
+        self._fGetBoolean = _raw(f["fmi2GetBoolean"], _RAW_ARRAY_CALL)
+        self._torque_vr_p = ctypes.addressof(self._torque_vr)
+        self._torque_p = ctypes.addressof(self._torque)
+        self._out_real_vr_p = ctypes.addressof(self._out_real_vr)
+        self._out_real_p = ctypes.addressof(self._out_real)
+        self._out_bool_vr_p = ctypes.addressof(self._out_bool_vr)
+        self._out_bool_p = ctypes.addressof(self._out_bool)
+        try:
+            self._initialize()
+        except BaseException:
+            self.close()
+            raise
+
     def _initialize(self) -> None:
         self._failed = False
         self.time = 0.0
@@ -393,12 +528,7 @@ class Plant:
         self._torque[0] = self._torque[1] = 0.0
         # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
         self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-        for name, (vr, typ, value) in self._params.items():
-            try:
-                self._set_value(vr, typ, value)
-            except FMUError as exc:
-                raise FMUError(f"parameter {name}={value!r} refused: {exc}", exc.function, exc.status,
-                               exc.log) from None
+        self._set_params()
         self._call("fmi2EnterInitializationMode")
         self._call("fmi2ExitInitializationMode")
 
@@ -577,34 +707,6 @@ class Plant:
         if s >= fmi2Error:
             self._check("fmi2GetBoolean(outputs)", s, n0)
 
-    def get(self, name: str) -> float | int | bool | str:
-        """Current value of any variable by name (parameter, calculated parameter, input or output)."""
-        try:
-            vr, typ = self._vr[name]
-        except KeyError:
-            raise ParameterError(f"unknown variable {name!r}") from None
-        vrs = (ctypes.c_uint * 1)(vr)
-        if typ == "Real":
-            val: Any = (ctypes.c_double * 1)()
-            self._call("fmi2GetReal", vrs, 1, val)
-            return float(val[0])
-        if typ in ("Integer", "Enumeration"):
-            val = (ctypes.c_int * 1)()
-            self._call("fmi2GetInteger", vrs, 1, val)
-            return int(val[0])
-        if typ == "Boolean":
-            val = (ctypes.c_int * 1)()
-            self._call("fmi2GetBoolean", vrs, 1, val)
-            return bool(val[0])
-        val = (ctypes.c_char_p * 1)()
-        self._call("fmi2GetString", vrs, 1, val)
-        return (val[0] or b"").decode("utf-8")
-
-    @property
-    def parameters(self) -> dict[str, Any]:
-        """The parameter values given to the constructor (converted to the FMU's types)."""
-        return {name: value for name, (_, _, value) in self._params.items()}
-
     # ----------------------------------------------------------------------------------------------
     # FMU state
 
@@ -660,40 +762,11 @@ class Plant:
         self._call("fmi2Reset")
         self._initialize()
 
-    # ----------------------------------------------------------------------------------------------
-    # life cycle
-
-    @staticmethod
-    def _free(functions: dict, component: int, slave: FMU2Slave, ident: int) -> None:
-        try:
-            functions["fmi2FreeInstance"](component)
-        finally:
-            try:
-                slave.freeLibrary()
-            finally:
-                _sinks.pop(ident, None)
-
-    def _release(self) -> None:
-        _sinks.pop(self._id, None)
-        if self.fmu is not None:
-            self.fmu.freeLibrary()
-            self.fmu = None
-
-    def close(self) -> None:
-        """Terminate (when possible) and free the instance; idempotent."""
-        if self.component is None:
-            return
-        if not self._failed:
-            self._f["fmi2Terminate"](self.component)
-        self.component = None
-        self._finalizer()
-
     def __enter__(self) -> Plant:
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         state = "closed" if self.component is None else f"t={self.time:g} s"
         return f"<Plant {self.instance_name!r} {self.fmu_file.name} {state}>"
+
+

@@ -119,7 +119,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def start(self) -> None:
             stats["sequences"] += 1
             self.plants = [Plant(fmu=fmu, instance_name=f"fuzz{i}") for i in range(2)]
-            self.f = self.plants[0]._f
+            self.f = self.plants[0].functions
             self.models = [Model(), Model()]
             self.handles: list[Handle] = []
             self.blobs: list[tuple[bytes, tuple]] = []
@@ -131,10 +131,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             """Call fname on instance i and check the contract; ``expect``: a set of allowed statuses
             when the call is legal (None: any legal status)."""
             p, m = self.plants[i], self.models[i]
-            n0 = p._nlog
+            n0 = p.log_count
             status = self.f[fname](p.component, *args)
             stats["calls"] += 1
-            new = [msg for _, _, msg in list(p.log)[-(p._nlog - n0):]] if p._nlog > n0 else []
+            new = p.messages_since(n0)
             assert status in (OK, WARNING, DISCARD, ERROR), f"{fname} returned status {status}"
             stats[f"status {status}"] += 1
             if status in (DISCARD, ERROR):
@@ -490,7 +490,7 @@ def reference(her_fmu):
         rows = []
         for _ in range(20):
             assert p.step(2.0**-10)
-            rows.append(p.output_values()[:p._nr])
+            rows.append(p.output_values()[:p.output_counts[0]])
     return np.array(rows)
 
 

@@ -123,7 +123,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def start(self) -> None:
             stats["sequences"] += 1
             self.plants = [ModelExchangePlant(fmu=fmu, instance_name=f"fuzz-me{i}") for i in range(2)]
-            self.f = dict(self.plants[0].fmu._functions)
+            self.f = dict(self.plants[0].functions)
             dll = self.plants[0].fmu.dll
             for fname, argtypes in CS_ONLY.items():  # not loaded by fmpy's FMU2Model
                 fn = getattr(dll, fname)
@@ -140,10 +140,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             """Call fname on instance i and check the contract; ``expect``: the statuses allowed when the
             call is legal (None: any legal status)."""
             p, m = self.plants[i], self.models[i]
-            n0 = len(p.log)
-            status = self.f[fname](p.fmu.component, *args)
+            n0 = p.log_count
+            status = self.f[fname](p.component, *args)
             stats["calls"] += 1
-            new = p.log[n0:]
+            new = p.messages_since(n0)
             assert status in (OK, WARNING, DISCARD, ERROR), f"{fname} returned status {status}"
             stats[f"status {status}"] += 1
             if status in (DISCARD, ERROR):
@@ -493,7 +493,7 @@ def fresh_reference(fmu) -> np.ndarray:
     """The derivatives of the well-formed run on a fresh ME instance."""
     with ModelExchangePlant(fmu=fmu, instance_name="reference-me") as me:
         _T_VR[:] = [me.variables["T1"].valueReference, me.variables["T2"].valueReference]
-        return euler(lambda fname, *args: me.fmu._functions[fname](me.fmu.component, *args))
+        return euler(lambda fname, *args: me.functions[fname](me.component, *args))
 
 
 def test_model_exchange_call_sequences_keep_the_contract(her_fmu):
@@ -520,11 +520,11 @@ def test_get_derivatives_in_error_state_needs_an_initialized_plant(her_fmu):
     reaches before its plant was ever initialized; it evaluated the uninitialized plant (after fmi2Reset:
     fmi2OK with the previous parameters' plant) instead of refusing like fmi2GetContinuousStates."""
     with ModelExchangePlant(fmu=her_fmu, instance_name="regression-me") as me:
-        f, c = me.fmu._functions, me.fmu.component
+        f, c = me.functions, me.component
         dx = (ctypes.c_double * 6)(*[7.0] * 6)
         assert f["fmi2Reset"](c) == OK
         assert f["fmi2SetupExperiment"](c, 0, 0.0, math.nan, 0, 0.0) == ERROR  # -> Error state
-        n0 = len(me.log)
+        n0 = me.log_count
         assert f["fmi2GetDerivatives"](c, dx, 6) == ERROR
-        assert any("never initialized" in s for s in me.log[n0:]), me.log[n0:]
+        assert any("never initialized" in s for s in me.messages_since(n0)), me.messages_since(n0)
         assert dx[:] == [7.0] * 6
