@@ -25,8 +25,8 @@ from controllers.params import RobotModel
 from controllers.tvc import TVC
 
 from ..errors import FMUBuildError, FMUError
-from ..fmu import build_fmu, default_fmu_file, is_stale
-from ..plant import _ALLOC, _FREE, _LOGGER, _add_proxy, _ids, _sinks, _unpack
+from ..fmu import build_fmu, default_fmu_file, is_stale, unpack
+from ..plant import _ALLOC, _FREE, _LOGGER, _add_proxy, _ids, _sinks
 
 __all__ = ["NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
 
@@ -109,7 +109,7 @@ class NativeController:
         self._id = next(_ids)
         self.log: list[tuple[int, str, str]] = []
         self.fmu_file = Path(fmu) if fmu is not None else control_fmu_path()
-        unpacked = _unpack(self.fmu_file)
+        unpacked = unpack(self.fmu_file)
         md = unpacked.model_description
         variables = {v.name: v for v in md.modelVariables}
         missing = [n for n in (*self.inputs, "Vd", "T1", "T2", *("ctrl." + d for d in self.diag_names))
