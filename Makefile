@@ -29,6 +29,8 @@ help:
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
+	@echo "make reference regenerate tests/reference/ (committed reference results) after an intended change"
+	@echo "make mutate    mutation testing (mutmut + C++ plant mutants): reports/mutation/README.md"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
 
 demo: fmu venv
@@ -153,3 +155,21 @@ cross: deps cross-deps
 # The C++ tests under qemu-aarch64, then the aarch64 closed loop against the x86-64 one.
 cross-test: cross fmu venv
 	ctest --test-dir $(CROSS_DIR) --output-on-failure
+
+# ---- reference results and mutation testing ---------------------------------------------------------
+.PHONY: reference mutate
+# Regenerate tests/reference/ (the runs test_reference.py and test_claims*.py compare with) after an
+# intended change of results; review the diff before committing it.
+reference: fmu venv
+	$(PY) tests/reference_runs.py --out tests/reference
+
+# Mutation testing (not part of make test): mutmut over controllers/, metrics and claims (the fast tests
+# calling each mutated function), then the hand-written C++ plant mutants on a copy of fmu/; writes
+# reports/mutation/README.md. MUTATE_EXAMPLES: hypothesis examples per property test and mutant.
+MUTATE_EXAMPLES ?= 40
+mutate: fmu venv
+	$(PY) -m pip install -q --progress-bar off -e '.[test,mutate]'
+	rm -rf build/mutants
+	HER_PROPERTY_EXAMPLES=$(MUTATE_EXAMPLES) $(VENV)/bin/mutmut run --max-children $(JOBS) > build/mutmut.log 2>&1 || { tail -c 3000 build/mutmut.log; exit 1; }
+	$(PY) tools/mutate_cxx.py --out build/mutate-cxx/results.json --jobs $(JOBS)
+	$(PY) tools/mutate_report.py --cxx build/mutate-cxx/results.json --out reports/mutation

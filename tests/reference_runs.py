@@ -29,7 +29,7 @@ from her_cosim.master import RunResult
 from her_cosim.scenarios import BUILTIN
 from her_cosim.simulate import simulate
 
-__all__ = ["CASES", "REFERENCE_DIR", "QUANTITIES", "CLAIM_ROWS", "RefCase", "run_case", "paper_quantities",
+__all__ = ["CASES", "REFERENCE_DIR", "QUANTITIES", "CLAIM_ROWS", "BRANCH_ROWS", "RefCase", "run_case", "paper_quantities",
            "first_difference", "exact_platform"]
 
 #: Where the committed CSVs live.
@@ -38,6 +38,8 @@ REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
 QUANTITIES = REFERENCE_DIR / "paper_quantities.json"
 #: The claims table evaluated from them (id, ours, verdict, reason ... per claim).
 CLAIM_ROWS = REFERENCE_DIR / "paper_claims.json"
+#: Each claim check on perturbed quantities (test_claims.BRANCHES): ours, verdict, reason per label.
+BRANCH_ROWS = REFERENCE_DIR / "claim_branches.json"
 #: Relative tolerance off the reference platform (libm and compilers may round differently there).
 RTOL_ELSEWHERE = 1e-12
 
@@ -128,7 +130,12 @@ def main(argv: list[str] | None = None) -> int:
 
     quantities = paper_quantities()
     rows = [r.as_dict() for r in evaluate(quantities, plant_params())]
-    for path, obj in ((args.out / QUANTITIES.name, quantities), (args.out / CLAIM_ROWS.name, rows)):
+    from test_claims import branch_rows
+
+    q = args.out / QUANTITIES.name
+    q.write_text(json.dumps(quantities, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    for path, obj in ((q, quantities), (args.out / CLAIM_ROWS.name, rows),
+                      (args.out / BRANCH_ROWS.name, branch_rows())):
         path.write_text(json.dumps(obj, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
         print(f"wrote {path}")
     return 0

@@ -159,3 +159,37 @@ def test_non_finite_values_become_none():
     n = 3000
     m = metrics(synthetic(n, power=math.inf, energy=math.nan), 1.0)
     assert m["P_peak"] is None and m["E"] is None and m["P_ss"] is None
+
+
+def test_t95_thresholds_scale_with_vd_and_its_sign():
+    k = np.arange(1001)
+    V = np.where(k >= 300, 0.475, 0.0)  # 0.95 x 0.5 m/s from t = 0.3 s
+    assert metrics(synthetic(1000, V_L=V), 0.5)["t95"] == pytest.approx(0.3, abs=1e-12)
+    # exactly 0.95 Vd counts for a negative Vd too
+    assert metrics(synthetic(1000, V_L=-V), -0.5)["t95"] == pytest.approx(0.3, abs=1e-12)
+    # Vd = 0 takes the "V <= 0.95 Vd" branch: a run moving forwards never reaches it
+    assert metrics(synthetic(100, V_L=0.1), 0.0)["t95"] is None
+    assert metrics(synthetic(100, V_L=-0.1), 0.0)["t95"] == 0.0
+
+
+def test_windows_include_their_edges():
+    n = 4000
+    t = np.arange(n + 1) * H
+    k = np.arange(n + 1)
+    # error +-0.1 on [2, 3) s (1000 rows), 0.3 on [3, 4] s (1001 rows); the row at exactly 2 s counts
+    err = np.where(t < 3.0, 0.1 * (-1.0) ** k, 0.3)
+    V = np.where(t < 2.0, 5.0, 1.0 + err)
+    expect = math.sqrt((1000 * 0.01 + 1001 * 0.09) / 2001)
+    assert metrics(synthetic(n, V_L=V), 1.0)["V_rms_err"] == pytest.approx(expect, rel=1e-12)
+    V[2000] = 2.0  # the row at t = 2.0 s exactly
+    expect = math.sqrt((999 * 0.01 + 1.0 + 1001 * 0.09) / 2001)
+    assert metrics(synthetic(n, V_L=V), 1.0)["V_rms_err"] == pytest.approx(expect, rel=1e-12)
+    # the first-second ratio includes t = 1.0 s exactly
+    F2 = np.full(n + 1, 100.0)
+    F2[1000] = 400.0
+    assert metrics(synthetic(n, **{"wheel2.F_cmd": F2}), 1.0)["ratio2_max_1s"] == pytest.approx(0.8)
+
+
+def test_desired_ratio_counts_any_positive_normal_force():
+    res = synthetic(2, **{"wheel1.N": np.array([0.5, 1.0, 2.0]), "wheel1.F_cmd": 0.25})
+    np.testing.assert_array_equal(desired_ratio(res, 1), [0.5, 0.25, 0.125])
