@@ -51,7 +51,7 @@ def drive(plant: Plant, t_end: float, T1: float = 0.0, T2: float = 0.0, h: float
 
 @pytest.fixture(scope="session")
 def paper_quantities_now(her_fmu) -> dict:
-    """The paper report's quantities ``{case: {controller: ...}}`` from today's runs (no figures, ~3 s)."""
+    """The paper report's quantities ``{case: {controller: ...}}`` from today's runs (~3 s)."""
     from reference_runs import paper_quantities
 
     return paper_quantities(her_fmu)

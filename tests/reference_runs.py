@@ -1,4 +1,4 @@
-"""Committed reference results (``tests/reference/*.csv``), as Reference-FMUs keeps ``BouncingBall_out.csv``.
+"""Committed reference results (``tests/reference/``), like Reference-FMUs' BouncingBall_out.csv.
 
 Each case is a short built-in scenario run, recorded every ``output_every`` steps: flat DRTC and TVC
 (the start on the 0.2 slope: DRTC's least-power split, TVC's front wheel slipping) and rough DRTC
@@ -29,12 +29,23 @@ from her_cosim.master import RunResult
 from her_cosim.scenarios import BUILTIN
 from her_cosim.simulate import simulate
 
-__all__ = ["CASES", "REFERENCE_DIR", "QUANTITIES", "CLAIM_ROWS", "BRANCH_ROWS", "RefCase", "run_case", "paper_quantities",
-           "first_difference", "exact_platform"]
+__all__ = [
+    "CASES",
+    "REFERENCE_DIR",
+    "QUANTITIES",
+    "CLAIM_ROWS",
+    "BRANCH_ROWS",
+    "RefCase",
+    "run_case",
+    "paper_quantities",
+    "first_difference",
+    "exact_platform",
+]
 
 #: Where the committed CSVs live.
 REFERENCE_DIR = Path(__file__).resolve().parent / "reference"
-#: The paper report's quantities per case and controller (metrics + claims quantities, no wall times).
+#: The paper report's quantities per case and controller (metrics + claims quantities, no wall
+#: times).
 QUANTITIES = REFERENCE_DIR / "paper_quantities.json"
 #: The claims table evaluated from them (id, ours, verdict, reason ... per claim).
 CLAIM_ROWS = REFERENCE_DIR / "paper_claims.json"
@@ -46,7 +57,7 @@ RTOL_ELSEWHERE = 1e-12
 
 @dataclass(frozen=True)
 class RefCase:
-    """One reference run: a built-in scenario, a controller, a short ``t_end`` (s), a recording interval."""
+    """One reference run: built-in scenario, controller, short ``t_end`` (s), recording interval."""
 
     scenario: str
     controller: str
@@ -63,7 +74,9 @@ class RefCase:
 
 
 CASES = (
-    RefCase("flat", "drtc", 2.0, 10),  # 201 rows: the speed transient (t95 = 1.22 s) and steady climb
+    RefCase(
+        "flat", "drtc", 2.0, 10
+    ),  # 201 rows: the speed transient (t95 = 1.22 s) and steady climb
     RefCase("flat", "tvc", 2.0, 10),  # 201 rows: TVC's front wheel slips while it accelerates
     RefCase("rough", "drtc", 4.0, 20),  # 201 rows: 2 m of rough terrain, suspension and contact
 )
@@ -76,7 +89,7 @@ def run_case(case: RefCase, fmu: Path | None = None) -> RunResult:
 
 
 def paper_quantities(fmu: Path | None = None) -> dict[str, dict[str, dict]]:
-    """``{case: {controller: quantities}}`` of the paper report's cases, run here without figures."""
+    """``{case: {controller: quantities}}`` of the paper report's cases, run without figures."""
     from her_cosim.report import paper_cases
     from her_cosim.report import run_case as report_case
 
@@ -93,14 +106,19 @@ def exact_platform() -> bool:
 
 
 def first_difference(ref: RunResult, new: RunResult, rtol: float = 0.0) -> str | None:
-    """The first row (in time) and signal where ``new`` differs from ``ref``, as a sentence; None if none.
+    """The first row (in time) and signal where ``new`` differs from ``ref``, as a sentence.
 
-    Values agree when both are NaN, or when ``|new - ref| <= rtol |ref|`` (``rtol = 0``: bit for bit).
+    None if none. Values agree when both are NaN, or when ``|new - ref| <= rtol |ref|``
+    (``rtol = 0``: bit for bit).
     """
     if ref.names != new.names:
         gone = [n for n in ref.names if n not in new.names]
         added = [n for n in new.names if n not in ref.names]
-        return f"signals differ: missing {gone}, new {added}" if gone or added else "signal order differs"
+        return (
+            f"signals differ: missing {gone}, new {added}"
+            if gone or added
+            else "signal order differs"
+        )
     if len(ref.data) != len(new.data):
         return f"{len(new.data)} rows, the reference has {len(ref.data)}"
     for k, (a_row, b_row) in enumerate(zip(ref.data.tolist(), new.data.tolist())):
@@ -109,17 +127,26 @@ def first_difference(ref: RunResult, new: RunResult, rtol: float = 0.0) -> str |
                 continue
             if not abs(b - a) <= rtol * abs(a):
                 rel = abs(b - a) / abs(a) if a else float("inf")
-                return (f"row {k} (t = {a_row[0]!r} s), signal {name!r}: reference {a!r}, now {b!r} "
-                        f"(relative difference {rel:.3g})")
+                return (
+                    f"row {k} (t = {a_row[0]!r} s), signal {name!r}: reference {a!r}, now {b!r} "
+                    f"(relative difference {rel:.3g})"
+                )
     return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Write the reference results tests/reference/*_out.csv.")
-    ap.add_argument("--out", type=Path, default=REFERENCE_DIR, help="output folder (default tests/reference)")
+    ap = argparse.ArgumentParser(
+        description="Write the reference results tests/reference/*_out.csv."
+    )
+    ap.add_argument(
+        "--out", type=Path, default=REFERENCE_DIR, help="output folder (default tests/reference)"
+    )
     args = ap.parse_args(argv)
     if not exact_platform():
-        print("warning: references are made on x86_64 Linux; this is " + platform.machine(), file=sys.stderr)
+        print(
+            "warning: references are made on x86_64 Linux; this is " + platform.machine(),
+            file=sys.stderr,
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     for case in CASES:
         res = run_case(case)
@@ -134,8 +161,11 @@ def main(argv: list[str] | None = None) -> int:
 
     q = args.out / QUANTITIES.name
     q.write_text(json.dumps(quantities, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
-    for path, obj in ((q, quantities), (args.out / CLAIM_ROWS.name, rows),
-                      (args.out / BRANCH_ROWS.name, branch_rows())):
+    for path, obj in (
+        (q, quantities),
+        (args.out / CLAIM_ROWS.name, rows),
+        (args.out / BRANCH_ROWS.name, branch_rows()),
+    ):
         path.write_text(json.dumps(obj, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
         print(f"wrote {path}")
     return 0

@@ -1,28 +1,31 @@
 """The claims table evaluated from the committed quantities, and each check's thresholds (no FMU).
 
 ``tests/reference/paper_quantities.json`` and ``paper_claims.json`` are made by ``make reference``
-from the same runs as ``her-cosim report``; ``test_claims_runs.py`` checks today's runs against them.
+from the same runs as ``her-cosim report``; ``test_claims_runs.py`` checks today's runs against
+them.
 """
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 
 import numpy as np
 import pytest
-from reference_runs import BRANCH_ROWS, CLAIM_ROWS, QUANTITIES
 
 from her_cosim import claims as C
 from her_cosim.report import plant_params
 
-#: What our reconstruction reproduces of the paper (MODEL.md, "What the paper reports"). A change of a
+from reference_runs import BRANCH_ROWS, CLAIM_ROWS, QUANTITIES
+
+#: What our reconstruction reproduces of the paper (MODEL.md, "What the paper reports"). A change of
+#: a
 #: verdict is a change of the project's findings: it must be made here, on purpose.
 EXPECTED = {
     "flat-speed": "reproduced",
     "flat-power": "reproduced",
-    "flat-tvc-ratio": "partly",  # 0.602 with lever h, 0.748 with h + r; the paper's 0.64 lies between
+    # 0.602 with lever h, 0.748 with h + r: the paper's 0.64 lies between
+    "flat-tvc-ratio": "partly",
     "flat-drtc-ratio": "reproduced",
     "flat-normal": "reproduced",
     "sine-speed": "reproduced",
@@ -32,7 +35,8 @@ EXPECTED = {
     "sine-tvc-ratio": "partly",
     "sine-normal": "not",
     "steep-quasi-static": "not",  # 38.7 deg < the 44.0 deg tip-over angle
-    "steep-tvc-flip": "not",  # mu = 0.5 cannot lift the front (needs mu > 0.97 even with lever h + r)
+    # mu = 0.5 cannot lift the front (needs mu > 0.97 even with lever h + r)
+    "steep-tvc-flip": "not",
     "steep-drtc": "partly",  # only with the run-up
     "rough-drtc-speed": "reproduced",
     "rough-tvc-speed": "reproduced",
@@ -54,7 +58,7 @@ def verdicts(R) -> dict[str, str]:
     return {r.id: r.verdict for r in C.evaluate(R, PARAMS)}
 
 
-# ---- the claims table from the committed quantities (no FMU) --------------------------------------------
+# ---- the claims table from the committed quantities (no FMU) -------------------------------------
 
 
 def test_committed_quantities_give_the_committed_table():
@@ -64,123 +68,451 @@ def test_committed_quantities_give_the_committed_table():
     assert [c.id for c in C.CLAIMS] == list(EXPECTED)
 
 
-# ---- each check's branches and thresholds ---------------------------------------------------------------
+# ---- each check's branches and thresholds --------------------------------------------------------
 
-#: (label, claim id, {(case, controller, key): value}, parameter changes, expected verdict). Values sit on
-#: a check's threshold where it can be hit exactly (t99 = 2.5 s, ratio = mu (1 + 1e-6), ...); a tuple
+#: (label, claim id, {(case, controller, key): value}, parameter changes, expected verdict). Values
+#: sit on
+#: a check's threshold where it can be hit exactly (t99 = 2.5 s, ratio = mu (1 + 1e-6), ...); a
+#: tuple
 #: value copies another quantity (an exact tie).
 BRANCHES = [
-    ("flat-speed at 2.5 s", "flat-speed", {("flat", "drtc", "t99"): 2.5, ("flat", "tvc", "t99"): 2.5}, {},
-     "reproduced"),
+    (
+        "flat-speed at 2.5 s",
+        "flat-speed",
+        {("flat", "drtc", "t99"): 2.5, ("flat", "tvc", "t99"): 2.5},
+        {},
+        "reproduced",
+    ),
     ("flat-speed one late", "flat-speed", {("flat", "drtc", "t99"): 2.5000001}, {}, "partly"),
-    ("flat-speed none", "flat-speed", {("flat", "drtc", "t99"): None, ("flat", "tvc", "t99"): None}, {}, "not"),
-    ("flat-power both high", "flat-power", {("flat", "drtc", "P_ss"): 240.0, ("flat", "tvc", "P_ss"): 240.0}, {},
-     "partly"),
-    ("flat-power apart", "flat-power", {("flat", "drtc", "P_ss"): 231.0, ("flat", "tvc", "P_ss"): 260.0}, {},
-     "partly"),
-    ("flat-power far", "flat-power", {("flat", "drtc", "P_ss"): 150.0, ("flat", "tvc", "P_ss"): 300.0}, {}, "not"),
-    ("flat-tvc-ratio paper", "flat-tvc-ratio", {("flat", "tvc", "ratio2_max_1s"): 0.625}, {}, "reproduced"),
-    ("flat-tvc-ratio low", "flat-tvc-ratio", {("flat", "tvc", "ratio2_max_1s"): 0.655}, {}, "reproduced"),
-    ("flat-tvc-ratio both above", "flat-tvc-ratio", {("flat", "tvc", "ratio2_max_1s"): 0.7}, {}, "partly"),
-    ("flat-tvc-ratio below mu", "flat-tvc-ratio", {("flat", "tvc", "ratio2_max_1s"): 0.5}, {}, "not"),
-    ("flat-drtc-ratio on the bound", "flat-drtc-ratio", {("flat", "drtc", "ratio_max"): 0.5 * (1 + 1e-6)}, {},
-     "reproduced"),
-    ("flat-drtc-ratio above", "flat-drtc-ratio", {("flat", "drtc", "ratio_max"): 0.5000006}, {}, "not"),
+    (
+        "flat-speed none",
+        "flat-speed",
+        {("flat", "drtc", "t99"): None, ("flat", "tvc", "t99"): None},
+        {},
+        "not",
+    ),
+    (
+        "flat-power both high",
+        "flat-power",
+        {("flat", "drtc", "P_ss"): 240.0, ("flat", "tvc", "P_ss"): 240.0},
+        {},
+        "partly",
+    ),
+    (
+        "flat-power apart",
+        "flat-power",
+        {("flat", "drtc", "P_ss"): 231.0, ("flat", "tvc", "P_ss"): 260.0},
+        {},
+        "partly",
+    ),
+    (
+        "flat-power far",
+        "flat-power",
+        {("flat", "drtc", "P_ss"): 150.0, ("flat", "tvc", "P_ss"): 300.0},
+        {},
+        "not",
+    ),
+    (
+        "flat-tvc-ratio paper",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.625},
+        {},
+        "reproduced",
+    ),
+    (
+        "flat-tvc-ratio low",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.655},
+        {},
+        "reproduced",
+    ),
+    (
+        "flat-tvc-ratio both above",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.7},
+        {},
+        "partly",
+    ),
+    (
+        "flat-tvc-ratio below mu",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.5},
+        {},
+        "not",
+    ),
+    (
+        "flat-drtc-ratio on the bound",
+        "flat-drtc-ratio",
+        {("flat", "drtc", "ratio_max"): 0.5 * (1 + 1e-6)},
+        {},
+        "reproduced",
+    ),
+    (
+        "flat-drtc-ratio above",
+        "flat-drtc-ratio",
+        {("flat", "drtc", "ratio_max"): 0.5000006},
+        {},
+        "not",
+    ),
     ("flat-normal apart", "flat-normal", {("flat", "tvc", "N1_ss"): 700.0}, {}, "partly"),
     ("flat-normal order", "flat-normal", {("flat", "tvc", "N2_ss"): 646.0}, {}, "not"),
-    ("flat-normal equal", "flat-normal", {("flat", "drtc", "N2_ss"): ("flat", "drtc", "N1_ss")}, {}, "not"),
-    ("sine-speed at 2.5 s", "sine-speed", {("sine", "drtc", "t95"): 2.5, ("sine", "tvc", "t95"): 2.5}, {},
-     "reproduced"),
+    (
+        "flat-normal equal",
+        "flat-normal",
+        {("flat", "drtc", "N2_ss"): ("flat", "drtc", "N1_ss")},
+        {},
+        "not",
+    ),
+    (
+        "sine-speed at 2.5 s",
+        "sine-speed",
+        {("sine", "drtc", "t95"): 2.5, ("sine", "tvc", "t95"): 2.5},
+        {},
+        "reproduced",
+    ),
     ("sine-speed one", "sine-speed", {("sine", "drtc", "t95"): None}, {}, "partly"),
-    ("sine-speed none", "sine-speed", {("sine", "drtc", "t95"): 3.0, ("sine", "tvc", "t95"): None}, {}, "not"),
-    ("sine-recover edges", "sine-recover", {("sine", "drtc", "V_end"): 1.04, ("sine", "tvc", "V_end"): 0.4999,
-                                            ("sine", "tvc", "t_stall"): None}, {}, "reproduced"),
+    (
+        "sine-speed none",
+        "sine-speed",
+        {("sine", "drtc", "t95"): 3.0, ("sine", "tvc", "t95"): None},
+        {},
+        "not",
+    ),
+    (
+        "sine-recover edges",
+        "sine-recover",
+        {
+            ("sine", "drtc", "V_end"): 1.04,
+            ("sine", "tvc", "V_end"): 0.4999,
+            ("sine", "tvc", "t_stall"): None,
+        },
+        {},
+        "reproduced",
+    ),
     ("sine-recover tvc too", "sine-recover", {("sine", "tvc", "V_end"): 0.5}, {}, "partly"),
     ("sine-recover drtc not", "sine-recover", {("sine", "drtc", "V_end"): 0.9}, {}, "partly"),
-    ("sine-recover neither", "sine-recover", {("sine", "drtc", "V_end"): 0.9, ("sine", "tvc", "V_end"): 1.0}, {},
-     "not"),
-    ("sine-drtc-power below", "sine-drtc-power", {("sine", "drtc", "P_peak"): 999.9}, {}, "reproduced"),
-    ("sine-drtc-power at 1000 W", "sine-drtc-power", {("sine", "drtc", "P_peak"): 1000.0}, {}, "not"),
-    ("sine-tvc-power near", "sine-tvc-power", {("sine", "tvc", "P_peak"): 2750.0}, {}, "reproduced"),
-    ("sine-tvc-power low edge", "sine-tvc-power", {("sine", "tvc", "P_peak"): 1650.0}, {}, "reproduced"),
-    ("sine-tvc-power above drtc", "sine-tvc-power", {("sine", "tvc", "P_peak"): 1500.0}, {}, "partly"),
+    (
+        "sine-recover neither",
+        "sine-recover",
+        {("sine", "drtc", "V_end"): 0.9, ("sine", "tvc", "V_end"): 1.0},
+        {},
+        "not",
+    ),
+    (
+        "sine-drtc-power below",
+        "sine-drtc-power",
+        {("sine", "drtc", "P_peak"): 999.9},
+        {},
+        "reproduced",
+    ),
+    (
+        "sine-drtc-power at 1000 W",
+        "sine-drtc-power",
+        {("sine", "drtc", "P_peak"): 1000.0},
+        {},
+        "not",
+    ),
+    (
+        "sine-tvc-power near",
+        "sine-tvc-power",
+        {("sine", "tvc", "P_peak"): 2750.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "sine-tvc-power low edge",
+        "sine-tvc-power",
+        {("sine", "tvc", "P_peak"): 1650.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "sine-tvc-power above drtc",
+        "sine-tvc-power",
+        {("sine", "tvc", "P_peak"): 1500.0},
+        {},
+        "partly",
+    ),
     ("sine-tvc-power no stall", "sine-tvc-power", {("sine", "tvc", "t_stall"): None}, {}, "not"),
-    ("sine-tvc-power equal", "sine-tvc-power", {("sine", "tvc", "P_peak"): ("sine", "drtc", "P_peak")}, {},
-     "not"),
-    ("sine-tvc-ratio mostly", "sine-tvc-ratio", {("sine", "tvc", "frac_ratio_above_mu"): 0.5000001}, {},
-     "reproduced"),
-    ("sine-tvc-ratio half", "sine-tvc-ratio", {("sine", "tvc", "frac_ratio_above_mu"): 0.5,
-                                               ("sine", "tvc", "t_stall"): None}, {}, "partly"),
-    ("sine-tvc-ratio never", "sine-tvc-ratio", {("sine", "tvc", "frac_ratio_above_mu"): 0.0}, {}, "not"),
-    ("sine-normal higher", "sine-normal", {("sine", "drtc", "N1_min"): 400.0, ("sine", "drtc", "N2_min"): 340.0},
-     {}, "reproduced"),
-    ("sine-normal equal", "sine-normal", {("sine", "drtc", "N1_min"): 339.0, ("sine", "drtc", "N2_min"): 400.0,
-                                          ("sine", "tvc", "N1_min"): 339.0, ("sine", "tvc", "t_stall"): None},
-     {}, "not"),
+    (
+        "sine-tvc-power equal",
+        "sine-tvc-power",
+        {("sine", "tvc", "P_peak"): ("sine", "drtc", "P_peak")},
+        {},
+        "not",
+    ),
+    (
+        "sine-tvc-ratio mostly",
+        "sine-tvc-ratio",
+        {("sine", "tvc", "frac_ratio_above_mu"): 0.5000001},
+        {},
+        "reproduced",
+    ),
+    (
+        "sine-tvc-ratio half",
+        "sine-tvc-ratio",
+        {("sine", "tvc", "frac_ratio_above_mu"): 0.5, ("sine", "tvc", "t_stall"): None},
+        {},
+        "partly",
+    ),
+    (
+        "sine-tvc-ratio never",
+        "sine-tvc-ratio",
+        {("sine", "tvc", "frac_ratio_above_mu"): 0.0},
+        {},
+        "not",
+    ),
+    (
+        "sine-normal higher",
+        "sine-normal",
+        {("sine", "drtc", "N1_min"): 400.0, ("sine", "drtc", "N2_min"): 340.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "sine-normal equal",
+        "sine-normal",
+        {
+            ("sine", "drtc", "N1_min"): 339.0,
+            ("sine", "drtc", "N2_min"): 400.0,
+            ("sine", "tvc", "N1_min"): 339.0,
+            ("sine", "tvc", "t_stall"): None,
+        },
+        {},
+        "not",
+    ),
     ("steep-quasi-static tips", "steep-quasi-static", {}, {"L1": 0.5}, "reproduced"),
     ("steep-quasi-static just short", "steep-quasi-static", {}, {"L1": 0.59}, "not"),
-    ("steep-tvc-flip flips", "steep-tvc-flip", {("steep", "tvc", "flipped"): True,
-                                                ("steep", "tvc", "t_first_contact_loss"): 1.3}, {}, "reproduced"),
-    ("steep-tvc-flip loses only", "steep-tvc-flip", {("steep", "tvc", "t_first_contact_loss"): 1.3}, {}, "partly"),
-    ("steep-tvc-flip flips only", "steep-tvc-flip", {("steep", "tvc", "flipped"): True}, {}, "partly"),
-    ("steep-tvc-flip strong robot", "steep-tvc-flip", {}, {"mu": 1.2, "Fsat1": 400.0, "Fsat2": 400.0, "L1": 0.5},
-     "not"),
-    # mu exactly at L / (h + r) and 2 Fsat exactly m g sin(theta_max): neither part of the argument holds
-    ("steep-tvc-flip on the limits", "steep-tvc-flip", {},
-     {"mu": 0.7 / (0.425 + 0.3), "Fsat1": 120.0 * 9.8 * math.sin(math.atan(2.0 * 0.4)) / 2,
-      "Fsat2": 120.0 * 9.8 * math.sin(math.atan(2.0 * 0.4)) / 2}, "not"),
+    (
+        "steep-tvc-flip flips",
+        "steep-tvc-flip",
+        {("steep", "tvc", "flipped"): True, ("steep", "tvc", "t_first_contact_loss"): 1.3},
+        {},
+        "reproduced",
+    ),
+    (
+        "steep-tvc-flip loses only",
+        "steep-tvc-flip",
+        {("steep", "tvc", "t_first_contact_loss"): 1.3},
+        {},
+        "partly",
+    ),
+    (
+        "steep-tvc-flip flips only",
+        "steep-tvc-flip",
+        {("steep", "tvc", "flipped"): True},
+        {},
+        "partly",
+    ),
+    (
+        "steep-tvc-flip strong robot",
+        "steep-tvc-flip",
+        {},
+        {"mu": 1.2, "Fsat1": 400.0, "Fsat2": 400.0, "L1": 0.5},
+        "not",
+    ),
+    # mu exactly at L / (h + r) and 2 Fsat exactly m g sin(theta_max): neither part of the argument
+    # holds
+    (
+        "steep-tvc-flip on the limits",
+        "steep-tvc-flip",
+        {},
+        {
+            "mu": 0.7 / (0.425 + 0.3),
+            "Fsat1": 120.0 * 9.8 * math.sin(math.atan(2.0 * 0.4)) / 2,
+            "Fsat2": 120.0 * 9.8 * math.sin(math.atan(2.0 * 0.4)) / 2,
+        },
+        "not",
+    ),
     ("steep-drtc both", "steep-drtc", {("steep_rest", "drtc", "x_max"): 0.5}, {}, "reproduced"),
     ("steep-drtc rest at 0", "steep-drtc", {("steep_rest", "drtc", "x_max"): 0.0}, {}, "partly"),
-    ("steep-drtc rest loses", "steep-drtc", {("steep_rest", "drtc", "x_max"): 0.5,
-                                             ("steep_rest", "drtc", "t_first_contact_loss"): 2.0}, {}, "partly"),
-    ("steep-drtc end of terrain", "steep-drtc", {("steep", "drtc", "end_reason"): "end_of_terrain"}, {}, "partly"),
+    (
+        "steep-drtc rest loses",
+        "steep-drtc",
+        {("steep_rest", "drtc", "x_max"): 0.5, ("steep_rest", "drtc", "t_first_contact_loss"): 2.0},
+        {},
+        "partly",
+    ),
+    (
+        "steep-drtc end of terrain",
+        "steep-drtc",
+        {("steep", "drtc", "end_reason"): "end_of_terrain"},
+        {},
+        "partly",
+    ),
     ("steep-drtc flipped", "steep-drtc", {("steep", "drtc", "flipped"): True}, {}, "not"),
     ("steep-drtc loses", "steep-drtc", {("steep", "drtc", "t_first_contact_loss"): 1.0}, {}, "not"),
     ("steep-drtc stopped", "steep-drtc", {("steep", "drtc", "end_reason"): "diverged"}, {}, "not"),
-    ("rough-drtc-speed edges", "rough-drtc-speed", {("rough", "drtc", "t95"): 1.5,
-                                                    ("rough", "drtc", "V_rms_err"): 0.025}, {}, "reproduced"),
-    ("rough-drtc-speed slow", "rough-drtc-speed", {("rough", "drtc", "t95"): 1.5000001}, {}, "partly"),
-    ("rough-drtc-speed shaky", "rough-drtc-speed", {("rough", "drtc", "V_rms_err"): 0.0250001}, {}, "partly"),
+    (
+        "rough-drtc-speed edges",
+        "rough-drtc-speed",
+        {("rough", "drtc", "t95"): 1.5, ("rough", "drtc", "V_rms_err"): 0.025},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-drtc-speed slow",
+        "rough-drtc-speed",
+        {("rough", "drtc", "t95"): 1.5000001},
+        {},
+        "partly",
+    ),
+    (
+        "rough-drtc-speed shaky",
+        "rough-drtc-speed",
+        {("rough", "drtc", "V_rms_err"): 0.0250001},
+        {},
+        "partly",
+    ),
     ("rough-drtc-speed never", "rough-drtc-speed", {("rough", "drtc", "t95"): None}, {}, "not"),
-    ("rough-tvc-speed no stall", "rough-tvc-speed", {("rough", "tvc", "t_stall"): None}, {}, "reproduced"),
+    (
+        "rough-tvc-speed no stall",
+        "rough-tvc-speed",
+        {("rough", "tvc", "t_stall"): None},
+        {},
+        "reproduced",
+    ),
     ("rough-tvc-speed holds", "rough-tvc-speed", {("rough", "tvc", "V_rms_err"): 0.1}, {}, "not"),
-    ("rough-power low edge", "rough-power", {("rough", "tvc", "P_mean"): 0.75 * 128.0,
-                                             ("rough", "drtc", "P_mean"): 128.0}, {}, "reproduced"),
-    ("rough-power high edge", "rough-power", {("rough", "tvc", "P_mean"): 1.33 * 128.0,
-                                              ("rough", "drtc", "P_mean"): 128.0}, {}, "reproduced"),
-    ("rough-power above", "rough-power", {("rough", "tvc", "P_mean"): 1.34 * 128.0,
-                                          ("rough", "drtc", "P_mean"): 128.0, ("rough", "tvc", "t_stall"): None},
-     {}, "not"),
+    (
+        "rough-power low edge",
+        "rough-power",
+        {("rough", "tvc", "P_mean"): 0.75 * 128.0, ("rough", "drtc", "P_mean"): 128.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-power high edge",
+        "rough-power",
+        {("rough", "tvc", "P_mean"): 1.33 * 128.0, ("rough", "drtc", "P_mean"): 128.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-power above",
+        "rough-power",
+        {
+            ("rough", "tvc", "P_mean"): 1.34 * 128.0,
+            ("rough", "drtc", "P_mean"): 128.0,
+            ("rough", "tvc", "t_stall"): None,
+        },
+        {},
+        "not",
+    ),
     ("rough-power drtc none", "rough-power", {("rough", "drtc", "P_mean"): 0.0}, {}, "not"),
-    ("rough-ratio both", "rough-ratio", {("rough", "tvc", "ratio_max"): 0.5000001,
-                                         ("rough", "drtc", "ratio_max"): 0.5 * (1 + 1e-6)}, {}, "reproduced"),
-    ("rough-ratio tvc at mu", "rough-ratio", {("rough", "tvc", "ratio_max"): 0.5,
-                                              ("rough", "tvc", "t_stall"): None}, {}, "partly"),
-    ("rough-ratio drtc over", "rough-ratio", {("rough", "drtc", "ratio_max"): 0.5000006}, {}, "not"),
-    ("rough-fsat on the bound", "rough-fsat", {("rough", "drtc", "F_cmd_max"): 320.0 * (1 + 1e-9)}, {},
-     "reproduced"),
+    (
+        "rough-ratio both",
+        "rough-ratio",
+        {
+            ("rough", "tvc", "ratio_max"): 0.5000001,
+            ("rough", "drtc", "ratio_max"): 0.5 * (1 + 1e-6),
+        },
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-ratio tvc at mu",
+        "rough-ratio",
+        {("rough", "tvc", "ratio_max"): 0.5, ("rough", "tvc", "t_stall"): None},
+        {},
+        "partly",
+    ),
+    (
+        "rough-ratio drtc over",
+        "rough-ratio",
+        {("rough", "drtc", "ratio_max"): 0.5000006},
+        {},
+        "not",
+    ),
+    (
+        "rough-fsat on the bound",
+        "rough-fsat",
+        {("rough", "drtc", "F_cmd_max"): 320.0 * (1 + 1e-9)},
+        {},
+        "reproduced",
+    ),
     ("rough-fsat above", "rough-fsat", {("rough", "drtc", "F_cmd_max"): 320.000001}, {}, "not"),
-    ("rough-motor-off twice", "rough-motor-off", {("rough", "drtc", "motor_off_events"): 2}, {}, "reproduced"),
-    ("rough-motor-off once", "rough-motor-off", {("rough", "drtc", "motor_off_events"): 1}, {}, "partly"),
-    ("rough-motor-off never", "rough-motor-off", {("rough", "drtc", "motor_off_events"): 0}, {}, "not"),
-    ("rough-n2min edges", "rough-n2min", {("rough", "drtc", "N2_min"): 450.0, ("rough", "tvc", "N2_min"): 225.0},
-     {}, "reproduced"),
-    ("rough-n2min low edges", "rough-n2min", {("rough", "drtc", "N2_min"): 270.0,
-                                              ("rough", "tvc", "N2_min"): 135.0}, {}, "reproduced"),
+    (
+        "rough-motor-off twice",
+        "rough-motor-off",
+        {("rough", "drtc", "motor_off_events"): 2},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-motor-off once",
+        "rough-motor-off",
+        {("rough", "drtc", "motor_off_events"): 1},
+        {},
+        "partly",
+    ),
+    (
+        "rough-motor-off never",
+        "rough-motor-off",
+        {("rough", "drtc", "motor_off_events"): 0},
+        {},
+        "not",
+    ),
+    (
+        "rough-n2min edges",
+        "rough-n2min",
+        {("rough", "drtc", "N2_min"): 450.0, ("rough", "tvc", "N2_min"): 225.0},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-n2min low edges",
+        "rough-n2min",
+        {("rough", "drtc", "N2_min"): 270.0, ("rough", "tvc", "N2_min"): 135.0},
+        {},
+        "reproduced",
+    ),
     ("rough-n2min drtc far", "rough-n2min", {("rough", "drtc", "N2_min"): 451.0}, {}, "partly"),
     ("rough-n2min tvc far", "rough-n2min", {("rough", "tvc", "N2_min"): 226.0}, {}, "partly"),
-    ("rough-n2min equal", "rough-n2min", {("rough", "tvc", "N2_min"): ("rough", "drtc", "N2_min")}, {}, "not"),
-    ("rough-fast paper", "rough-fast-contact", {("rough_fast", "drtc", "t_first_contact_loss"): None}, {},
-     "reproduced"),
-    ("rough-fast below ballistic", "rough-fast-contact", {("rough_fast", "drtc", "unload_V"): 2.0,
-                                                          ("rough_fast", "drtc", "unload_wheel"): 2}, {}, "partly"),
-    ("rough-fast no crest", "rough-fast-contact", {("rough_fast", "drtc", "unload_V_ballistic"): None}, {},
-     "partly"),
-    ("rough-fast tvc keeps", "rough-fast-contact", {("rough_fast", "tvc", "t_first_contact_loss"): None,
-                                                    ("rough_fast", "drtc", "t_first_contact_loss"): None}, {},
-     "partly"),
-    ("rough-fast both keep lost", "rough-fast-contact", {("rough_fast", "tvc", "t_first_contact_loss"): None}, {},
-     "not"),
+    (
+        "rough-n2min equal",
+        "rough-n2min",
+        {("rough", "tvc", "N2_min"): ("rough", "drtc", "N2_min")},
+        {},
+        "not",
+    ),
+    (
+        "rough-fast paper",
+        "rough-fast-contact",
+        {("rough_fast", "drtc", "t_first_contact_loss"): None},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-fast below ballistic",
+        "rough-fast-contact",
+        {("rough_fast", "drtc", "unload_V"): 2.0, ("rough_fast", "drtc", "unload_wheel"): 2},
+        {},
+        "partly",
+    ),
+    (
+        "rough-fast no crest",
+        "rough-fast-contact",
+        {("rough_fast", "drtc", "unload_V_ballistic"): None},
+        {},
+        "partly",
+    ),
+    (
+        "rough-fast tvc keeps",
+        "rough-fast-contact",
+        {
+            ("rough_fast", "tvc", "t_first_contact_loss"): None,
+            ("rough_fast", "drtc", "t_first_contact_loss"): None,
+        },
+        {},
+        "partly",
+    ),
+    (
+        "rough-fast both keep lost",
+        "rough-fast-contact",
+        {("rough_fast", "tvc", "t_first_contact_loss"): None},
+        {},
+        "not",
+    ),
 ]
 
 
@@ -193,7 +525,7 @@ def perturbed(changes: dict, params: dict) -> tuple[dict, dict]:
 
 
 def branch_rows() -> dict[str, list[str]]:
-    """``{label: [ours, verdict, reason]}`` of every BRANCHES entry (the snapshot make reference writes)."""
+    """``{label: [ours, verdict, reason]}`` of every BRANCHES entry (written by make reference)."""
     out = {}
     for label, cid, changes, params, _ in BRANCHES:
         check = next(c for c in C.CLAIMS if c.id == cid).check
@@ -207,7 +539,9 @@ def test_branch_labels_are_unique_and_cover_every_claim():
     assert {b[1] for b in BRANCHES} == set(EXPECTED)
 
 
-@pytest.mark.parametrize("label, cid, changes, params, verdict", BRANCHES, ids=[b[0] for b in BRANCHES])
+@pytest.mark.parametrize(
+    "label, cid, changes, params, verdict", BRANCHES, ids=[b[0] for b in BRANCHES]
+)
 def test_check_branches(label, cid, changes, params, verdict):
     check = next(c for c in C.CLAIMS if c.id == cid).check
     ours, got, reason = check(*perturbed(changes, params))
@@ -222,19 +556,39 @@ def test_evaluate_refuses_an_unknown_verdict(monkeypatch):
         C.evaluate(committed(), PARAMS)
 
 
-# ---- run_quantities on made-up runs ---------------------------------------------------------------------
+# ---- run_quantities on made-up runs --------------------------------------------------------------
 
 H = 1e-3
-_RUN_COLUMNS = ("time", "x", "V_L", "power", "alpha", "T1", "T2",
-                *(f"wheel{i}.{n}" for i in (1, 2) for n in ("F_cmd", "N", "contact", "gamma", "x", "y", "V")))
+_RUN_COLUMNS = (
+    "time",
+    "x",
+    "V_L",
+    "power",
+    "alpha",
+    "T1",
+    "T2",
+    *(f"wheel{i}.{n}" for i in (1, 2) for n in ("F_cmd", "N", "contact", "gamma", "x", "y", "V")),
+)
 
 
 def run_array(n: int, **cols) -> np.ndarray:
-    """n + 1 rows at H, the last without a command (NaN torques). Defaults: both wheels pressing with
-    N = 500 N, torques 30 N.m (F_cmd 100 N), V_L = 1 m/s, everything else 0."""
-    base = {"time": np.arange(n + 1) * H, "V_L": 1.0, "T1": 30.0, "T2": 30.0, "wheel1.contact": 1.0,
-            "wheel2.contact": 1.0, "wheel1.N": 500.0, "wheel2.N": 500.0, "wheel1.F_cmd": 100.0,
-            "wheel2.F_cmd": 100.0}
+    """n + 1 rows at H, the last without a command (NaN torques).
+
+    Defaults: both wheels pressing with N = 500 N, torques 30 N.m (F_cmd 100 N), V_L = 1 m/s,
+    everything else 0.
+    """
+    base = {
+        "time": np.arange(n + 1) * H,
+        "V_L": 1.0,
+        "T1": 30.0,
+        "T2": 30.0,
+        "wheel1.contact": 1.0,
+        "wheel2.contact": 1.0,
+        "wheel1.N": 500.0,
+        "wheel2.N": 500.0,
+        "wheel1.F_cmd": 100.0,
+        "wheel2.F_cmd": 100.0,
+    }
     base.update(cols)
     d = np.zeros(n + 1, dtype=[(c, "f8") for c in _RUN_COLUMNS])
     for c in _RUN_COLUMNS:
@@ -253,7 +607,9 @@ def test_speed_times_and_peak_power():
     P = np.zeros(n + 1)
     P[1234] = 7.0
     q = quantities(run_array(n, V_L=V, power=P, x=np.linspace(0, 1, n + 1) ** 2 * 3.0))
-    assert q["t99"] == pytest.approx(math.ceil(math.log(0.01) / math.log(1 - 2.45 * H)) * H, abs=1e-12)
+    assert q["t99"] == pytest.approx(
+        math.ceil(math.log(0.01) / math.log(1 - 2.45 * H)) * H, abs=1e-12
+    )
     assert q["t_P_peak"] == pytest.approx(1.234, abs=1e-12)
     assert q["x_max"] == 3.0
     assert quantities(run_array(10, V_L=-1.0), Vd=-1.0)["t99"] is None  # only for Vd > 0
@@ -295,15 +651,25 @@ def test_stall_time_and_end_state():
     V = np.where(t < 1.5, 1.0, 0.05)  # below 0.1 Vd from t = 1.5 s to the end
     alpha = np.full(n + 1, math.radians(10.0))
     alpha[-1] = 3.0  # the final row does not count: the state at the last command does
-    q = quantities(run_array(n, V_L=V, alpha=alpha, T1=-36.0, T2=12.0,
-                            **{"wheel1.gamma": math.radians(-20.0), "wheel2.gamma": math.radians(5.0)}))
+    q = quantities(
+        run_array(
+            n,
+            V_L=V,
+            alpha=alpha,
+            T1=-36.0,
+            T2=12.0,
+            **{"wheel1.gamma": math.radians(-20.0), "wheel2.gamma": math.radians(5.0)},
+        )
+    )
     assert q["t_stall"] == pytest.approx(1.5, abs=1e-12)
     assert q["alpha_end"] == pytest.approx(10.0, rel=1e-12)
     assert (q["gamma1_end"], q["gamma2_end"]) == pytest.approx((-20.0, 5.0), rel=1e-12)
     assert (q["F1_cmd_end"], q["F2_cmd_end"]) == pytest.approx((-120.0, 40.0), rel=1e-12)
     assert quantities(run_array(n))["t_stall"] is None  # moving at the end
     assert quantities(run_array(n, V_L=0.0))["t_stall"] == 0.0  # never moved
-    assert quantities(run_array(n, V_L=np.where(t < 1.999, 1.0, 0.0)))["t_stall"] == pytest.approx(1.999)
+    assert quantities(run_array(n, V_L=np.where(t < 1.999, 1.0, 0.0)))["t_stall"] == pytest.approx(
+        1.999
+    )
 
 
 def test_unload_over_a_crest_gives_the_ballistic_speed():
@@ -314,22 +680,50 @@ def test_unload_over_a_crest_gives_the_ballistic_speed():
     phi = (V0 * t - 0.6) / R0  # arc length from the top of the crest
     k_off = int(np.searchsorted(phi, math.radians(20.0)))
     contact2 = np.where(np.arange(n + 1) >= k_off, 0.0, 1.0)
-    d = run_array(n, **{"wheel2.x": R0 * np.sin(phi), "wheel2.y": R0 * np.cos(phi), "wheel2.gamma": -phi,
-                        "wheel2.V": V0, "wheel2.contact": contact2})
+    d = run_array(
+        n,
+        **{
+            "wheel2.x": R0 * np.sin(phi),
+            "wheel2.y": R0 * np.cos(phi),
+            "wheel2.gamma": -phi,
+            "wheel2.V": V0,
+            "wheel2.contact": contact2,
+        },
+    )
     q = quantities(d)
     assert q["unload_wheel"] == 2 and q["unload_t"] == pytest.approx(t[k_off], abs=1e-12)
     assert q["unload_x"] == pytest.approx(R0 * math.sin(phi[k_off]), rel=1e-12)
     assert q["unload_V"] == V0
-    # the chord length of the 20 ms window differs from the arc by (V0 H)^2 / (24 R0^2): 7e-7 relative
+    # the chord length of the 20 ms window differs from the arc by (V0 H)^2 / (24 R0^2): 7e-7
+    # relative
     assert q["unload_R"] == pytest.approx(-R0, rel=1e-5)
-    assert q["unload_V_ballistic"] == pytest.approx(math.sqrt(9.8 * R0 * math.cos(phi[k_off - 1])), rel=1e-5)
+    assert q["unload_V_ballistic"] == pytest.approx(
+        math.sqrt(9.8 * R0 * math.cos(phi[k_off - 1])), rel=1e-5
+    )
     # a wheel that unloads earlier (N <= 0 while touching) is the first; on a straight line no crest
     N1 = np.where(np.arange(n + 1) >= 50, 0.0, 500.0)
-    q1 = quantities(run_array(n, **{"wheel1.N": N1, "wheel1.x": V0 * t, "wheel2.contact": contact2}))
+    q1 = quantities(
+        run_array(n, **{"wheel1.N": N1, "wheel1.x": V0 * t, "wheel2.contact": contact2})
+    )
     assert q1["unload_wheel"] == 1 and q1["unload_t"] == pytest.approx(0.05)
-    assert q1["unload_x"] == pytest.approx(0.1) and q1["unload_R"] is None and q1["unload_V_ballistic"] is None
+    assert (
+        q1["unload_x"] == pytest.approx(0.1)
+        and q1["unload_R"] is None
+        and q1["unload_V_ballistic"] is None
+    )
     q2 = quantities(run_array(n, **{"wheel1.N": N1, "wheel1.x": V0 * t, "wheel1.gamma": 0.01 * t}))
-    assert q2["unload_R"] == pytest.approx(V0 / 0.01, rel=1e-9) and q2["unload_V_ballistic"] is None  # sag
+    assert (
+        q2["unload_R"] == pytest.approx(V0 / 0.01, rel=1e-9) and q2["unload_V_ballistic"] is None
+    )  # sag
     none = quantities(run_array(n))
-    assert all(none[k] is None for k in ("unload_t", "unload_wheel", "unload_x", "unload_V", "unload_R",
-                                         "unload_V_ballistic"))
+    assert all(
+        none[k] is None
+        for k in (
+            "unload_t",
+            "unload_wheel",
+            "unload_x",
+            "unload_V",
+            "unload_R",
+            "unload_V_ballistic",
+        )
+    )

@@ -1,5 +1,5 @@
-"""The paper's claims on today's runs: the verdicts (a physics change that flips a claim fails here),
-the quantities against the committed ones, and the physics each verdict rests on."""
+"""The paper's claims on today's runs: the verdicts (a physics change that flips a claim fails
+here), the quantities against the committed ones, and the physics each verdict rests on."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 import math
 
 import pytest
+
 from reference_runs import RTOL_ELSEWHERE, exact_platform
 from test_claims import EXPECTED, PARAMS, committed, verdicts
 
@@ -18,7 +19,11 @@ def _differences(ref, new, rtol: float, where: str = "") -> list[str]:
             return [f"{where}: keys {sorted(set(ref) ^ set(new))}"]
         return [d for k in ref for d in _differences(ref[k], new[k], rtol, f"{where}/{k}")]
     if isinstance(ref, float) and isinstance(new, float):
-        return [] if abs(new - ref) <= rtol * abs(ref) else [f"{where}: reference {ref!r}, now {new!r}"]
+        return (
+            []
+            if abs(new - ref) <= rtol * abs(ref)
+            else [f"{where}: reference {ref!r}, now {new!r}"]
+        )
     return [] if ref == new else [f"{where}: reference {ref!r}, now {new!r}"]
 
 
@@ -31,7 +36,9 @@ def test_todays_quantities_equal_the_committed_ones(paper_quantities_now):
     rtol = 0.0 if exact_platform() else RTOL_ELSEWHERE
     now = json.loads(json.dumps(paper_quantities_now))
     diffs = _differences(committed(), now, rtol)
-    assert not diffs, f"{len(diffs)} quantities changed, first {diffs[0]} (regenerate: make reference)"
+    assert not diffs, (
+        f"{len(diffs)} quantities changed, first {diffs[0]} (regenerate: make reference)"
+    )
 
 
 def test_outcomes_behind_the_verdicts(paper_quantities_now):
@@ -49,13 +56,20 @@ def test_outcomes_behind_the_verdicts(paper_quantities_now):
     # steep: nothing flips or loses contact, from rest DRTC stays in the valley (x_max < 0)
     for case in ("steep", "steep_rest"):
         for c in ("drtc", "tvc"):
-            assert not R[case][c]["flipped"] and R[case][c]["t_first_contact_loss"] is None, (case, c)
+            assert not R[case][c]["flipped"] and R[case][c]["t_first_contact_loss"] is None, (
+                case,
+                c,
+            )
     assert R["steep_rest"]["drtc"]["x_max"] < 0 < R["steep"]["drtc"]["x_end"]
     # rough: DRTC never exceeds mu or Fsat; TVC stalls on the first bumps
     d, v = R["rough"]["drtc"], R["rough"]["tvc"]
-    assert d["ratio_max"] <= PARAMS["mu"] * (1 + 1e-12) and d["F_cmd_max"] <= PARAMS["Fsat1"] * (1 + 1e-12)
+    assert d["ratio_max"] <= PARAMS["mu"] * (1 + 1e-12) and d["F_cmd_max"] <= PARAMS["Fsat1"] * (
+        1 + 1e-12
+    )
     assert v["t_stall"] is not None and v["x_end"] < 1.0 and d["x_end"] > 3.5
     # rough at 2 m/s: both lose contact, DRTC first, its rear wheel above the ballistic crest speed
     f = R["rough_fast"]
     assert f["drtc"]["t_first_contact_loss"] < f["tvc"]["t_first_contact_loss"]
-    assert f["drtc"]["unload_wheel"] == 1 and f["drtc"]["unload_V"] > f["drtc"]["unload_V_ballistic"]
+    assert (
+        f["drtc"]["unload_wheel"] == 1 and f["drtc"]["unload_V"] > f["drtc"]["unload_V_ballistic"]
+    )

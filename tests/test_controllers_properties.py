@@ -208,7 +208,8 @@ def test_least_power_on_gamma_matches_linprog(model, vd, s, tie_break):
     assert power == pytest.approx(d["P_pred"], rel=1e-12, abs=1e-12)
     # the least candidate power is the LP optimum; a tie-break may pay at most TIE_RTOL of it
     assert d["P_min"] == pytest.approx(p_min, rel=1e-9, abs=1e-9 * power_scale(lam, box_of(d)))
-    # abs 1e-12 on both sides: with subnormal powers (gamma = 5e-324) the relative margin rounds away
+    # abs 1e-12 on both sides: with subnormal powers (gamma = 5e-324) the relative margin rounds
+    # away
     assert d["P_min"] * (1 - 1e-12) - 1e-12 <= power <= d["P_min"] * (1 + TIE_RTOL) + 1e-12
 
 

@@ -11,8 +11,17 @@ from her_cosim.master import RunResult
 from her_cosim.metrics import METRIC_KEYS, desired_ratio, metrics
 
 H = 1e-3
-_COLUMNS = ("time", "x", "V_L", "power", "energy", "flipped", "T1", "T2",
-            *(f"wheel{i}.{n}" for i in (1, 2) for n in ("F_cmd", "N", "contact", "slip")))
+_COLUMNS = (
+    "time",
+    "x",
+    "V_L",
+    "power",
+    "energy",
+    "flipped",
+    "T1",
+    "T2",
+    *(f"wheel{i}.{n}" for i in (1, 2) for n in ("F_cmd", "N", "contact", "slip")),
+)
 
 
 def synthetic(n: int, end_reason: str = "t_end", **cols: np.ndarray | float) -> RunResult:
@@ -21,8 +30,17 @@ def synthetic(n: int, end_reason: str = "t_end", **cols: np.ndarray | float) -> 
     Unset columns: contact 1, N 500 N, F_cmd 100 N, everything else 0.
     """
     t = np.arange(n + 1) * H
-    base = {"time": t, "wheel1.contact": 1.0, "wheel2.contact": 1.0, "wheel1.N": 500.0, "wheel2.N": 500.0,
-            "wheel1.F_cmd": 100.0, "wheel2.F_cmd": 100.0, "T1": 30.0, "T2": 30.0}
+    base = {
+        "time": t,
+        "wheel1.contact": 1.0,
+        "wheel2.contact": 1.0,
+        "wheel1.N": 500.0,
+        "wheel2.N": 500.0,
+        "wheel1.F_cmd": 100.0,
+        "wheel2.F_cmd": 100.0,
+        "T1": 30.0,
+        "T2": 30.0,
+    }
     base.update(cols)
     data = np.zeros(n + 1, dtype=[(c, "f8") for c in _COLUMNS])
     for c in _COLUMNS:
@@ -45,13 +63,18 @@ def test_t95_of_a_sampled_first_order_response():
     assert abs(m["t95"] - math.log(20) / Kp) < H
     # the 0.95 threshold itself: a response that stops just below 0.95 Vd never reaches it
     assert metrics(synthetic(100, V_L=0.95 * Vd * (1 - 1e-12)), Vd)["t95"] is None
-    assert metrics(synthetic(100, V_L=np.where(np.arange(101) >= 40, 0.95 * Vd, 0.0)), Vd)["t95"] == 0.04
+    assert (
+        metrics(synthetic(100, V_L=np.where(np.arange(101) >= 40, 0.95 * Vd, 0.0)), Vd)["t95"]
+        == 0.04
+    )
 
 
 def test_t95_for_a_negative_desired_speed():
     V = first_order(3000, -0.5, 2.0)
     m = metrics(synthetic(3000, V_L=V), -0.5)
-    assert m["t95"] == pytest.approx(math.ceil(math.log(0.05) / math.log(1 - 2.0 * H)) * H, abs=1e-12)
+    assert m["t95"] == pytest.approx(
+        math.ceil(math.log(0.05) / math.log(1 - 2.0 * H)) * H, abs=1e-12
+    )
     # positive speeds never count as reaching a negative Vd
     assert metrics(synthetic(100, V_L=1.0), -0.5)["t95"] is None
 
@@ -78,7 +101,9 @@ def test_powers_energy_and_the_steady_window():
     assert m["P_mean"] == pytest.approx(5.999 / 2, rel=1e-12)
     assert m["P_peak"] == 1e6
     assert m["E"] == pytest.approx(18.0, rel=1e-12)
-    assert metrics(synthetic(n, power=P), 1.0, window=1.0)["P_ss"] == pytest.approx((5.0 + 5.999) / 2, rel=1e-12)
+    assert metrics(synthetic(n, power=P), 1.0, window=1.0)["P_ss"] == pytest.approx(
+        (5.0 + 5.999) / 2, rel=1e-12
+    )
 
 
 def test_normal_forces_and_their_steady_values():
@@ -123,9 +148,21 @@ def test_slip_fraction_and_first_contact_loss():
     slip2 = ((k % 4 == 1) & (k < 500)).astype(float)  # an eighth, partly overlapping nothing
     contact2 = np.where((k >= 300) & (k < 310), 0.0, 1.0)
     contact1 = np.where(k >= 700, 0.0, 1.0)
-    m = metrics(synthetic(n, **{"wheel1.slip": slip1, "wheel2.slip": slip2, "wheel2.contact": contact2,
-                                "wheel1.contact": contact1}), 1.0)
-    assert m["slip_fraction"] == pytest.approx((250 + 125) / 1000, rel=1e-12)  # over the 1000 command rows
+    m = metrics(
+        synthetic(
+            n,
+            **{
+                "wheel1.slip": slip1,
+                "wheel2.slip": slip2,
+                "wheel2.contact": contact2,
+                "wheel1.contact": contact1,
+            },
+        ),
+        1.0,
+    )
+    assert m["slip_fraction"] == pytest.approx(
+        (250 + 125) / 1000, rel=1e-12
+    )  # over the 1000 command rows
     assert m["t_first_contact_loss"] == pytest.approx(0.3, abs=1e-12)
     assert metrics(synthetic(n), 1.0)["t_first_contact_loss"] is None
 
@@ -176,7 +213,8 @@ def test_windows_include_their_edges():
     n = 4000
     t = np.arange(n + 1) * H
     k = np.arange(n + 1)
-    # error +-0.1 on [2, 3) s (1000 rows), 0.3 on [3, 4] s (1001 rows); the row at exactly 2 s counts
+    # error +-0.1 on [2, 3) s (1000 rows), 0.3 on [3, 4] s (1001 rows); the row at exactly 2 s
+    # counts
     err = np.where(t < 3.0, 0.1 * (-1.0) ** k, 0.3)
     V = np.where(t < 2.0, 5.0, 1.0 + err)
     expect = math.sqrt((1000 * 0.01 + 1001 * 0.09) / 2001)

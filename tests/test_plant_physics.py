@@ -17,13 +17,14 @@ H = 0.425  # m, unloaded leg length h1 = h2
 
 
 def slope_statics(F1: float, F2: float, theta: float) -> tuple[float, float, float]:
-    """Normal forces N1, N2 (N) and chassis pitch alpha (rad) of the robot at rest (or at constant speed)
-    on a straight slope theta with traction F1, F2 (N), solved by hand from MODEL.md's equations.
+    """Normal forces N1, N2 (N) and chassis pitch alpha (rad) of the robot at rest (or at constant
+    speed) on a straight slope theta with traction F1, F2 (N), solved by hand from MODEL.md.
 
-    Unknowns Fs1, Fs2 and beta = alpha - theta (so delta_i = -beta): both wheel centres lie on the line
-    offset by r, so tan(beta) = (d2 - d1) / (L1 + L2) with legs d_i = h - Fs_i / K; the ground forces
-    N_i = (Fs_i - F_i sin delta) / cos delta (7) carry the weight's normal component; the moment about the
-    CM, -L1 Fs1 + L2 Fs2 + d1 A1 + d2 A2 with A_i = F_i / cos delta - Fs_i tan delta (6), vanishes.
+    Unknowns Fs1, Fs2 and beta = alpha - theta (so delta_i = -beta): both wheel centres lie on the
+    line offset by r, so tan(beta) = (d2 - d1) / (L1 + L2) with legs d_i = h - Fs_i / K; the ground
+    forces N_i = (Fs_i - F_i sin delta) / cos delta (7) carry the weight's normal component; the
+    moment about the CM, -L1 Fs1 + L2 Fs2 + d1 A1 + d2 A2 with A_i = F_i / cos delta - Fs_i tan delta
+    (6), vanishes.
     """
 
     def equations(u):
@@ -69,13 +70,15 @@ def test_slope_at_rest_and_holding_force(make_plant):
     p.set_torques(F_hold * R, F_hold * R)
     o = p.outputs()
     N1, N2, alpha = slope_statics(F_hold, F_hold, theta)
-    # Against the hand statics: measured 2.4e-14 relative (N) and 1.4e-16 rad, the equilibrium solve's
-    # residual; N1 + N2 = m g cos(theta) to 5e-15 relative.
-    assert o["wheel1.N"] == pytest.approx(N1, rel=3e-12) and o["wheel2.N"] == pytest.approx(N2, rel=3e-12)
+    # Against the hand statics: measured 2.4e-14 relative (N) and 1.4e-16 rad, the equilibrium
+    # solve's residual; N1 + N2 = m g cos(theta) to 5e-15 relative.
+    assert o["wheel1.N"] == pytest.approx(N1, rel=3e-12)
+    assert o["wheel2.N"] == pytest.approx(N2, rel=3e-12)
     assert o["alpha"] == pytest.approx(alpha, abs=1e-13)
     assert o["wheel1.N"] + o["wheel2.N"] == pytest.approx(M * G * math.cos(theta), rel=1e-12)
     assert o["wheel1.N"] > o["wheel2.N"]  # MODEL.md: about 646 N and 507 N
-    o = _run(p, 1.0, F_hold * R, F_hold * R)  # the equilibrium really holds (measured 1e-15 m/s, 2e-17 m)
+    # the equilibrium really holds (measured 1e-15 m/s, 2e-17 m)
+    o = _run(p, 1.0, F_hold * R, F_hold * R)
     assert abs(o["V_L"]) < 1e-12 and abs(o["x"]) < 1e-12
 
 
@@ -105,12 +108,13 @@ def test_equal_torques_level_ground_acceleration(make_plant):
     p = make_plant()
     T = 30.0
     o = _run(p, 1.0, T, T)
-    # measured 3.7e-7: the chassis pitches back a little as it accelerates (a_L is along the chassis)
+    # measured 3.7e-7: the chassis pitches back a little as it accelerates (a_L is along it)
     assert o["a_L"] == pytest.approx(2 * T / (R * M), rel=4e-5)
     assert not o["wheel1.slip"] and not o["wheel2.slip"]
 
 
-@pytest.mark.parametrize("fsat, torques", [((FSAT, FSAT), (200.0, -500.0)), ((200.0, 320.0), (200.0, -500.0)),
+@pytest.mark.parametrize("fsat, torques", [((FSAT, FSAT), (200.0, -500.0)),
+                                           ((200.0, 320.0), (200.0, -500.0)),
                                            ((320.0, 150.0), (-500.0, 200.0))])
 def test_saturation_clips_at_fsat(make_plant, fsat, torques):
     """Each wheel clips at its own Fsat_i, in both directions (mu = 2: friction does not limit)."""

@@ -152,15 +152,16 @@ def test_random_terrain_tables_load_or_are_refused_with_the_file_named(her_fmu, 
 
 
 def test_zz_record_terrain_tables():
-    """The table fuzz both refused and loaded tables, every case one or the other; records the counts
-    (runs after the property test in file order)."""
+    """The table fuzz both refused and loaded tables, every case one or the other; records the
+    counts (runs after the property test in file order)."""
     n = _table_stats["cases"]
     if not n:
         pytest.skip("the table property test did not run in this session")
     assert _table_stats["refused"] > 0 and _table_stats["loaded"] > 0, _table_stats
     assert _table_stats["refused"] + _table_stats["loaded"] == n, _table_stats
     record("terrain tables (random: empty, 1 point, unsorted, non-uniform, NaN, junk)", n,
-           f"{_table_stats['refused']} refused with a message, {_table_stats['loaded']} loaded and stepped")
+           f"{_table_stats['refused']} refused with a message, "
+           f"{_table_stats['loaded']} loaded and stepped")
 
 
 # ---- regressions ---------------------------------------------------------------------------------------

@@ -32,8 +32,8 @@ M, G = 120.0, 9.8
 
 
 def test_flat_drtc_speed_is_the_sampled_first_order_response(her_fmu):
-    """DRTC's model is exact on the slope, so V_k = Vd (1 - (1 - Kp h)^k): t95 = ln 20 / Kp = 1.2227 s
-    to within a step (the first k with (1 - Kp h)^k <= 0.05 is 1222)."""
+    """DRTC's model is exact on the slope, so V_k = Vd (1 - (1 - Kp h)^k): t95 = ln 20 / Kp =
+    1.2227 s to within a step (the first k with (1 - Kp h)^k <= 0.05 is 1222)."""
     res, m = result(her_fmu, "flat", "drtc")
     h, Vd = BUILTIN["flat"].h, BUILTIN["flat"].Vd
     k = np.arange(len(res.data))
@@ -45,14 +45,15 @@ def test_flat_drtc_speed_is_the_sampled_first_order_response(her_fmu):
 
 @pytest.mark.parametrize("ctrl", ["drtc", "tvc"])
 def test_flat_steady_power_and_normal_forces_are_the_statics(her_fmu, ctrl):
-    """P_ss = m g sin(theta) V_ss; N1, N2 = the hand statics of the slope with the controller's F1, F2."""
+    """P_ss = m g sin(theta) V_ss; N1, N2 = the slope's hand statics with the controller's F1, F2."""
     from test_plant_physics import slope_statics
 
     res, m = result(her_fmu, "flat", ctrl)
     assert m["end_reason"] == "t_end"
     last = res.data[-2]  # the last row with a command
-    # TVC compensates g sin(alpha), but the chassis pitches beta = alpha - theta ~ 1e-3 rad up the slope,
-    # so it settles where Kp (Vd - V) = g (sin theta - sin alpha): 3.9 mm/s fast. DRTC settles at Vd.
+    # TVC compensates g sin(alpha), but the chassis pitches beta = alpha - theta ~ 1e-3 rad up the
+    # slope, so it settles where Kp (Vd - V) = g (sin theta - sin alpha): 3.9 mm/s fast. DRTC
+    # settles at Vd.
     Vd = BUILTIN["flat"].Vd
     V_ss = Vd + (G * (math.sin(last["alpha"]) - math.sin(SLOPE)) / KP if ctrl == "tvc" else 0.0)
     assert last["V_L"] == pytest.approx(V_ss, rel=4e-5)  # measured 4.1e-7 (DRTC), 3.9e-7 (TVC)
@@ -71,7 +72,8 @@ def test_flat_drtc_respects_friction_and_tvc_overshoots(her_fmu):
     _, t = result(her_fmu, "flat", "tvc")
     assert d["ratio_max"] <= 0.5 * (1 + 1e-12)  # on the friction bound at the start, never above
     assert d["ratio_max"] == pytest.approx(0.5, rel=1e-12)
-    assert t["ratio2_max_1s"] == pytest.approx(0.6019, abs=1e-4)  # lever h; the paper reports 0.64 > mu
+    # lever h; the paper reports 0.64 > mu
+    assert t["ratio2_max_1s"] == pytest.approx(0.6019, abs=1e-4)
     assert t["slip_fraction"] > 0 == d["slip_fraction"]
 
 
@@ -85,8 +87,8 @@ def test_rough_drtc_converges_and_keeps_more_normal_force(her_fmu):
 
 
 def test_drtc_model_predicts_the_plant_acceleration(her_fmu):
-    """Where DRTC's command lies on its segment and no wheel slips (saturated or not: D holds Fsat), its a_L
-    prediction equals the plant's realised a_L."""
+    """Where DRTC's command lies on its segment and no wheel slips (saturated or not: D holds
+    Fsat), its a_L prediction equals the plant's realised a_L."""
     res, _ = result(her_fmu, "rough", "drtc")
     d = res.data[:-1]
     free = (d["wheel1.slip"] == 0) & (d["wheel2.slip"] == 0) & (d["ctrl.case"] == 0)

@@ -1,14 +1,14 @@
 """Hand-written mutants of the C++ plant (fmu/src/plant/*.cpp), each built and tested on a copy.
 
-The source tree is never written: ``fmu/`` is copied to ``build/mutate-cxx/fmu``, each mutant is applied to
-the copy (one textual replacement), the FMU is rebuilt in ``build/mutate-cxx/cmake`` and the tests the
-mutant concerns run against it (``HER_FMU``). The copy is restored after every mutant. A mutant is
-*killed* when a test fails (or the FMU no longer builds); the results go to a JSON file that
-``tools/mutate_report.py`` tabulates.
+The source tree is never written: ``fmu/`` is copied to ``build/mutate-cxx/fmu``, each mutant is
+applied to the copy (one textual replacement), the FMU is rebuilt in ``build/mutate-cxx/cmake`` and
+the tests the mutant concerns run against it (``HER_FMU``). The copy is restored after every
+mutant. A mutant is *killed* when a test fails (or the FMU no longer builds); the results go to a
+JSON file that ``tools/mutate_report.py`` tabulates.
 
 Usage::
 
-    .venv/bin/python tools/mutate_cxx.py --out build/mutate-cxx/results.json [--only NAME ...] [--jobs 1]
+    .venv/bin/python tools/mutate_cxx.py --out build/mutate-cxx/results.json [--only NAME ...]
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ TERRAIN = ("tests/test_fmu_terrain_table.py", "tests/test_fmu_terrain_mu.py")
 
 @dataclass(frozen=True)
 class Mutant:
-    """One replacement of ``old`` (must occur exactly once) by ``new`` in ``fmu/src/plant/<file>``."""
+    """Replace ``old`` (it must occur exactly once) by ``new`` in ``fmu/src/plant/<file>``."""
 
     name: str
     file: str
@@ -46,44 +46,122 @@ class Mutant:
 
 
 MUTANTS = (
-    Mutant("damper-sign", "plant.cpp", "std::max(0.0, -K * xi - c * xi_dot)", "std::max(0.0, -K * xi + c * xi_dot)",
-           "damper force sign flipped (the damper feeds energy in)"),
-    Mutant("sat-index", "plant.cpp", "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i])",
-           "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[1])", "upper saturation of both wheels uses Fsat2"),
-    Mutant("sat-missing", "plant.cpp", "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i])", "T_Nm_[i] / r",
-           "no motor saturation"),
-    Mutant("friction-bound-sign", "plant.cpp", "const double dp = cd + mu * sd", "const double dp = cd - mu * sd",
-           "upper friction bound with the wrong contact-angle sign"),
-    Mutant("normal-force-sign", "plant.cpp", "const double N = (Fs - F * sd) / cd;",
-           "const double N = (Fs + F * sd) / cd;", "normal force (7) with the traction term's sign flipped"),
-    Mutant("energy-g", "plant.cpp", "p_.mass_kg * p_.gravity_m_per_s2 * s.q[1]",
-           "p_.mass_kg * 1.001 * p_.gravity_m_per_s2 * s.q[1]", "potential energy output with g 0.1 % too large"),
-    Mutant("reaction-torque-sign", "plant.cpp", "(p_.motor_reaction_torque ? r * F : 0.0)",
-           "(p_.motor_reaction_torque ? -r * F : 0.0)", "motor reaction torque on the chassis with the wrong sign"),
-    Mutant("power-commanded", "plant.cpp", "e.power_W += std::fabs(F * w.V_m_per_s);",
-           "e.power_W += std::fabs(w.F_cmd_N * w.V_m_per_s);", "power output from the commanded, not the transmitted, force"),
-    Mutant("moment-arm-nominal", "plant.cpp", "M += si * Fs + d * A", "M += si * Fs + hi * A",
-           "traction moment arm: nominal leg length h_i instead of h_i + xi_i"),
-    Mutant("rk4-energy-weight", "plant.cpp", "s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W",
-           "s.energy_J += dt / 6.0 * (e1.power_W + 1.0 * e2.power_W", "RK4 weight of the 2nd stage wrong in the energy integral"),
-    Mutant("flip-threshold", "plant.cpp", "if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }",
-           "if (std::fabs(s.q[2]) > 2.0 * kHalfPi) { dirty_ = true; return StepStatus::Flipped; }",
-           "flip-over detected at 180 deg instead of 90 deg"),
-    Mutant("hold-guess", "plant.cpp", "Eigen::Vector3d u(yc0, a0, 0.5 * p_.mass_kg * p_.gravity_m_per_s2 * std::sin(a0));",
-           "Eigen::Vector3d u(yc0, a0, 0.0);", "initial guess of the holding force zero (Newton still converges)"),
-    Mutant("terrain-slope-factor", "terrain.cpp", "dg_[k] = (g_[k + 1] - g_[k - 1]) / (2.0 * dx_);",
-           "dg_[k] = (g_[k + 1] - g_[k - 1]) / dx_;", "centres-curve slope twice too large (central difference)",
-           PHYSICS + REFERENCE + TERRAIN),
-    Mutant("terrain-lookup-round", "terrain.cpp", "auto k = static_cast<std::size_t>(u);\n    if (k + 1 >= g_.size())",
-           "auto k = static_cast<std::size_t>(u + 0.5);\n    if (k + 1 >= g_.size())",
-           "centres-curve lookup: nearest sample instead of the interval's left end (off by one half the time)",
-           PHYSICS + REFERENCE + TERRAIN),
-    Mutant("terrain-window", "terrain.cpp", "for (std::size_t j = k - m; j <= k + m; ++j)",
-           "for (std::size_t j = k - m; j < k + m; ++j)", "envelope window misses its last sample (off by one)",
-           PHYSICS + REFERENCE + TERRAIN),
-    Mutant("friction-interp", "terrain.cpp", "return (1.0 - t) * mu_[k] + t * mu_[k + 1];",
-           "return t * mu_[k] + (1.0 - t) * mu_[k + 1];", "mu column interpolated with swapped weights",
-           PHYSICS + REFERENCE + TERRAIN),
+    Mutant(
+        "damper-sign",
+        "plant.cpp",
+        "std::max(0.0, -K * xi - c * xi_dot)",
+        "std::max(0.0, -K * xi + c * xi_dot)",
+        "damper force sign flipped (the damper feeds energy in)",
+    ),
+    Mutant(
+        "sat-index",
+        "plant.cpp",
+        "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i])",
+        "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[1])",
+        "upper saturation of both wheels uses Fsat2",
+    ),
+    Mutant(
+        "sat-missing",
+        "plant.cpp",
+        "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i])",
+        "T_Nm_[i] / r",
+        "no motor saturation",
+    ),
+    Mutant(
+        "friction-bound-sign",
+        "plant.cpp",
+        "const double dp = cd + mu * sd",
+        "const double dp = cd - mu * sd",
+        "upper friction bound with the wrong contact-angle sign",
+    ),
+    Mutant(
+        "normal-force-sign",
+        "plant.cpp",
+        "const double N = (Fs - F * sd) / cd;",
+        "const double N = (Fs + F * sd) / cd;",
+        "normal force (7) with the traction term's sign flipped",
+    ),
+    Mutant(
+        "energy-g",
+        "plant.cpp",
+        "p_.mass_kg * p_.gravity_m_per_s2 * s.q[1]",
+        "p_.mass_kg * 1.001 * p_.gravity_m_per_s2 * s.q[1]",
+        "potential energy output with g 0.1 % too large",
+    ),
+    Mutant(
+        "reaction-torque-sign",
+        "plant.cpp",
+        "(p_.motor_reaction_torque ? r * F : 0.0)",
+        "(p_.motor_reaction_torque ? -r * F : 0.0)",
+        "motor reaction torque on the chassis with the wrong sign",
+    ),
+    Mutant(
+        "power-commanded",
+        "plant.cpp",
+        "e.power_W += std::fabs(F * w.V_m_per_s);",
+        "e.power_W += std::fabs(w.F_cmd_N * w.V_m_per_s);",
+        "power output from the commanded, not the transmitted, force",
+    ),
+    Mutant(
+        "moment-arm-nominal",
+        "plant.cpp",
+        "M += si * Fs + d * A",
+        "M += si * Fs + hi * A",
+        "traction moment arm: nominal leg length h_i instead of h_i + xi_i",
+    ),
+    Mutant(
+        "rk4-energy-weight",
+        "plant.cpp",
+        "s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W",
+        "s.energy_J += dt / 6.0 * (e1.power_W + 1.0 * e2.power_W",
+        "RK4 weight of the 2nd stage wrong in the energy integral",
+    ),
+    Mutant(
+        "flip-threshold",
+        "plant.cpp",
+        "if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }",
+        "if (std::fabs(s.q[2]) > 2.0 * kHalfPi) { dirty_ = true; return StepStatus::Flipped; }",
+        "flip-over detected at 180 deg instead of 90 deg",
+    ),
+    Mutant(
+        "hold-guess",
+        "plant.cpp",
+        "Eigen::Vector3d u(yc0, a0, 0.5 * p_.mass_kg * p_.gravity_m_per_s2 * std::sin(a0));",
+        "Eigen::Vector3d u(yc0, a0, 0.0);",
+        "initial guess of the holding force zero (Newton still converges)",
+    ),
+    Mutant(
+        "terrain-slope-factor",
+        "terrain.cpp",
+        "dg_[k] = (g_[k + 1] - g_[k - 1]) / (2.0 * dx_);",
+        "dg_[k] = (g_[k + 1] - g_[k - 1]) / dx_;",
+        "centres-curve slope twice too large (central difference)",
+        PHYSICS + REFERENCE + TERRAIN,
+    ),
+    Mutant(
+        "terrain-lookup-round",
+        "terrain.cpp",
+        "auto k = static_cast<std::size_t>(u);\n    if (k + 1 >= g_.size())",
+        "auto k = static_cast<std::size_t>(u + 0.5);\n    if (k + 1 >= g_.size())",
+        "centres-curve lookup: the nearest sample, not the interval's left end (off by one)",
+        PHYSICS + REFERENCE + TERRAIN,
+    ),
+    Mutant(
+        "terrain-window",
+        "terrain.cpp",
+        "for (std::size_t j = k - m; j <= k + m; ++j)",
+        "for (std::size_t j = k - m; j < k + m; ++j)",
+        "envelope window misses its last sample (off by one)",
+        PHYSICS + REFERENCE + TERRAIN,
+    ),
+    Mutant(
+        "friction-interp",
+        "terrain.cpp",
+        "return (1.0 - t) * mu_[k] + t * mu_[k + 1];",
+        "return t * mu_[k] + (1.0 - t) * mu_[k + 1];",
+        "mu column interpolated with swapped weights",
+        PHYSICS + REFERENCE + TERRAIN,
+    ),
 )
 
 
@@ -98,8 +176,18 @@ def prepare(jobs: int) -> Path:
         shutil.rmtree(src)
     shutil.copytree(ROOT / "fmu", src, ignore=shutil.ignore_patterns("build*"))
     out = WORK / "out"
-    cfg = _run(["cmake", "-S", str(src), "-B", str(WORK / "cmake"), "-DCMAKE_BUILD_TYPE=Release",
-                "-DHER_BUILD_TESTS=OFF", f"-DHER_FMU_DIR={out}"])
+    cfg = _run(
+        [
+            "cmake",
+            "-S",
+            str(src),
+            "-B",
+            str(WORK / "cmake"),
+            "-DCMAKE_BUILD_TYPE=Release",
+            "-DHER_BUILD_TESTS=OFF",
+            f"-DHER_FMU_DIR={out}",
+        ]
+    )
     if cfg.returncode:
         sys.exit("cmake configure failed:\n" + cfg.stderr[-2000:])
     _build(jobs)
@@ -119,26 +207,45 @@ def run_mutant(m: Mutant, fmu: Path, jobs: int) -> dict:
     path = WORK / "fmu" / "src" / "plant" / m.file
     pristine = (ROOT / "fmu" / "src" / "plant" / m.file).read_text(encoding="utf-8")
     if pristine.count(m.old) != 1:
-        return {"name": m.name, "status": "stale", "detail": f"{m.file}: the text to mutate occurs "
-                f"{pristine.count(m.old)} times (the source changed: update the mutant)"}
+        return {
+            "name": m.name,
+            "status": "stale",
+            "detail": f"{m.file}: the text to mutate occurs "
+            f"{pristine.count(m.old)} times (the source changed: update the mutant)",
+        }
     t0 = time.perf_counter()
     try:
         path.write_text(pristine.replace(m.old, m.new), encoding="utf-8")
         build = _build(jobs)
         if build.returncode:
-            return {"name": m.name, "status": "killed", "by": ["build"], "seconds": time.perf_counter() - t0}
+            return {
+                "name": m.name,
+                "status": "killed",
+                "by": ["build"],
+                "seconds": time.perf_counter() - t0,
+            }
         env = dict(os.environ, HER_FMU=str(fmu))
-        test = _run([sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", *m.tests],
-                    cwd=ROOT, env=env)
+        test = _run(
+            [sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", *m.tests],
+            cwd=ROOT,
+            env=env,
+        )
         failed = _failed_tests(test.stdout)
         status = "killed" if test.returncode else "survived"
-        return {"name": m.name, "status": status, "by": failed, "seconds": round(time.perf_counter() - t0, 1)}
+        return {
+            "name": m.name,
+            "status": status,
+            "by": failed,
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
     finally:
         path.write_text(pristine, encoding="utf-8")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Build and test hand-written mutants of the C++ plant.")
+    ap = argparse.ArgumentParser(
+        description="Build and test hand-written mutants of the C++ plant."
+    )
     ap.add_argument("--out", type=Path, default=WORK / "results.json")
     ap.add_argument("--only", nargs="*", help="mutant names (default: all)")
     ap.add_argument("--jobs", type=int, default=1, help="build parallelism")
