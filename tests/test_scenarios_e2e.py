@@ -214,7 +214,14 @@ def test_cli_run_json_and_list(her_fmu, capsys, tmp_path):
     assert cli.main(["run", "flat", "--controller", "tvc", "--json", "--set", "t_end=1.0", "--out", str(out)]) == 0
     m = json.loads(capsys.readouterr().out)
     assert set(m) == set(METRIC_KEYS) and m["t_end"] == pytest.approx(1.0) and m["steps"] == 1000
-    assert RunResult.from_csv(out).names[0] == "time"
+    # the CLI's JSON and CSV are the API's run, value for value (JSON keeps repr() of each float)
+    res = simulate(BUILTIN["flat"].with_overrides(t_end=1.0), "tvc", fmu=her_fmu)
+    expect = metrics(res, BUILTIN["flat"].Vd)
+    assert {k: v for k, v in m.items() if k != "wall_s"} == {
+        k: v for k, v in expect.items() if k != "wall_s"}
+    back = RunResult.from_csv(out)
+    assert back.names == res.names
+    np.testing.assert_array_equal(back.data.tolist(), res.data.tolist())
 
 
 @pytest.mark.parametrize("argv, match", [

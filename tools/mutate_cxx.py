@@ -61,11 +61,11 @@ MUTANTS = (
         "upper saturation of both wheels uses Fsat2",
     ),
     Mutant(
-        "sat-missing",
+        "sat-factor",
         "plant.cpp",
         "std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i])",
-        "T_Nm_[i] / r",
-        "no motor saturation",
+        "std::clamp(T_Nm_[i] / r, -2.0 * Fsat[i], 2.0 * Fsat[i])",
+        "motor saturation at twice Fsat",
     ),
     Mutant(
         "friction-bound-sign",
@@ -217,13 +217,8 @@ def run_mutant(m: Mutant, fmu: Path, jobs: int) -> dict:
     try:
         path.write_text(pristine.replace(m.old, m.new), encoding="utf-8")
         build = _build(jobs)
-        if build.returncode:
-            return {
-                "name": m.name,
-                "status": "killed",
-                "by": ["build"],
-                "seconds": time.perf_counter() - t0,
-            }
+        if build.returncode:  # not a kill: a mutant must be a valid program (the build has -Werror)
+            return {"name": m.name, "status": "build-failed", "detail": build.stdout[-1500:]}
         env = dict(os.environ, HER_FMU=str(fmu))
         test = _run(
             [sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", *m.tests],
