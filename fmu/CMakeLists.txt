@@ -186,3 +186,4 @@ endif()
 
 # ---- the native control laws and HERControl.fmu (fmu/control), the bench loop her-hil (fmu/hil) ---------
 add_subdirectory(control)
+add_subdirectory(hil)

@@ -8,5 +8,7 @@
 """
 
 from .controller import NATIVE_CONTROLLERS, NativeController, control_fmu_path
+from .hil import HilResult, hil_config, hil_path, run_hil, write_bundle
 
-__all__ = ["NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
+__all__ = ["NATIVE_CONTROLLERS", "HilResult", "NativeController", "control_fmu_path", "hil_config", "hil_path",
+           "run_hil", "write_bundle"]

@@ -12,12 +12,11 @@ import ctypes
 import dataclasses
 import math
 import os
-import weakref
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2Error
+from fmpy.fmi2 import FMU2Slave, fmi2Error
 
 from controllers.base import Command, DesiredSpeed
 from controllers.drtc import DRTC
@@ -26,13 +25,14 @@ from controllers.tvc import TVC
 
 from ..errors import FMUBuildError, FMUError
 from ..fmu import build_fmu, default_fmu_file, is_stale
-from ..plant import _ALLOC, _FREE, _LOGGER, _add_proxy, _ids, _sinks, _unpack
+from ..plant import FMUInstance
 
-__all__ = ["NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
+__all__ = ["LAW_CLASSES", "NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
 
 #: Controller names served by HERControl.fmu, and the law each selects.
 NATIVE_CONTROLLERS = {"drtc-native": "drtc", "tvc-native": "tvc"}
-_PYTHON_CLASS = {"drtc": DRTC, "tvc": TVC}
+#: The Python class of each law (its ``inputs`` and ``diag_names`` are the native controller's).
+LAW_CLASSES = {"drtc": DRTC, "tvc": TVC}
 _ARRAY = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 _DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
 
@@ -59,7 +59,7 @@ def control_fmu_path() -> Path:
     return path
 
 
-class NativeController:
+class NativeController(FMUInstance):
     """DRTC or TVC of ``fmu/control`` through HERControl.fmu, ``ctrl(t, meas) -> Command``.
 
     Parameters
@@ -89,9 +89,13 @@ class NativeController:
     the Python classes treat as a sensor fault) is refused with a ``ValueError`` instead.
     """
 
+    interface = "coSimulation"
+    _fmpy_class = FMU2Slave
+    _fmi_type = 1
+
     def __init__(self, law: str, vd: DesiredSpeed, model: RobotModel | None = None, *,
                  tie_break: str = "utilisation", fmu: Path | str | None = None) -> None:
-        if law not in _PYTHON_CLASS:
+        if law not in LAW_CLASSES:
             raise ValueError(f"law must be 'drtc' or 'tvc', got {law!r}")
         if tie_break not in ("utilisation", "paper"):
             raise ValueError(f"tie_break must be 'utilisation' or 'paper', got {tie_break!r}")
@@ -102,26 +106,22 @@ class NativeController:
         self.model = RobotModel() if model is None else model
         self._vd_of_t: Callable[[float], float] | None = vd if callable(vd) else None
         self._vd = math.nan if callable(vd) else float(vd)
-        cls = _PYTHON_CLASS[law]
+        cls = LAW_CLASSES[law]
         self.inputs: tuple[str, ...] = cls.inputs
         self.diag_names: tuple[str, ...] = cls.diag_names
-        self.component: int | None = None
-        self._id = next(_ids)
-        self.log: list[tuple[int, str, str]] = []
-        self.fmu_file = Path(fmu) if fmu is not None else control_fmu_path()
-        unpacked = _unpack(self.fmu_file)
-        md = unpacked.model_description
-        variables = {v.name: v for v in md.modelVariables}
+        params: dict[str, Any] = {f.name: getattr(self.model, f.name) for f in dataclasses.fields(RobotModel)}
+        params.update(law=law, tie_break=tie_break)
+        super().__init__(params, fmu if fmu is not None else control_fmu_path(), f"HERControl-{law}")
+        variables = self.variables
         missing = [n for n in (*self.inputs, "Vd", "T1", "T2", *("ctrl." + d for d in self.diag_names))
                    if n not in variables]
         if missing:
             raise FMUError(f"{self.fmu_file} is not a HERControl FMU: no variable(s) {', '.join(missing)}")
-        real_in = [n for n in self.inputs if variables[n].type == "Real"]
+        self._real_in = [n for n in self.inputs if variables[n].type == "Real"]
         self._bool_in = [n for n in self.inputs if variables[n].type == "Boolean"]
-        self._real_in = real_in
-        self._in_vr = (ctypes.c_uint * (len(real_in) + 1))(*[variables[n].valueReference for n in real_in],
-                                                           variables["Vd"].valueReference)
-        self._in_val = (ctypes.c_double * (len(real_in) + 1))()
+        self._in_vr = (ctypes.c_uint * (len(self._real_in) + 1))(
+            *[variables[n].valueReference for n in self._real_in], variables["Vd"].valueReference)
+        self._in_val = (ctypes.c_double * (len(self._real_in) + 1))()
         self._b_vr = (ctypes.c_uint * max(1, len(self._bool_in)))(*[variables[n].valueReference
                                                                       for n in self._bool_in])
         self._b_val = (ctypes.c_int * max(1, len(self._bool_in)))()
@@ -129,60 +129,26 @@ class NativeController:
         self._out_vr = (ctypes.c_uint * len(outs))(*[variables[n].valueReference for n in outs])
         self._out_val = (ctypes.c_double * len(outs))()
         self._n_out = len(outs)
-
-        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unpacked.directory),
-                                modelIdentifier=md.coSimulation.modelIdentifier,
-                                instanceName=f"HERControl-{law}")
-        f = self._f = self._slave._functions
+        self._instantiate()
+        f = self.functions
         self._set_real = _ARRAY(ctypes.cast(f["fmi2SetReal"], ctypes.c_void_p).value)
         self._set_bool = _ARRAY(ctypes.cast(f["fmi2SetBoolean"], ctypes.c_void_p).value)
         self._get_real = _ARRAY(ctypes.cast(f["fmi2GetReal"], ctypes.c_void_p).value)
         self._do_step = _DO_STEP(ctypes.cast(f["fmi2DoStep"], ctypes.c_void_p).value)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = _LOGGER
-        self._callbacks.allocateMemory = _ALLOC
-        self._callbacks.freeMemory = _FREE
-        self._callbacks.componentEnvironment = self._id
-        _add_proxy(self._callbacks)
-        _sinks[self._id] = lambda status, category, message: self.log.append((status, category, message))
-        comp = f["fmi2Instantiate"](self._slave.instanceName.encode(), 1, md.guid.encode(),
-                                    (unpacked.directory / "resources").as_uri().encode(),
-                                    ctypes.byref(self._callbacks), 0, 0)
-        if not comp:
-            _sinks.pop(self._id, None)
-            self._slave.freeLibrary()
-            raise FMUError(self._message("fmi2Instantiate"), "fmi2Instantiate")
-        self.component = comp
-        self._finalizer = weakref.finalize(self, NativeController._free, f, comp, self._slave, self._id)
-        self._initialize(variables)
-
-    @staticmethod
-    def _free(functions: Mapping[str, Any], component: int, slave: FMU2Slave, ident: int) -> None:
         try:
-            functions["fmi2FreeInstance"](component)
-        finally:
-            slave.freeLibrary()
-            _sinks.pop(ident, None)
+            self._time = 0.0
+            self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+            self._set_params()
+            self._call("fmi2EnterInitializationMode")
+            self._call("fmi2ExitInitializationMode")
+        except BaseException:
+            self.close()
+            raise
 
-    def _message(self, fname: str) -> str:
-        detail = "; ".join(m for _, _, m in self.log[-3:]) or "the FMU logged no message"
-        return f"{self.fmu_file.name}: {fname} failed: {detail}"
-
-    def _call(self, fname: str, *args: Any) -> None:
-        if self._f[fname](self.component, *args) >= fmi2Error:
-            raise FMUError(self._message(fname), fname)
-
-    def _initialize(self, variables: Mapping[str, Any]) -> None:
-        self._time = 0.0
-        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-        for field in dataclasses.fields(RobotModel):
-            vr = (ctypes.c_uint * 1)(variables[field.name].valueReference)
-            self._call("fmi2SetReal", vr, 1, (ctypes.c_double * 1)(getattr(self.model, field.name)))
-        for name, value in (("law", self.law), ("tie_break", self.tie_break)):
-            vr = (ctypes.c_uint * 1)(variables[name].valueReference)
-            self._call("fmi2SetString", vr, 1, (ctypes.c_char_p * 1)(value.encode()))
-        self._call("fmi2EnterInitializationMode")
-        self._call("fmi2ExitInitializationMode")
+    def _fail(self, fname: str) -> FMUError:
+        self._failed = True
+        detail = "; ".join(m for _, _, m in list(self.log)[-3:]) or "the FMU logged no message"
+        return FMUError(f"{self.instance_name}: {fname} failed: {detail}", fname)
 
     def desired_speed(self, t: float) -> float:
         """Vd at time ``t`` (s), m/s; ``ValueError`` if a time-dependent Vd is not finite."""
@@ -202,7 +168,7 @@ class NativeController:
         comp = self.component
         if self._set_real(comp, ctypes.addressof(self._in_vr), len(self._real_in) + 1,
                           ctypes.addressof(values)) >= fmi2Error:
-            raise FMUError(self._message("fmi2SetReal"), "fmi2SetReal")
+            raise self._fail("fmi2SetReal")
         if self._bool_in:
             for i, name in enumerate(self._bool_in):
                 c = meas[name]
@@ -211,10 +177,10 @@ class NativeController:
                 self._b_val[i] = 1 if c else 0
             if self._set_bool(comp, ctypes.addressof(self._b_vr), len(self._bool_in),
                               ctypes.addressof(self._b_val)) >= fmi2Error:
-                raise FMUError(self._message("fmi2SetBoolean"), "fmi2SetBoolean")
+                raise self._fail("fmi2SetBoolean")
         if self._get_real(comp, ctypes.addressof(self._out_vr), self._n_out,
                           ctypes.addressof(self._out_val)) >= fmi2Error:
-            raise FMUError(self._message("fmi2GetReal"), "fmi2GetReal")
+            raise self._fail("fmi2GetReal")
         out = self._out_val[:]
         step = max(t - self._time, 0.0)
         if step > 0.0:  # keep the FMU's time on the master's grid (memoryless: nothing else changes)
@@ -225,15 +191,3 @@ class NativeController:
     def reset(self) -> None:
         """Nothing to forget: the laws are memoryless (the FMU's time restarts at 0)."""
         self._time = 0.0
-
-    def close(self) -> None:
-        """Free the FMU instance; idempotent."""
-        if self.component is not None:
-            self.component = None
-            self._finalizer()
-
-    def __enter__(self) -> NativeController:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
