@@ -18,16 +18,16 @@ import html
 import json
 import math
 import multiprocessing
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 from controllers.params import RobotModel
 
 from .claims import VERDICTS, ClaimRow, evaluate, run_quantities, steep_argument
 from .scenarios import BUILTIN, CONTROLLERS, Scenario, get_scenario
+from .tables import fmt_metric, html_table, md_table
 
 __all__ = ["Case", "CaseResult", "Report", "paper_cases", "user_cases", "plant_params", "run_case",
            "build_report", "DEFAULT_OUT", "TABLE_KEYS"]
@@ -186,20 +186,8 @@ def _run_all(cases: list[Case], out: Path, fmu: Path, jobs: int, progress: bool)
 # Formatting
 
 
-def _fmt(v: Any, key: str = "") -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, str):
-        return v
-    if isinstance(v, int):
-        return str(v)
-    if key.startswith("frac") or key == "slip_fraction":
-        return f"{v:.1%}"
-    if abs(v) >= 100:
-        return f"{v:.0f}"
-    return f"{v:.3f}" if abs(v) >= 0.01 or v == 0 else f"{v:.2e}"
+def _is_fraction(key: str) -> bool:
+    return key.startswith("frac") or key == "slip_fraction"
 
 
 def _metric_rows(q: Mapping[str, Mapping[str, Any]]) -> list[list[str]]:
@@ -207,7 +195,7 @@ def _metric_rows(q: Mapping[str, Mapping[str, Any]]) -> list[list[str]]:
     for k in TABLE_KEYS:
         unit = _UNITS.get(k, "")
         rows.append([f"{_KEY_TEXT.get(k, k)}" + (f" [{unit}]" if unit else ""), k,
-                     *(_fmt(q[c].get(k), k) for c in q)])
+                     *(fmt_metric(q[c].get(k), _is_fraction(k)) for c in q)])
     return rows
 
 
@@ -225,8 +213,8 @@ def _steep_lines(a: Mapping[str, float], R: Mapping[str, Mapping[str, Mapping[st
     for c, q in rest.items():
         lines.append(f"Check, from rest in the valley at 1 m/s, {c.upper()}: max x = {q['x_max']:.2f} m (the steepest point "
                      f"is x = 0), final x = {q['x_end']:.2f} m, final speed {q['V_end']:.2f} m/s, contact loss "
-                     f"{_fmt(q['t_first_contact_loss'])}, flipped {_fmt(q['flipped'])}, slipping "
-                     f"{_fmt(q['slip_fraction'], 'slip_fraction')} of the time.")
+                     f"{fmt_metric(q['t_first_contact_loss'])}, flipped {fmt_metric(q['flipped'])}, slipping "
+                     f"{fmt_metric(q['slip_fraction'], True)} of the time.")
     return lines
 
 
@@ -246,28 +234,6 @@ vertical-align:top}th{background:#eee}td.num{text-align:right;font-variant-numer
 .reproduced{background:#d8f0d8}.partly{background:#f7ecc4}.not{background:#f4d0d0}
 img{max-width:100%;border:1px solid #ddd;margin:.3em 0}figure{margin:.8em 0}figcaption{font-size:.9em;color:#444}
 code{background:#f3f3f3;padding:0 .2em}"""
-
-
-def _html_table(head: list[str], rows: Iterable[list[str]], classes: Iterable[str | None] | None = None) -> str:
-    out = ["<table>", "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>"]
-    classes = list(classes) if classes is not None else None
-    for i, r in enumerate(rows):
-        cells = []
-        for j, v in enumerate(r):
-            cls = classes[i] if classes and j == len(r) - 2 and classes[i] else None
-            num = bool(re.fullmatch(r"[-+]?[0-9.]+(e[-+]?[0-9]+)?%?", v))
-            attr = f' class="{cls}"' if cls else (' class="num"' if num else "")
-            cells.append(f"<td{attr}>{html.escape(v)}</td>")
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
-
-
-def _md_table(head: list[str], rows: Iterable[list[str]]) -> str:
-    esc = lambda s: s.replace("|", "\\|").replace("\n", " ")  # noqa: E731
-    lines = ["| " + " | ".join(map(esc, head)) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(esc(c) for c in r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 class _Doc:
@@ -296,8 +262,8 @@ class _Doc:
         self.m += ["```sh", text, "```", ""]
 
     def table(self, head: list[str], rows: list[list[str]], classes: list[str | None] | None = None) -> None:
-        self.h.append(_html_table(head, rows, classes))
-        self.m += [_md_table(head, rows), ""]
+        self.h.append(html_table(head, rows, classes))
+        self.m += [md_table(head, rows), ""]
 
     def figure(self, src: str, caption: str) -> None:
         self.h.append(f'<figure><img src="{html.escape(src)}" alt="{html.escape(caption)}">'

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -15,15 +16,19 @@ __all__ = ["register"]
 
 def _cmd(args: argparse.Namespace) -> int:
     from ..scenarios import get_scenario
-    from ..stability import DEFAULT_H, analyse, summary_text, write_report
+    from ..stability import DEFAULT_H, analyze, summary_text, write_report
 
     scenarios = [get_scenario(n) for n in (args.scenario or ["flat", "rough"])]
     if args.delay < 0:
         raise HerError(f"--delay must be >= 0, not {args.delay}")
+    for flag, values in (("--h", args.h), ("--kp", args.kp)):
+        bad = [v for v in values or () if not (v > 0 and math.isfinite(v))]
+        if bad:
+            raise HerError(f"{flag} values must be positive, not {bad[0]!r}")
     delays = sorted({0, int(args.delay)})
     hs = tuple(args.h) if args.h else DEFAULT_H
     kps = tuple(args.kp) if args.kp else None
-    analyses = [analyse(s, hs=hs, kps=kps, delays=delays) for s in scenarios]
+    analyses = [analyze(s, hs=hs, kps=kps, delays=delays) for s in scenarios]
     if args.json:
         print(json.dumps({a.scenario.id: a.to_json() for a in analyses}))
     else:
