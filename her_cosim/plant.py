@@ -42,7 +42,8 @@ from fmpy.fmi2 import (
 from .errors import FMUError, ParameterError
 from .fmu import fmu_path, temp_dir, unpack
 
-__all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value"]
+__all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value", "fmi2_callbacks",
+           "drop_log_route"]
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
@@ -101,6 +102,38 @@ def _add_proxy(callbacks: fmi2CallbackFunctions) -> None:
         fn.restype = None
         _proxy = fn
     _proxy(ctypes.addressof(callbacks))
+
+
+def fmi2_callbacks(sink: Callable[[int, str, str], None]) -> tuple[int, fmi2CallbackFunctions]:
+    """FMI 2.0 callbacks whose logger sends every message of an instance to ``sink``.
+
+    Parameters
+    ----------
+    sink : callable
+        ``sink(status, category, message)``, called from the FMU's logger.
+
+    Returns
+    -------
+    ident : int
+        The route's id (the callbacks' ``componentEnvironment``); free it with
+        :func:`drop_log_route`.
+    callbacks : fmi2CallbackFunctions
+        Pass ``ctypes.byref(callbacks)`` to fmi2Instantiate and keep it alive with the instance.
+    """
+    ident = next(_ids)
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _LOGGER
+    callbacks.allocateMemory = _ALLOC
+    callbacks.freeMemory = _FREE
+    callbacks.componentEnvironment = ident
+    _add_proxy(callbacks)
+    _sinks[ident] = sink
+    return ident, callbacks
+
+
+def drop_log_route(ident: int) -> None:
+    """Forget the sink of :func:`fmi2_callbacks` route ``ident`` (after fmi2FreeInstance)."""
+    _sinks.pop(ident, None)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -229,7 +262,6 @@ class FMUInstance:
         self.component: int | None = None
         self.fmu: FMU2Slave | FMU2Model | None = None
         self._failed = False
-        self._id = next(_ids)
         self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
         self._unpacked = unpack(self.fmu_file)
         md = self.model_description = self._unpacked.model_description
@@ -255,14 +287,8 @@ class FMUInstance:
                                     modelIdentifier=getattr(md, self.interface).modelIdentifier,
                                     instanceName=self.instance_name)
         f = self._f = self.fmu._functions
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = _LOGGER
-        self._callbacks.allocateMemory = _ALLOC
-        self._callbacks.freeMemory = _FREE
-        self._callbacks.componentEnvironment = self._id
-        _add_proxy(self._callbacks)
+        self._id, self._callbacks = fmi2_callbacks(self._make_sink())
         self.fmu.callbacks = self._callbacks  # keep alive with the FMU object
-        _sinks[self._id] = self._make_sink()
 
         resources = (unpacked.directory / "resources").as_uri()
         n0 = self._nlog
@@ -417,10 +443,10 @@ class FMUInstance:
             try:
                 library.freeLibrary()
             finally:
-                _sinks.pop(ident, None)
+                drop_log_route(ident)
 
     def _release(self) -> None:
-        _sinks.pop(self._id, None)
+        drop_log_route(self._id)
         if self.fmu is not None:
             self.fmu.freeLibrary()
             self.fmu = None

@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2Error
+from fmpy.fmi2 import FMU2Slave, fmi2Error
 
 from controllers.base import Command, DesiredSpeed
 from controllers.drtc import DRTC
@@ -26,7 +26,7 @@ from controllers.tvc import TVC
 
 from ..errors import FMUBuildError, FMUError
 from ..fmu import build_fmu, default_fmu_file, is_stale, unpack
-from ..plant import _ALLOC, _FREE, _LOGGER, _add_proxy, _ids, _sinks
+from ..plant import drop_log_route, fmi2_callbacks
 
 __all__ = ["NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
 
@@ -106,7 +106,6 @@ class NativeController:
         self.inputs: tuple[str, ...] = cls.inputs
         self.diag_names: tuple[str, ...] = cls.diag_names
         self.component: int | None = None
-        self._id = next(_ids)
         self.log: list[tuple[int, str, str]] = []
         self.fmu_file = Path(fmu) if fmu is not None else control_fmu_path()
         unpacked = unpack(self.fmu_file)
@@ -138,18 +137,13 @@ class NativeController:
         self._set_bool = _ARRAY(ctypes.cast(f["fmi2SetBoolean"], ctypes.c_void_p).value)
         self._get_real = _ARRAY(ctypes.cast(f["fmi2GetReal"], ctypes.c_void_p).value)
         self._do_step = _DO_STEP(ctypes.cast(f["fmi2DoStep"], ctypes.c_void_p).value)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = _LOGGER
-        self._callbacks.allocateMemory = _ALLOC
-        self._callbacks.freeMemory = _FREE
-        self._callbacks.componentEnvironment = self._id
-        _add_proxy(self._callbacks)
-        _sinks[self._id] = lambda status, category, message: self.log.append((status, category, message))
+        self._id, self._callbacks = fmi2_callbacks(
+            lambda status, category, message: self.log.append((status, category, message)))
         comp = f["fmi2Instantiate"](self._slave.instanceName.encode(), 1, md.guid.encode(),
                                     (unpacked.directory / "resources").as_uri().encode(),
                                     ctypes.byref(self._callbacks), 0, 0)
         if not comp:
-            _sinks.pop(self._id, None)
+            drop_log_route(self._id)
             self._slave.freeLibrary()
             raise FMUError(self._message("fmi2Instantiate"), "fmi2Instantiate")
         self.component = comp
@@ -162,7 +156,7 @@ class NativeController:
             functions["fmi2FreeInstance"](component)
         finally:
             slave.freeLibrary()
-            _sinks.pop(ident, None)
+            drop_log_route(ident)
 
     def _message(self, fname: str) -> str:
         detail = "; ".join(m for _, _, m in self.log[-3:]) or "the FMU logged no message"
