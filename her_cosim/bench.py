@@ -9,7 +9,8 @@ Sections: the plant's step cost from C++ (``fmu/bench/bench_plant.cpp``: the phy
 fmi2DoStep) and through fmpy; DRTC and TVC per call; the whole co-simulation per scenario; our master
 against ``fmpy.simulate_fmu`` with constant inputs; scaling with simulated time and terrain length; the
 memory peak of a 100 s run; where a master step's time goes; a paced (``--realtime``) run; before/after
-the hot-path optimisation (the Python packages of ``--baseline`` timed in a subprocess on the same FMU).
+the hot-path optimisation (the Python packages of ``--baseline`` timed in a subprocess on the same FMU); the
+native bench loop her-hil beside the Python master (:mod:`her_cosim.native.bench`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ import time
 import zipfile
 from pathlib import Path
 from typing import Any, Callable
+
+from .native import bench as native_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
@@ -656,6 +659,7 @@ def render(r: dict[str, Any]) -> str:
     else:
         add(f"Not measured: {ba.get('error')}")
     add("")
+    L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
     return "\n".join(L)
 
 
@@ -699,6 +703,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("memory", lambda: memory(frozen)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
+            ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
         ]
         for name, fn in steps:
@@ -706,7 +711,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
     r["machine"]["load_avg_end"] = os.getloadavg()
-    r["targets"] = targets(r)
+    r["targets"] = targets(r) + native_bench.targets(r["native_loop"])
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r

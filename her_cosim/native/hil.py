@@ -164,7 +164,8 @@ def write_bundle(config: Path | str, scenario: Scenario, controller: str = "drtc
 
 
 def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bool = False,
-            out: Path | str | None = None, spin_us: float = 0.0, timeout: float | None = None) -> HilResult:
+            out: Path | str | None = None, spin_us: float = 0.0, timeout: float | None = None,
+            fmu: Path | None = None) -> HilResult:
     """Run ``scenario`` on the native bench loop and return its metrics and timing.
 
     Parameters
@@ -182,6 +183,8 @@ def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bo
         Paced: spin the last ``spin_us`` microseconds before each due time instead of sleeping.
     timeout : float, optional
         Seconds before her-hil is stopped.
+    fmu : path, optional
+        The plant FMU (default :func:`her_cosim.fmu.fmu_path`).
 
     Raises
     ------
@@ -192,8 +195,9 @@ def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bo
     with tempfile.TemporaryDirectory(prefix="her-hil-") as tmp:
         csv = Path(out) if out is not None else Path(tmp) / "run.csv"
         cfg = Path(tmp) / "run.cfg"
-        cfg.write_text(hil_config(scenario, controller, realtime=realtime, out=csv, spin_us=spin_us),
-                       encoding="utf-8")
+        plant_dir = unpack(fmu).directory if fmu is not None else None
+        cfg.write_text(hil_config(scenario, controller, realtime=realtime, out=csv, spin_us=spin_us,
+                                  plant_dir=plant_dir), encoding="utf-8")
         try:
             proc = subprocess.run([str(exe), str(cfg)], capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
