@@ -45,8 +45,14 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_equality(args: argparse.Namespace) -> int:
+    from ..native.equality import main as equality
+
+    return equality(args.scenarios)
+
+
 def register(subparsers: Any) -> None:
-    """Add ``hil`` to the CLI's subparsers."""
+    """Add ``hil`` and ``native-equality`` to the CLI's subparsers."""
     from ..native import NATIVE_CONTROLLERS
 
     p = subparsers.add_parser("hil", help="run a scenario on the native bench loop her-hil (C++ plant and "
@@ -68,3 +74,7 @@ def register(subparsers: Any) -> None:
                    help="do not run: write her-hil's configuration FILE and the extracted FMUs beside it "
                         "(FILE.fmus/), a bundle her-hil runs on its own")
     p.set_defaults(func=_cmd_hil)
+    p = subparsers.add_parser("native-equality", help="the C++ laws (HERControl.fmu, her-hil) against the Python "
+                                                      "classes: equality tables (markdown)")
+    p.add_argument("scenarios", nargs="*", help="built-in scenario ids (default: all)")
+    p.set_defaults(func=_cmd_equality)

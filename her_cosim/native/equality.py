@@ -1,13 +1,14 @@
 """Python laws against C++ laws: the torques and ``case`` on recorded measurements, and closed-loop metrics.
 
-``python -m her_cosim.native.equality`` prints both tables (markdown) for every built-in scenario:
+``her-cosim native-equality`` (or ``python -m her_cosim.native.equality``) prints both tables (markdown) for every built-in scenario:
 
 - on the measurements a Python-controlled run recorded, the Python class and HERControl.fmu (same law,
   same model, both tie-breaks for DRTC) are called with the same inputs at every step: the largest relative
   torque difference, the steps whose ``case`` differs, and the steps where the tie-break chose a point of
   more than the least power (``P_pred > P_min``: a tie within TIE_RTOL that the rule resolved);
 - the closed loop with the Python class and with the native law: the largest relative difference over the
-  ``--json`` metrics (timing excluded) and whether the runs ended the same way.
+  ``--json`` metrics (timing excluded), whether the runs ended the same way, and whether the native bench
+  loop her-hil recorded the same signals as the Python master.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ScenarioError
 from ..master import RunResult
 from ..metrics import metrics
 from ..scenarios import BUILTIN, Scenario
@@ -102,15 +104,23 @@ def compare_closed_loop(scenario: Scenario, law: str) -> dict[str, Any]:
         d = math.inf if w is None else rel_diff(float(v), float(w))
         if d > worst:
             worst, worst_name = d, k
-    same_data = bool(np.array_equal(res_py.data.view(np.float64), res_nat.data.view(np.float64), equal_nan=True))
+    same_data = _same_data(res_py, res_nat)
     return {"python": m_py, "native": m_nat, "max_rel_metric": worst, "worst_metric": worst_name,
             "same_end": m_py["end_reason"] == m_nat["end_reason"] and m_py["steps"] == m_nat["steps"],
             "bit_identical": same_data, "python_result": res_py}
 
 
+def _same_data(a: RunResult, b: RunResult) -> bool:
+    return a.names == b.names and bool(np.array_equal(a.data.view(np.float64), b.data.view(np.float64),
+                                                      equal_nan=True))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the equality tables for the given (default: every built-in) scenarios."""
     names = list(argv if argv is not None else sys.argv[1:]) or list(BUILTIN)
+    unknown = [n for n in names if n not in BUILTIN]
+    if unknown:
+        raise ScenarioError(f"unknown scenario(s) {', '.join(unknown)}: use {', '.join(BUILTIN)}")
     print("On recorded measurements (the Python-controlled run's inputs at every step):\n")
     print("| scenario | law | tie_break | steps | max rel. diff T1/T2 | case mismatches | tie-break steps "
           "(P_pred > P_min) | ties resolved differently |")
@@ -133,12 +143,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"| {name} | {law} | {tb} | {r['steps']} | {r['max_rel_T']:.3g} | {case} | {ties} | {differ} |")
     print("\nClosed loop, Python class against the native law (`her-cosim run S --controller L` and `L-native`):\n")
     print("| scenario | law | end (python / native) | steps | max rel. diff of the metrics | recorded signals "
-          "bit-identical |")
-    print("|---|---|---|---|---|---|")
+          "bit-identical | her-hil (`her-cosim hil`): signals bit-identical to the Python master |")
+    print("|---|---|---|---|---|---|---|")
+    from .hil import run_hil
+
     for name, law, loop in loops:
         ends = f"{loop['python']['end_reason']} / {loop['native']['end_reason']}"
+        hil = run_hil(BUILTIN[name], f"{law}-native").result
         print(f"| {name} | {law} | {ends} | {loop['python']['steps']} | {loop['max_rel_metric']:.3g} | "
-              f"{'yes' if loop['bit_identical'] else 'no'} |")
+              f"{'yes' if loop['bit_identical'] else 'no'} | "
+              f"{'yes' if _same_data(loop['python_result'], hil) else 'no'} |")
     return 0
 
 
