@@ -2,9 +2,9 @@
 
 Measured: on every built-in scenario's recorded measurements and on random states the torques, the
 ``case`` and every diagnostic are bit-identical (``python -m her_cosim.native.equality`` prints the
-tables). The C++ code repeats the Python operations in the same order, calls the same libm, and is built
-with -ffp-contract=off (no fused multiply-add), so the checks are exact: the issue's 1e-9 bound would
-hide a reordered expression, which is exactly what these tests must catch.
+tables). The C++ code repeats the Python operations in the same order, calls the same libm, and is
+built with -ffp-contract=off (no fused multiply-add), so the checks are exact: the issue's 1e-9
+bound would hide a reordered expression, which is exactly what these tests must catch.
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ def same(a: float, b: float) -> bool:
 @pytest.fixture(scope="module")
 def loops():
     """The closed loop of every built-in scenario with each Python law and its native twin."""
-    return {(s, law): compare_closed_loop(BUILTIN[s], law) for s in BUILTIN for law in ("drtc", "tvc")}
+    return {
+        (s, law): compare_closed_loop(BUILTIN[s], law) for s in BUILTIN for law in ("drtc", "tvc")
+    }
 
 
 @pytest.mark.parametrize("scenario", list(BUILTIN))
@@ -48,8 +50,13 @@ def test_recorded_measurements_give_identical_torques_and_case(loops, scenario):
             assert r["steps"] == len(res["time"]) - 1
             assert r["max_rel_T"] == 0.0, (law, tb, r)
             assert r["case_mismatch"] == 0 and r["ties_differ"] == 0, (law, tb, r)
-    if scenario == "flat":  # level ground ties P1 and P2 at nearly every step: the tie-break is exercised
-        assert compare_on_records(loops[("flat", "drtc")]["python_result"], s, "drtc")["tie_steps"] > 1000
+    if (
+        scenario == "flat"
+    ):  # level ground ties P1 and P2 at nearly every step: the tie-break is exercised
+        assert (
+            compare_on_records(loops[("flat", "drtc")]["python_result"], s, "drtc")["tie_steps"]
+            > 1000
+        )
 
 
 @pytest.mark.parametrize("scenario", list(BUILTIN))
@@ -60,21 +67,29 @@ def test_closed_loop_with_the_native_law_is_bit_identical(loops, scenario, law):
     assert loop["max_rel_metric"] == 0.0
 
 
-# ---- random states -------------------------------------------------------------------------------------------
+# ---- random states -------------------------------------------------------------------------------
+
 
 def real(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
-#: delta_i offsets that reach the singular contact (cos delta <= COS_MIN) and its boundary, and level ground.
-SPECIAL_DELTA = st.sampled_from([0.0, math.pi / 2, -math.pi / 2, math.acos(1e-3), math.acos(1e-3) + 1e-12, 2.0])
+#: delta_i offsets that reach the singular contact (cos delta <= COS_MIN) and its boundary, and
+# level ground.
+SPECIAL_DELTA = st.sampled_from(
+    [0.0, math.pi / 2, -math.pi / 2, math.acos(1e-3), math.acos(1e-3) + 1e-12, 2.0]
+)
 
 
 @st.composite
 def states(draw):
     alpha = draw(st.just(0.0) | real(-1.2, 1.2))
     level = draw(st.booleans())  # both wheels alike: least-power ties between the ends of Gamma
-    meas = {"V_L": draw(real(-3.0, 3.0)), "alpha": alpha, "omega": 0.0 if level else draw(real(-4.0, 4.0))}
+    meas = {
+        "V_L": draw(real(-3.0, 3.0)),
+        "alpha": alpha,
+        "omega": 0.0 if level else draw(real(-4.0, 4.0)),
+    }
     xi = draw(real(-0.05, 0.01))
     for i in (1, 2):
         delta = 0.0 if level else draw(SPECIAL_DELTA | real(-1.6, 1.6))
@@ -83,18 +98,31 @@ def states(draw):
         meas[f"wheel{i}.gamma"] = alpha + delta
         meas[f"wheel{i}.contact"] = 1.0 if level else float(draw(st.booleans() | st.just(True)))
     vd = draw(st.just(0.0) | real(-2.0, 4.0))
-    if draw(st.integers(0, 9)) == 0:  # the sensor-fault guard (a Boolean contact cannot carry a NaN over FMI)
-        meas[draw(st.sampled_from(sorted(n for n in meas if not n.endswith("contact"))))] = draw(st.sampled_from([math.nan, math.inf, -math.inf]))
+    if (
+        draw(st.integers(0, 9)) == 0
+    ):  # the sensor-fault guard (a Boolean contact cannot carry a NaN over FMI)
+        meas[draw(st.sampled_from(sorted(n for n in meas if not n.endswith("contact"))))] = draw(
+            st.sampled_from([math.nan, math.inf, -math.inf])
+        )
     return vd, meas
 
 
 @st.composite
 def models(draw):
-    return RobotModel(m=draw(real(30.0, 300.0)), r=draw(real(0.1, 0.5)), h1=draw(real(0.2, 0.6)),
-                      h2=draw(real(0.2, 0.6)), K=draw(real(2e4, 3e5)), c=draw(st.just(0.0) | real(10.0, 1e4)),
-                      Fsat1=draw(real(20.0, 800.0)), Fsat2=draw(real(20.0, 800.0)),
-                      g=draw(st.just(9.8) | real(0.0, 20.0)), mu=draw(real(0.05, 2.0)),
-                      sf=draw(real(1.0, 3.0)), Kp=draw(st.just(2.45) | real(0.0, 10.0)))
+    return RobotModel(
+        m=draw(real(30.0, 300.0)),
+        r=draw(real(0.1, 0.5)),
+        h1=draw(real(0.2, 0.6)),
+        h2=draw(real(0.2, 0.6)),
+        K=draw(real(2e4, 3e5)),
+        c=draw(st.just(0.0) | real(10.0, 1e4)),
+        Fsat1=draw(real(20.0, 800.0)),
+        Fsat2=draw(real(20.0, 800.0)),
+        g=draw(st.just(9.8) | real(0.0, 20.0)),
+        mu=draw(real(0.05, 2.0)),
+        sf=draw(real(1.0, 3.0)),
+        Kp=draw(st.just(2.45) | real(0.0, 10.0)),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -102,13 +130,18 @@ def native():
     """One native controller per (law, tie_break, model), reused across examples."""
     made: dict = {}
     yield lambda law, vd, model, tb: made.setdefault(
-        (law, vd, model, tb), NativeController(law, vd, model, tie_break=tb))
+        (law, vd, model, tb), NativeController(law, vd, model, tie_break=tb)
+    )
     for c in made.values():
         c.close()
 
 
 @SETTINGS
-@given(state=states(), model=st.just(RobotModel()) | models(), tie_break=st.sampled_from(["utilisation", "paper"]))
+@given(
+    state=states(),
+    model=st.just(RobotModel()) | models(),
+    tie_break=st.sampled_from(["utilisation", "paper"]),
+)
 def test_random_states_give_identical_commands(native, state, model, tie_break):
     vd, meas = state
     for law in ("drtc", "tvc"):
@@ -127,7 +160,8 @@ def test_rel_diff():
     assert rel_diff(math.nan, 0.0) == math.inf
 
 
-# ---- the FMU itself --------------------------------------------------------------------------------------------
+# ---- the FMU itself ------------------------------------------------------------------------------
+
 
 def test_control_fmu_validates():
     from fmpy.validation import validate_fmu
@@ -149,21 +183,50 @@ def test_control_fmu_declares_direct_feedthrough():
     for unknown in md.outputs:
         assert {v.name for v in unknown.dependencies} == inputs, unknown.variable.name
     params = {v.name for v in md.modelVariables if v.causality == "parameter"}
-    assert params == {"m", "I", "r", "L1", "L2", "h1", "h2", "K", "c", "Fsat1", "Fsat2", "g", "mu", "sf", "Kp",
-                      "tie_break", "law"}
+    assert params == {
+        "m",
+        "I",
+        "r",
+        "L1",
+        "L2",
+        "h1",
+        "h2",
+        "K",
+        "c",
+        "Fsat1",
+        "Fsat2",
+        "g",
+        "mu",
+        "sf",
+        "Kp",
+        "tie_break",
+        "law",
+    }
     outputs = {v.name for v in md.modelVariables if v.causality == "output"}
     assert outputs == {"T1", "T2", *("ctrl." + n for n in DRTC.diag_names)}
 
 
 def test_fmpy_simulate_fmu_runs_the_controller_alone():
-    """A second importer (fmpy.simulate_fmu): level ground at rest, Vd = 1 -> 44.1 N m per wheel (hand value)."""
+    """A second importer (fmpy.simulate_fmu): level ground at rest, Vd = 1 -> 44.1 N m per wheel
+    (hand value)."""
     import fmpy
 
     from her_cosim.native import control_fmu_path
 
-    start = {"Vd": 1.0, "wheel1.contact": True, "wheel2.contact": True, "wheel1.xi": -0.005, "wheel2.xi": -0.005}
-    res = fmpy.simulate_fmu(str(control_fmu_path()), stop_time=0.01, step_size=1e-3, start_values=start,
-                            output=["T1", "T2", "ctrl.case"])
+    start = {
+        "Vd": 1.0,
+        "wheel1.contact": True,
+        "wheel2.contact": True,
+        "wheel1.xi": -0.005,
+        "wheel2.xi": -0.005,
+    }
+    res = fmpy.simulate_fmu(
+        str(control_fmu_path()),
+        stop_time=0.01,
+        step_size=1e-3,
+        start_values=start,
+        output=["T1", "T2", "ctrl.case"],
+    )
     assert np.allclose(res["T1"], 44.1, rtol=1e-12) and np.allclose(res["T2"], 44.1, rtol=1e-12)
     assert np.all(res["ctrl.case"] == 0.0)
 

@@ -1,10 +1,10 @@
-"""The native bench loop her-hil: the Python master's results, timing report, and one-line errors."""
+"""The native bench loop her-hil: the Python master's results, timing report, and one-line
+errors."""
 
 from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
 
 import numpy as np
@@ -22,9 +22,10 @@ from her_cosim.simulate import simulate
 def test_native_loop_gives_the_python_masters_results_on_flat(law):
     """her-hil (C++ loop, both FMUs through the C API) against our master with the Python class.
 
-    Measured: every recorded signal is bit-identical (the same FMI calls in the same order on the same
-    plant binary, the laws bit-identical, and the CSV written with %.17g, which round-trips a double);
-    the issue's bound is 1e-9 relative, asserted here as exact equality since that is what we measure.
+    Measured: every recorded signal is bit-identical (the same FMI calls in the same order on the
+    same plant binary, the laws bit-identical, and the CSV written with %.17g, which round-trips a
+    double); the issue's bound is 1e-9 relative, asserted here as exact equality since that is what
+    we measure.
     """
     s = BUILTIN["flat"]
     ref = simulate(s, law)
@@ -34,12 +35,15 @@ def test_native_loop_gives_the_python_masters_results_on_flat(law):
     assert a.shape == b.shape
     assert np.array_equal(a, b, equal_nan=True)
     m_ref = metrics(ref, s.Vd)
-    assert {k: v for k, v in r.metrics.items() if k != "wall_s"} == {k: v for k, v in m_ref.items() if k != "wall_s"}
+    assert {k: v for k, v in r.metrics.items() if k != "wall_s"} == {
+        k: v for k, v in m_ref.items() if k != "wall_s"
+    }
     assert r.report["steps"] == 6000 and r.report["end_reason"] == "t_end"
 
 
 def test_native_loop_ends_like_the_master_on_a_discard():
-    """A slope that ends at x = 1.5 m: the plant discards the step that reaches it (end_of_terrain); the
+    """A slope that ends at x = 1.5 m: the plant discards the step that reaches it (end_of_terrain);
+    the
     final row (the last successful sub-step's time, no command) is the master's too."""
     s = BUILTIN["flat"].with_overrides(plant={"terrain.x_max": 1.5})
     ref = simulate(s, "drtc")
@@ -73,13 +77,16 @@ def test_paced_run_keeps_the_wall_clock():
 def test_bundle_runs_without_python(tmp_path):
     cfg = write_bundle(tmp_path / "flat.cfg", BUILTIN["flat"].with_overrides(t_end=0.1))
     out = tmp_path / "flat.csv"
-    proc = subprocess.run([str(hil_path()), str(cfg), f"out={out}"], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [str(hil_path()), str(cfg), f"out={out}"], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["steps"] == 100
     assert out.read_text().splitlines()[0].startswith("time,x,y,alpha")
 
 
-# ---- bad input: one clear line, exit status 2, never a crash ----------------------------------------------
+# ---- bad input: one clear line, exit status 2, never a crash -------------------------------------
+
 
 def _hil(*args: str):
     return subprocess.run([str(hil_path()), *args], capture_output=True, text=True, timeout=60)
@@ -100,7 +107,9 @@ def bundle(tmp_path):
 
 
 def test_missing_fmu_folder(bundle, tmp_path):
-    _one_error_line(_hil(str(bundle), f"plant={tmp_path / 'nowhere'}"), "plant", "modelDescription.xml")
+    _one_error_line(
+        _hil(str(bundle), f"plant={tmp_path / 'nowhere'}"), "plant", "modelDescription.xml"
+    )
     _one_error_line(_hil(str(tmp_path / "missing.cfg")), "cannot read the configuration")
 
 
@@ -113,7 +122,9 @@ def test_wrong_guid_is_refused_by_the_fmu(bundle):
 
 def test_fmu_error_mid_run(bundle):
     """The plant returns fmi2Error from fmi2DoStep when a step goes beyond the declared stopTime."""
-    line = _one_error_line(_hil(str(bundle), "stop_time=0.5"), "plant", "fmi2DoStep", "fmi2Error", "stopTime")
+    line = _one_error_line(
+        _hil(str(bundle), "stop_time=0.5"), "plant", "fmi2DoStep", "fmi2Error", "stopTime"
+    )
     assert "t = 0.5" in line
 
 
@@ -127,7 +138,12 @@ def test_bad_keys_and_values(bundle):
 
 
 def test_cli_errors_are_one_line(capsys, tmp_path):
-    assert main(["hil", "flat", "--controller", "drtc-native", "--out", str(tmp_path / "no" / "x.csv")]) == 2
+    assert (
+        main(
+            ["hil", "flat", "--controller", "drtc-native", "--out", str(tmp_path / "no" / "x.csv")]
+        )
+        == 2
+    )
     assert "does not exist" in capsys.readouterr().err
     with pytest.raises(HerError, match="native laws only"):
         run_hil(BUILTIN["flat"], "drtc")

@@ -1,9 +1,10 @@
 """``HERControl.fmu`` as a controller: the C++ DRTC/TVC driven through fmpy's FMI 2.0 binding.
 
-The FMU is memoryless with direct feedthrough, so one call is: set the measurements and Vd at t_k, read T1,
-T2 and the diagnostics (no fmi2DoStep needed between calls; :meth:`NativeController.__call__` does one
-anyway so the FMU's time follows the master's). The class has the same ``inputs`` and ``diag_names`` as
-the Python class of the same law, so a run records the same columns.
+The FMU is memoryless with direct feedthrough, so one call is: set the measurements and Vd at t_k,
+read T1, T2 and the diagnostics (no fmi2DoStep needed between calls;
+:meth:`NativeController.__call__` does one anyway so the FMU's time follows the master's). The class
+has the same ``inputs`` and ``diag_names`` as the Python class of the same law, so a run records the
+same columns.
 """
 
 from __future__ import annotations
@@ -33,12 +34,17 @@ __all__ = ["LAW_CLASSES", "NATIVE_CONTROLLERS", "NativeController", "control_fmu
 NATIVE_CONTROLLERS = {"drtc-native": "drtc", "tvc-native": "tvc"}
 #: The Python class of each law (its ``inputs`` and ``diag_names`` are the native controller's).
 LAW_CLASSES = {"drtc": DRTC, "tvc": TVC}
-_ARRAY = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
-_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+_ARRAY = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p
+)
+_DO_STEP = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
+)
 
 
 def control_fmu_path() -> Path:
-    """``build/fmu/HERControl.fmu`` (or ``$HER_CONTROL_FMU``), built with CMake when missing or stale.
+    """``build/fmu/HERControl.fmu`` (or ``$HER_CONTROL_FMU``), built with CMake when missing or
+    stale.
 
     Raises
     ------
@@ -83,18 +89,24 @@ class NativeController(FMUInstance):
         The FMU refused to instantiate or initialise (the message holds its log).
 
     Notes
-    -----
-    ``inputs`` and ``diag_names`` are the Python class's (:class:`controllers.DRTC` or
-    :class:`controllers.TVC`). A contact flag crosses FMI as a Boolean: a non-finite contact value (which
-    the Python classes treat as a sensor fault) is refused with a ``ValueError`` instead.
+    ----- ``inputs`` and ``diag_names`` are the Python class's (:class:`controllers.DRTC` or
+    :class:`controllers.TVC`). A contact flag crosses FMI as a Boolean: a non-finite contact value
+    (which the Python classes treat as a sensor fault) is refused with a ``ValueError`` instead.
     """
 
     interface = "coSimulation"
     _fmpy_class = FMU2Slave
     _fmi_type = 1
 
-    def __init__(self, law: str, vd: DesiredSpeed, model: RobotModel | None = None, *,
-                 tie_break: str = "utilisation", fmu: Path | str | None = None) -> None:
+    def __init__(
+        self,
+        law: str,
+        vd: DesiredSpeed,
+        model: RobotModel | None = None,
+        *,
+        tie_break: str = "utilisation",
+        fmu: Path | str | None = None,
+    ) -> None:
         if law not in LAW_CLASSES:
             raise ValueError(f"law must be 'drtc' or 'tvc', got {law!r}")
         if tie_break not in ("utilisation", "paper"):
@@ -109,21 +121,32 @@ class NativeController(FMUInstance):
         cls = LAW_CLASSES[law]
         self.inputs: tuple[str, ...] = cls.inputs
         self.diag_names: tuple[str, ...] = cls.diag_names
-        params: dict[str, Any] = {f.name: getattr(self.model, f.name) for f in dataclasses.fields(RobotModel)}
+        params: dict[str, Any] = {
+            f.name: getattr(self.model, f.name) for f in dataclasses.fields(RobotModel)
+        }
         params.update(law=law, tie_break=tie_break)
-        super().__init__(params, fmu if fmu is not None else control_fmu_path(), f"HERControl-{law}")
+        super().__init__(
+            params, fmu if fmu is not None else control_fmu_path(), f"HERControl-{law}"
+        )
         variables = self.variables
-        missing = [n for n in (*self.inputs, "Vd", "T1", "T2", *("ctrl." + d for d in self.diag_names))
-                   if n not in variables]
+        missing = [
+            n
+            for n in (*self.inputs, "Vd", "T1", "T2", *("ctrl." + d for d in self.diag_names))
+            if n not in variables
+        ]
         if missing:
-            raise FMUError(f"{self.fmu_file} is not a HERControl FMU: no variable(s) {', '.join(missing)}")
+            raise FMUError(
+                f"{self.fmu_file} is not a HERControl FMU: no variable(s) {', '.join(missing)}"
+            )
         self._real_in = [n for n in self.inputs if variables[n].type == "Real"]
         self._bool_in = [n for n in self.inputs if variables[n].type == "Boolean"]
         self._in_vr = (ctypes.c_uint * (len(self._real_in) + 1))(
-            *[variables[n].valueReference for n in self._real_in], variables["Vd"].valueReference)
+            *[variables[n].valueReference for n in self._real_in], variables["Vd"].valueReference
+        )
         self._in_val = (ctypes.c_double * (len(self._real_in) + 1))()
-        self._b_vr = (ctypes.c_uint * max(1, len(self._bool_in)))(*[variables[n].valueReference
-                                                                      for n in self._bool_in])
+        self._b_vr = (ctypes.c_uint * max(1, len(self._bool_in)))(
+            *[variables[n].valueReference for n in self._bool_in]
+        )
         self._b_val = (ctypes.c_int * max(1, len(self._bool_in)))()
         outs = ["T1", "T2", *("ctrl." + d for d in self.diag_names)]
         self._out_vr = (ctypes.c_uint * len(outs))(*[variables[n].valueReference for n in outs])
@@ -166,8 +189,15 @@ class NativeController(FMUInstance):
             values[i] = meas[name]
         values[len(self._real_in)] = self.desired_speed(t)
         comp = self.component
-        if self._set_real(comp, ctypes.addressof(self._in_vr), len(self._real_in) + 1,
-                          ctypes.addressof(values)) >= fmi2Error:
+        if (
+            self._set_real(
+                comp,
+                ctypes.addressof(self._in_vr),
+                len(self._real_in) + 1,
+                ctypes.addressof(values),
+            )
+            >= fmi2Error
+        ):
             raise self._fail("fmi2SetReal")
         if self._bool_in:
             for i, name in enumerate(self._bool_in):
@@ -175,15 +205,28 @@ class NativeController(FMUInstance):
                 if not math.isfinite(c):
                     raise ValueError(f"{name} is {c!r}: a contact flag must be 0 or 1")
                 self._b_val[i] = 1 if c else 0
-            if self._set_bool(comp, ctypes.addressof(self._b_vr), len(self._bool_in),
-                              ctypes.addressof(self._b_val)) >= fmi2Error:
+            if (
+                self._set_bool(
+                    comp,
+                    ctypes.addressof(self._b_vr),
+                    len(self._bool_in),
+                    ctypes.addressof(self._b_val),
+                )
+                >= fmi2Error
+            ):
                 raise self._fail("fmi2SetBoolean")
-        if self._get_real(comp, ctypes.addressof(self._out_vr), self._n_out,
-                          ctypes.addressof(self._out_val)) >= fmi2Error:
+        if (
+            self._get_real(
+                comp, ctypes.addressof(self._out_vr), self._n_out, ctypes.addressof(self._out_val)
+            )
+            >= fmi2Error
+        ):
             raise self._fail("fmi2GetReal")
         out = self._out_val[:]
         step = max(t - self._time, 0.0)
-        if step > 0.0:  # keep the FMU's time on the master's grid (memoryless: nothing else changes)
+        if (
+            step > 0.0
+        ):  # keep the FMU's time on the master's grid (memoryless: nothing else changes)
             self._do_step(comp, self._time, step, 1)
             self._time = t
         return Command(out[0], out[1], dict(zip(self.diag_names, out[2:])))

@@ -1,9 +1,9 @@
 """The native bench loop ``build/hil/her-hil`` from Python: configuration, run, metrics.
 
-:func:`run_hil` writes her-hil's ``KEY = VALUE`` configuration for a scenario (the extracted plant and
-controller FMUs, h, t_end, the plant's parameters and terrain, the controller's model, law, tie-break and
-Vd), runs the executable, and computes the ``her-cosim run`` metrics from the CSV it writes
-(:func:`her_cosim.metrics.metrics`). her-hil itself never runs Python (docs/hil.md).
+:func:`run_hil` writes her-hil's ``KEY = VALUE`` configuration for a scenario (the extracted plant
+and controller FMUs, h, t_end, the plant's parameters and terrain, the controller's model, law,
+tie-break and Vd), runs the executable, and computes the ``her-cosim run`` metrics from the CSV it
+writes (:func:`her_cosim.metrics.metrics`). her-hil itself never runs Python (docs/hil.md).
 """
 
 from __future__ import annotations
@@ -24,10 +24,9 @@ import fmpy
 from controllers.params import RobotModel
 
 from ..errors import FMUBuildError, HerError
-from ..fmu import build_fmu, default_fmu_file, fmu_path, is_stale
+from ..fmu import build_fmu, default_fmu_file, fmu_path, is_stale, unpack
 from ..master import RunResult
 from ..metrics import metrics
-from ..fmu import unpack
 from ..scenarios import Scenario
 from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, control_fmu_path
 
@@ -35,7 +34,8 @@ __all__ = ["HilResult", "hil_config", "hil_path", "run_hil", "write_bundle"]
 
 
 def hil_path() -> Path:
-    """``build/hil/her-hil`` (or ``$HER_HIL``), built with CMake when missing or older than ``fmu/``."""
+    """``build/hil/her-hil`` (or ``$HER_HIL``), built with CMake when missing or older than
+    ``fmu/``."""
     env = os.environ.get("HER_HIL")
     if env:
         path = Path(env).expanduser().resolve()
@@ -57,11 +57,13 @@ class HilResult:
     Attributes
     ----------
     metrics : dict
-        The ``her-cosim run --json`` metrics computed from the recorded CSV; ``wall_s`` is her-hil's loop time.
+        The ``her-cosim run --json`` metrics computed from the recorded CSV; ``wall_s`` is her-hil's
+        loop time.
     report : dict
-        her-hil's JSON: ``end_reason``, ``t_end``, ``steps``, ``wall_s``, ``real_time_factor``, ``timing``
-        (``exec_*_us`` per-step execution time and, paced, ``jitter_*_us`` step-start lateness at p50, p99,
-        p99.9, max and mean, ``overruns``) and ``rt`` (whether mlockall and SCHED_FIFO were granted).
+        her-hil's JSON: ``end_reason``, ``t_end``, ``steps``, ``wall_s``, ``real_time_factor``,
+        ``timing`` (``exec_*_us`` per-step execution time and, paced, ``jitter_*_us`` step-start
+        lateness at p50, p99, p99.9, max and mean, ``overruns``) and ``rt`` (whether mlockall and
+        SCHED_FIFO were granted).
     result : RunResult
         The recorded signals (the columns of ``her-cosim run --out``).
     notices : list of str
@@ -74,9 +76,14 @@ class HilResult:
     notices: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON object of ``her-cosim hil --json``: the metrics, then real_time_factor, timing and rt."""
-        return {**self.metrics, "real_time_factor": self.report["real_time_factor"],
-                "timing": self.report["timing"], "rt": self.report["rt"]}
+        """The JSON object of ``her-cosim hil --json``: the metrics, then real_time_factor,
+        timing and rt."""
+        return {
+            **self.metrics,
+            "real_time_factor": self.report["real_time_factor"],
+            "timing": self.report["timing"],
+            "rt": self.report["rt"],
+        }
 
 
 def _text(value: Any) -> str:
@@ -90,28 +97,42 @@ def _text(value: Any) -> str:
     return text
 
 
-def hil_config(scenario: Scenario, controller: str = "drtc-native", *, realtime: bool = False,
-               out: Path | str | None = None, spin_us: float = 0.0, plant_dir: Path | None = None,
-               control_dir: Path | None = None) -> str:
+def hil_config(
+    scenario: Scenario,
+    controller: str = "drtc-native",
+    *,
+    realtime: bool = False,
+    out: Path | str | None = None,
+    spin_us: float = 0.0,
+    plant_dir: Path | None = None,
+    control_dir: Path | None = None,
+) -> str:
     """her-hil's configuration text for ``scenario`` with the native ``controller``.
 
-    ``plant_dir`` and ``control_dir`` are extracted FMU folders (default: this process's extraction of
-    ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits).
+    ``plant_dir`` and ``control_dir`` are extracted FMU folders (default: this process's extraction
+    of ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits).
 
     Raises
     ------
     HerError
-        A controller other than ``drtc-native``/``tvc-native``, or master options her-hil does not have
-        (her-hil couples Gauss-Seidel at every step, like ``run`` by default).
+        A controller other than ``drtc-native``/``tvc-native``, or master options her-hil does not
+        have (her-hil couples Gauss-Seidel at every step, like ``run`` by default).
     """
     if controller not in NATIVE_CONTROLLERS:
-        raise HerError(f"her-hil runs the native laws only: --controller must be one of "
-                       f"{', '.join(NATIVE_CONTROLLERS)}, not {controller!r}")
-    extra = {k: v for k, v in getattr(scenario, "master_options", {}).items()
-             if v not in (None, 0, "gauss-seidel")}
+        raise HerError(
+            f"her-hil runs the native laws only: --controller must be one of "
+            f"{', '.join(NATIVE_CONTROLLERS)}, not {controller!r}"
+        )
+    extra = {
+        k: v
+        for k, v in getattr(scenario, "master_options", {}).items()
+        if v not in (None, 0, "gauss-seidel")
+    }
     if extra:
-        raise HerError(f"her-hil couples Gauss-Seidel at every step; scenario options {', '.join(extra)} are "
-                       f"for 'her-cosim run'")
+        raise HerError(
+            f"her-hil couples Gauss-Seidel at every step; scenario options {', '.join(extra)} are "
+            f"for 'her-cosim run'"
+        )
     law = NATIVE_CONTROLLERS[controller]
     control = dict(scenario.control)
     tie_break = control.pop("tie_break", "utilisation")
@@ -121,25 +142,44 @@ def hil_config(scenario: Scenario, controller: str = "drtc-native", *, realtime:
         raise HerError(f"bad controller parameter for {controller}: {exc}") from None
     plant_dir = plant_dir or unpack(fmu_path()).directory
     ctrl_dir = control_dir or unpack(control_fmu_path()).directory
-    lines = [f"# her-hil configuration for scenario {scenario.id} with {controller}",
-             f"plant = {plant_dir}", f"controller = {ctrl_dir}", f"h = {scenario.h!r}",
-             f"t_end = {scenario.t_end!r}", f"realtime = {1 if realtime else 0}", f"spin_us = {spin_us!r}",
-             f"diag = {','.join(LAW_CLASSES[law].diag_names)}"]
+    lines = [
+        f"# her-hil configuration for scenario {scenario.id} with {controller}",
+        f"plant = {plant_dir}",
+        f"controller = {ctrl_dir}",
+        f"h = {scenario.h!r}",
+        f"t_end = {scenario.t_end!r}",
+        f"realtime = {1 if realtime else 0}",
+        f"spin_us = {spin_us!r}",
+        f"diag = {','.join(LAW_CLASSES[law].diag_names)}",
+    ]
     if out is not None:
         lines.append(f"out = {Path(out).resolve()}")
     lines += [f"plant.{k} = {_text(v)}" for k, v in scenario.fmu_parameters().items()]
-    lines += [f"controller.{f.name} = {getattr(model, f.name)!r}" for f in dataclasses.fields(RobotModel)]
-    lines += [f"controller.law = {law}", f"controller.tie_break = {_text(tie_break)}",
-              f"controller.Vd = {float(scenario.Vd)!r}"]
+    lines += [
+        f"controller.{f.name} = {getattr(model, f.name)!r}" for f in dataclasses.fields(RobotModel)
+    ]
+    lines += [
+        f"controller.law = {law}",
+        f"controller.tie_break = {_text(tie_break)}",
+        f"controller.Vd = {float(scenario.Vd)!r}",
+    ]
     return "\n".join(lines) + "\n"
 
 
-def write_bundle(config: Path | str, scenario: Scenario, controller: str = "drtc-native", *,
-                 realtime: bool = False, out: Path | str | None = None, spin_us: float = 0.0) -> Path:
-    """Write her-hil's configuration ``config`` and the extracted FMUs beside it (``<config>.fmus/``).
+def write_bundle(
+    config: Path | str,
+    scenario: Scenario,
+    controller: str = "drtc-native",
+    *,
+    realtime: bool = False,
+    out: Path | str | None = None,
+    spin_us: float = 0.0,
+) -> Path:
+    """Write her-hil's configuration ``config`` and the extracted FMUs beside it
+    (``<config>.fmus/``).
 
-    The bundle runs without Python: ``her-hil CONFIG`` (or on a bench target with its own build of the
-    binaries, given as ``plant_binary=`` and ``controller_binary=``).
+    The bundle runs without Python: ``her-hil CONFIG`` (or on a bench target with its own build of
+    the binaries, given as ``plant_binary=`` and ``controller_binary=``).
 
     Returns
     -------
@@ -148,7 +188,9 @@ def write_bundle(config: Path | str, scenario: Scenario, controller: str = "drtc
     """
     config = Path(config).resolve()
     if not config.parent.is_dir():
-        raise HerError(f"cannot write {str(config)!r}: folder {str(config.parent)!r} does not exist")
+        raise HerError(
+            f"cannot write {str(config)!r}: folder {str(config.parent)!r} does not exist"
+        )
     fmus = config.with_name(config.name + ".fmus")
     dirs = {}
     for name, fmu in (("HER", fmu_path()), ("HERControl", control_fmu_path())):
@@ -157,15 +199,29 @@ def write_bundle(config: Path | str, scenario: Scenario, controller: str = "drtc
             shutil.rmtree(target)
         fmpy.extract(str(fmu), str(target))
         dirs[name] = target
-    text = hil_config(scenario, controller, realtime=realtime, out=out, spin_us=spin_us,
-                      plant_dir=dirs["HER"], control_dir=dirs["HERControl"])
+    text = hil_config(
+        scenario,
+        controller,
+        realtime=realtime,
+        out=out,
+        spin_us=spin_us,
+        plant_dir=dirs["HER"],
+        control_dir=dirs["HERControl"],
+    )
     config.write_text(text, encoding="utf-8")
     return config
 
 
-def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bool = False,
-            out: Path | str | None = None, spin_us: float = 0.0, timeout: float | None = None,
-            fmu: Path | None = None) -> HilResult:
+def run_hil(
+    scenario: Scenario,
+    controller: str = "drtc-native",
+    *,
+    realtime: bool = False,
+    out: Path | str | None = None,
+    spin_us: float = 0.0,
+    timeout: float | None = None,
+    fmu: Path | None = None,
+) -> HilResult:
     """Run ``scenario`` on the native bench loop and return its metrics and timing.
 
     Parameters
@@ -196,16 +252,35 @@ def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bo
         csv = Path(out) if out is not None else Path(tmp) / "run.csv"
         cfg = Path(tmp) / "run.cfg"
         plant_dir = unpack(fmu).directory if fmu is not None else None
-        cfg.write_text(hil_config(scenario, controller, realtime=realtime, out=csv, spin_us=spin_us,
-                                  plant_dir=plant_dir), encoding="utf-8")
+        cfg.write_text(
+            hil_config(
+                scenario,
+                controller,
+                realtime=realtime,
+                out=csv,
+                spin_us=spin_us,
+                plant_dir=plant_dir,
+            ),
+            encoding="utf-8",
+        )
         try:
-            proc = subprocess.run([str(exe), str(cfg)], capture_output=True, text=True, timeout=timeout)
+            proc = subprocess.run(
+                [str(exe), str(cfg)], capture_output=True, text=True, timeout=timeout
+            )
         except subprocess.TimeoutExpired:
             raise HerError(f"her-hil did not finish within {timeout} s") from None
         lines = proc.stderr.strip().splitlines()
-        notices = [ln.removeprefix("her-hil: notice: ") for ln in lines if ln.startswith("her-hil: notice: ")]
+        notices = [
+            ln.removeprefix("her-hil: notice: ")
+            for ln in lines
+            if ln.startswith("her-hil: notice: ")
+        ]
         if proc.returncode != 0:
-            errors = [ln for ln in lines if ln.startswith("her-hil: error: ")] or lines[-1:] or ["(no message)"]
+            errors = (
+                [ln for ln in lines if ln.startswith("her-hil: error: ")]
+                or lines[-1:]
+                or ["(no message)"]
+            )
             raise HerError(f"{errors[0]} (exit status {proc.returncode})")
         try:
             report = json.loads(proc.stdout)
@@ -214,8 +289,14 @@ def run_hil(scenario: Scenario, controller: str = "drtc-native", *, realtime: bo
         res = RunResult.from_csv(csv, end_reason=report["end_reason"])
     res.steps = int(report["steps"])
     res.wall_s = float(report["wall_s"])
-    res.meta = {"scenario": scenario.id, "controller": controller, "Vd": scenario.Vd, "h": scenario.h,
-                "t_end": scenario.t_end, "loop": "her-hil"}
+    res.meta = {
+        "scenario": scenario.id,
+        "controller": controller,
+        "Vd": scenario.Vd,
+        "h": scenario.h,
+        "t_end": scenario.t_end,
+        "loop": "her-hil",
+    }
     for line in notices:
         print(f"her-hil: notice: {line}", file=sys.stderr)
     return HilResult(metrics(res, scenario.Vd), report, res, notices)
