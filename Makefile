@@ -16,7 +16,7 @@ APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
-	@echo "make test      build the FMU and run the test suite (pytest -q)"
+	@echo "make test      build the FMU and its C++ tests, run ctest and the test suite (pytest -q)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
@@ -40,6 +40,7 @@ stability: fmu venv
 	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
 
 test: fmu venv
+	ctest --test-dir build/cmake --output-on-failure
 	$(PY) -m pytest -q
 
 # Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).

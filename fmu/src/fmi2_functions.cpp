@@ -1,53 +1,131 @@
-// The exported FMI 2.0 API of HER.so: common, Co-Simulation and Model Exchange functions.
-// Every function checks the instance handle and its state against the call's mask, runs inside one
-// try/catch (nothing crosses the C boundary), and leaves through one exit that records the worst status.
-#include <cstdarg>
-#include <cstdio>
+// The exported FMI 2.0 API of HER.so: common, Co-Simulation and Model Exchange functions over the
+// standard-neutral instance (instance.hpp). Every function checks the instance handle and its state
+// against the call's mask (the FMI 2.0 state tables), runs inside one try/catch (nothing crosses the C
+// boundary), and leaves through one exit that records the worst status.
+#include <cstdint>
 #include <cstring>
 #include <exception>
 #include <new>
 #include <string>
+#include <type_traits>
 #include <utility>
 
 #include "fmi2/fmi2Functions.h"
-#include "fmi2_instance.hpp"
+#include "instance.hpp"
 
 using her::fmi::Instance;
-namespace mask = her::fmi::mask;
+using her::fmi::Status;
+using her::fmi::VarType;
 
 namespace {
+
+// ---- legal states of every call (FMI 2.0 Co-Simulation and Model Exchange state tables) ------------
+namespace mask {
+using namespace her::fmi;
+inline constexpr unsigned kAny = kInstantiated | kInitializationMode | kStepComplete | kStepInProgress | kStepFailed |
+                                 kStepCanceled | kTerminated | kErrorState | kEventMode | kContinuousTimeMode;
+inline constexpr unsigned kModelExchangeRunning = kEventMode | kContinuousTimeMode;
+inline constexpr unsigned SetDebugLogging = kAny;
+inline constexpr unsigned FreeInstance = kAny & ~kStepInProgress;
+inline constexpr unsigned SetupExperiment = kInstantiated;
+inline constexpr unsigned EnterInitializationMode = kInstantiated;
+inline constexpr unsigned ExitInitializationMode = kInitializationMode;
+inline constexpr unsigned Terminate = kStepComplete | kStepFailed | kModelExchangeRunning;
+inline constexpr unsigned Reset = FreeInstance;
+inline constexpr unsigned Get = kInitializationMode | kStepComplete | kStepFailed | kStepCanceled | kTerminated | kErrorState |
+                                kModelExchangeRunning;
+inline constexpr unsigned SetReal = kInstantiated | kInitializationMode | kStepComplete | kModelExchangeRunning;
+inline constexpr unsigned SetOther = kInstantiated | kInitializationMode | kStepComplete | kEventMode;
+inline constexpr unsigned FMUstate = FreeInstance;
+inline constexpr unsigned GetDirectionalDerivative = Get;
+inline constexpr unsigned SetRealInputDerivatives = kInstantiated | kInitializationMode | kStepComplete;
+inline constexpr unsigned GetRealOutputDerivatives = kStepComplete | kStepFailed | kStepCanceled | kTerminated | kErrorState;
+inline constexpr unsigned DoStep = kStepComplete;
+inline constexpr unsigned CancelStep = kStepInProgress;
+inline constexpr unsigned GetStatus = kStepComplete | kStepInProgress | kStepFailed | kTerminated;
+// Model Exchange
+inline constexpr unsigned EnterEventMode = kModelExchangeRunning;
+inline constexpr unsigned NewDiscreteStates = kEventMode;
+inline constexpr unsigned EnterContinuousTimeMode = kEventMode;
+inline constexpr unsigned CompletedIntegratorStep = kContinuousTimeMode;
+inline constexpr unsigned SetTime = kModelExchangeRunning;
+inline constexpr unsigned SetContinuousStates = kModelExchangeRunning;  ///< FMI 2.0.1 also allows Event Mode
+inline constexpr unsigned GetEventIndicators = kInitializationMode | kModelExchangeRunning | kTerminated | kErrorState;
+inline constexpr unsigned GetContinuousStates = GetEventIndicators;
+inline constexpr unsigned GetDerivatives = kModelExchangeRunning | kTerminated | kErrorState;
+inline constexpr unsigned GetNominalsOfContinuousStates = kInstantiated | kModelExchangeRunning | kTerminated | kErrorState;
+}  // namespace mask
+
+const her::fmi::Standard kFmi2{2, her::fmi::kGuid, {"Real", "Integer", "Boolean", "String"},
+                               "fmi2SerializedFMUstateSize"};
+
+static_assert(static_cast<int>(fmi2OK) == her::fmi::kOK && static_cast<int>(fmi2Warning) == her::fmi::kWarning &&
+              static_cast<int>(fmi2Discard) == her::fmi::kDiscard && static_cast<int>(fmi2Error) == her::fmi::kError &&
+              static_cast<int>(fmi2Fatal) == her::fmi::kFatal, "fmi2Status values");
+static_assert(std::is_same_v<fmi2ValueReference, unsigned int> && sizeof(unsigned int) == sizeof(std::uint32_t));
+static_assert(std::is_same_v<fmi2Real, double> && std::is_same_v<fmi2Integer, int> && std::is_same_v<fmi2Boolean, int>);
+
+fmi2Status to_fmi2(Status s) { return static_cast<fmi2Status>(s); }
+
+/// The FMI 2.0 logger takes a printf format: every '%' of our text is doubled.
+void emit(const her::fmi::LogSink& sink, const char* name, Status status, const char* category, const char* message) {
+    char escaped[2048];
+    std::size_t j = 0;
+    for (std::size_t i = 0; message[i] != '\0' && j + 2 < sizeof escaped; ++i) {
+        escaped[j++] = message[i];
+        if (message[i] == '%') escaped[j++] = '%';
+    }
+    escaped[j] = '\0';
+    const auto logger = reinterpret_cast<fmi2CallbackLogger>(sink.callback);
+    logger(sink.env, name, to_fmi2(status), category, escaped);
+}
+
+her::fmi::LogSink sink_of(const fmi2CallbackFunctions* f) {
+    her::fmi::LogSink sink;
+    if (f != nullptr && f->logger != nullptr) {
+        sink.emit = emit;
+        sink.callback = reinterpret_cast<her::fmi::LogSink::Callback>(f->logger);
+        sink.env = f->componentEnvironment;
+    }
+    return sink;
+}
 
 /// Runs body(instance) for a live instance in a legal state; turns exceptions into fmi2Error/fmi2Fatal.
 template <class Body>
 fmi2Status call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
     Instance* in = Instance::from(c);
     if (in == nullptr) return fmi2Error;  // no instance: nobody to log to
-    fmi2Status status = fmi2Error;
+    Status status = her::fmi::kError;
     if (in->allowed(legal, fn)) {
         try {
             status = body(*in);
         } catch (const std::bad_alloc&) {
-            in->log(fmi2Error, "%s: out of memory", fn);
-            status = fmi2Error;
+            in->log(her::fmi::kError, "%s: out of memory", fn);
+            status = her::fmi::kError;
         } catch (const std::exception& e) {
-            in->log(fmi2Error, "%s: %s", fn, e.what());
-            status = fmi2Error;
+            in->log(her::fmi::kError, "%s: %s", fn, e.what());
+            status = her::fmi::kError;
         } catch (...) {
-            in->log(fmi2Fatal, "%s: unknown exception", fn);
-            status = fmi2Fatal;
+            in->log(her::fmi::kFatal, "%s: unknown exception", fn);
+            status = her::fmi::kFatal;
         }
     }
     in->after_call(status);
-    return status;
+    return to_fmi2(status);
 }
 
-/// A function this FMU does not implement: logs why and returns fmi2Error.
-fmi2Status unsupported(fmi2Component c, const char* fn, const char* why) noexcept {
+/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it with a message that says so.
+template <class Body>
+fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
     Instance* in = Instance::from(c);
     if (in == nullptr) return fmi2Error;
-    in->log(fmi2Error, "%s: %s", fn, why);
-    in->after_call(fmi2Error);
-    return fmi2Error;
+    if (!in->model_exchange()) {
+        in->log(her::fmi::kError, "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation",
+                fn);
+        in->after_call(her::fmi::kError);
+        return fmi2Error;
+    }
+    return call(c, fn, legal, std::forward<Body>(body));
 }
 
 /// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
@@ -61,37 +139,21 @@ int enum_bits(const E& e) noexcept {
     return v;
 }
 
-/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it with a message that says so.
-template <class Body>
-fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi2Error;
-    if (!in->model_exchange()) {
-        in->log(fmi2Error, "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation", fn);
-        in->after_call(fmi2Error);
-        return fmi2Error;
-    }
-    return call(c, fn, legal, std::forward<Body>(body));
-}
-
-/// Logs through the importer's callback before an instance exists.
-void log_instantiate(const fmi2CallbackFunctions* f, fmi2String name, const char* fmt, ...) noexcept
-    HER_PRINTF_FORMAT(3, 4);
-void log_instantiate(const fmi2CallbackFunctions* f, fmi2String name, const char* fmt, ...) noexcept {
-    if (f == nullptr || f->logger == nullptr) return;
-    char text[1024];
-    std::va_list args;
-    va_start(args, fmt);
-    std::vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    char escaped[2 * sizeof text];
-    std::size_t j = 0;
-    for (std::size_t i = 0; text[i] != '\0' && j + 2 < sizeof escaped; ++i) {
-        escaped[j++] = text[i];
-        if (text[i] == '%') escaped[j++] = '%';
-    }
-    escaped[j] = '\0';
-    f->logger(f->componentEnvironment, name ? name : "HER", fmi2Error, "logStatusError", escaped);
+/// One fmi2Get*Status query: `answered` is the one status kind this function answers (-1: none) with
+/// `answer`; every other kind is fmi2Discard with the reason `why`.
+template <class T>
+fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value, int answered,
+                        T answer, const char* why) noexcept {
+    const int kind = enum_bits(kind_arg);
+    return call(c, fn, mask::GetStatus, [&](Instance& in) {
+        if (in.null_pointer(value, fn, "value")) return her::fmi::kError;
+        if (kind == answered) {
+            *value = answer;
+            return her::fmi::kOK;
+        }
+        in.log(her::fmi::kDiscard, "%s: status kind %d is not available%s", fn, kind, why);
+        return her::fmi::kDiscard;
+    });
 }
 
 }  // namespace
@@ -107,7 +169,7 @@ const char* fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
     return call(c, "fmi2SetDebugLogging", mask::SetDebugLogging, [&](Instance& in) {
-        return in.set_debug_logging(loggingOn != fmi2False, nCategories, categories);
+        return in.set_debug_logging(loggingOn != fmi2False, nCategories, categories, "fmi2SetDebugLogging");
     });
 }
 
@@ -115,32 +177,34 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     (void)visible;
+    if (functions == nullptr) return nullptr;
+    const her::fmi::LogSink sink = sink_of(functions);
+    const char* name = instanceName ? instanceName : "HER";
     try {
-        if (functions == nullptr) return nullptr;
         const int type = enum_bits(fmuType);
         if (type != static_cast<int>(fmi2CoSimulation) && type != static_cast<int>(fmi2ModelExchange)) {
-            log_instantiate(functions, instanceName,
-                            "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)",
-                            type);
+            emit_message(sink, name, her::fmi::kError,
+                         "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)", type);
             return nullptr;
         }
         if (fmuGUID == nullptr || std::strcmp(fmuGUID, her::fmi::kGuid) != 0) {
-            log_instantiate(functions, instanceName, "fmi2Instantiate: GUID %s does not match this FMU's %s",
-                            fmuGUID ? fmuGUID : "(null)", her::fmi::kGuid);
+            emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: GUID %s does not match this FMU's %s",
+                         fmuGUID ? fmuGUID : "(null)", her::fmi::kGuid);
             return nullptr;
         }
         std::string dir;
         const std::string bad = her::fmi::resource_directory(fmuResourceLocation, dir);
         if (!bad.empty()) {
-            log_instantiate(functions, instanceName, "fmi2Instantiate: %s", bad.c_str());
+            emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: %s", bad.c_str());
             return nullptr;
         }
-        return new Instance(instanceName, *functions, loggingOn != fmi2False, std::move(dir),
-                            type == static_cast<int>(fmi2ModelExchange));
+        auto* in = new Instance(instanceName, sink, loggingOn != fmi2False, std::move(dir),
+                                type == static_cast<int>(fmi2ModelExchange), kFmi2);
+        return static_cast<her::fmi::InstanceBase*>(in);
     } catch (const std::bad_alloc&) {
-        log_instantiate(functions, instanceName, "fmi2Instantiate: out of memory");
+        emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: out of memory");
     } catch (...) {
-        log_instantiate(functions, instanceName, "fmi2Instantiate: unexpected exception");
+        emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: unexpected exception");
     }
     return nullptr;
 }
@@ -152,9 +216,9 @@ void fmi2FreeInstance(fmi2Component c) {
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    (void)toleranceDefined, (void)tolerance;
     return call(c, "fmi2SetupExperiment", mask::SetupExperiment, [&](Instance& in) {
-        return in.setup_experiment(toleranceDefined != fmi2False, tolerance, startTime, stopTimeDefined != fmi2False,
-                                   stopTime);
+        return in.setup_experiment(startTime, stopTimeDefined != fmi2False, stopTime, "fmi2SetupExperiment");
     });
 }
 
@@ -165,7 +229,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     return call(c, "fmi2ExitInitializationMode", mask::ExitInitializationMode,
-                [](Instance& in) { return in.exit_initialization_mode(); });
+                [](Instance& in) { return in.exit_initialization_mode("fmi2ExitInitializationMode"); });
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
@@ -176,72 +240,91 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return call(c, "fmi2Reset", mask::Reset, [](Instance& in) { return in.reset(); });
 }
 
+// ---- variables ------------------------------------------------------------------------------------
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    return call(c, "fmi2GetReal", mask::Get, [&](Instance& in) { return in.get_real(vr, nvr, value); });
+    return call(c, "fmi2GetReal", mask::Get,
+                [&](Instance& in) { return in.get<VarType::Real>(vr, nvr, value, "fmi2GetReal"); });
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    return call(c, "fmi2GetInteger", mask::Get, [&](Instance& in) { return in.get_integer(vr, nvr, value); });
+    return call(c, "fmi2GetInteger", mask::Get,
+                [&](Instance& in) { return in.get<VarType::Integer>(vr, nvr, value, "fmi2GetInteger"); });
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    return call(c, "fmi2GetBoolean", mask::Get, [&](Instance& in) { return in.get_boolean(vr, nvr, value); });
+    return call(c, "fmi2GetBoolean", mask::Get,
+                [&](Instance& in) { return in.get<VarType::Boolean>(vr, nvr, value, "fmi2GetBoolean"); });
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    return call(c, "fmi2GetString", mask::Get, [&](Instance& in) { return in.get_string(vr, nvr, value); });
+    return call(c, "fmi2GetString", mask::Get,
+                [&](Instance& in) { return in.get<VarType::String>(vr, nvr, value, "fmi2GetString"); });
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     return call(c, "fmi2SetReal", mask::SetReal,
-                [&](Instance& in) { return in.set_real(vr, nvr, value, "fmi2SetReal"); });
+                [&](Instance& in) { return in.set<VarType::Real>(vr, nvr, value, "fmi2SetReal"); });
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    return call(c, "fmi2SetInteger", mask::SetOther, [&](Instance& in) { return in.set_integer(vr, nvr, value); });
+    return call(c, "fmi2SetInteger", mask::SetOther,
+                [&](Instance& in) { return in.set<VarType::Integer>(vr, nvr, value, "fmi2SetInteger"); });
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    return call(c, "fmi2SetBoolean", mask::SetOther, [&](Instance& in) { return in.set_boolean(vr, nvr, value); });
+    return call(c, "fmi2SetBoolean", mask::SetOther,
+                [&](Instance& in) { return in.set<VarType::Boolean>(vr, nvr, value, "fmi2SetBoolean"); });
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    return call(c, "fmi2SetString", mask::SetOther, [&](Instance& in) { return in.set_string(vr, nvr, value); });
+    return call(c, "fmi2SetString", mask::SetOther,
+                [&](Instance& in) { return in.set<VarType::String>(vr, nvr, value, "fmi2SetString"); });
 }
 
+// ---- FMU state ------------------------------------------------------------------------------------
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* FMUstate) {
-    return call(c, "fmi2GetFMUstate", mask::FMUstate, [&](Instance& in) { return in.get_fmu_state(FMUstate); });
+    return call(c, "fmi2GetFMUstate", mask::FMUstate,
+                [&](Instance& in) { return in.get_fmu_state(FMUstate, "fmi2GetFMUstate"); });
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    return call(c, "fmi2SetFMUstate", mask::FMUstate, [&](Instance& in) { return in.set_fmu_state(FMUstate); });
+    return call(c, "fmi2SetFMUstate", mask::FMUstate,
+                [&](Instance& in) { return in.set_fmu_state(FMUstate, "fmi2SetFMUstate"); });
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* FMUstate) {
-    return call(c, "fmi2FreeFMUstate", mask::FMUstate, [&](Instance& in) { return in.free_fmu_state(FMUstate); });
+    return call(c, "fmi2FreeFMUstate", mask::FMUstate,
+                [&](Instance& in) { return in.free_fmu_state(FMUstate, "fmi2FreeFMUstate"); });
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t* size) {
     return call(c, "fmi2SerializedFMUstateSize", mask::FMUstate,
-                [&](Instance& in) { return in.serialized_fmu_state_size(FMUstate, size); });
+                [&](Instance& in) { return in.serialized_fmu_state_size(FMUstate, size, "fmi2SerializedFMUstateSize"); });
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
-    return call(c, "fmi2SerializeFMUstate", mask::FMUstate,
-                [&](Instance& in) { return in.serialize_fmu_state(FMUstate, serializedState, size); });
+    return call(c, "fmi2SerializeFMUstate", mask::FMUstate, [&](Instance& in) {
+        return in.serialize_fmu_state(FMUstate, reinterpret_cast<unsigned char*>(serializedState), size,
+                                      "fmi2SerializeFMUstate");
+    });
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate* FMUstate) {
-    return call(c, "fmi2DeSerializeFMUstate", mask::FMUstate,
-                [&](Instance& in) { return in.deserialize_fmu_state(serializedState, size, FMUstate); });
+    return call(c, "fmi2DeSerializeFMUstate", mask::FMUstate, [&](Instance& in) {
+        return in.deserialize_fmu_state(reinterpret_cast<const unsigned char*>(serializedState), size, FMUstate,
+                                        "fmi2DeSerializeFMUstate");
+    });
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     return call(c, "fmi2GetDirectionalDerivative", mask::GetDirectionalDerivative, [&](Instance& in) {
-        return in.get_directional_derivative(vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown);
+        return in.get_derivative_product(vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown, false,
+                                         "fmi2GetDirectionalDerivative");
     });
 }
 
@@ -252,8 +335,19 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo* fmi2eventInfo) {
-    return me_call(c, "fmi2NewDiscreteStates", mask::NewDiscreteStates,
-                   [&](Instance& in) { return in.new_discrete_states(fmi2eventInfo); });
+    const char* fn = "fmi2NewDiscreteStates";
+    return me_call(c, fn, mask::NewDiscreteStates, [&](Instance& in) {
+        if (in.null_pointer(fmi2eventInfo, fn, "fmi2eventInfo")) return her::fmi::kError;
+        her::fmi::EventUpdate u;
+        const Status s = in.update_discrete_states(u);
+        fmi2eventInfo->newDiscreteStatesNeeded = u.discrete_states_need_update ? fmi2True : fmi2False;
+        fmi2eventInfo->terminateSimulation = u.terminate_simulation ? fmi2True : fmi2False;
+        fmi2eventInfo->nominalsOfContinuousStatesChanged = u.nominals_changed ? fmi2True : fmi2False;
+        fmi2eventInfo->valuesOfContinuousStatesChanged = u.values_changed ? fmi2True : fmi2False;
+        fmi2eventInfo->nextEventTimeDefined = u.next_event_time_defined ? fmi2True : fmi2False;
+        fmi2eventInfo->nextEventTime = u.next_event_time;
+        return s;
+    });
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
@@ -264,54 +358,64 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean* enterEventMode, fmi2Boolean* terminateSimulation) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    return me_call(c, "fmi2CompletedIntegratorStep", mask::CompletedIntegratorStep, [&](Instance& in) {
-        return in.completed_integrator_step(enterEventMode, terminateSimulation);
+    const char* fn = "fmi2CompletedIntegratorStep";
+    return me_call(c, fn, mask::CompletedIntegratorStep, [&](Instance& in) {
+        if (in.null_pointer(enterEventMode, fn, "enterEventMode") ||
+            in.null_pointer(terminateSimulation, fn, "terminateSimulation"))
+            return her::fmi::kError;
+        bool enter = false, terminate = false;
+        const Status s = in.completed_integrator_step(enter, terminate, fn);
+        *enterEventMode = enter ? fmi2True : fmi2False;
+        *terminateSimulation = terminate ? fmi2True : fmi2False;
+        return s;
     });
 }
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    return me_call(c, "fmi2SetTime", mask::SetTime, [&](Instance& in) { return in.set_time(time); });
+    return me_call(c, "fmi2SetTime", mask::SetTime, [&](Instance& in) { return in.set_time(time, "fmi2SetTime"); });
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
     return me_call(c, "fmi2SetContinuousStates", mask::SetContinuousStates,
-                   [&](Instance& in) { return in.set_continuous_states(x, nx); });
+                   [&](Instance& in) { return in.set_continuous_states(x, nx, "fmi2SetContinuousStates"); });
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
     return me_call(c, "fmi2GetDerivatives", mask::GetDerivatives,
-                   [&](Instance& in) { return in.get_derivatives(derivatives, nx); });
+                   [&](Instance& in) { return in.get_derivatives(derivatives, nx, "fmi2GetDerivatives"); });
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
     return me_call(c, "fmi2GetEventIndicators", mask::GetEventIndicators,
-                   [&](Instance& in) { return in.get_event_indicators(eventIndicators, ni); });
+                   [&](Instance& in) { return in.get_event_indicators(eventIndicators, ni, "fmi2GetEventIndicators"); });
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     return me_call(c, "fmi2GetContinuousStates", mask::GetContinuousStates,
-                   [&](Instance& in) { return in.get_continuous_states(x, nx); });
+                   [&](Instance& in) { return in.get_continuous_states(x, nx, "fmi2GetContinuousStates"); });
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    return me_call(c, "fmi2GetNominalsOfContinuousStates", mask::GetNominalsOfContinuousStates,
-                   [&](Instance& in) { return in.get_nominals_of_continuous_states(x_nominal, nx); });
+    return me_call(c, "fmi2GetNominalsOfContinuousStates", mask::GetNominalsOfContinuousStates, [&](Instance& in) {
+        return in.get_nominals_of_continuous_states(x_nominal, nx, "fmi2GetNominalsOfContinuousStates");
+    });
 }
 
 // ---- Co-Simulation --------------------------------------------------------------------------------
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    return call(c, "fmi2SetRealInputDerivatives", mask::SetRealInputDerivatives, [&](Instance& in) {
-        const char* fn = "fmi2SetRealInputDerivatives";
-        if (nvr == 0) return fmi2OK;
-        if (vr == nullptr || order == nullptr || value == nullptr)
-            return in.error(fn, "vr[], order[] or value[] is a null pointer");
+    const char* fn = "fmi2SetRealInputDerivatives";
+    return call(c, fn, mask::SetRealInputDerivatives, [&](Instance& in) {
+        if (nvr == 0) return her::fmi::kOK;
+        if (in.null_pointer(vr, fn, "vr[]") || in.null_pointer(order, fn, "order[]") ||
+            in.null_pointer(value, fn, "value[]"))
+            return her::fmi::kError;
         for (size_t i = 0; i < nvr; ++i) {
             if (order[i] < 1) {
-                in.log(fmi2Error, "%s: order %d of value reference %u is invalid (must be >= 1)", fn,
+                in.log(her::fmi::kError, "%s: order %d of value reference %u is invalid (must be >= 1)", fn,
                        static_cast<int>(order[i]), vr[i]);
-                return fmi2Error;
+                return her::fmi::kError;
             }
         }
         return in.error(fn, "input derivatives are not supported (canInterpolateInputs=false): "
@@ -323,7 +427,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real value[]) {
     (void)vr, (void)order, (void)value;
     return call(c, "fmi2GetRealOutputDerivatives", mask::GetRealOutputDerivatives, [&](Instance& in) {
-        if (nvr == 0) return fmi2OK;
+        if (nvr == 0) return her::fmi::kOK;
         return in.error("fmi2GetRealOutputDerivatives",
                         "output derivatives are not provided (maxOutputDerivativeOrder=0)");
     });
@@ -332,39 +436,45 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    return call(c, "fmi2DoStep", mask::DoStep,
-                [&](Instance& in) { return in.do_step(currentCommunicationPoint, communicationStepSize); });
+    return call(c, "fmi2DoStep", mask::DoStep, [&](Instance& in) {
+        return in.do_step(currentCommunicationPoint, communicationStepSize, "fmi2DoStep");
+    });
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
     Instance* in = Instance::from(c);
     if (in == nullptr) return fmi2Error;
-    if (!(in->phase() & mask::CancelStep))
-        return unsupported(c, "fmi2CancelStep", "fmi2DoStep is synchronous (canRunAsynchronuously=false): no step to cancel");
-    return call(c, "fmi2CancelStep", mask::CancelStep, [](Instance&) { return fmi2OK; });
+    if (!(in->phase() & mask::CancelStep)) {
+        in->log(her::fmi::kError, "fmi2CancelStep: fmi2DoStep is synchronous (canRunAsynchronuously=false): "
+                                  "no step to cancel");
+        in->after_call(her::fmi::kError);
+        return fmi2Error;
+    }
+    return call(c, "fmi2CancelStep", mask::CancelStep, [](Instance&) { return her::fmi::kOK; });
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
-    return call(c, "fmi2GetStatus", mask::GetStatus, [&](Instance& in) { return in.get_status(enum_bits(s), value); });
+    return status_query(c, "fmi2GetStatus", s, value, -1, fmi2OK, " (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
-    return call(c, "fmi2GetRealStatus", mask::GetStatus, [&](Instance& in) { return in.get_real_status(enum_bits(s), value); });
+    const Instance* in = Instance::from(c);
+    return status_query(c, "fmi2GetRealStatus", s, value, static_cast<int>(fmi2LastSuccessfulTime),
+                        in ? in->last_successful_time() : 0.0, " (only fmi2LastSuccessfulTime)");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) {
-    return call(c, "fmi2GetIntegerStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_integer_status(enum_bits(s), value); });
+    return status_query(c, "fmi2GetIntegerStatus", s, value, -1, 0, "");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
-    return call(c, "fmi2GetBooleanStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_boolean_status(enum_bits(s), value); });
+    const Instance* in = Instance::from(c);
+    return status_query(c, "fmi2GetBooleanStatus", s, value, static_cast<int>(fmi2Terminated),
+                        in && in->terminated() ? fmi2True : fmi2False, " (only fmi2Terminated)");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) {
-    return call(c, "fmi2GetStringStatus", mask::GetStatus,
-                [&](Instance& in) { return in.get_string_status(enum_bits(s), value); });
+    return status_query<fmi2String>(c, "fmi2GetStringStatus", s, value, -1, nullptr, " (fmi2DoStep is synchronous)");
 }
 
 }  // extern "C"

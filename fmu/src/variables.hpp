@@ -1,5 +1,5 @@
 // The FMU's one value-reference table (docs/signals.md): every variable with its FMI attributes and the
-// plant field it maps to. The FMI glue's get/set switch (fmi2_instance.cpp) and modelDescription.xml
+// plant field it maps to. The FMI glue's get/set switch (instance.cpp) and modelDescription.xml
 // (tools/gen_model_description.cpp) are both expanded from HER_VARIABLES, so they cannot disagree.
 //
 // Rules of the table:
@@ -29,9 +29,13 @@ namespace her::fmi {
 
 /// GUID of the model description; fmi2Instantiate refuses any other. Change it when the table changes.
 inline constexpr const char* kGuid = "{c3d6a2e1-7b4f-4e0a-9d15-6f2b8a1c4e73}";
+/// FMI 3.0 instantiationToken: fmi3Instantiate* refuses any other. Change it with the GUID.
+inline constexpr const char* kInstantiationToken = "{5d0b2f8e-3c41-4a77-b6e2-9a1f0c7d3e58}";
 inline constexpr const char* kModelName = "HER";
 inline constexpr const char* kModelDescription =
     "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 2.0 Model Exchange and Co-Simulation)";
+inline constexpr const char* kModelDescription3 =
+    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 3.0 Model Exchange and Co-Simulation)";
 
 // clang-format off
 //                vr  name                     type     causality            variability  initial     unit     start    description                                                        bind
@@ -89,6 +93,9 @@ inline constexpr const char* kModelDescription =
     X(72, "der(vy)",               Real,    local,               continuous, calculated, "m/s2",  "",      "state derivative dvy/dt (Model Exchange)",                        HER_DER(4)) \
     X(73, "der(omega)",            Real,    local,               continuous, calculated, "rad/s2", "",     "state derivative domega/dt (Model Exchange)",                     HER_DER(5))
 
+/// Value reference of the terrain kind (an Integer parameter with the range 1..3 in FMI 3.0).
+inline constexpr std::uint32_t kTerrainKindVr = 17;
+
 /// Model Exchange continuous states: X(i, state vr, derivative vr), i the index in HerState::q.
 #define HER_STATES(X) \
     X(0, 29, 68) X(1, 30, 69) X(2, 31, 70) X(3, 32, 71) X(4, 33, 72) X(5, 34, 73)
@@ -110,7 +117,7 @@ inline constexpr const char* kModelDescription =
 // clang-format on
 
 enum class VarType { Real, Integer, Boolean, String };
-enum class Causality { parameter, calculatedParameter, input, output, local };
+enum class Causality { parameter, calculatedParameter, input, output, local, independent };
 enum class Variability { constant, fixed, tunable, discrete, continuous };
 enum class Initial { none, exact, approx, calculated };
 
@@ -122,6 +129,7 @@ inline const char* str(Causality c) {
         case Causality::input: return "input";
         case Causality::output: return "output";
         case Causality::local: return "local";
+        case Causality::independent: return "independent";
     }
     return "";
 }
@@ -176,6 +184,12 @@ inline constexpr VarInfo kVariables[] = {HER_VARIABLES(HER_VAR_INFO)};
 #undef HER_VAR_INFO
 
 inline constexpr std::size_t kNumVariables = sizeof(kVariables) / sizeof(kVariables[0]);
+
+/// FMI 3.0 requires the independent variable: `time`, value reference kNumVariables, outside the table (the
+/// FMI 2.0 model description leaves it implicit). Readable with fmi3GetFloat64, never settable.
+inline constexpr std::uint32_t kTimeVr = static_cast<std::uint32_t>(kNumVariables);
+inline constexpr VarInfo kTimeVariable{kTimeVr, "time", VarType::Real, Causality::independent,
+                                       Variability::continuous, Initial::none, "s", "", "simulation time"};
 
 /// Number of Model Exchange continuous states (HerState::q).
 inline constexpr std::size_t kNumStates = 6;

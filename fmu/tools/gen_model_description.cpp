@@ -1,7 +1,7 @@
 // Writes the FMU's modelDescription.xml from the value-reference table (src/variables.hpp), so that the
 // XML and the glue's get/set switch come from the same rows. Built and run by CMake (no Python needed).
 //
-// usage: gen_model_description OUTPUT.xml SOURCE.cpp...   (sources relative to the FMU's sources/ folder)
+// usage: gen_model_description [--fmi 2|3] OUTPUT.xml SOURCE.cpp...   (sources relative to the FMU's sources/ folder)
 //
 // Before writing it checks the table: unique names, legal causality/variability/initial combinations
 // (FMI 2.0 section 2.2.7), a start value exactly where one is required or allowed, every unit defined, and
@@ -18,7 +18,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "fmi2_instance.hpp"  // log categories (header only)
+#include "fmu_base.hpp"  // log categories (header only)
 #include "variables.hpp"
 
 namespace {
@@ -68,6 +68,8 @@ bool legal(Causality c, Variability v, Initial i) {
         case Causality::output:
             if (v == Variability::constant) return i == Initial::exact;
             return (v == Variability::discrete || v == Variability::continuous) && i != Initial::none;
+        case Causality::independent:
+            return false;  // only kTimeVariable, outside the table
         case Causality::local:
             if (v == Variability::constant) return i == Initial::exact;
             if (v == Variability::fixed || v == Variability::tunable)
@@ -145,6 +147,8 @@ std::vector<std::string> check_table() {
         if (v.causality == Causality::local && derivative_index(v.vr) < 0)
             problems.push_back(name + ": a local that is not a state derivative (HER_STATES)");
     }
+    if (std::strcmp(kVariables[kTerrainKindVr].name, "terrain.kind") != 0)
+        problems.push_back("kTerrainKindVr is not the row of terrain.kind");
     for (std::size_t i = 0; i < kNumStates; ++i)
         if (kVariables[kStateVr[i]].initial == Initial::none || kVariables[kDerivativeVr[i]].initial == Initial::none)
             problems.push_back(std::string(kVariables[kDerivativeVr[i]].name) + ": states and derivatives need initial");
@@ -154,6 +158,26 @@ std::vector<std::string> check_table() {
 void write_start(std::ostream& o, const VarInfo& v) {
     const bool has_start = v.initial == Initial::exact || v.initial == Initial::approx || v.causality == Causality::input;
     if (has_start) o << " start=\"" << xml_escape(v.start) << '"';
+}
+
+void write_units_and_categories(std::ostream& o) {
+    o << "  <UnitDefinitions>\n";
+    for (const Unit& u : kUnits) {
+        o << "    <Unit name=\"" << xml_escape(u.name) << "\"><BaseUnit";
+        if (u.kg) o << " kg=\"" << u.kg << '"';
+        if (u.m) o << " m=\"" << u.m << '"';
+        if (u.s) o << " s=\"" << u.s << '"';
+        if (u.rad) o << " rad=\"" << u.rad << '"';
+        o << "/></Unit>\n";
+    }
+    o << "  </UnitDefinitions>\n\n";
+
+    o << "  <LogCategories>\n";
+    for (std::size_t i = 0; i < kNumLogCategories; ++i)
+        o << "    <Category name=\"" << kLogCategoryNames[i] << "\" description=\""
+          << xml_escape(kLogCategoryDescriptions[i]) << "\"/>\n";
+    o << "  </LogCategories>\n\n";
+
 }
 
 void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
@@ -193,22 +217,7 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
     o << "    </SourceFiles>\n"
       << "  </CoSimulation>\n\n";
 
-    o << "  <UnitDefinitions>\n";
-    for (const Unit& u : kUnits) {
-        o << "    <Unit name=\"" << xml_escape(u.name) << "\"><BaseUnit";
-        if (u.kg) o << " kg=\"" << u.kg << '"';
-        if (u.m) o << " m=\"" << u.m << '"';
-        if (u.s) o << " s=\"" << u.s << '"';
-        if (u.rad) o << " rad=\"" << u.rad << '"';
-        o << "/></Unit>\n";
-    }
-    o << "  </UnitDefinitions>\n\n";
-
-    o << "  <LogCategories>\n";
-    for (std::size_t i = 0; i < kNumLogCategories; ++i)
-        o << "    <Category name=\"" << kLogCategoryNames[i] << "\" description=\""
-          << xml_escape(kLogCategoryDescriptions[i]) << "\"/>\n";
-    o << "  </LogCategories>\n\n";
+    write_units_and_categories(o);
 
     o << "  <DefaultExperiment startTime=\"0\" stopTime=\"6\" stepSize=\"0.001\"/>\n\n";
 
@@ -246,11 +255,101 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
     o << "</fmiModelDescription>\n";
 }
 
+
+/// FMI 3.0 type name of a table type: Real -> Float64, Integer -> Int32.
+const char* fmi3_type(VarType t) {
+    switch (t) {
+        case VarType::Real: return "Float64";
+        case VarType::Integer: return "Int32";
+        case VarType::Boolean: return "Boolean";
+        case VarType::String: return "String";
+    }
+    return "";
+}
+
+void write_xml3(std::ostream& o, const std::vector<std::string>& sources) {
+    (void)sources;  // FMI 3.0 has no SourceFiles element; sources/CMakeLists.txt lists them
+    o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+    o << "<!-- Generated by fmu/tools/gen_model_description.cpp from fmu/src/variables.hpp. Do not edit. -->\n";
+    o << "<fmiModelDescription\n"
+      << "  fmiVersion=\"3.0\"\n"
+      << "  modelName=\"" << kModelName << "\"\n"
+      << "  instantiationToken=\"" << kInstantiationToken << "\"\n"
+      << "  description=\"" << xml_escape(kModelDescription3) << "\"\n"
+      << "  generationTool=\"HER gen_model_description (CMake)\"\n"
+      << "  variableNamingConvention=\"structured\">\n\n";
+    o << "  <ModelExchange\n"
+      << "    modelIdentifier=\"HER\"\n"
+      << "    needsCompletedIntegratorStep=\"true\"\n"
+      << "    canGetAndSetFMUState=\"true\"\n"
+      << "    canSerializeFMUState=\"true\"\n"
+      << "    canBeInstantiatedOnlyOncePerProcess=\"false\"\n"
+      << "    providesDirectionalDerivatives=\"true\"\n"
+      << "    providesAdjointDerivatives=\"true\"/>\n\n";
+    o << "  <CoSimulation\n"
+      << "    modelIdentifier=\"HER\"\n"
+      << "    canHandleVariableCommunicationStepSize=\"true\"\n"
+      << "    canGetAndSetFMUState=\"true\"\n"
+      << "    canSerializeFMUState=\"true\"\n"
+      << "    canBeInstantiatedOnlyOncePerProcess=\"false\"\n"
+      << "    hasEventMode=\"false\"\n"
+      << "    canReturnEarlyAfterIntermediateUpdate=\"false\"\n"
+      << "    providesIntermediateUpdate=\"false\"/>\n\n";
+    write_units_and_categories(o);
+    o << "  <DefaultExperiment startTime=\"0\" stopTime=\"6\" stepSize=\"0.001\"/>\n\n";
+
+    o << "  <ModelVariables>\n";
+    o << "    <Float64 name=\"" << kTimeVariable.name << "\" valueReference=\"" << kTimeVr << "\" description=\""
+      << kTimeVariable.description << "\" causality=\"independent\" variability=\"continuous\" unit=\""
+      << kTimeVariable.unit << "\"/>\n";
+    for (const VarInfo& v : kVariables) {
+        o << "    <" << fmi3_type(v.type) << " name=\"" << xml_escape(v.name) << "\" valueReference=\"" << v.vr << '"'
+          << " description=\"" << xml_escape(v.description) << '"' << " causality=\"" << str(v.causality) << '"'
+          << " variability=\"" << str(v.variability) << '"';
+        if (v.initial != Initial::none) o << " initial=\"" << str(v.initial) << '"';
+        if (v.type == VarType::Real && *v.unit) o << " unit=\"" << xml_escape(v.unit) << '"';
+        if (const int i = derivative_index(v.vr); i >= 0) o << " derivative=\"" << kStateVr[i] << '"';
+        if (v.vr == kTerrainKindVr) o << " min=\"1\" max=\"3\"";
+        const bool has_start = v.initial == Initial::exact || v.initial == Initial::approx ||
+                               v.causality == Causality::input;
+        if (v.type == VarType::String) {
+            o << ">\n";
+            if (has_start) o << "      <Start value=\"" << xml_escape(v.start) << "\"/>\n";
+            o << "    </String>\n";
+        } else {
+            if (has_start) o << " start=\"" << xml_escape(v.start) << '"';
+            o << "/>\n";
+        }
+    }
+    o << "  </ModelVariables>\n\n";
+
+    o << "  <ModelStructure>\n";
+    for (const VarInfo& v : kVariables)
+        if (v.causality == Causality::output) o << "    <Output valueReference=\"" << v.vr << "\"/>\n";
+    for (std::size_t i = 0; i < kNumStates; ++i)
+        o << "    <ContinuousStateDerivative valueReference=\"" << kDerivativeVr[i] << "\"/>\n";
+    for (const VarInfo& v : kVariables) {
+        const bool computed = v.initial == Initial::approx || v.initial == Initial::calculated;
+        const bool unknown = v.causality == Causality::calculatedParameter ||
+                             (v.causality == Causality::output && computed) ||
+                             ((state_index(v.vr) >= 0 || derivative_index(v.vr) >= 0) && computed);
+        if (unknown) o << "    <InitialUnknown valueReference=\"" << v.vr << "\"/>\n";
+    }
+    o << "  </ModelStructure>\n\n";
+    o << "</fmiModelDescription>\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-    if (argc < 2) {
-        std::cerr << "usage: gen_model_description OUTPUT.xml SOURCE.cpp...\n";
+    const char* usage = "usage: gen_model_description [--fmi 2|3] OUTPUT.xml SOURCE.cpp...\n";
+    int first = 1, version = 2;
+    if (argc > 2 && std::strcmp(argv[1], "--fmi") == 0) {
+        version = std::atoi(argv[2]);
+        first = 3;
+    }
+    if (argc <= first || (version != 2 && version != 3)) {
+        std::cerr << usage;
         return 2;
     }
     const std::vector<std::string> problems = check_table();
@@ -258,10 +357,11 @@ int main(int argc, char** argv) {
         for (const std::string& p : problems) std::cerr << "variables.hpp: " << p << '\n';
         return 1;
     }
-    std::vector<std::string> sources(argv + 2, argv + argc);
+    std::vector<std::string> sources(argv + first + 1, argv + argc);
     std::ostringstream xml;
-    write_xml(xml, sources);
-    const std::string path = argv[1];
+    if (version == 2) write_xml(xml, sources);
+    else write_xml3(xml, sources);
+    const std::string path = argv[first];
     const std::string tmp = path + ".tmp";
     {
         std::ofstream out(tmp, std::ios::binary);

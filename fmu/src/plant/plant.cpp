@@ -39,8 +39,35 @@ std::string validate(const HerParams& p) {
     return "";
 }
 
+const char* describe(StepStatus s) noexcept {
+    switch (s) {
+        case StepStatus::Ok: return "the step completed";
+        case StepStatus::Flipped: return "the robot flipped over (|alpha| > 90 deg)";
+        case StepStatus::EndOfTerrain: return "a wheel reached the end of the terrain";
+        case StepStatus::Diverged: return "the plant state diverged (not finite)";
+    }
+    return "unknown step status";
+}
+
+bool ends_run(StepStatus s) noexcept { return s == StepStatus::Flipped || s == StepStatus::EndOfTerrain; }
+
+StepStatus Plant::stop_condition() const {
+    const HerOutputs& o = outputs();
+    if (o.flipped) return StepStatus::Flipped;
+    if (o.end_of_terrain) return StepStatus::EndOfTerrain;
+    return StepStatus::Ok;
+}
+
+HerOutputs Plant::stopped_outputs(StepStatus reason) const {
+    HerOutputs o = outputs();
+    if (reason == StepStatus::Flipped) o.flipped = true;
+    if (reason == StepStatus::EndOfTerrain) o.end_of_terrain = true;
+    return o;
+}
+
 std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrain, const std::string& resource_dir) {
-    const std::string bad = validate(params);
+    std::string bad = validate(params);
+    if (bad.empty()) bad = validate(terrain);
     if (!bad.empty()) return bad;
     p_ = params;
     const std::string terr = terrain_.build(terrain, p_.wheel_radius_m, resource_dir);

@@ -78,6 +78,10 @@ struct HerOutputs {
 
 /// Why a step stopped.
 enum class StepStatus { Ok, Flipped, EndOfTerrain, Diverged };
+/// What happened, as a sentence fragment: "the robot flipped over (|alpha| > 90 deg)", ...
+const char* describe(StepStatus s) noexcept;
+/// True for the reasons that end a run (Flipped, EndOfTerrain); a diverged step may be retried.
+bool ends_run(StepStatus s) noexcept;
 
 /// The plant: owns its terrain, state and inputs. No heap allocation after initialize().
 class Plant {
@@ -100,6 +104,12 @@ public:
     const HerParams& params() const { return p_; }
     double holding_force_N() const { return F_hold_N_; }
     double torque(int i) const { return T_Nm_[i]; }
+
+    /// What stops a run at the current state: Flipped, EndOfTerrain (a wheel off the terrain) or Ok.
+    StepStatus stop_condition() const;
+    /// The outputs at the current state with the flag of `reason` set (the last valid state of a run
+    /// that ends for `reason`, reported with why it ended). No allocation.
+    HerOutputs stopped_outputs(StepStatus reason) const;
 
     /// State derivative d/dt (xc, yc, alpha, vxc, vyc, omega) at the stored inputs (Model Exchange).
     Eigen::Matrix<double, 6, 1> derivative(const HerState& s) const;

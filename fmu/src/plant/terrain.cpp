@@ -93,6 +93,14 @@ std::string read_table(const std::string& path, double& x0, double& dx, std::vec
 
 }  // namespace
 
+std::string validate(const TerrainSpec& spec) {
+    switch (spec.kind) {
+        case TerrainKind::Slope: case TerrainKind::Sine: case TerrainKind::Table: return "";
+    }
+    return "terrain.kind = " + std::to_string(static_cast<int>(spec.kind)) +
+           " is not a terrain kind (1 slope, 2 sine, 3 table)";
+}
+
 std::string Terrain::build(const TerrainSpec& spec, double r, const std::string& resource_dir) {
     y_.clear();
     g_.clear();

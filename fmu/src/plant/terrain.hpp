@@ -23,6 +23,9 @@ struct TerrainSpec {
     std::string file;              ///< CSV "x,y" or "x,y,mu" at constant spacing (Table); relative paths: resources folder
 };
 
+/// Checks what can be checked of a terrain spec without building it (the kind); "" or what is wrong.
+std::string validate(const TerrainSpec& spec);
+
 /// Sampled terrain and centers curve with O(1) cubic-Hermite lookup of g and g'; optionally a friction
 /// coefficient per sample (third table column "mu"), linearly interpolated.
 class Terrain {
