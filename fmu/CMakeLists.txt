@@ -88,10 +88,11 @@ include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/pack_fmu.cmake")
 
 # ---- FMI 2.0: build/fmu/HER.fmu -----------------------------------------------------------------------
 set(HER_FMI2_DIR "${CMAKE_CURRENT_SOURCE_DIR}/include/fmi2")
+set(HER_FMI2_FILES "${HER_FMI2_DIR}/fmi2Functions.h" "${HER_FMI2_DIR}/fmi2FunctionTypes.h"
+                   "${HER_FMI2_DIR}/fmi2TypesPlatform.h" "${HER_FMI2_DIR}/LICENSE.txt")
 her_add_fmu(HER 2
   GLUE "${HER_SRC_DIR}/fmi2_functions.cpp"
-  HEADERS "${HER_FMI2_DIR}/fmi2Functions.h" "${HER_FMI2_DIR}/fmi2FunctionTypes.h"
-          "${HER_FMI2_DIR}/fmi2TypesPlatform.h" "${HER_FMI2_DIR}/LICENSE.txt"
+  HEADERS ${HER_FMI2_FILES}
   PLATFORM "${HER_PLATFORM}"
   FMU "${HER_FMU_DIR}/HER.fmu")
 set(HER_FMU "${HER_FMU_DIR}/HER.fmu")
@@ -111,6 +112,8 @@ her_add_fmu(HER3 3
 set(HER_FMU3 "${HER_FMU_DIR}/fmi3/HER.fmu")
 
 # ---- C++ tests (fmu/tests/*.cpp, one executable each, built with the FMU) ------------------------------
+# her_tests: every C++ test executable (also of subdirectories), for builds that name their targets.
+add_custom_target(her_tests)
 if(HER_BUILD_TESTS)
   enable_testing()
   file(GLOB HER_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp")
@@ -133,5 +136,9 @@ if(HER_BUILD_TESTS)
     target_compile_definitions(${name} PRIVATE "TEST_TMP_DIR=\"${HER_TEST_TMP}\""
                                                "HER_FMU_FILE=\"${HER_FMU}\"" "HER_FMU3_FILE=\"${HER_FMU3}\"")
     add_test(NAME ${name} COMMAND ${name})
+    add_dependencies(her_tests ${name})
   endforeach()
 endif()
+
+# ---- the native control laws and HERControl.fmu (fmu/control), the bench loop her-hil (fmu/hil) ---------
+add_subdirectory(control)

@@ -1,0 +1,91 @@
+"""``her-cosim export-fmu`` (DRTC.fmu / TVC.fmu) and ``export-ssp`` (the closed loop as SSP 1.0)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..errors import HerError
+
+__all__ = ["register"]
+
+
+def _control_sets(items: list[str]) -> tuple[dict[str, Any], float | None]:
+    """``--set control.NAME=VALUE`` / ``Vd=VALUE`` items -> (parameter starts, Vd start)."""
+    from ..simulate import parse_set
+
+    control: dict[str, Any] = {}
+    vd = None
+    for item in items:
+        name, value = parse_set(item)
+        if name == "Vd" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            vd = float(value)
+        elif name.startswith("control."):
+            control[name[len("control."):]] = value
+        else:
+            raise HerError(f"--set {item!r}: export-fmu takes control.NAME=VALUE (a parameter) or Vd=VALUE")
+    return control, vd
+
+
+def _cmd_export_fmu(args: argparse.Namespace) -> int:
+    try:
+        from ..controller_fmu import build_controller_fmu
+    except ImportError as exc:
+        raise HerError(f"export-fmu needs pythonfmu (pip install -e '.[cosim]'): {exc}") from None
+    control, vd = _control_sets(args.set or [])
+    path = build_controller_fmu(args.controller, args.out, control=control, vd=1.0 if vd is None else vd)
+    print(path)
+    return 0
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from ..scenarios import get_scenario
+    from ..simulate import apply_sets
+    from ..ssp import export_ssp
+
+    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    print(export_ssp(scenario, args.out, controller=args.controller))
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``export-fmu`` and ``export-ssp`` to the CLI's subparsers."""
+    p = subparsers.add_parser("export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)")
+    p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: build/fmu)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
+                        "tie_break), or of the input Vd=VALUE (m/s); repeatable")
+    p.set_defaults(func=_cmd_export_fmu)
+    p = subparsers.add_parser("export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0")
+    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
+                   help="controller (default: the scenario's)")
+    p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)")
+    p.set_defaults(func=_cmd_export_ssp)
+
+
+def load_ssp_for_run(args: argparse.Namespace) -> tuple[Any, Any]:
+    """``run FILE.ssp``: the SSP's scenario (for the metrics) and ``run(**master options) -> RunResult``."""
+    from ..ssp import load_ssp, run_ssp
+
+    for flag, value in (("--set", args.set), ("--realtime", args.realtime)):
+        if value:
+            raise HerError(f"run {args.scenario}: {flag} does not apply to an SSP (edit the scenario and "
+                           f"export it again)")
+    system = load_ssp(args.scenario)
+    if args.controller is not None and args.controller != system.law:
+        system.close()
+        raise HerError(f"run {args.scenario}: the SSP's controller is {system.law}, not {args.controller}")
+    scenario = system.scenario()
+
+    def run(**options: Any) -> Any:
+        try:
+            return run_ssp(system, **options)
+        finally:
+            system.close()
+
+    return scenario, run
