@@ -12,7 +12,7 @@ from __future__ import annotations
 import abc
 import math
 import operator
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -100,6 +100,7 @@ class ControllerBase(abc.ABC):
         self._read = operator.itemgetter(*self.inputs)
         overrides = {"F1": 0.0, "F2": 0.0, "sensor_fault": 1.0}
         self._fault_diag = {k: overrides.get(k, math.nan) for k in self.diag_names}
+        self._fault_values = tuple(self._fault_diag.values())
 
     def desired_speed(self, t: float) -> float:
         """Desired speed Vd at time ``t`` (s), m/s.
@@ -129,6 +130,34 @@ class ControllerBase(abc.ABC):
             if not math.isfinite(value):
                 return Command(0.0, 0.0, dict(self._fault_diag))
         return self._command(self.desired_speed(t), values)
+
+    def solve(self, t: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
+        """The same command as ``self(t, meas)`` without building a :class:`Command` (the master's hot path).
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        values : sequence
+            The measurements of ``inputs``, in that order (SI; contact flags as 0/1).
+
+        Returns
+        -------
+        tuple
+            ``(T1, T2, diag)``: torques (N m) and the diagnostics as a tuple in ``diag_names`` order.
+        """
+        # A finite sum means every value is finite (an inf or nan makes the sum inf or nan); only a
+        # non-finite sum needs the value-by-value check (an overflow of finite values is not a fault).
+        if not math.isfinite(sum(values)):
+            for value in values:
+                if not math.isfinite(value):
+                    return 0.0, 0.0, self._fault_values
+        return self._solve(self._vd if self._vd_of_t is None else self.desired_speed(t), values)
+
+    def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
+        """:meth:`_command` as ``(T1, T2, diag tuple)``; subclasses override it when they can skip the dict."""
+        cmd = self._command(vd, tuple(values))
+        return cmd.T1, cmd.T2, tuple(cmd.diag[n] for n in self.diag_names)
 
     def reset(self) -> None:
         """Forget internal state. DRTC and TVC are memoryless, so there is nothing to forget."""

@@ -29,11 +29,12 @@ as cos delta_i -> 0); with one eta zero, Gamma is a single point; with both zero
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, ClassVar, Literal
 
 from controllers.base import Command, ControllerBase, DesiredSpeed
 from controllers.params import RobotModel
-from controllers.traction_model import COS_MIN, friction_ratio, traction_bounds, utilisation
+from controllers.traction_model import COS_MIN, traction_bounds, utilisation
 
 __all__ = ["CASE_BOTH_LOST", "CASE_FRONT_LOST", "CASE_REAR_LOST", "CASE_SEGMENT", "CASE_VERTEX",
            "DRTC", "TIE_RTOL"]
@@ -51,10 +52,6 @@ CASE_BOTH_LOST = 4.0
 
 TIE_RTOL = 1e-6
 """Relative power difference below which two candidates are tied."""
-
-
-def _clamp(x: float, lo: float, hi: float) -> float:
-    return min(max(x, lo), hi)
 
 
 class DRTC(ControllerBase):
@@ -123,7 +120,12 @@ class DRTC(ControllerBase):
         Returns ``(Fs, lo, hi, eta, lam, a0_term, cos_d, sin_d)``; ``cos_d <= COS_MIN`` marks a singular
         contact (no a0 term, ``sin_d`` then unused).
         """
-        Fs = max(0.0, -self._K * xi - self._c * xi_dot) if contact else 0.0
+        if contact:
+            Fs = -self._K * xi - self._c * xi_dot
+            if not Fs > 0.0:  # max(0.0, Fs), as suspension_force
+                Fs = 0.0
+        else:
+            Fs = 0.0
         cos_d = math.cos(delta)
         if cos_d <= COS_MIN:
             return Fs, 0.0, 0.0, 0.0, 0.0, 0.0, cos_d, 0.0
@@ -133,6 +135,10 @@ class DRTC(ControllerBase):
                 cos_d, sin_d)
 
     def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
+        T1, T2, diag = self._solve(vd, values)
+        return Command(T1, T2, dict(zip(self.diag_names, diag)))
+
+    def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
         # Hot path: the traction_model functions fused per wheel (see _wheel); tests check it against them.
         V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
         delta1 = gam1 - alpha
@@ -169,23 +175,22 @@ class DRTC(ControllerBase):
         power = lam1 * abs(F1) + lam2 * abs(F2)
         if case != CASE_SEGMENT:
             p_min = power
-        # normal_force (7): nan for a singular contact, 0 without contact
-        N1 = ((Fs1 - F1 * sin1) / cos1 if cos1 > COS_MIN else math.nan) if c1 else 0.0
-        N2 = ((Fs2 - F2 * sin2) / cos2 if cos2 > COS_MIN else math.nan) if c2 else 0.0
+        # normal_force (7): nan for a singular contact, 0 without contact; friction_ratio inlined
+        if c1:
+            N1 = (Fs1 - F1 * sin1) / cos1 if cos1 > COS_MIN else math.nan
+            ratio1 = 0.0 if F1 == 0.0 else (abs(F1) / N1 if N1 > 0.0 else math.nan)
+        else:
+            N1 = 0.0
+            ratio1 = 0.0 if F1 == 0.0 else math.nan
+        if c2:
+            N2 = (Fs2 - F2 * sin2) / cos2 if cos2 > COS_MIN else math.nan
+            ratio2 = 0.0 if F2 == 0.0 else (abs(F2) / N2 if N2 > 0.0 else math.nan)
+        else:
+            N2 = 0.0
+            ratio2 = 0.0 if F2 == 0.0 else math.nan
         r = self._r
-        return Command(r * F1, r * F2, {
-            "a_des": a_des,
-            "a_pred": eta1 * F1 + eta2 * F2 + a0,
-            "case": case,
-            "F1": F1, "F2": F2,
-            "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2,
-            "N1_pred": N1, "N2_pred": N2,
-            "ratio1": friction_ratio(F1, N1), "ratio2": friction_ratio(F2, N2),
-            "Fs1": Fs1, "Fs2": Fs2,
-            "P_pred": power,
-            "P_min": p_min,
-            "sensor_fault": 0.0,
-        })  # fmt: skip
+        return r * F1, r * F2, (a_des, eta1 * F1 + eta2 * F2 + a0, case, F1, F2, lo1, hi1, lo2, hi2, N1, N2,
+                                ratio1, ratio2, Fs1, Fs2, power, p_min, 0.0)
 
     def _on_segment(
         self, b: float, eta1: float, eta2: float,
@@ -196,42 +201,59 @@ class DRTC(ControllerBase):
         Returns ``(F1, F2, least power over Gamma)``.
         """
         if eta1 == 0.0:  # D1 = {0}: Gamma is one point (or D = {(0, 0)})
-            f2 = _clamp(b / eta2, lo2, hi2) if eta2 > 0.0 else 0.0
+            f2 = min(max(b / eta2, lo2), hi2) if eta2 > 0.0 else 0.0
             return 0.0, f2, lam2 * abs(f2)
         if eta2 == 0.0:  # D2 = {0}
-            f1 = _clamp(b / eta1, lo1, hi1)
+            f1 = min(max(b / eta1, lo1), hi1)
             return f1, 0.0, lam1 * abs(f1)
-        # Ends of Gamma, each placed exactly on the side of D it lies on.
+        # Ends of Gamma, each placed exactly on the side of D it lies on: P1 (least F1), P2 (largest F1).
         x = (b - eta2 * hi2) / eta1
-        p1 = (min(x, hi1), hi2) if x > lo1 else (lo1, _clamp((b - eta1 * lo1) / eta2, lo2, hi2))
+        if x > lo1:
+            a1, a2 = min(x, hi1), hi2
+        else:
+            a1, a2 = lo1, min(max((b - eta1 * lo1) / eta2, lo2), hi2)
         x = (b - eta2 * lo2) / eta1
-        p2 = (max(x, lo1), lo2) if x < hi1 else (hi1, _clamp((b - eta1 * hi1) / eta2, lo2, hi2))
-        candidates: tuple[tuple[float, float], ...] = (p1, p2)
-        if p1[0] <= 0.0 <= p2[0]:
-            candidates += ((0.0, _clamp(b / eta2, lo2, hi2)),)
-        if p2[1] <= 0.0 <= p1[1]:
-            candidates += ((_clamp(b / eta1, lo1, hi1), 0.0),)
-
-        powers = [lam1 * abs(f1) + lam2 * abs(f2) for f1, f2 in candidates]
-        p_min = min(powers)
-        best = p1
+        if x < hi1:
+            b1, b2 = max(x, lo1), lo2
+        else:
+            b1, b2 = hi1, min(max((b - eta1 * hi1) / eta2, lo2), hi2)
+        # candidates (F1, F2, power) in the order P1, P2, F1 = 0, F2 = 0; p_min their least power
+        pa = lam1 * abs(a1) + lam2 * abs(a2)
+        pb = lam1 * abs(b1) + lam2 * abs(b2)
+        candidates = [(a1, a2, pa), (b1, b2, pb)]
+        p_min = pb if pb < pa else pa
+        if a1 <= 0.0 <= b1:
+            f2 = min(max(b / eta2, lo2), hi2)
+            p = lam1 * 0.0 + lam2 * abs(f2)
+            candidates.append((0.0, f2, p))
+            if p < p_min:
+                p_min = p
+        if b2 <= 0.0 <= a2:
+            f1 = min(max(b / eta1, lo1), hi1)
+            p = lam1 * abs(f1) + lam2 * 0.0
+            candidates.append((f1, 0.0, p))
+            if p < p_min:
+                p_min = p
+        best1, best2 = a1, a2
         best_u = math.inf
         tied_lo = math.inf  # F1 range spanned by the tied candidates
         tied_hi = -math.inf
-        for (f1, f2), p in zip(candidates, powers):
+        for f1, f2, p in candidates:
             if p - p_min > TIE_RTOL * p:
                 continue
             if not self._by_utilisation:
                 return f1, f2, p_min
             u = utilisation(f1, f2, lo1, hi1, lo2, hi2)
             if u < best_u:
-                best, best_u = (f1, f2), u
-            tied_lo = min(tied_lo, f1)
-            tied_hi = max(tied_hi, f1)
+                best1, best2, best_u = f1, f2, u
+            if f1 < tied_lo:
+                tied_lo = f1
+            if f1 > tied_hi:
+                tied_hi = f1
         if b != 0.0:
             bound1, bound2 = (hi1, hi2) if b > 0.0 else (-lo1, -lo2)
             scale = b / (eta1 * bound1 + eta2 * bound2)
             f1 = scale * bound1
             if tied_lo < f1 < tied_hi and utilisation(f1, scale * bound2, lo1, hi1, lo2, hi2) < best_u:
-                best = (f1, scale * bound2)
-        return best[0], best[1], p_min
+                best1, best2 = f1, scale * bound2
+        return best1, best2, p_min

@@ -98,18 +98,27 @@ def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float, Fsat: floa
 
     The core of :func:`traction_interval`, for callers that already hold cos(delta) and sin(delta).
     """
+    # Each "if bound < hi: hi = bound" is min(hi, bound) (and max for lo), without the call.
     lo = -Fsat  # a
     hi = Fsat  # b
     if sin_d > 0.0:  # c: N > 0
-        hi = min(hi, Fs / sin_d)
+        bound = Fs / sin_d
+        if bound < hi:
+            hi = bound
     elif sin_d < 0.0:  # d: N > 0
-        lo = max(lo, Fs / sin_d)
+        bound = Fs / sin_d
+        if bound > lo:
+            lo = bound
     den = cos_d + mu * sin_d  # e: F <= mu N
     if den > 0.0:
-        hi = min(hi, mu * Fs / den)
+        bound = mu * Fs / den
+        if bound < hi:
+            hi = bound
     den = cos_d - mu * sin_d  # f: -F <= mu N
     if den > 0.0:
-        lo = max(lo, -mu * Fs / den)
+        bound = -mu * Fs / den
+        if bound > lo:
+            lo = bound
     return lo, hi
 
 

@@ -8,6 +8,7 @@ TVC knows nothing of the rectangle D, contact loss, slip or saturation (the plan
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from controllers.base import Command, ControllerBase, DesiredSpeed
@@ -44,10 +45,12 @@ class TVC(ControllerBase):
         self._r = self.model.r
 
     def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
+        T1, T2, diag = self._solve(vd, values)
+        return Command(T1, T2, dict(zip(self.diag_names, diag)))
+
+    def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
         V_L, alpha = values
         a_des = self._Kp * (vd - V_L)
         force = self._half_m * (a_des + self._g * math.sin(alpha))
         torque = self._r * force
-        return Command(
-            torque, torque, {"a_des": a_des, "F1": force, "F2": force, "sensor_fault": 0.0}
-        )
+        return torque, torque, (a_des, force, force, 0.0)
