@@ -124,14 +124,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers."""
+    from ..scenarios import RUNNABLE_CONTROLLERS
+
     p = subparsers.add_parser("demo", help="every built-in scenario with DRTC and TVC: a comparison table")
     p.set_defaults(func=_cmd_demo)
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
-                   help="controller (default: the scenario's, drtc for built-ins)")
+    p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
+                   help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
+                        "are the C++ laws of fmu/control through HERControl.fmu")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--realtime", action="store_true",
