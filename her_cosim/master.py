@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import ctypes
 import math
 import operator
 import time
@@ -35,7 +36,10 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from controllers.base import ControllerBase
+
 from .errors import HerError
+from .recording import ResultWriter, open_writer, write_csv_rows
 
 __all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX", "COUPLINGS", "controller_steps",
            "check_delay", "check_coupling"]
@@ -129,8 +133,7 @@ class RunResult:
             with path.open("w", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh)
                 w.writerow(self.names)
-                for row in self.data.tolist():
-                    w.writerow([repr(v) for v in row])
+                write_csv_rows(w, self.data.tolist())
         except OSError as exc:
             raise HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
         return path
@@ -150,6 +153,25 @@ class RunResult:
         data = np.array([tuple(float(v) for v in r) for r in rows[1:]], dtype=dtype)
         return cls(data=data, end_reason=end_reason, steps=max(len(data) - 1, 0))
 
+    @classmethod
+    def from_parquet(cls, path: str | Path, end_reason: str = "") -> "RunResult":
+        """Read a Parquet file streamed by :func:`run` (``out="....parquet"``; needs pyarrow)."""
+        try:
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise HerError("reading Parquet results needs pyarrow: pip install 'her-cosim[parquet]'") from None
+        try:
+            table = pq.read_table(str(path))
+        except (OSError, ValueError) as exc:
+            raise HerError(f"cannot read results from {str(path)!r}: {exc}") from None
+        names = table.column_names
+        if names[:1] != ["time"]:
+            raise HerError(f"{str(path)!r} is not a her-cosim result (first column must be 'time')")
+        data = np.zeros(table.num_rows, dtype=[(n, "f8") for n in names])
+        for n in names:
+            data[n] = table.column(n).to_numpy()
+        return cls(data=data, end_reason=end_reason, steps=max(len(data) - 1, 0))
+
 
 def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
     """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for one name)."""
@@ -164,7 +186,8 @@ def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...
 def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, output_every: int = 1,
         progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None,
         pacer: Any = None, coupling: str = "gauss-seidel", controller_period: float | None = None,
-        delay: int = 0) -> RunResult:
+        delay: int = 0, diagnostics: bool = True, out: str | Path | None = None, keep: bool = True,
+        chunk_rows: int = 4096) -> RunResult:
     """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
 
     Parameters
@@ -173,7 +196,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         An initialised plant instance at its start time.
     controller : Controller
         Called with the time (s) and the FMU outputs by name: the ones it lists in
-        ``controller.inputs`` when it has that attribute, all of them otherwise.
+        ``controller.inputs`` when it has that attribute, all of them otherwise. A
+        :class:`controllers.base.ControllerBase` is called through its ``solve`` (the same command
+        without a :class:`~controllers.base.Command`).
     t_end : float
         Stop time (s); the run also stops when the FMU reports termination.
     h : float
@@ -194,6 +219,16 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         Controller period (s), a multiple of ``h``; the command is held between calls. Default ``h``.
     delay : int
         Actuation delay in master steps (``delay h`` s); the first command fills the delay line.
+    diagnostics : bool
+        Record the controller's diagnostics (``ctrl.*`` columns).
+    out : path, optional
+        Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes: Parquet
+        for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of :meth:`RunResult.to_csv`).
+    keep : bool
+        Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever the
+        run length, and ``data`` holds only the last recorded row (the rows are in ``out``).
+    chunk_rows : int
+        Rows per chunk written to ``out`` (and held in memory when ``keep`` is False).
 
     Returns
     -------
@@ -207,111 +242,181 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         raise HerError(f"t_end must be positive and finite, not {t_end!r}")
     if not (isinstance(output_every, int) and output_every >= 1):
         raise HerError(f"output_every must be a positive integer, not {output_every!r}")
+    if isinstance(chunk_rows, bool) or not (isinstance(chunk_rows, int) and chunk_rows >= 1):
+        raise HerError(f"chunk_rows must be a positive integer, not {chunk_rows!r}")
     n_ctrl = controller_steps(controller_period, h)
     lag = check_delay(delay) + (check_coupling(coupling) == "jacobi")
     out_names: Sequence[str] = plant.output_names
-    diag_names: Sequence[str] = tuple(getattr(controller, "diag_names", ()))
+    all_diag: tuple[str, ...] = tuple(getattr(controller, "diag_names", ()))
+    diag_names = all_diag if diagnostics else ()
+    n_diag = len(diag_names)
     columns = ["time", *out_names, *INPUT_COLUMNS, *(CTRL_PREFIX + n for n in diag_names)]
     n_steps = int(math.floor(t_end / h + 1e-9))
     n_rows = n_steps // output_every + 2
-    buf = np.full((n_rows, len(columns)), np.nan)
-    # Hot path (a Plant with outputs_into): the FMU writes the Real outputs of a recorded row straight into
-    # buf and the Boolean ones into flags; time, torques and diagnostics go to tail. Both are copied into
-    # buf's columns at the end. Other plants: every row is built from plant.outputs().
-    fast = callable(getattr(plant, "outputs_into", None))
+    cap = n_rows if keep else min(n_rows, chunk_rows)
+
+    # The plant's hot path (a Plant: values_reader, advance): the FMU writes the Real outputs of a recorded
+    # row straight into buf and the Boolean ones into flags; time, torques and diagnostics go to tail as one
+    # tuple per row, copied into buf's columns when a chunk is complete. Other plants go through an adapter.
+    kind = type(plant)
+    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "advance", "output_counts"))
     n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
-    flags = np.zeros((n_rows, n_bool), dtype=np.intc)
-    tail: list[tuple[float, ...]] = []  # one (t, T1, T2, *diagnostics) per row; a list append is the cheapest
+    buf = np.full((cap, len(columns)), np.nan)
+    flags = np.zeros((cap, n_bool), dtype=np.intc)
     real_p, real_stride = buf.ctypes.data + buf.strides[1], buf.strides[0]
     flag_p, flag_stride = flags.ctypes.data, flags.strides[0]
     bool_names = out_names[n_real:]
-    get_diag = _getter(diag_names)
-    row = 0
-    reason = "t_end"
-    t0 = plant.time
-    every_progress = max(1, int(round(0.1 / h)))
+    advance = plant.advance if fast else _Adapter(plant, n_real).advance
+
+    # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's value
+    # reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing or
+    # non-numeric one ended the run with a traceback and lost the results).
+    wanted = getattr(controller, "inputs", None)
+    partial = [math.nan, math.nan]  # torques of a command whose diagnostics were bad (kept in its row)
+    if fast and wanted and type(controller).__call__ is ControllerBase.__call__:
+        measure = plant.values_reader(wanted)
+        compute = controller.solve
+    else:
+        measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
+        get_diag = _getter(all_diag)
+
+        def compute(t: float, meas: dict[str, float]) -> tuple[float, float, tuple[float, ...]]:
+            partial[0] = partial[1] = math.nan
+            cmd = controller(t, meas)
+            partial[0], partial[1] = T1, T2 = float(cmd.T1), float(cmd.T2)
+            return T1, T2, tuple(map(float, get_diag(cmd.diag)))
+
+    writer: ResultWriter | None = open_writer(out, columns) if out is not None else None
+    tail: list[tuple[float, ...]] = []
+    tail_append = tail.append
+    row = start = 0  # next row of buf; first row of the chunk not yet completed
+    flush_at = min(cap, chunk_rows) if (writer is not None or not keep) else cap + 1
+    last: np.ndarray | None = None
+
+    def flush() -> None:
+        """Complete the rows [start, row) from tail and flags, write them, and free them unless kept."""
+        nonlocal row, start, flush_at, last
+        if row > start:
+            block = buf[start:row]
+            rows = np.array(tail, dtype=float).reshape(row - start, -1)
+            block[:, 0] = rows[:, 0]
+            if n_bool:
+                block[:, 1 + n_real:1 + n_real + n_bool] = flags[start:row] != 0
+            block[:, 1 + n_real + n_bool:] = rows[:, 1:]
+            if writer is not None:
+                writer.write(block)
+            tail.clear()
+            last = block[-1:].copy()
+        if keep:
+            start = row
+            flush_at = min(row + chunk_rows, cap) if flush_at <= cap else cap + 1
+        else:
+            row = start = 0
+            buf.fill(math.nan)
 
     def put(t: float, meas: dict[str, float], T1: float, T2: float) -> None:
         """A row from an outputs dictionary, without diagnostics (the final rows)."""
+        nonlocal row
         values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
         buf[row] = values
-        tail.append((t, T1, T2, *values[len(values) - len(diag_names):]))
+        tail_append((t, T1, T2, *values[len(values) - n_diag:]) if n_diag else (t, T1, T2))
         if n_bool:
             flags[row] = [1 if meas[n] else 0 for n in bool_names]
+        row += 1
+        if row == flush_at:
+            flush()
 
-    # A controller that declares the outputs it measures (``inputs``) gets only those, read cheaply.
-    wanted = getattr(controller, "inputs", None)
-    measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
     pacer_wait = pacer.wait if pacer is not None else None
     # Commands on their way to the plant (delay line of ``lag`` steps), each (T1, T2, diagnostics).
     line: collections.deque[tuple[float, float, tuple[float, ...]]] = collections.deque()
+    isfinite = math.isfinite
     T1 = T2 = math.nan
     diag: tuple[float, ...] = ()
+    reason = "t_end"
+    t0 = plant.time
+    every_progress = max(1, int(round(0.1 / h)))
+    to_call = to_record = 0  # steps until the next controller call / recorded row
     wall0 = time.perf_counter()
     if pacer is not None:
         pacer.start(h)
     k = 0
-    while True:
-        t = t0 + k * h  # communication points from the step count: no drift
-        if pacer_wait is not None:
-            pacer_wait(k)
-        stop = None
-        if k >= n_steps:
-            stop = "t_end"
-            T1 = T2 = math.nan
-        elif k % n_ctrl == 0:
-            meas = measure()
-            T1 = T2 = math.nan
-            diag = ()
-            try:
-                cmd = controller(t, meas)
-                T1, T2 = float(cmd.T1), float(cmd.T2)
-                # Checked here, not when the row is written: a missing or non-numeric diagnostic ended the
-                # run with a KeyError/TypeError traceback and lost the results.
-                diag = tuple(map(float, get_diag(cmd.diag)))
-            except Exception as exc:  # a user controller may raise anything: stop and keep the results
-                stop = f"controller_error: {type(exc).__name__}: {exc}"
+    try:
+        while True:
+            t = t0 + k * h  # communication points from the step count: no drift
+            if pacer_wait is not None:
+                pacer_wait(k)
+            if k >= n_steps:
+                put(t, plant.outputs(), math.nan, math.nan)
+                break
+            if not to_call:
+                to_call = n_ctrl
+                stop = None
+                try:
+                    T1, T2, diag = compute(t, measure())
+                except Exception as exc:  # a user controller may raise anything: stop and keep the results
+                    T1, T2 = partial
+                    stop = f"controller_error: {type(exc).__name__}: {exc}"
+                else:
+                    if not (isfinite(T1) and isfinite(T2)):
+                        stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+                if stop is not None:
+                    put(t, plant.outputs(), T1, T2)
+                    reason = stop
+                    break
+            to_call -= 1
+            if lag:
+                if k == 0:
+                    line.extend([(T1, T2, diag)] * lag)
+                line.append((T1, T2, diag))
+                uT1, uT2, udiag = line.popleft()
             else:
-                if not (math.isfinite(T1) and math.isfinite(T2)):
-                    stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
-        if stop is not None:
-            put(t, plant.outputs(), T1, T2)
-            row += 1
-            reason = stop
-            break
-        if lag:
-            if k == 0:
-                line.extend([(T1, T2, diag)] * lag)
-            line.append((T1, T2, diag))
-            uT1, uT2, udiag = line.popleft()
-        else:
-            uT1, uT2, udiag = T1, T2, diag
-        plant.set_torques(uT1, uT2)
-        if k % output_every == 0:
-            # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
-            if fast:
-                plant.outputs_into(real_p + row * real_stride, flag_p + row * flag_stride)
-                tail.append((t, uT1, uT2, *udiag))
+                uT1, uT2, udiag = T1, T2, diag
+            if to_record:
+                ok = advance(uT1, uT2, h)
             else:
-                rec = plant.outputs()
-                buf[row] = [t, *(float(rec[n]) for n in out_names), uT1, uT2, *udiag]
-            row += 1
-        if not plant.step(h):
-            reason = plant.end_reason or "terminated"
+                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
+                ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
+                tail_append((t, uT1, uT2, *udiag) if n_diag else (t, uT1, uT2))
+                row += 1
+                if row == flush_at:
+                    flush()
+                to_record = output_every
+            to_record -= 1
             k += 1
-            put(plant.time, plant.outputs(), math.nan, math.nan)
-            row += 1
-            break
-        k += 1
-        if progress is not None and k % every_progress == 0:
-            progress(t + h)
-    wall = time.perf_counter() - wall0
-    if pacer is not None:
-        pacer.stop()
-    if fast and row:
-        rows = np.array(tail, dtype=float).reshape(row, -1)
-        buf[:row, 0] = rows[:, 0]
-        buf[:row, 1 + n_real:1 + n_real + n_bool] = flags[:row] != 0
-        buf[:row, 1 + n_real + n_bool:] = rows[:, 1:]
-    data = np.rec.fromarrays(buf[:row].T, names=columns) if row else np.zeros(0, dtype=[(c, "f8") for c in columns])
-    return RunResult(data=np.asarray(data), end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))
+            if not ok:
+                reason = plant.end_reason or "terminated"
+                put(plant.time, plant.outputs(), math.nan, math.nan)
+                break
+            if progress is not None and k % every_progress == 0:
+                progress(t + h)
+        wall = time.perf_counter() - wall0
+        if pacer is not None:
+            pacer.stop()
+        flush()
+    finally:
+        if writer is not None:
+            writer.close()
+    rec = np.dtype((np.record, [(c, "f8") for c in columns]))
+    if keep:
+        data = buf[:row].view(rec)[:, 0]
+    else:
+        data = last.view(rec)[:, 0] if last is not None else np.zeros(0, dtype=rec)
+    return RunResult(data=data, end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))
+
+
+class _Adapter:
+    """The plant hot-path interface (:meth:`her_cosim.plant.Plant.advance`) over any object with
+    ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the address."""
+
+    def __init__(self, plant: Any, n_out: int) -> None:
+        self.plant = plant
+        self.row = ctypes.c_double * n_out
+        self.names = plant.output_names
+
+    def advance(self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
+        p = self.plant
+        p.set_torques(T1, T2)
+        if real_address:
+            out = p.outputs()
+            self.row.from_address(real_address)[:] = [float(out[n]) for n in self.names]
+        return p.step(h)

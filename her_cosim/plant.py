@@ -16,6 +16,7 @@ import ctypes
 import itertools
 import logging
 import math
+import operator
 import shutil
 import struct
 import weakref
@@ -677,6 +678,83 @@ class Plant(FMUInstance):
             return values
 
         return read
+
+    def values_reader(self, names: Sequence[str]) -> Callable[[], Sequence[Any]]:
+        """Like :meth:`reader`, but ``read()`` returns the values as a sequence in ``names`` order
+        (Boolean ones as the FMU's 0/1 ints): no dictionary, for a master's hot path.
+
+        Raises
+        ------
+        ParameterError
+            A name that is not an output of the FMU.
+        """
+        unknown = [n for n in names if n not in self.output_names]
+        if unknown:
+            raise ParameterError(f"not an output of the FMU: {', '.join(unknown)}")
+        real = [n for n in names if self._vr[n][1] == "Real"]
+        boolean = [n for n in names if self._vr[n][1] == "Boolean"]
+        nr, nb = len(real), len(boolean)
+        r_vr = (ctypes.c_uint * max(1, nr))(*[self._vr[n][0] for n in real])
+        r_val = (ctypes.c_double * max(1, nr))()
+        b_vr = (ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean])
+        b_val = (ctypes.c_int * max(1, nb))()
+        r_vr_p, r_val_p = ctypes.addressof(r_vr), ctypes.addressof(r_val)
+        b_vr_p, b_val_p = ctypes.addressof(b_vr), ctypes.addressof(b_val)
+        position = {n: i for i, n in enumerate(real + boolean)}
+        # the FMU fills the Real values, then the Boolean ones: reorder unless names are already so
+        order = None if real + boolean == list(names) else operator.itemgetter(*[position[n] for n in names])
+        get_real, get_bool, comp, check = self._fGetReal, self._fGetBoolean, self.component, self._check
+
+        def read(_keep: tuple = (r_vr, b_vr, r_val, b_val)) -> Sequence[Any]:  # _keep: arrays behind pointers
+            n0 = self._nlog
+            status = get_real(comp, r_vr_p, nr, r_val_p)
+            if status >= fmi2Error:
+                check("fmi2GetReal(measurement)", status, n0)
+            if not nb:
+                return r_val[:nr]
+            status = get_bool(comp, b_vr_p, nb, b_val_p)
+            if status >= fmi2Error:
+                check("fmi2GetBoolean(measurement)", status, n0)
+            values = r_val[:nr] + b_val[:nb]
+            return values if order is None else order(values)
+
+        return read
+
+    def advance(self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
+        """:meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`, in one call
+        (a master's hot path; the same FMI calls in the same order).
+
+        Returns
+        -------
+        bool
+            What :meth:`step` returns.
+        """
+        t = self._torque
+        t[0] = T1
+        t[1] = T2
+        comp = self.component
+        n0 = self._nlog
+        status = self._fSetReal(comp, self._torque_vr_p, 2, self._torque_p)
+        if status >= fmi2Error:
+            self._check("fmi2SetReal(T1, T2)", status, n0)
+        if real_address:
+            status = self._fGetReal(comp, self._out_real_vr_p, self._nr, real_address)
+            if status >= fmi2Error:
+                self._check("fmi2GetReal(outputs)", status, n0)
+            status = self._fGetBoolean(comp, self._out_bool_vr_p, self._nb, bool_address)
+            if status >= fmi2Error:
+                self._check("fmi2GetBoolean(outputs)", status, n0)
+        if self.terminated:
+            return False
+        status = self._fDoStep(comp, self.time, h, 0)
+        if status < fmi2Discard:
+            self.time += h
+            return True
+        if status == fmi2Discard:
+            self._on_discard()
+            return False
+        self._check("fmi2DoStep", status, n0)
+        return False  # not reached
 
     @property
     def output_counts(self) -> tuple[int, int]:

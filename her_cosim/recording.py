@@ -1,0 +1,123 @@
+"""Result files written in chunks while a run goes: CSV (full precision, as :meth:`RunResult.to_csv`) and
+Parquet (through pyarrow, the ``parquet`` extra).
+
+A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The CSV
+text of a row depends only on its values, so a run streamed in chunks gives the same bytes as the same
+rows written at the end.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any, Protocol, Sequence
+
+import numpy as np
+
+from .errors import HerError
+
+__all__ = ["ResultWriter", "CsvWriter", "ParquetWriter", "open_writer", "write_csv_rows"]
+
+
+
+class ResultWriter(Protocol):
+    """What the master streams recorded rows to."""
+
+    path: Path
+
+    def write(self, rows: np.ndarray) -> None:
+        """Append rows (n x columns, float64, in the column order given at opening)."""
+
+    def close(self) -> None:
+        """Flush and close the file; idempotent."""
+
+
+def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
+    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf)."""
+    writer.writerows([[repr(v) for v in row] for row in rows])
+
+
+def _os_error(path: Path, exc: OSError) -> HerError:
+    return HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}")
+
+
+class CsvWriter:
+    """CSV results: a ``time, ...`` header, then one line per row (:func:`write_csv_rows`).
+
+    Parameters
+    ----------
+    path : path
+        The file (created or truncated).
+    columns : sequence of str
+        The header.
+    """
+
+    def __init__(self, path: str | Path, columns: Sequence[str]) -> None:
+        self.path = Path(path)
+        try:
+            self._fh = self.path.open("w", newline="", encoding="utf-8")
+            self._csv = csv.writer(self._fh)
+            self._csv.writerow(columns)
+        except OSError as exc:
+            raise _os_error(self.path, exc) from None
+
+    def write(self, rows: np.ndarray) -> None:
+        try:
+            write_csv_rows(self._csv, rows.tolist())
+        except OSError as exc:
+            raise _os_error(self.path, exc) from None
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            try:
+                self._fh.close()
+            except OSError as exc:
+                raise _os_error(self.path, exc) from None
+
+
+class ParquetWriter:
+    """Parquet results: one float64 column per signal, one row group per chunk (needs pyarrow).
+
+    Parameters
+    ----------
+    path : path
+        The file (created or truncated).
+    columns : sequence of str
+        The column names.
+    """
+
+    def __init__(self, path: str | Path, columns: Sequence[str]) -> None:
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise HerError("Parquet results need pyarrow: pip install 'her-cosim[parquet]'") from None
+        self.path = Path(path)
+        self._pa = pa
+        self._columns = list(columns)
+        self._schema = pa.schema([(c, pa.float64()) for c in self._columns])
+        try:
+            self._writer = pq.ParquetWriter(str(self.path), self._schema)
+        except OSError as exc:
+            raise _os_error(self.path, exc) from None
+        self._closed = False
+
+    def write(self, rows: np.ndarray) -> None:
+        arrays = [self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))]
+        try:
+            self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
+        except OSError as exc:
+            raise _os_error(self.path, exc) from None
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._writer.close()
+
+
+def open_writer(path: str | Path, columns: Sequence[str]) -> ResultWriter:
+    """A :class:`CsvWriter` or :class:`ParquetWriter` by the file's suffix (``.parquet``; anything else CSV)."""
+    path = Path(path)
+    if path.suffix.lower() == ".parquet":
+        return ParquetWriter(path, columns)
+    return CsvWriter(path, columns)
