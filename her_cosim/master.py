@@ -30,6 +30,7 @@ import ctypes
 import math
 import operator
 import time
+from itertools import chain
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence
@@ -255,18 +256,18 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     n_rows = n_steps // output_every + 2
     cap = n_rows if keep else min(n_rows, chunk_rows)
 
-    # The plant's hot path (a Plant: values_reader, advance): the FMU writes the Real outputs of a recorded
+    # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a recorded
     # row straight into buf and the Boolean ones into flags; time, torques and diagnostics go to tail as one
     # tuple per row, copied into buf's columns when a chunk is complete. Other plants go through an adapter.
     kind = type(plant)
-    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "advance", "output_counts"))
+    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(kind, "output_counts")
     n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
-    buf = np.full((cap, len(columns)), np.nan)
+    buf = np.empty((cap, len(columns)))  # every cell of a row is written before the row is used
     flags = np.zeros((cap, n_bool), dtype=np.intc)
     real_p, real_stride = buf.ctypes.data + buf.strides[1], buf.strides[0]
     flag_p, flag_stride = flags.ctypes.data, flags.strides[0]
     bool_names = out_names[n_real:]
-    advance = plant.advance if fast else _Adapter(plant, n_real).advance
+    advance = plant.stepper() if fast else _Adapter(plant, n_real).advance
 
     # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's value
     # reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing or
@@ -287,39 +288,47 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             return T1, T2, tuple(map(float, get_diag(cmd.diag)))
 
     writer: ResultWriter | None = open_writer(out, columns) if out is not None else None
-    tail: list[tuple[float, ...]] = []
-    tail_append = tail.append
+    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's own tuple,
+    # no copy); a list append is the cheapest per-step record
+    heads: list[tuple[float, float, float]] = []
+    diags: list[tuple[float, ...]] = []
+    head_append, diag_append = heads.append, diags.append
+    no_diag = tuple(math.nan for _ in diag_names)
     row = start = 0  # next row of buf; first row of the chunk not yet completed
-    flush_at = min(cap, chunk_rows) if (writer is not None or not keep) else cap + 1
+    flush_at = min(cap, chunk_rows)
     last: np.ndarray | None = None
 
     def flush() -> None:
-        """Complete the rows [start, row) from tail and flags, write them, and free them unless kept."""
+        """Complete the rows [start, row) from heads, diags and flags, write them, free them unless kept."""
         nonlocal row, start, flush_at, last
-        if row > start:
+        n = row - start
+        if n:
             block = buf[start:row]
-            rows = np.array(tail, dtype=float).reshape(row - start, -1)
-            block[:, 0] = rows[:, 0]
+            head = np.fromiter(chain.from_iterable(heads), dtype=float, count=3 * n).reshape(n, 3)
+            block[:, 0] = head[:, 0]
             if n_bool:
                 block[:, 1 + n_real:1 + n_real + n_bool] = flags[start:row] != 0
-            block[:, 1 + n_real + n_bool:] = rows[:, 1:]
+            block[:, 1 + n_real + n_bool:3 + n_real + n_bool] = head[:, 1:]
+            if n_diag:
+                block[:, 3 + n_real + n_bool:] = np.fromiter(chain.from_iterable(diags), dtype=float,
+                                                             count=n_diag * n).reshape(n, n_diag)
             if writer is not None:
                 writer.write(block)
-            tail.clear()
+            heads.clear()
+            diags.clear()
             last = block[-1:].copy()
         if keep:
             start = row
-            flush_at = min(row + chunk_rows, cap) if flush_at <= cap else cap + 1
+            flush_at = min(row + chunk_rows, cap)
         else:
             row = start = 0
-            buf.fill(math.nan)
 
     def put(t: float, meas: dict[str, float], T1: float, T2: float) -> None:
         """A row from an outputs dictionary, without diagnostics (the final rows)."""
         nonlocal row
-        values = [t, *(float(meas[n]) for n in out_names), T1, T2, *(math.nan for _ in diag_names)]
-        buf[row] = values
-        tail_append((t, T1, T2, *values[len(values) - n_diag:]) if n_diag else (t, T1, T2))
+        buf[row] = [t, *(float(meas[n]) for n in out_names), T1, T2, *no_diag]
+        head_append((t, T1, T2))
+        diag_append(no_diag)
         if n_bool:
             flags[row] = [1 if meas[n] else 0 for n in bool_names]
         row += 1
@@ -376,7 +385,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             else:
                 # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
                 ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
-                tail_append((t, uT1, uT2, *udiag) if n_diag else (t, uT1, uT2))
+                head_append((t, uT1, uT2))
+                diag_append(udiag)
                 row += 1
                 if row == flush_at:
                     flush()
@@ -405,7 +415,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
 
 
 class _Adapter:
-    """The plant hot-path interface (:meth:`her_cosim.plant.Plant.advance`) over any object with
+    """The plant hot-path interface (:meth:`her_cosim.plant.Plant.stepper`) over any object with
     ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the address."""
 
     def __init__(self, plant: Any, n_out: int) -> None:

@@ -54,6 +54,7 @@ _LOG_KEEP = 50
 # fmi2DoStep.
 _RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
                                    ctypes.c_void_p)
+_UNTYPED = ctypes.CFUNCTYPE(ctypes.c_int)
 _RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                 ctypes.c_int)
 
@@ -694,67 +695,88 @@ class Plant(FMUInstance):
         real = [n for n in names if self._vr[n][1] == "Real"]
         boolean = [n for n in names if self._vr[n][1] == "Boolean"]
         nr, nb = len(real), len(boolean)
-        r_vr = (ctypes.c_uint * max(1, nr))(*[self._vr[n][0] for n in real])
-        r_val = (ctypes.c_double * max(1, nr))()
-        b_vr = (ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean])
-        b_val = (ctypes.c_int * max(1, nb))()
-        r_vr_p, r_val_p = ctypes.addressof(r_vr), ctypes.addressof(r_val)
-        b_vr_p, b_val_p = ctypes.addressof(b_vr), ctypes.addressof(b_val)
-        position = {n: i for i, n in enumerate(real + boolean)}
-        # the FMU fills the Real values, then the Boolean ones: reorder unless names are already so
-        order = None if real + boolean == list(names) else operator.itemgetter(*[position[n] for n in names])
-        get_real, get_bool, comp, check = self._fGetReal, self._fGetBoolean, self.component, self._check
 
-        def read(_keep: tuple = (r_vr, b_vr, r_val, b_val)) -> Sequence[Any]:  # _keep: arrays behind pointers
+        class Values(ctypes.Structure):  # the FMU fills the Real values, then the Boolean ones
+            _fields_ = [("real", ctypes.c_double * max(1, nr)), ("boolean", ctypes.c_int * max(1, nb))]
+
+        values = Values()
+        unpack = struct.Struct(f"{max(1, nr)}d{max(1, nb)}i").unpack_from
+        position = {n: i for i, n in enumerate(real)} | {n: max(1, nr) + i for i, n in enumerate(boolean)}
+        index = [position[n] for n in names]
+        order = operator.itemgetter(*index) if len(index) > 1 else (lambda v, i=index[0]: (v[i],))
+        r_vr = (ctypes.c_uint * max(1, nr))(*[self._vr[n][0] for n in real])
+        b_vr = (ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean])
+        r_val = ctypes.c_void_p(ctypes.addressof(values) + Values.real.offset)
+        b_val = ctypes.c_void_p(ctypes.addressof(values) + Values.boolean.offset)
+        n_real, n_bool = ctypes.c_size_t(nr), ctypes.c_size_t(nb)
+        get_real, get_bool = self._untyped("fmi2GetReal"), self._untyped("fmi2GetBoolean")
+        comp, check = ctypes.c_void_p(self.component), self._check
+
+        def read() -> Sequence[Any]:
             n0 = self._nlog
-            status = get_real(comp, r_vr_p, nr, r_val_p)
+            status = get_real(comp, r_vr, n_real, r_val)
             if status >= fmi2Error:
                 check("fmi2GetReal(measurement)", status, n0)
-            if not nb:
-                return r_val[:nr]
-            status = get_bool(comp, b_vr_p, nb, b_val_p)
-            if status >= fmi2Error:
-                check("fmi2GetBoolean(measurement)", status, n0)
-            values = r_val[:nr] + b_val[:nb]
-            return values if order is None else order(values)
+            if nb:
+                status = get_bool(comp, b_vr, n_bool, b_val)
+                if status >= fmi2Error:
+                    check("fmi2GetBoolean(measurement)", status, n0)
+            return order(unpack(values))
 
+        read.arrays = (values, r_vr, b_vr)  # what the pointers point into lives as long as read
         return read
 
-    def advance(self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
-        """:meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`, in one call
-        (a master's hot path; the same FMI calls in the same order).
-
-        Returns
-        -------
-        bool
-            What :meth:`step` returns.
+    def stepper(self) -> Callable[..., bool]:
+        """A master's hot path: ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` does
+        :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`: the same FMI
+        calls in the same order, from one Python call.
         """
-        t = self._torque
-        t[0] = T1
-        t[1] = T2
-        comp = self.component
-        n0 = self._nlog
-        status = self._fSetReal(comp, self._torque_vr_p, 2, self._torque_p)
-        if status >= fmi2Error:
-            self._check("fmi2SetReal(T1, T2)", status, n0)
-        if real_address:
-            status = self._fGetReal(comp, self._out_real_vr_p, self._nr, real_address)
+        torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
+        out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
+        n_real, n_bool = ctypes.c_size_t(self._nr), ctypes.c_size_t(self._nb)
+        real_ptr, bool_ptr = ctypes.c_void_p(), ctypes.c_void_p()
+        set_real, get_real = self._untyped("fmi2SetReal"), self._untyped("fmi2GetReal")
+        get_bool, do_step = self._untyped("fmi2GetBoolean"), self._untyped("fmi2DoStep")
+        comp, check = ctypes.c_void_p(self.component), self._check
+        now, step = ctypes.c_double(), ctypes.c_double()  # doStep's currentCommunicationPoint and h
+
+        def advance(T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
+            torque[0] = T1
+            torque[1] = T2
+            n0 = self._nlog
+            status = set_real(comp, torque_vr, two, torque)
             if status >= fmi2Error:
-                self._check("fmi2GetReal(outputs)", status, n0)
-            status = self._fGetBoolean(comp, self._out_bool_vr_p, self._nb, bool_address)
-            if status >= fmi2Error:
-                self._check("fmi2GetBoolean(outputs)", status, n0)
-        if self.terminated:
-            return False
-        status = self._fDoStep(comp, self.time, h, 0)
-        if status < fmi2Discard:
-            self.time += h
-            return True
-        if status == fmi2Discard:
-            self._on_discard()
-            return False
-        self._check("fmi2DoStep", status, n0)
-        return False  # not reached
+                check("fmi2SetReal(T1, T2)", status, n0)
+            if real_address:
+                real_ptr.value = real_address
+                bool_ptr.value = bool_address
+                status = get_real(comp, out_vr, n_real, real_ptr)
+                if status >= fmi2Error:
+                    check("fmi2GetReal(outputs)", status, n0)
+                status = get_bool(comp, out_bvr, n_bool, bool_ptr)
+                if status >= fmi2Error:
+                    check("fmi2GetBoolean(outputs)", status, n0)
+            if self.terminated:
+                return False
+            now.value = self.time
+            step.value = h
+            status = do_step(comp, now, step, 0)
+            if status < fmi2Discard:
+                self.time += h
+                return True
+            if status == fmi2Discard:
+                self._on_discard()
+                return False
+            check("fmi2DoStep", status, n0)
+            return False  # not reached
+
+        return advance
+
+    def _untyped(self, name: str) -> Any:
+        """The FMU function ``name`` without argument types (returning int): called with ctypes objects
+        (c_void_p, c_double, c_size_t, arrays) and small ints (fmi2Boolean) only, which skips the
+        per-argument conversion of typed prototypes."""
+        return _UNTYPED(ctypes.cast(self._f[name], ctypes.c_void_p).value)
 
     @property
     def output_counts(self) -> tuple[int, int]:

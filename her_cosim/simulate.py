@@ -54,12 +54,14 @@ def make_controller(name: str, Vd: float | Callable[[float], float], overrides: 
 
 
 def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1, fmu: Path | None = None,
-             progress: Callable[[float], None] | None = None, pacer: Any = None) -> RunResult:
+             progress: Callable[[float], None] | None = None, pacer: Any = None, diagnostics: bool = True,
+             out: str | Path | None = None, keep: bool = True) -> RunResult:
     """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result.
 
     The master options (coupling, controller period, delay) are the scenario's
     (:attr:`Scenario.master_options`). ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run
-    to the wall clock (``her-cosim run --realtime``).
+    to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed to a CSV
+    or Parquet file while the run goes) and ``keep`` are :func:`her_cosim.master.run`'s.
     """
     name = controller or scenario.controller
     ctrl = make_controller(name, scenario.Vd, scenario.control)
@@ -68,7 +70,8 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
     try:
         with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
             return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress,
-                       meta=meta, pacer=pacer, **scenario.master_options)
+                       meta=meta, pacer=pacer, diagnostics=diagnostics, out=out, keep=keep,
+                       **scenario.master_options)
     finally:
         close = getattr(ctrl, "close", None)  # a native controller holds an FMU instance
         if close is not None:

@@ -159,3 +159,27 @@ def test_cli_options(her_fmu, tmp_path, capsys):
     assert main(["run", "rough", "--controller-period", "0.0025"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not a multiple of the master step" in err
+
+
+class _Proxy:
+    """Any object: forwards attributes, so the master takes its generic path (outputs dict, Command)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def __call__(self, t, meas):
+        return self.inner(t, meas)
+
+
+@pytest.mark.parametrize("opts", [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}])
+def test_generic_path_equals_the_hot_path(her_fmu, opts):
+    """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give the
+    bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
+    s = SHORT.with_overrides(**opts)
+    ref = simulate(s, "drtc")
+    with Plant(s.fmu_parameters(), fmu=her_fmu) as plant:
+        res = run(_Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h, **s.master_options)
+    assert res.data.tobytes() == ref.data.tobytes()

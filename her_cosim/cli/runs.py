@@ -49,10 +49,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         pacer = Pacer()
     if run_ssp_file is not None:  # the archive's FMUs in our master (her_cosim.ssp.run_ssp)
         res = run_ssp_file(**options)
-    else:
-        res = simulate(scenario, args.controller, pacer=pacer)
-    if args.out is not None:
-        res.to_csv(args.out)
+        if args.out is not None:
+            res.to_csv(args.out)
+    else:  # --out: the rows are streamed to the file in chunks as the run goes
+        res = simulate(scenario, args.controller, pacer=pacer, diagnostics=args.diag, out=args.out,
+                       keep=not args.no_keep)
+    if args.no_keep:
+        return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
     if pacer is not None:
         m["realtime"] = pacer.report().as_dict()
@@ -63,6 +66,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
               f"t95 = {m['t95']}, P_ss = {m['P_ss']}, ratio_max = {m['ratio_max']}, "
               f"N2_min = {m['N2_min']:.1f} N")
+        if pacer is not None:
+            print(pacer.report().summary())
+        if args.out is not None:
+            print(f"wrote {args.out}")
+    return 0
+
+
+def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any) -> int:
+    """The summary of a run whose rows were not kept in memory (``--no-keep``): its end, from the last
+    row; the metrics need every row, so they are computed from the file afterwards, not here."""
+    import json
+
+    last = res.data[-1] if len(res.data) else None
+    m = {"end_reason": res.end_reason, "t_end": float(last["time"]) if last is not None else 0.0,
+         "x_end": float(last["x"]) if last is not None else None, "steps": res.steps,
+         "wall_s": res.wall_s, "out": str(args.out) if args.out is not None else None}
+    if pacer is not None:
+        m["realtime"] = pacer.report().as_dict()
+    if args.json:
+        print(json.dumps(m))
+    else:
+        print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at "
+              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, {m['steps']} steps in "
+              f"{m['wall_s']:.3f} s (rows not kept in memory)")
         if pacer is not None:
             print(pacer.report().summary())
         if args.out is not None:
@@ -144,7 +171,14 @@ def register(subparsers: Any) -> None:
     p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
                    help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
                         "are the C++ laws of fmu/control through HERControl.fmu")
-    p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
+    p.add_argument("--out", type=Path, default=None,
+                   help="stream every recorded signal to this file as the run goes: CSV, or Parquet "
+                        "for a .parquet name (needs pyarrow)")
+    p.add_argument("--no-keep", action="store_true",
+                   help="do not keep the rows in memory (flat memory for long runs, with --out): prints "
+                        "the end of the run, not the metrics")
+    p.add_argument("--diag", action=argparse.BooleanOptionalAction, default=True,
+                   help="record the controller diagnostics (ctrl.* columns; default: yes)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--realtime", action="store_true",
                    help="pace the master to the wall clock and report step-start jitter (p50, p99, "
