@@ -145,7 +145,7 @@ class ControllerSlave(Fmi2Slave):
             return fn(*args)
         except Exception as exc:  # noqa: BLE001 - see above
             self._error = f"{self.modelName}: {type(exc).__name__}: {exc}"
-            self.log(self._error, Fmi2Status.error)
+            self.log(self._error.replace("%", "%%"), Fmi2Status.error)  # C loggers take it as a format
             return fallback
 
     def _compute(self) -> tuple[float, ...]:
