@@ -75,10 +75,13 @@ def test_export_then_load_gives_the_scenario_back(tmp_path, sid, law, sets):
         assert system.law == law
 
 
-def test_our_master_on_the_ssp_equals_her_cosim_run(rough_ssp):
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_our_master_on_the_ssp_equals_her_cosim_run(rough_ssp, coupling):
+    """The controller FMU's outputs are direct feedthrough: Gauss-Seidel is today's run, Jacobi the master's
+    one-sample-delay loop, both bit for bit."""
     scenario, path = rough_ssp
-    ref = simulate(scenario, "drtc")
-    res = run_ssp(path)
+    ref = simulate(scenario.with_overrides(coupling=coupling), "drtc")
+    res = run_ssp(path, coupling=None if coupling == "gauss-seidel" else coupling)
     assert res.names == ref.names and res.end_reason == ref.end_reason
     np.testing.assert_array_equal(_array(res), _array(ref))
 
