@@ -202,3 +202,19 @@ def test_untrusted_archive_is_refused_before_anything_is_written(tmp_path, case,
     assert not any(dest.iterdir()) and not (tmp_path / "out" / "evil.txt").exists()
     assert not Path("/tmp/evil-abs.txt").exists()
     _one_line_error(archive, needle)
+
+
+@pytest.mark.parametrize("law", ["drtc-native", "tvc-native"])
+def test_native_controller_as_hercontrol_fmu(tmp_path, law):
+    """HERControl.fmu (the C++ laws) as the controller component, its ``law`` in controller.ssv."""
+    scenario = get_scenario("rough").with_overrides(t_end=0.5, controller=law, control={"sf": 1.1})
+    path = export_ssp(scenario, tmp_path / "n.ssp")
+    with zipfile.ZipFile(path) as z:
+        assert "resources/HERControl.fmu" in z.namelist()
+        assert b'name="law"' in z.read("resources/controller.ssv")
+    with load_ssp(path) as system:
+        assert system.law == law and system.scenario() == scenario
+        res = run_ssp(system)
+    ref = simulate(scenario)
+    assert res.names == ref.names
+    np.testing.assert_array_equal(_array(res), _array(ref))

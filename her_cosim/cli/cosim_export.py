@@ -58,10 +58,13 @@ def register(subparsers: Any) -> None:
                    help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
                         "tie_break), or of the input Vd=VALUE (m/s); repeatable")
     p.set_defaults(func=_cmd_export_fmu)
+    from ..scenarios import RUNNABLE_CONTROLLERS
+
     p = subparsers.add_parser("export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0")
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
-                   help="controller (default: the scenario's)")
+    p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
+                   help="controller (default: the scenario's): DRTC.fmu, TVC.fmu, or HERControl.fmu for the "
+                        "-native ones")
     p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)")

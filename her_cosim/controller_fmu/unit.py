@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,9 @@ class ControllerFMU:
     vd : float, optional
         Value of the ``Vd`` input (m/s); default: the FMU's start value.
     instance_name : str
+    inputs, diag_names : sequence of str, optional
+        Only these inputs are set and these ``ctrl.*`` outputs read (default: all the FMU has), e.g. the
+        law's own for HERControl.fmu, whose variables are the union of DRTC's and TVC's.
 
     Raises
     ------
@@ -49,7 +52,8 @@ class ControllerFMU:
     """
 
     def __init__(self, fmu: str | Path, parameters: Mapping[str, Any] | None = None, vd: float | None = None,
-                 instance_name: str = "controller") -> None:
+                 instance_name: str = "controller", inputs: Sequence[str] | None = None,
+                 diag_names: Sequence[str] | None = None) -> None:
         self.fmu = Path(fmu)
         self._dir = tempfile.mkdtemp(prefix="her-ctrl-")
         self._slave: FMU2Slave | None = None
@@ -68,6 +72,14 @@ class ControllerFMU:
         if "Vd" not in by_name or outs[:2] != ["T1", "T2"]:
             self.close()
             raise FMUError(f"{self.fmu}: not a controller FMU (needs input Vd and outputs T1, T2 first)")
+        if inputs is not None:
+            ins = [by_name[n] for n in inputs if n in by_name]
+        if diag_names is not None:
+            outs = ["T1", "T2", *(DIAG_PREFIX + d for d in diag_names)]
+        missing = [n for n in (*(inputs or ()), *outs) if n not in by_name]
+        if missing:
+            self.close()
+            raise FMUError(f"{self.fmu}: no variable(s) {', '.join(missing)}")
         self.inputs = tuple(v.name for v in ins)
         self.diag_names = tuple(n[len(DIAG_PREFIX):] for n in outs[2:])
         self._real = [(v.name, v.valueReference) for v in ins if v.type == "Real"]

@@ -9,10 +9,12 @@ from typing import Any
 
 from ..scenarios import Scenario, Terrain
 
-__all__ = ["Connector", "Component", "SspSystem", "PLANT", "CONTROLLER", "TERRAIN_KINDS"]
+__all__ = ["Connector", "Component", "SspSystem", "PLANT", "CONTROLLER", "NATIVE_FMU", "TERRAIN_KINDS"]
 
 #: Component names of the contract.
 PLANT, CONTROLLER = "plant", "controller"
+#: Model identifier of the native controller FMU (both laws, parameter ``law``).
+NATIVE_FMU = "HERControl"
 #: FMU ``terrain.kind`` codes.
 TERRAIN_KINDS = {1: "slope", 2: "sine", 3: "table"}
 _TERRAIN_FIELDS = ("slope", "amplitude", "wavelength", "phase", "file", "x_min", "x_max")
@@ -75,8 +77,12 @@ class SspSystem:
 
     @property
     def law(self) -> str:
-        """The controller's law, ``"drtc"`` or ``"tvc"`` (from its model identifier)."""
-        return self.components[CONTROLLER].model_identifier.lower()
+        """The controller: ``"drtc"`` / ``"tvc"`` (DRTC.fmu / TVC.fmu), ``"drtc-native"`` / ``"tvc-native"``
+        (HERControl.fmu and its ``law`` parameter)."""
+        comp = self.components[CONTROLLER]
+        if comp.model_identifier == NATIVE_FMU:
+            return f"{comp.parameters.get('law', 'drtc')}-native"
+        return comp.model_identifier.lower()
 
     def scenario(self) -> Scenario:
         """The scenario the SSP describes (plant parameters, terrain, controller model, Vd, times).
@@ -85,6 +91,7 @@ class SspSystem:
         """
         plant = dict(self.components[PLANT].parameters)
         control = dict(self.components[CONTROLLER].parameters)
+        control.pop("law", None)  # HERControl.fmu: in self.law
         terrain_kw: dict[str, Any] = {}
         kind = plant.pop("terrain.kind", 1)
         terrain_kw["kind"] = TERRAIN_KINDS.get(kind, str(kind))

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..master import RunResult, run
-from .model import CONTROLLER, PLANT, SspSystem
+from .model import CONTROLLER, NATIVE_FMU, PLANT, SspSystem
 from .read import load_ssp
 
 __all__ = ["run_ssp"]
@@ -46,9 +46,15 @@ def run_ssp(ssp: str | Path | SspSystem, coupling: str | None = None, controller
         plant_c, ctrl_c = system.components[PLANT], system.components[CONTROLLER]
         params = dict(ctrl_c.parameters)
         vd = params.pop("Vd", None)
+        signals: dict[str, Any] = {}
+        if ctrl_c.model_identifier == NATIVE_FMU:  # the law's own inputs and diagnostics, as run --controller
+            from ..controller_fmu.interface import LAWS
+
+            cls = LAWS[system.law.removesuffix("-native")]
+            signals = {"inputs": cls.inputs, "diag_names": cls.diag_names}
         meta = {"scenario": scenario.id, "controller": system.law, "Vd": scenario.Vd, "h": scenario.h,
                 "t_end": scenario.t_end, "ssp": str(system.path), **options}
-        with ControllerFMU(ctrl_c.fmu, parameters=params, vd=vd, instance_name=CONTROLLER) as unit, \
+        with ControllerFMU(ctrl_c.fmu, parameters=params, vd=vd, instance_name=CONTROLLER, **signals) as unit, \
                 Plant(plant_c.parameters, fmu=plant_c.fmu, instance_name=PLANT) as plant:
             return run(plant, unit, scenario.t_end, scenario.h, output_every=output_every, progress=progress,
                        meta=meta, **options)

@@ -111,10 +111,11 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
         Plant parameters, terrain, controller model (``control``), Vd, t_end, h, master options.
     out : path
         The ``.ssp`` file to write (atomically).
-    controller : {"drtc", "tvc"}, optional
-        Default: the scenario's.
+    controller : {"drtc", "tvc", "drtc-native", "tvc-native"}, optional
+        Default: the scenario's. The native ones are HERControl.fmu with its ``law`` parameter.
     plant_fmu, controller_fmu : Path, optional
-        Default: ``build/fmu/HER.fmu`` and ``build/fmu/DRTC.fmu`` / ``TVC.fmu`` (built when stale).
+        Default: ``build/fmu/HER.fmu`` and ``build/fmu/DRTC.fmu`` / ``TVC.fmu`` / ``HERControl.fmu``
+        (built when stale).
 
     Returns
     -------
@@ -128,10 +129,14 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
     """
     from ..controller_fmu import controller_fmu_path
     from ..fmu import fmu_path
+    from ..native.controller import NATIVE_CONTROLLERS, control_fmu_path
 
     law = controller or scenario.controller
     plant_fmu = Path(plant_fmu or fmu_path())
-    controller_fmu = Path(controller_fmu or controller_fmu_path(law))
+    native = NATIVE_CONTROLLERS.get(law)
+    if controller_fmu is None:
+        controller_fmu = control_fmu_path() if native else controller_fmu_path(law)
+    controller_fmu = Path(controller_fmu)
     out = Path(out)
     where = str(out)
     pvars, punits = plant_variables(plant_fmu)
@@ -154,6 +159,8 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
             plant_params["terrain.file"] = member
     ctrl_params: dict[str, Any] = dict(scenario.control)
     ctrl_params["Vd"] = float(scenario.Vd)
+    if native:
+        ctrl_params["law"] = native
 
     root = etree.Element(_q("ssd", "SystemStructureDescription"),
                          nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "osp": NS["osp"], "her": NS["her"]},
