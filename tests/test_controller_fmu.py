@@ -1,4 +1,5 @@
-"""DRTC.fmu and TVC.fmu (pythonfmu): valid FMUs, the Python classes' torques bit for bit, FMU state."""
+"""DRTC.fmu and TVC.fmu (pythonfmu): valid FMUs, the Python classes' torques bit for bit, FMU
+state."""
 
 from __future__ import annotations
 
@@ -45,15 +46,36 @@ def test_interface_follows_the_contract(law, her_fmu):
     ins = [v.name for v in md.modelVariables if v.causality == "input"]
     assert ins == [*cls.inputs, "Vd"]
     for name in cls.inputs:  # the plant's type, unit and description (Booleans stay Boolean)
-        assert (by[name].type, by[name].unit, by[name].description) == \
-            (plant[name].type, plant[name].unit, plant[name].description)
+        assert (by[name].type, by[name].unit, by[name].description) == (
+            plant[name].type,
+            plant[name].unit,
+            plant[name].description,
+        )
     outs = [v.name for v in md.modelVariables if v.causality == "output"]
     assert outs == ["T1", "T2", *("ctrl." + d for d in cls.diag_names)]
     assert by["T1"].unit == "N.m" and by["Vd"].unit == "m/s"
     params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
     model = RobotModel()
-    for name in ("m", "I", "r", "L1", "L2", "h1", "h2", "K", "c", "Fsat1", "Fsat2", "g", "mu", "sf", "Kp"):
-        assert params[name].variability == "fixed" and float(params[name].start) == getattr(model, name)
+    for name in (
+        "m",
+        "I",
+        "r",
+        "L1",
+        "L2",
+        "h1",
+        "h2",
+        "K",
+        "c",
+        "Fsat1",
+        "Fsat2",
+        "g",
+        "mu",
+        "sf",
+        "Kp",
+    ):
+        assert params[name].variability == "fixed" and float(params[name].start) == getattr(
+            model, name
+        )
     assert ("tie_break" in params) == (law == "drtc")
     # direct feedthrough: every output depends on every input, in Outputs and InitialUnknowns
     inputs = {by[n] for n in ins}
@@ -75,8 +97,9 @@ def test_replay_of_rough_run_gives_the_class_torques_bit_for_bit(law, rough_runs
             t = float(row["time"])
             want, got = ctrl(t, meas), unit(t, meas)
             assert (got.T1, got.T2) == (want.T1, want.T2) == (row["T1"], row["T2"]), k
-            np.testing.assert_array_equal([got.diag[d] for d in cls.diag_names],
-                                          [want.diag[d] for d in cls.diag_names])
+            np.testing.assert_array_equal(
+                [got.diag[d] for d in cls.diag_names], [want.diag[d] for d in cls.diag_names]
+            )
     assert len(rows) == 1000
 
 
@@ -84,20 +107,36 @@ def test_replay_of_rough_run_gives_the_class_torques_bit_for_bit(law, rough_runs
 def test_closed_loop_in_our_master_equals_the_python_class(law, rough_runs, her_fmu):
     scenario, runs = rough_runs
     ref = runs[law]
-    with ControllerFMU(controller_fmu_path(law), vd=scenario.Vd) as unit, \
-            Plant(scenario.fmu_parameters(), fmu=her_fmu) as plant:
+    with (
+        ControllerFMU(controller_fmu_path(law), vd=scenario.Vd) as unit,
+        Plant(scenario.fmu_parameters(), fmu=her_fmu) as plant,
+    ):
         res = run(plant, unit, scenario.t_end, scenario.h)
     assert res.names == ref.names and res.end_reason == ref.end_reason
-    np.testing.assert_array_equal(res.data.view((float, len(res.names))), ref.data.view((float, len(ref.names))))
+    np.testing.assert_array_equal(
+        res.data.view((float, len(res.names))), ref.data.view((float, len(ref.names)))
+    )
 
 
 def test_state_round_trip_and_serialization():
-    meas = {"V_L": 0.3, "alpha": 0.1, "omega": 0.01, "wheel1.xi": -0.004, "wheel1.xi_dot": 0.0,
-            "wheel1.gamma": 0.12, "wheel1.contact": 1.0, "wheel2.xi": -0.005, "wheel2.xi_dot": 0.01,
-            "wheel2.gamma": 0.09, "wheel2.contact": 1.0}
+    meas = {
+        "V_L": 0.3,
+        "alpha": 0.1,
+        "omega": 0.01,
+        "wheel1.xi": -0.004,
+        "wheel1.xi_dot": 0.0,
+        "wheel1.gamma": 0.12,
+        "wheel1.contact": 1.0,
+        "wheel2.xi": -0.005,
+        "wheel2.xi_dot": 0.01,
+        "wheel2.gamma": 0.09,
+        "wheel2.contact": 1.0,
+    }
     want = DRTC(0.5)(0.0, meas)
-    with ControllerFMU(controller_fmu_path("drtc"), vd=0.5) as a, \
-            ControllerFMU(controller_fmu_path("drtc"), vd=0.5, parameters={"mu": 0.2}) as b:
+    with (
+        ControllerFMU(controller_fmu_path("drtc"), vd=0.5) as a,
+        ControllerFMU(controller_fmu_path("drtc"), vd=0.5, parameters={"mu": 0.2}) as b,
+    ):
         assert a(0.0, meas).T2 == want.T2
         slave = a._slave
         state = slave.getFMUstate()
@@ -123,11 +162,14 @@ def test_export_with_parameters(tmp_path):
     assert (got.T1, got.diag["a_des"]) == (want.T1, want.diag["a_des"])
 
 
-@pytest.mark.parametrize("control, message", [
-    ({"muu": 0.3}, "unknown parameter(s) muu"),
-    ({"mu": -1.0}, "RobotModel.mu must be > 0"),
-    ({"tie_break": "coin"}, "tie_break must be"),
-])
+@pytest.mark.parametrize(
+    "control, message",
+    [
+        ({"muu": 0.3}, "unknown parameter(s) muu"),
+        ({"mu": -1.0}, "RobotModel.mu must be > 0"),
+        ({"tie_break": "coin"}, "tie_break must be"),
+    ],
+)
 def test_bad_export_parameters_are_one_line(tmp_path, control, message):
     with pytest.raises(ScenarioError, match=message.replace("(", r"\(").replace(")", r"\)")) as exc:
         build_controller_fmu("drtc", tmp_path, control=control)
@@ -196,7 +238,9 @@ def test_failing_initialisations_do_not_corrupt_the_process():
         "from her_cosim.controller_fmu.unit import ControllerFMU\n"
         "from her_cosim.errors import FMUError\n"
         f"fmu = {str(controller_fmu_path('drtc'))!r}",
-        "try:\n        ControllerFMU(fmu, parameters={'sf': -2.0})\n    except FMUError:\n        pass")
+        "try:\n        ControllerFMU(fmu, parameters={'sf': -2.0})\n"
+        "    except FMUError:\n        pass",
+    )
     assert proc.returncode == 0 and "survived" in proc.stdout, proc.stderr[-2000:]
 
 
@@ -216,7 +260,8 @@ def test_pythonfmu_double_release_after_an_exception(tmp_path):
         "    def exit_initialization_mode(self):\n"
         "        raise ValueError('refused')\n\n"
         "    def do_step(self, t, h):\n"
-        "        return True\n")
+        "        return True\n"
+    )
     import sys
 
     saved = list(sys.path)
@@ -228,10 +273,12 @@ def test_pythonfmu_double_release_after_an_exception(tmp_path):
     proc = _run_child(
         "import fmpy\nfrom fmpy.fmi2 import FMU2Slave\n"
         f"fmu = {str(fmu)!r}\nmd = fmpy.read_model_description(fmu)\nd = fmpy.extract(fmu)",
-        "s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier='Raising', instanceName='r')\n"
+        "s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier='Raising',"
+        " instanceName='r')\n"
         "    s.instantiate()\n    s.setupExperiment(startTime=0)\n    s.enterInitializationMode()\n"
         "    try:\n        s.exitInitializationMode()\n    except Exception:\n        pass\n"
-        "    s.freeInstance()")
+        "    s.freeInstance()",
+    )
     # If this starts passing, pythonfmu fixed cleanPyObject and the slave may raise again.
     assert proc.returncode in (-11, -6), (proc.returncode, proc.stderr[-500:])  # SIGSEGV or SIGABRT
 
@@ -239,12 +286,26 @@ def test_pythonfmu_double_release_after_an_exception(tmp_path):
 def test_export_fmu_command(tmp_path, capsys):
     from her_cosim.cli import main
 
-    assert main(["export-fmu", "drtc", "--out", str(tmp_path), "--set", "control.mu=0.4",
-                 "--set", "control.tie_break=paper"]) == 0
+    assert (
+        main(
+            [
+                "export-fmu",
+                "drtc",
+                "--out",
+                str(tmp_path),
+                "--set",
+                "control.mu=0.4",
+                "--set",
+                "control.tie_break=paper",
+            ]
+        )
+        == 0
+    )
     assert capsys.readouterr().out.strip() == str(tmp_path / "DRTC.fmu")
-    import fmpy
 
-    params = {v.name: v.start for v in fmpy_vars(tmp_path / "DRTC.fmu") if v.causality == "parameter"}
+    params = {
+        v.name: v.start for v in fmpy_vars(tmp_path / "DRTC.fmu") if v.causality == "parameter"
+    }
     assert (float(params["mu"]), params["tie_break"]) == (0.4, "paper")
     assert main(["export-fmu", "tvc", "--out", str(tmp_path), "--set", "plant.mu=0.4"]) == 2
     err = capsys.readouterr().err

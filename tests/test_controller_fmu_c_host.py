@@ -1,6 +1,9 @@
-"""DRTC.fmu / TVC.fmu in a C host (tests/c_host/fmi2_cs_host.c: dlopen + the FMI 2.0 C API, like fmuCheck or
-a C++ master): libpython 3.11 must be loaded first (LD_PRELOAD); then the outputs are the Python class's
-bit for bit, errors come through the logger, and the process exits cleanly (pythonfmu starts and finalizes
+"""DRTC.fmu / TVC.fmu in a C host (tests/c_host/fmi2_cs_host.c: dlopen + the FMI 2.0 C API, like
+fmuCheck or
+a C++ master): libpython 3.11 must be loaded first (LD_PRELOAD); then the outputs are the Python
+class's
+bit for bit, errors come through the logger, and the process exits cleanly (pythonfmu starts and
+finalizes
 its own interpreter)."""
 
 from __future__ import annotations
@@ -30,8 +33,21 @@ def host(tmp_path_factory) -> Path:
     if cc is None:
         pytest.skip("no C compiler (make deps installs g++/gcc)")
     exe = tmp_path_factory.mktemp("c_host") / "fmi2_cs_host"
-    subprocess.run([cc, "-O1", "-std=c11", "-D_GNU_SOURCE", f"-I{FMI2_HEADERS}", str(HOST_SOURCE), "-o", str(exe),
-                    "-ldl"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            cc,
+            "-O1",
+            "-std=c11",
+            "-D_GNU_SOURCE",
+            f"-I{FMI2_HEADERS}",
+            str(HOST_SOURCE),
+            "-o",
+            str(exe),
+            "-ldl",
+        ],
+        check=True,
+        capture_output=True,
+    )
     return exe
 
 
@@ -43,16 +59,31 @@ def _unzipped(law: str, tmp_path: Path) -> tuple[Path, dict[str, int], str]:
     return tmp_path / law, {v.name: v.valueReference for v in md.modelVariables}, md.guid
 
 
-def _run(host: Path, law: str, tmp_path: Path, sets: dict[str, float], outs: list[str], preload: bool,
-         logging: bool = False):
+def _run(
+    host: Path,
+    law: str,
+    tmp_path: Path,
+    sets: dict[str, float],
+    outs: list[str],
+    preload: bool,
+    logging: bool = False,
+):
     folder, vr, guid = _unzipped(law, tmp_path)
     env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
     if preload:
         env["LD_PRELOAD"] = str(LIBPYTHON)
     if logging:
         env["HOST_LOGGING"] = "1"  # fmi2Instantiate(..., loggingOn = fmi2True)
-    args = [str(host), str(folder), law.upper(), guid, "10", *(f"{vr[n]}={v!r}" for n, v in sets.items()), "--",
-            *(str(vr[n]) for n in outs)]
+    args = [
+        str(host),
+        str(folder),
+        law.upper(),
+        guid,
+        "10",
+        *(f"{vr[n]}={v!r}" for n, v in sets.items()),
+        "--",
+        *(str(vr[n]) for n in outs),
+    ]
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
     values = {}
     for line in proc.stdout.splitlines():
@@ -71,7 +102,11 @@ def test_preloaded_libpython_gives_the_class_torques_and_a_clean_exit(host, tmp_
     proc, values = _run(host, "tvc", tmp_path, meas, ["T1", "T2", "ctrl.a_des"], preload=True)
     assert proc.returncode == 0, proc.stderr
     want = TVC(0.7)(0.0, meas)
-    assert (values["T1"], values["T2"], values["ctrl.a_des"]) == (want.T1, want.T2, want.diag["a_des"])
+    assert (values["T1"], values["T2"], values["ctrl.a_des"]) == (
+        want.T1,
+        want.T2,
+        want.diag["a_des"],
+    )
     assert "corrupted" not in proc.stderr
 
 

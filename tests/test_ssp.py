@@ -1,4 +1,5 @@
-"""The closed loop as SSP 1.0: schema-valid files, export/load round trip, our master on the SSP equal to
+"""The closed loop as SSP 1.0: schema-valid files, export/load round trip, our master on the SSP
+equal to
 ``her-cosim run`` bit for bit, and one-line errors for bad or untrusted archives."""
 
 from __future__ import annotations
@@ -28,17 +29,26 @@ def _array(res):
 def rough_ssp(tmp_path_factory, her_fmu):
     """rough, 1 s, DRTC, as an SSP."""
     scenario = get_scenario("rough").with_overrides(t_end=1.0)
-    return scenario, export_ssp(scenario, tmp_path_factory.mktemp("ssp") / "rough.ssp", controller="drtc")
+    return scenario, export_ssp(
+        scenario, tmp_path_factory.mktemp("ssp") / "rough.ssp", controller="drtc"
+    )
 
 
 def test_files_validate_against_the_ssp_schemas(rough_ssp):
     scenario, path = rough_ssp
     with zipfile.ZipFile(path) as z:
         names = set(z.namelist())
-        assert {"SystemStructure.ssd", "resources/plant.ssv", "resources/controller.ssv",
-                "resources/HER.fmu", "resources/DRTC.fmu"} <= names
-        docs = {n: etree.fromstring(z.read(n)) for n in ("SystemStructure.ssd", "resources/plant.ssv",
-                                                         "resources/controller.ssv")}
+        assert {
+            "SystemStructure.ssd",
+            "resources/plant.ssv",
+            "resources/controller.ssv",
+            "resources/HER.fmu",
+            "resources/DRTC.fmu",
+        } <= names
+        docs = {
+            n: etree.fromstring(z.read(n))
+            for n in ("SystemStructure.ssd", "resources/plant.ssv", "resources/controller.ssv")
+        }
     ssd = etree.XMLSchema(etree.parse(str(SCHEMA_DIR / "SystemStructureDescription.xsd")))
     ssv = etree.XMLSchema(etree.parse(str(SCHEMA_DIR / "SystemStructureParameterValues.xsd")))
     ssd.assertValid(docs["SystemStructure.ssd"])
@@ -47,12 +57,16 @@ def test_files_validate_against_the_ssp_schemas(rough_ssp):
     root = docs["SystemStructure.ssd"]
     comps = {c.get("name"): c.get("source") for c in root.iterfind(".//ssd:Component", NS)}
     assert comps == {"plant": "resources/HER.fmu", "controller": "resources/DRTC.fmu"}
-    conns = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-             for c in root.iterfind(".//ssd:Connection", NS)]
+    conns = [
+        (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+        for c in root.iterfind(".//ssd:Connection", NS)
+    ]
     from controllers import DRTC
 
-    assert conns == [("plant", n, "controller", n) for n in DRTC.inputs] + \
-        [("controller", "T1", "plant", "T1"), ("controller", "T2", "plant", "T2")]
+    assert conns == [("plant", n, "controller", n) for n in DRTC.inputs] + [
+        ("controller", "T1", "plant", "T1"),
+        ("controller", "T2", "plant", "T2"),
+    ]
     step = root.find(".//osp:FixedStepAlgorithm", NS)
     assert float(step.get("baseStepSize")) == scenario.h
     assert float(root.find("ssd:DefaultExperiment", NS).get("stopTime")) == 1.0
@@ -62,12 +76,22 @@ def test_files_validate_against_the_ssp_schemas(rough_ssp):
     assert {e.name for e in read_ssd(str(path)).system.elements} == {"plant", "controller"}
 
 
-@pytest.mark.parametrize("sid, law, sets", [
-    ("flat", "tvc", {}),
-    ("sine", "drtc", {"plant": {"mu": 0.4, "motor_reaction_torque": False}, "control": {"mu": 0.35, "sf": 1.2}}),
-    ("steep", "drtc", {"control": {"tie_break": "paper"}, "Vd": 3.0, "h": 0.002}),
-    ("rough", "tvc", {"coupling": "jacobi", "delay": 2, "x0": 0.5}),
-])
+@pytest.mark.parametrize(
+    "sid, law, sets",
+    [
+        ("flat", "tvc", {}),
+        (
+            "sine",
+            "drtc",
+            {
+                "plant": {"mu": 0.4, "motor_reaction_torque": False},
+                "control": {"mu": 0.35, "sf": 1.2},
+            },
+        ),
+        ("steep", "drtc", {"control": {"tie_break": "paper"}, "Vd": 3.0, "h": 0.002}),
+        ("rough", "tvc", {"coupling": "jacobi", "delay": 2, "x0": 0.5}),
+    ],
+)
 def test_export_then_load_gives_the_scenario_back(tmp_path, sid, law, sets):
     scenario = get_scenario(sid).with_overrides(controller=law, **sets)
     with load_ssp(export_ssp(scenario, tmp_path / "s.ssp")) as system:
@@ -77,7 +101,8 @@ def test_export_then_load_gives_the_scenario_back(tmp_path, sid, law, sets):
 
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
 def test_our_master_on_the_ssp_equals_her_cosim_run(rough_ssp, coupling):
-    """The controller FMU's outputs are direct feedthrough: Gauss-Seidel is today's run, Jacobi the master's
+    """The controller FMU's outputs are direct feedthrough: Gauss-Seidel is today's run, Jacobi the
+    master's
     one-sample-delay loop, both bit for bit."""
     scenario, path = rough_ssp
     ref = simulate(scenario.with_overrides(coupling=coupling), "drtc")
@@ -87,17 +112,46 @@ def test_our_master_on_the_ssp_equals_her_cosim_run(rough_ssp, coupling):
 
 
 def test_run_command_on_an_ssp_writes_the_same_csv(tmp_path):
-    assert main(["export-ssp", "flat", "--controller", "tvc", "--set", "t_end=1", "--out",
-                 str(tmp_path / "flat.ssp")]) == 0
+    assert (
+        main(
+            [
+                "export-ssp",
+                "flat",
+                "--controller",
+                "tvc",
+                "--set",
+                "t_end=1",
+                "--out",
+                str(tmp_path / "flat.ssp"),
+            ]
+        )
+        == 0
+    )
     assert main(["run", str(tmp_path / "flat.ssp"), "--out", str(tmp_path / "a.csv")]) == 0
-    assert main(["run", "flat", "--controller", "tvc", "--set", "t_end=1", "--out", str(tmp_path / "b.csv")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "flat",
+                "--controller",
+                "tvc",
+                "--set",
+                "t_end=1",
+                "--out",
+                str(tmp_path / "b.csv"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
 def test_user_table_terrain_goes_into_the_archive(tmp_path):
     x, y = rough_profile(seed=3, amplitude=0.1, x_min=-5.0, x_max=20.0)
     write_table(tmp_path / "bumps.csv", x, y)
-    (tmp_path / "s.toml").write_text('base = "rough"\nt_end = 0.5\n[terrain]\nkind = "table"\nfile = "bumps.csv"\n')
+    (tmp_path / "s.toml").write_text(
+        'base = "rough"\nt_end = 0.5\n[terrain]\nkind = "table"\nfile = "bumps.csv"\n'
+    )
     scenario = load_toml(tmp_path / "s.toml")
     path = export_ssp(scenario, tmp_path / "s.ssp")
     with zipfile.ZipFile(path) as z, zipfile.ZipFile(z.open("resources/HER.fmu")) as fmu:
@@ -113,7 +167,9 @@ def test_user_table_terrain_goes_into_the_archive(tmp_path):
 # ---- bad input ---------------------------------------------------------------------------------
 
 
-def _rewrite(src: Path, dst: Path, member: str | None = None, edit=None, drop: str | None = None) -> Path:
+def _rewrite(
+    src: Path, dst: Path, member: str | None = None, edit=None, drop: str | None = None
+) -> Path:
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
         for info in zin.infolist():
             if info.filename == drop:
@@ -138,28 +194,81 @@ def _one_line_error(path: Path, *needles: str) -> str:
 SSD = "SystemStructure.ssd"
 
 
-@pytest.mark.parametrize("case, member, edit, drop, needles", [
-    ("missing component file", None, None, "resources/DRTC.fmu",
-     ["Component 'controller'", "'resources/DRTC.fmu' is not in the archive"]),
-    ("unknown connector", SSD, lambda s: s.replace('endConnector="wheel2.gamma"', 'endConnector="wheel9.gamma"'),
-     None, ["Connection plant.wheel2.gamma -> controller.wheel9.gamma", "unknown connector 'wheel9.gamma'"]),
-    ("unit mismatch", SSD, lambda s: re.sub(r'(name="V_L" kind="output">\s*<ssc:Real unit=")m/s', r"\1rad", s,
-                                            count=1),
-     None, ["Component 'plant': Connector 'V_L'", "unit mismatch: 'rad' in the SSD, 'm/s' in the FMU"]),
-    ("type mismatch", SSD, lambda s: re.sub(r'(name="wheel1.contact" kind="input">\s*<ssc:)Boolean', r"\1Real", s,
-                                            count=1),
-     None, ["Component 'controller': Connector 'wheel1.contact'", "type mismatch: Real in the SSD, Boolean"]),
-    ("parameter of the wrong type", "resources/plant.ssv",
-     lambda s: s.replace('<ssv:Integer value="3"/>', '<ssv:Real value="3.0"/>'), None,
-     ["resources/plant.ssv: parameter 'terrain.kind'", "wrong type: Real in the parameter set, Integer"]),
-    ("parameter value not a number", "resources/controller.ssv",
-     lambda s: s.replace('<ssv:Real value="0.5" unit="m/s"/>', '<ssv:Real value="fast" unit="m/s"/>'), None,
-     ["resources/controller.ssv"]),
-    ("no step size", SSD, lambda s: s.replace("FixedStepAlgorithm", "VariableStepAlgorithm"), None,
-     ["DefaultExperiment: no step size"]),
-])
-def test_bad_ssp_is_one_line_naming_file_element_problem(rough_ssp, tmp_path, capsys, case, member, edit, drop,
-                                                        needles):
+@pytest.mark.parametrize(
+    "case, member, edit, drop, needles",
+    [
+        (
+            "missing component file",
+            None,
+            None,
+            "resources/DRTC.fmu",
+            ["Component 'controller'", "'resources/DRTC.fmu' is not in the archive"],
+        ),
+        (
+            "unknown connector",
+            SSD,
+            lambda s: s.replace('endConnector="wheel2.gamma"', 'endConnector="wheel9.gamma"'),
+            None,
+            [
+                "Connection plant.wheel2.gamma -> controller.wheel9.gamma",
+                "unknown connector 'wheel9.gamma'",
+            ],
+        ),
+        (
+            "unit mismatch",
+            SSD,
+            lambda s: re.sub(
+                r'(name="V_L" kind="output">\s*<ssc:Real unit=")m/s', r"\1rad", s, count=1
+            ),
+            None,
+            [
+                "Component 'plant': Connector 'V_L'",
+                "unit mismatch: 'rad' in the SSD, 'm/s' in the FMU",
+            ],
+        ),
+        (
+            "type mismatch",
+            SSD,
+            lambda s: re.sub(
+                r'(name="wheel1.contact" kind="input">\s*<ssc:)Boolean', r"\1Real", s, count=1
+            ),
+            None,
+            [
+                "Component 'controller': Connector 'wheel1.contact'",
+                "type mismatch: Real in the SSD, Boolean",
+            ],
+        ),
+        (
+            "parameter of the wrong type",
+            "resources/plant.ssv",
+            lambda s: s.replace('<ssv:Integer value="3"/>', '<ssv:Real value="3.0"/>'),
+            None,
+            [
+                "resources/plant.ssv: parameter 'terrain.kind'",
+                "wrong type: Real in the parameter set, Integer",
+            ],
+        ),
+        (
+            "parameter value not a number",
+            "resources/controller.ssv",
+            lambda s: s.replace(
+                '<ssv:Real value="0.5" unit="m/s"/>', '<ssv:Real value="fast" unit="m/s"/>'
+            ),
+            None,
+            ["resources/controller.ssv"],
+        ),
+        (
+            "no step size",
+            SSD,
+            lambda s: s.replace("FixedStepAlgorithm", "VariableStepAlgorithm"),
+            None,
+            ["DefaultExperiment: no step size"],
+        ),
+    ],
+)
+def test_bad_ssp_is_one_line_naming_file_element_problem(
+    rough_ssp, tmp_path, capsys, case, member, edit, drop, needles
+):
     bad = _rewrite(rough_ssp[1], tmp_path / "bad.ssp", member, edit, drop)
     if member is not None:  # the edit must have changed something
         with zipfile.ZipFile(bad) as a, zipfile.ZipFile(rough_ssp[1]) as b:
@@ -184,14 +293,30 @@ def _link(name: str, target: str) -> zipfile.ZipInfo:
     return info
 
 
-@pytest.mark.parametrize("case, members, needle", [
-    ("zip slip", [("SystemStructure.ssd", b"<x/>"), ("../evil.txt", b"owned")], "path leaves the extraction folder"),
-    ("absolute path", [("/tmp/evil-abs.txt", b"owned")], "path leaves the extraction folder"),
-    ("symlink", [("SystemStructure.ssd", b"<x/>"), (_link("resources/HER.fmu", "/etc/passwd"), "/etc/passwd")],
-     "is a symbolic link"),
-    ("zip bomb", [("SystemStructure.ssd", b"<x/>"), ("resources/big.bin", b"\0" * (80 << 20))],
-     "refused as a zip bomb"),
-])
+@pytest.mark.parametrize(
+    "case, members, needle",
+    [
+        (
+            "zip slip",
+            [("SystemStructure.ssd", b"<x/>"), ("../evil.txt", b"owned")],
+            "path leaves the extraction folder",
+        ),
+        ("absolute path", [("/tmp/evil-abs.txt", b"owned")], "path leaves the extraction folder"),
+        (
+            "symlink",
+            [
+                ("SystemStructure.ssd", b"<x/>"),
+                (_link("resources/HER.fmu", "/etc/passwd"), "/etc/passwd"),
+            ],
+            "is a symbolic link",
+        ),
+        (
+            "zip bomb",
+            [("SystemStructure.ssd", b"<x/>"), ("resources/big.bin", b"\0" * (80 << 20))],
+            "refused as a zip bomb",
+        ),
+    ],
+)
 def test_untrusted_archive_is_refused_before_anything_is_written(tmp_path, case, members, needle):
     archive = _zip(tmp_path / "evil.ssp", members)
     dest = tmp_path / "out" / "x"

@@ -22,9 +22,11 @@ def _control_sets(items: list[str]) -> tuple[dict[str, Any], float | None]:
         if name == "Vd" and isinstance(value, (int, float)) and not isinstance(value, bool):
             vd = float(value)
         elif name.startswith("control."):
-            control[name[len("control."):]] = value
+            control[name[len("control.") :]] = value
         else:
-            raise HerError(f"--set {item!r}: export-fmu takes control.NAME=VALUE (a parameter) or Vd=VALUE")
+            raise HerError(
+                f"--set {item!r}: export-fmu takes control.NAME=VALUE (a parameter) or Vd=VALUE"
+            )
     return control, vd
 
 
@@ -34,7 +36,9 @@ def _cmd_export_fmu(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise HerError(f"export-fmu needs pythonfmu (pip install -e '.[cosim]'): {exc}") from None
     control, vd = _control_sets(args.set or [])
-    path = build_controller_fmu(args.controller, args.out, control=control, vd=1.0 if vd is None else vd)
+    path = build_controller_fmu(
+        args.controller, args.out, control=control, vd=1.0 if vd is None else vd
+    )
     print(path)
     return 0
 
@@ -51,38 +55,59 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``export-fmu`` and ``export-ssp`` to the CLI's subparsers."""
-    p = subparsers.add_parser("export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)")
+    p = subparsers.add_parser(
+        "export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)"
+    )
     p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: build/fmu)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
-                        "tie_break), or of the input Vd=VALUE (m/s); repeatable")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
+        "tie_break), or of the input Vd=VALUE (m/s); repeatable",
+    )
     p.set_defaults(func=_cmd_export_fmu)
     from ..scenarios import RUNNABLE_CONTROLLERS
 
-    p = subparsers.add_parser("export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0")
+    p = subparsers.add_parser(
+        "export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0"
+    )
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
-                   help="controller (default: the scenario's): DRTC.fmu, TVC.fmu, or HERControl.fmu for the "
-                        "-native ones")
+    p.add_argument(
+        "--controller",
+        choices=RUNNABLE_CONTROLLERS,
+        default=None,
+        help="controller (default: the scenario's): DRTC.fmu, TVC.fmu, or HERControl.fmu for the "
+        "-native ones",
+    )
     p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)",
+    )
     p.set_defaults(func=_cmd_export_ssp)
 
 
 def load_ssp_for_run(args: argparse.Namespace) -> tuple[Any, Any]:
-    """``run FILE.ssp``: the SSP's scenario (for the metrics) and ``run(**master options) -> RunResult``."""
+    """``run FILE.ssp``: the SSP's scenario (for the metrics) and ``run(**master options)``,
+    which returns the RunResult."""
     from ..ssp import load_ssp, run_ssp
 
     for flag, value in (("--set", args.set), ("--realtime", args.realtime)):
         if value:
-            raise HerError(f"run {args.scenario}: {flag} does not apply to an SSP (edit the scenario and "
-                           f"export it again)")
+            raise HerError(
+                f"run {args.scenario}: {flag} does not apply to an SSP (edit the scenario and "
+                f"export it again)"
+            )
     system = load_ssp(args.scenario)
     if args.controller is not None and args.controller != system.law:
         system.close()
-        raise HerError(f"run {args.scenario}: the SSP's controller is {system.law}, not {args.controller}")
+        raise HerError(
+            f"run {args.scenario}: the SSP's controller is {system.law}, not {args.controller}"
+        )
     scenario = system.scenario()
 
     def run(**options: Any) -> Any:

@@ -1,7 +1,8 @@
 """Build ``DRTC.fmu`` / ``TVC.fmu`` with pythonfmu from the classes in ``controllers/``.
 
 The archive holds the slave (``slave.py`` as ``resources/her_controller_slave.py``), the interface
-(``resources/her_controller.json``, :func:`~her_cosim.controller_fmu.interface.controller_interface`),
+(``resources/her_controller.json``,
+:func:`~her_cosim.controller_fmu.interface.controller_interface`),
 the ``controllers`` package itself and pythonfmu's own Python files and loader library.
 """
 
@@ -48,8 +49,13 @@ def is_stale(fmu_file: Path) -> bool:
     return newest > fmu_file.stat().st_mtime
 
 
-def build_controller_fmu(law: str, out_dir: str | Path | None = None, control: Mapping[str, Any] | None = None,
-                         vd: float = 1.0, plant_fmu: Path | None = None) -> Path:
+def build_controller_fmu(
+    law: str,
+    out_dir: str | Path | None = None,
+    control: Mapping[str, Any] | None = None,
+    vd: float = 1.0,
+    plant_fmu: Path | None = None,
+) -> Path:
     """Build the ``law`` controller FMU.
 
     Parameters
@@ -59,7 +65,8 @@ def build_controller_fmu(law: str, out_dir: str | Path | None = None, control: M
     out_dir : path, optional
         Output folder (default ``<repo>/build/fmu``); the file is ``DRTC.fmu`` or ``TVC.fmu``.
     control : mapping, optional
-        Parameter start values (``RobotModel`` fields, DRTC's ``tie_break``), as ``--set control.NAME``.
+        Parameter start values (``RobotModel`` fields, DRTC's ``tie_break``), as ``--set
+        control.NAME``.
     vd : float
         Start value of the ``Vd`` input (m/s).
     plant_fmu : Path, optional
@@ -94,14 +101,24 @@ def build_controller_fmu(law: str, out_dir: str | Path | None = None, control: M
         config = src / CONFIG_FILE
         config.write_text(json.dumps(cfg, indent=1), encoding="utf-8")
         package = src / "controllers"
-        shutil.copytree(CONTROLLERS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(
+            CONTROLLERS_DIR, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
+        )
         partial = Path(tmp) / target.name
         try:
-            FmuBuilder.build_FMU(script, dest=partial, project_files=[config, package],
-                                 needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True,
-                                 canHandleVariableCommunicationStepSize=True)
+            FmuBuilder.build_FMU(
+                script,
+                dest=partial,
+                project_files=[config, package],
+                needsExecutionTool=False,
+                canGetAndSetFMUstate=True,
+                canSerializeFMUstate=True,
+                canHandleVariableCommunicationStepSize=True,
+            )
         except Exception as exc:  # pythonfmu raises plain exceptions
-            raise FMUBuildError(f"pythonfmu could not build {target.name}: {type(exc).__name__}: {exc}") from None
+            raise FMUBuildError(
+                f"pythonfmu could not build {target.name}: {type(exc).__name__}: {exc}"
+            ) from None
         finally:  # pythonfmu leaves its script folder on sys.path and the slave module imported
             sys.path[:] = saved_path
             if saved_module is None:
@@ -119,7 +136,8 @@ def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:
     ----------
     law : {"drtc", "tvc"}
     rebuild : bool | None
-        ``None``: build when missing or stale (:func:`is_stale`); ``True``: always; ``False``: never.
+        ``None``: build when missing or stale (:func:`is_stale`); ``True``: always; ``False``:
+        never.
     """
     if law not in LAWS:
         raise FMUBuildError(f"unknown controller {law!r}: use one of {', '.join(LAWS)}")
@@ -127,5 +145,7 @@ def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:
     if rebuild or (rebuild is None and is_stale(target)):
         return build_controller_fmu(law)
     if not target.is_file():
-        raise FMUBuildError(f"{target} does not exist (run 'her-cosim export-fmu {law}' or 'make controller-fmus')")
+        raise FMUBuildError(
+            f"{target} does not exist (run 'her-cosim export-fmu {law}' or 'make controller-fmus')"
+        )
     return target

@@ -1,7 +1,9 @@
 """The FMI interface of a controller FMU (the "Controller FMU contract"): variables, types, units.
 
-Inputs carry the plant FMU's names, types, variabilities, units and descriptions (read from HER.fmu's
-``modelDescription.xml``), plus ``Vd``; outputs are ``T1``, ``T2`` and ``ctrl.<diag>``; parameters are
+Inputs carry the plant FMU's names, types, variabilities, units and descriptions (read from
+HER.fmu's
+``modelDescription.xml``), plus ``Vd``; outputs are ``T1``, ``T2`` and ``ctrl.<diag>``; parameters
+are
 the ``RobotModel`` fields (and DRTC's ``tie_break``). :func:`controller_interface` returns it as the
 JSON-ready dictionary the slave (``slave.py``) reads from the FMU's resources.
 """
@@ -24,7 +26,13 @@ from controllers.tvc import TVC
 from ..errors import FMUError, ScenarioError
 from .slave import DIAG_PREFIX, controllers_digest
 
-__all__ = ["CONTROLLERS_DIR", "LAWS", "MODEL_IDENTIFIERS", "controller_interface", "plant_variables"]
+__all__ = [
+    "CONTROLLERS_DIR",
+    "LAWS",
+    "MODEL_IDENTIFIERS",
+    "controller_interface",
+    "plant_variables",
+]
 
 #: The ``controllers`` package folder that goes into the FMU.
 CONTROLLERS_DIR = Path(controllers.__file__).resolve().parent
@@ -38,8 +46,10 @@ _DESCRIPTIONS = {
     "drtc": "Dynamic Rough Terrain Control (DRTC) of the HER robot",
     "tvc": "Traditional velocity control with gravity compensation (TVC) of the HER robot",
 }
-_RUNTIME = ("Python controller packaged with pythonfmu: the host needs libpython 3.11 loadable "
-            "(C hosts: LD_PRELOAD of libpython3.11.so) and runs the bundled controllers package")
+_RUNTIME = (
+    "Python controller packaged with pythonfmu: the host needs libpython 3.11 loadable "
+    "(C hosts: LD_PRELOAD of libpython3.11.so) and runs the bundled controllers package"
+)
 
 #: RobotModel field -> (unit, description): the controller's own model of the robot.
 PARAMETERS: dict[str, tuple[str, str]] = {
@@ -99,7 +109,9 @@ def plant_variables(plant_fmu: Path) -> tuple[dict[str, dict[str, Any]], dict[st
         with zipfile.ZipFile(plant_fmu) as z:
             root = etree.fromstring(z.read("modelDescription.xml"))
     except (OSError, KeyError, zipfile.BadZipFile, etree.XMLSyntaxError) as exc:
-        raise FMUError(f"cannot read the plant FMU's model description in {plant_fmu}: {exc}") from None
+        raise FMUError(
+            f"cannot read the plant FMU's model description in {plant_fmu}: {exc}"
+        ) from None
     units = {}
     for u in root.iterfind("UnitDefinitions/Unit"):
         base = u.find("BaseUnit")
@@ -107,14 +119,19 @@ def plant_variables(plant_fmu: Path) -> tuple[dict[str, dict[str, Any]], dict[st
     variables = {}
     for sv in root.iterfind("ModelVariables/ScalarVariable"):
         typed = sv[0]
-        variables[sv.get("name")] = {"type": typed.tag, "causality": sv.get("causality", "local"),
-                                     "variability": sv.get("variability", "continuous"),
-                                     "unit": typed.get("unit", ""), "description": sv.get("description", "")}
+        variables[sv.get("name")] = {
+            "type": typed.tag,
+            "causality": sv.get("causality", "local"),
+            "variability": sv.get("variability", "continuous"),
+            "unit": typed.get("unit", ""),
+            "description": sv.get("description", ""),
+        }
     return variables, units
 
 
-def controller_interface(law: str, plant_fmu: Path, control: Mapping[str, Any] | None = None,
-                         vd: float = 1.0) -> dict[str, Any]:
+def controller_interface(
+    law: str, plant_fmu: Path, control: Mapping[str, Any] | None = None, vd: float = 1.0
+) -> dict[str, Any]:
     """The interface of the ``law`` controller FMU as a JSON-ready dictionary.
 
     Parameters
@@ -124,7 +141,8 @@ def controller_interface(law: str, plant_fmu: Path, control: Mapping[str, Any] |
     plant_fmu : Path
         HER.fmu: the inputs take its output variables' types, units and descriptions.
     control : mapping, optional
-        Start values of the parameters: ``RobotModel`` fields and (DRTC) ``tie_break``; the rest keep
+        Start values of the parameters: ``RobotModel`` fields and (DRTC) ``tie_break``; the rest
+        keep
         the class defaults.
     vd : float
         Start value of the ``Vd`` input (m/s).
@@ -143,8 +161,10 @@ def controller_interface(law: str, plant_fmu: Path, control: Mapping[str, Any] |
     options = {"tie_break"} if cls is DRTC else set()
     unknown = sorted(set(control) - set(PARAMETERS) - options)
     if unknown:
-        raise ScenarioError(f"{MODEL_IDENTIFIERS[law]}: unknown parameter(s) {', '.join(unknown)} "
-                            f"(known: {', '.join([*PARAMETERS, *sorted(options)])})")
+        raise ScenarioError(
+            f"{MODEL_IDENTIFIERS[law]}: unknown parameter(s) {', '.join(unknown)} "
+            f"(known: {', '.join([*PARAMETERS, *sorted(options)])})"
+        )
     try:
         model = RobotModel(**{k: v for k, v in control.items() if k in PARAMETERS})
         cls(vd, model, **{k: control[k] for k in options if k in control})
@@ -156,20 +176,68 @@ def controller_interface(law: str, plant_fmu: Path, control: Mapping[str, Any] |
         pv = plant_vars.get(name)
         if pv is None or pv["causality"] != "output":
             raise FMUError(f"{plant_fmu}: no output {name!r}, which {MODEL_IDENTIFIERS[law]} reads")
-        inputs.append({"name": name, "type": pv["type"], "variability": pv["variability"], "unit": pv["unit"],
-                       "description": pv["description"], "start": False if pv["type"] == "Boolean" else 0.0})
-    inputs.append({"name": "Vd", "type": "Real", "variability": "continuous", "unit": "m/s",
-                   "description": "desired longitudinal speed", "start": float(vd)})
-    parameters = [{"name": f.name, "type": "Real", "variability": "fixed", "unit": PARAMETERS[f.name][0],
-                   "description": PARAMETERS[f.name][1], "start": getattr(model, f.name)}
-                  for f in dataclasses.fields(RobotModel)]
+        inputs.append(
+            {
+                "name": name,
+                "type": pv["type"],
+                "variability": pv["variability"],
+                "unit": pv["unit"],
+                "description": pv["description"],
+                "start": False if pv["type"] == "Boolean" else 0.0,
+            }
+        )
+    inputs.append(
+        {
+            "name": "Vd",
+            "type": "Real",
+            "variability": "continuous",
+            "unit": "m/s",
+            "description": "desired longitudinal speed",
+            "start": float(vd),
+        }
+    )
+    parameters = [
+        {
+            "name": f.name,
+            "type": "Real",
+            "variability": "fixed",
+            "unit": PARAMETERS[f.name][0],
+            "description": PARAMETERS[f.name][1],
+            "start": getattr(model, f.name),
+        }
+        for f in dataclasses.fields(RobotModel)
+    ]
     if cls is DRTC:
-        parameters.append({"name": "tie_break", "type": "String", "variability": "fixed", "unit": "",
-                           "description": _TIE_BREAK, "start": control.get("tie_break", "utilisation")})
-    outputs = [{"name": n, "type": "Real", "variability": "continuous", "unit": "N.m",
-                "description": f"{side} motor torque command"} for n, side in (("T1", "rear"), ("T2", "front"))]
-    outputs += [{"name": DIAG_PREFIX + d, "type": "Real", "variability": "continuous", "unit": DIAGNOSTICS[d][0],
-                 "description": DIAGNOSTICS[d][1]} for d in cls.diag_names]
+        parameters.append(
+            {
+                "name": "tie_break",
+                "type": "String",
+                "variability": "fixed",
+                "unit": "",
+                "description": _TIE_BREAK,
+                "start": control.get("tie_break", "utilisation"),
+            }
+        )
+    outputs = [
+        {
+            "name": n,
+            "type": "Real",
+            "variability": "continuous",
+            "unit": "N.m",
+            "description": f"{side} motor torque command",
+        }
+        for n, side in (("T1", "rear"), ("T2", "front"))
+    ]
+    outputs += [
+        {
+            "name": DIAG_PREFIX + d,
+            "type": "Real",
+            "variability": "continuous",
+            "unit": DIAGNOSTICS[d][0],
+            "description": DIAGNOSTICS[d][1],
+        }
+        for d in cls.diag_names
+    ]
     used = sorted({v["unit"] for v in (*inputs, *parameters, *outputs) if v["unit"]})
     units = []
     for u in used:

@@ -1,12 +1,15 @@
 """The pythonfmu slave that wraps a controller class of ``controllers/`` as an FMI 2.0 CS unit.
 
-This file is copied into the FMU's ``resources/`` folder (as ``her_controller_slave.py``) next to the
+This file is copied into the FMU's ``resources/`` folder (as ``her_controller_slave.py``) next to
+the
 ``controllers`` package and ``her_controller.json``, the interface the builder wrote: which law, the
 variables with their FMI types, units, descriptions and start values. It imports only the standard
-library, pythonfmu and ``controllers`` (never ``her_cosim``), so the FMU runs wherever libpython 3.11
+library, pythonfmu and ``controllers`` (never ``her_cosim``), so the FMU runs wherever libpython
+3.11
 and the bundled files are.
 
-Outputs are direct feedthrough: ``T1``, ``T2`` and ``ctrl.<diag>`` are the law's command for the inputs
+Outputs are direct feedthrough: ``T1``, ``T2`` and ``ctrl.<diag>`` are the law's command for the
+inputs
 set last, computed when an output is read after an input or parameter changed (pythonfmu calls
 ``get_real`` on every ``fmi2GetReal``), not in ``do_step``. ``do_step`` only accepts the step.
 """
@@ -30,7 +33,7 @@ DIAG_PREFIX = "ctrl."
 
 
 def controllers_digest(package_dir: Path) -> str:
-    """SHA-256 over the ``*.py`` files of a ``controllers`` package folder (names and bytes, sorted)."""
+    """SHA-256 over the ``*.py`` files of a ``controllers`` package folder (sorted)."""
     h = hashlib.sha256()
     for path in sorted(package_dir.glob("*.py")):
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -44,7 +47,8 @@ class ControllerSlave(Fmi2Slave):
     Parameters
     ----------
     **kwargs
-        pythonfmu's ``instance_name``, ``resources`` (the folder holding ``her_controller.json``), ...
+        pythonfmu's ``instance_name``, ``resources`` (the folder holding ``her_controller.json``),
+        ...
 
     Raises
     ------
@@ -69,8 +73,10 @@ class ControllerSlave(Fmi2Slave):
 
         loaded = controllers_digest(Path(controllers.__file__).parent)
         if loaded != cfg["controllers_sha256"]:
-            raise RuntimeError(f"{cfg['model_identifier']}: the 'controllers' package imported from "
-                               f"{Path(controllers.__file__).parent} is not the one bundled in this FMU")
+            raise RuntimeError(
+                f"{cfg['model_identifier']}: the 'controllers' package imported from "
+                f"{Path(controllers.__file__).parent} is not the one bundled in this FMU"
+            )
         self.modelName = cfg["model_identifier"]
         self.description = cfg["description"]
         self.author = cfg.get("author")
@@ -91,7 +97,9 @@ class ControllerSlave(Fmi2Slave):
             self._register(v, Fmi2Causality.input, None, self._setter(self._values, v["name"]))
         for v in cfg["parameters"]:
             self._params[v["name"]] = v["start"]
-            self._register(v, Fmi2Causality.parameter, Fmi2Initial.exact, self._setter(self._params, v["name"]))
+            self._register(
+                v, Fmi2Causality.parameter, Fmi2Initial.exact, self._setter(self._params, v["name"])
+            )
         for i, v in enumerate(cfg["outputs"]):
             self._register(v, Fmi2Causality.output, Fmi2Initial.calculated, None, index=i)
 
@@ -108,19 +116,41 @@ class ControllerSlave(Fmi2Slave):
 
         return set_value
 
-    def _register(self, v: dict[str, Any], causality: Fmi2Causality, initial: Fmi2Initial | None,
-                  setter: Any, index: int | None = None) -> None:
+    def _register(
+        self,
+        v: dict[str, Any],
+        causality: Fmi2Causality,
+        initial: Fmi2Initial | None,
+        setter: Any,
+        index: int | None = None,
+    ) -> None:
         kind = {"Real": Real, "Boolean": Boolean, "String": String}[v["type"]]
         variability = Fmi2Variability[v["variability"]]
         if causality is Fmi2Causality.output:
-            getter = (lambda i=index: self._command()[i])
-            var = kind(v["name"], causality=causality, description=v["description"], initial=initial,
-                       variability=variability, getter=getter)
+
+            def getter(i: int = index) -> float:
+                return self._command()[i]
+
+            var = kind(
+                v["name"],
+                causality=causality,
+                description=v["description"],
+                initial=initial,
+                variability=variability,
+                getter=getter,
+            )
         else:
             store = self._params if causality is Fmi2Causality.parameter else self._values
-            var = kind(v["name"], start=v["start"], causality=causality, description=v["description"],
-                       initial=initial, variability=variability, getter=lambda n=v["name"]: store[n],
-                       setter=setter)
+            var = kind(
+                v["name"],
+                start=v["start"],
+                causality=causality,
+                description=v["description"],
+                initial=initial,
+                variability=variability,
+                getter=lambda n=v["name"]: store[n],
+                setter=setter,
+            )
         if v.get("unit"):
             self._var_units[v["name"]] = v["unit"]
         self.register_variable(var, nested=False)
@@ -136,16 +166,20 @@ class ControllerSlave(Fmi2Slave):
     def _logged(self, fn: Any, *args: Any, fallback: Any = None) -> Any:
         """``fn(*args)``, or ``fallback`` after logging the exception with fmi2Error status.
 
-        No exception may leave an FMI call: pythonfmu 0.7 then releases the slave class, instance and
+        No exception may leave an FMI call: pythonfmu 0.7 then releases the slave class, instance
+        and
         log list (``cleanPyObject`` in ``handle_py_exception``) and releases them again when the
-        instance is freed, which corrupts the heap (segfault or ``free(): corrupted unsorted chunks``
+        instance is freed, which corrupts the heap (segfault or ``free(): corrupted unsorted
+        chunks``
         later, often at exit).
         """
         try:
             return fn(*args)
         except Exception as exc:  # noqa: BLE001 - see above
             self._error = f"{self.modelName}: {type(exc).__name__}: {exc}"
-            self.log(self._error.replace("%", "%%"), Fmi2Status.error)  # C loggers take it as a format
+            self.log(
+                self._error.replace("%", "%%"), Fmi2Status.error
+            )  # C loggers take it as a format
             return fallback
 
     def _compute(self) -> tuple[float, ...]:
@@ -155,7 +189,8 @@ class ControllerSlave(Fmi2Slave):
         return (cmd.T1, cmd.T2, *(cmd.diag[n] for n in self._diag_names))
 
     def _command(self) -> tuple[float, ...]:
-        """``(T1, T2, *diag)`` for the current inputs, computed once per change of inputs/parameters;
+        """``(T1, T2, *diag)`` for the current inputs, computed once per change of inputs or
+        parameters;
         all nan (and an error logged) when the law refuses its parameters or ``Vd``."""
         if self._cmd is None:
             nan = (math.nan,) * (2 + len(self._diag_names))
@@ -170,7 +205,8 @@ class ControllerSlave(Fmi2Slave):
         """Accept the step (the laws are memoryless); refused (fmi2Discard) after a logged error."""
         return self._error is None and math.isfinite(current_time) and step_size > 0
 
-    # pythonfmu's accessors raise TypeError/KeyError for a wrong type or value reference: logged instead.
+    # pythonfmu's accessors raise TypeError/KeyError for a wrong type or value reference: logged
+    # instead.
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._logged(super().get_real, vrs, fallback=[math.nan] * len(vrs))
 
@@ -214,7 +250,8 @@ class ControllerSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> Any:
-        """The state dictionary, or ``{}`` for bytes that are not one (refused by :meth:`_set_fmu_state`)."""
+        """The state dictionary, or ``{}`` for bytes that are not one (then refused by
+        :meth:`_set_fmu_state`)."""
         try:
             return json.loads(state.decode("utf-8"))
         except ValueError:
@@ -239,7 +276,9 @@ class ControllerSlave(Fmi2Slave):
             if sv[0].tag == "Real" and sv[0].get("start") is not None:  # pythonfmu writes %.16g
                 store = self._params if sv.get("causality") == "parameter" else self._values
                 sv[0].set("start", repr(float(store[sv.get("name")])))
-        deps = " ".join(str(index[v.name]) for v in self.vars.values() if v.causality == Fmi2Causality.input)
+        deps = " ".join(
+            str(index[v.name]) for v in self.vars.values() if v.causality == Fmi2Causality.input
+        )
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
@@ -248,6 +287,11 @@ class ControllerSlave(Fmi2Slave):
         for v in self.vars.values():
             if v.causality == Fmi2Causality.output:
                 for parent in (outputs, initial):
-                    SubElement(parent, "Unknown", index=str(index[v.name]), dependencies=deps,
-                               dependenciesKind=" ".join(["dependent"] * len(deps.split())))
+                    SubElement(
+                        parent,
+                        "Unknown",
+                        index=str(index[v.name]),
+                        dependencies=deps,
+                        dependenciesKind=" ".join(["dependent"] * len(deps.split())),
+                    )
         return root

@@ -27,22 +27,27 @@ __all__ = ["ControllerFMU"]
 
 
 class ControllerFMU:
-    """One instance of a controller FMU, called by :func:`her_cosim.master.run` like a Python controller.
+    """One instance of a controller FMU, called by :func:`her_cosim.master.run` like a Python
+    controller.
 
-    At each call the FMU is stepped to ``t`` (from the previous call's time), its inputs are set from
-    ``meas`` and its direct-feedthrough outputs ``T1``, ``T2`` and ``ctrl.*`` are read: Gauss-Seidel.
+    At each call the FMU is stepped to ``t`` (from the previous call's time), its inputs are set
+    from
+    ``meas`` and its direct-feedthrough outputs ``T1``, ``T2`` and ``ctrl.*`` are read:
+    Gauss-Seidel.
 
     Parameters
     ----------
     fmu : path
         The controller FMU.
     parameters : mapping, optional
-        Parameter values by FMU name (``mu``, ``Kp``, ``tie_break``, ...), set before initialisation.
+        Parameter values by FMU name (``mu``, ``Kp``, ``tie_break``, ...), set before
+        initialisation.
     vd : float, optional
         Value of the ``Vd`` input (m/s); default: the FMU's start value.
     instance_name : str
     inputs, diag_names : sequence of str, optional
-        Only these inputs are set and these ``ctrl.*`` outputs read (default: all the FMU has), e.g. the
+        Only these inputs are set and these ``ctrl.*`` outputs read (default: all the FMU has), e.g.
+        the
         law's own for HERControl.fmu, whose variables are the union of DRTC's and TVC's.
 
     Raises
@@ -51,9 +56,15 @@ class ControllerFMU:
         An FMU without the contract's variables, an unknown parameter, or a failing FMI call.
     """
 
-    def __init__(self, fmu: str | Path, parameters: Mapping[str, Any] | None = None, vd: float | None = None,
-                 instance_name: str = "controller", inputs: Sequence[str] | None = None,
-                 diag_names: Sequence[str] | None = None) -> None:
+    def __init__(
+        self,
+        fmu: str | Path,
+        parameters: Mapping[str, Any] | None = None,
+        vd: float | None = None,
+        instance_name: str = "controller",
+        inputs: Sequence[str] | None = None,
+        diag_names: Sequence[str] | None = None,
+    ) -> None:
         self.fmu = Path(fmu)
         self._dir = tempfile.mkdtemp(prefix="her-ctrl-")
         self._slave: FMU2Slave | None = None
@@ -71,7 +82,9 @@ class ControllerFMU:
         outs = [v.name for v in md.modelVariables if v.causality == "output"]
         if "Vd" not in by_name or outs[:2] != ["T1", "T2"]:
             self.close()
-            raise FMUError(f"{self.fmu}: not a controller FMU (needs input Vd and outputs T1, T2 first)")
+            raise FMUError(
+                f"{self.fmu}: not a controller FMU (needs input Vd and outputs T1, T2 first)"
+            )
         if inputs is not None:
             ins = [by_name[n] for n in inputs if n in by_name]
         if diag_names is not None:
@@ -81,14 +94,18 @@ class ControllerFMU:
             self.close()
             raise FMUError(f"{self.fmu}: no variable(s) {', '.join(missing)}")
         self.inputs = tuple(v.name for v in ins)
-        self.diag_names = tuple(n[len(DIAG_PREFIX):] for n in outs[2:])
+        self.diag_names = tuple(n[len(DIAG_PREFIX) :] for n in outs[2:])
         self._real = [(v.name, v.valueReference) for v in ins if v.type == "Real"]
         self._bool = [(v.name, v.valueReference) for v in ins if v.type == "Boolean"]
         self._real_vr = [vr for _, vr in self._real]
         self._bool_vr = [vr for _, vr in self._bool]
         self._out_vr = [by_name[n].valueReference for n in outs]
-        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self._slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         self.errors: list[str] = []
         """Messages the FMU logged with status fmi2Error or worse."""
 
@@ -166,4 +183,5 @@ class ControllerFMU:
         self.close()
 
     def __repr__(self) -> str:
-        return f"ControllerFMU({str(self.fmu)!r}, inputs={len(self.inputs)}, diag={len(self.diag_names)})"
+        n_in, n_diag = len(self.inputs), len(self.diag_names)
+        return f"ControllerFMU({str(self.fmu)!r}, inputs={n_in}, diag={n_diag})"

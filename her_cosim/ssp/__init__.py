@@ -1,5 +1,6 @@
-"""The closed loop as SSP 1.0: write (:func:`export_ssp`), read and check (:func:`load_ssp`), run with our
-master (:func:`run_ssp`); archives are extracted with checks against zip slip, links and zip bombs."""
+"""The closed loop as SSP 1.0: write (:func:`export_ssp`), read and check (:func:`load_ssp`), run
+with our master (:func:`run_ssp`); archives are extracted with checks against zip slip, links and
+zip bombs."""
 
 from .archive import extract, write_archive
 from .errors import SspError
@@ -8,5 +9,16 @@ from .read import load_ssp
 from .run import run_ssp
 from .write import export_ssp
 
-__all__ = ["CONTROLLER", "PLANT", "Component", "Connector", "SspError", "SspSystem", "export_ssp", "extract",
-           "load_ssp", "run_ssp", "write_archive"]
+__all__ = [
+    "CONTROLLER",
+    "PLANT",
+    "Component",
+    "Connector",
+    "SspError",
+    "SspSystem",
+    "export_ssp",
+    "extract",
+    "load_ssp",
+    "run_ssp",
+    "write_archive",
+]

@@ -39,17 +39,23 @@ def check_members(archive: Path, zf: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
         name = info.filename
         path = PurePosixPath(name.replace("\\", "/"))
         if path.is_absolute() or ".." in path.parts or (path.parts and ":" in path.parts[0]):
-            raise SspError(f"{archive}: member {name!r}: path leaves the extraction folder (refused)")
+            raise SspError(
+                f"{archive}: member {name!r}: path leaves the extraction folder (refused)"
+            )
         mode = info.external_attr >> 16
         if stat.S_ISLNK(mode):
             raise SspError(f"{archive}: member {name!r}: is a symbolic link (refused)")
         if info.file_size > limit:
-            raise SspError(f"{archive}: member {name!r}: expands to {info.file_size} bytes from an archive of "
-                           f"{size} bytes (refused as a zip bomb)")
+            raise SspError(
+                f"{archive}: member {name!r}: expands to {info.file_size} bytes from an archive of "
+                f"{size} bytes (refused as a zip bomb)"
+            )
         total += info.file_size
         if total > limit:
-            raise SspError(f"{archive}: members expand to more than {limit} bytes from an archive of {size} "
-                           f"bytes (refused as a zip bomb)")
+            raise SspError(
+                f"{archive}: members expand to more than {limit} bytes from an archive of {size} "
+                f"bytes (refused as a zip bomb)"
+            )
         members.append(info)
     return members
 
@@ -79,7 +85,9 @@ def extract(archive: str | Path, dest: str | Path) -> Path:
         for info in members:
             target = (dest / info.filename).resolve()
             if dest not in target.parents and target != dest:  # belt and braces after check_members
-                raise SspError(f"{archive}: member {info.filename!r}: path leaves the extraction folder")
+                raise SspError(
+                    f"{archive}: member {info.filename!r}: path leaves the extraction folder"
+                )
             if info.is_dir():
                 target.mkdir(parents=True, exist_ok=True)
                 continue
@@ -89,7 +97,9 @@ def extract(archive: str | Path, dest: str | Path) -> Path:
                     while chunk := src.read(1 << 20):
                         out.write(chunk)
             except (zipfile.BadZipFile, OSError) as exc:
-                raise SspError(f"{archive}: member {info.filename!r}: cannot be extracted: {exc}") from None
+                raise SspError(
+                    f"{archive}: member {info.filename!r}: cannot be extracted: {exc}"
+                ) from None
     return dest
 
 

@@ -8,4 +8,4 @@ __all__ = ["SspError"]
 
 
 class SspError(HerError, ValueError):
-    """An SSP that cannot be read, validated or run; the message names the file, element and problem."""
+    """An SSP that cannot be read, validated or run; the message names file, element and problem."""

@@ -1,4 +1,5 @@
-"""What an SSP of the closed loop holds, as data: components, connectors, connections, parameters."""
+"""What an SSP of the closed loop holds, as data: components, connectors, connections and
+parameters."""
 
 from __future__ import annotations
 
@@ -9,7 +10,15 @@ from typing import Any
 
 from ..scenarios import Scenario, Terrain
 
-__all__ = ["Connector", "Component", "SspSystem", "PLANT", "CONTROLLER", "NATIVE_FMU", "TERRAIN_KINDS"]
+__all__ = [
+    "Connector",
+    "Component",
+    "SspSystem",
+    "PLANT",
+    "CONTROLLER",
+    "NATIVE_FMU",
+    "TERRAIN_KINDS",
+]
 
 #: Component names of the contract.
 PLANT, CONTROLLER = "plant", "controller"
@@ -22,7 +31,7 @@ _TERRAIN_FIELDS = ("slope", "amplitude", "wavelength", "phase", "file", "x_min",
 
 @dataclass(frozen=True)
 class Connector:
-    """A component's connector: ``kind`` (input, output, parameter ...), FMI ``type`` and ``unit``."""
+    """A component's connector: ``kind`` (input, output, parameter ...), FMI ``type``, ``unit``."""
 
     name: str
     kind: str
@@ -77,7 +86,8 @@ class SspSystem:
 
     @property
     def law(self) -> str:
-        """The controller: ``"drtc"`` / ``"tvc"`` (DRTC.fmu / TVC.fmu), ``"drtc-native"`` / ``"tvc-native"``
+        """The controller: ``"drtc"`` / ``"tvc"`` (DRTC.fmu / TVC.fmu), ``"drtc-native"`` /
+        ``"tvc-native"``
         (HERControl.fmu and its ``law`` parameter)."""
         comp = self.components[CONTROLLER]
         if comp.model_identifier == NATIVE_FMU:
@@ -100,9 +110,19 @@ class SspSystem:
                 terrain_kw[name] = plant.pop(f"terrain.{name}")
         x0 = plant.pop("x0", 0.0)
         vd = control.pop("Vd", 1.0)
-        return Scenario(id=self.name, description=self.description, terrain=Terrain(**terrain_kw), x0=x0,
-                        Vd=vd, t_end=self.stop - self.start, h=self.step, controller=self.law, plant=plant,
-                        control=control, **self.master)
+        return Scenario(
+            id=self.name,
+            description=self.description,
+            terrain=Terrain(**terrain_kw),
+            x0=x0,
+            Vd=vd,
+            t_end=self.stop - self.start,
+            h=self.step,
+            controller=self.law,
+            plant=plant,
+            control=control,
+            **self.master,
+        )
 
     def close(self) -> None:
         """Remove the extraction folder if :func:`load_ssp` created it."""

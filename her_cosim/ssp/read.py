@@ -24,8 +24,13 @@ from .write import SSD, master_annotation_type
 
 __all__ = ["load_ssp", "read_ssv"]
 
-_KINDS = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
-          "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
+_KINDS = {
+    "input": ("input",),
+    "output": ("output",),
+    "parameter": ("parameter",),
+    "calculatedParameter": ("calculatedParameter",),
+    "inout": ("input", "output"),
+}
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
 
 
@@ -90,7 +95,9 @@ def _component(el: etree._Element, base: Path, ssp: Path) -> Component:
     cs = md.find("CoSimulation")
     if cs is None:
         raise SspError(f"{where}: {source!r} has no FMI 2.0 co-simulation interface")
-    comp = Component(name=name, source=source, fmu=fmu, model_identifier=cs.get("modelIdentifier", ""))
+    comp = Component(
+        name=name, source=source, fmu=fmu, model_identifier=cs.get("modelIdentifier", "")
+    )
     for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
         cname, kind = c.get("name"), c.get("kind")
         typed = _typed(c)
@@ -101,11 +108,15 @@ def _component(el: etree._Element, base: Path, ssp: Path) -> Component:
         if var is None:
             raise SspError(f"{cwhere}: {source} has no variable {cname!r}")
         if var["causality"] not in _KINDS.get(kind, (kind,)):
-            raise SspError(f"{cwhere}: kind {kind!r} but the FMU's causality is {var['causality']!r}")
+            raise SspError(
+                f"{cwhere}: kind {kind!r} but the FMU's causality is {var['causality']!r}"
+            )
         if ctype and ctype != var["type"]:
             raise SspError(f"{cwhere}: type mismatch: {ctype} in the SSD, {var['type']} in the FMU")
         if unit and var["unit"] and unit != var["unit"]:
-            raise SspError(f"{cwhere}: unit mismatch: {unit!r} in the SSD, {var['unit']!r} in the FMU")
+            raise SspError(
+                f"{cwhere}: unit mismatch: {unit!r} in the SSD, {var['unit']!r} in the FMU"
+            )
         comp.connectors[cname] = Connector(cname, kind, ctype or var["type"], unit or var["unit"])
     for b in el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
         bsource = b.get("source")
@@ -124,40 +135,57 @@ def _component(el: etree._Element, base: Path, ssp: Path) -> Component:
                 if prefix:
                     if not pname.startswith(prefix):
                         continue
-                    pname = pname[len(prefix):]
+                    pname = pname[len(prefix) :]
                 var = variables.get(pname)
                 pwhere = f"{bwhere}: parameter {pname!r}"
                 if var is None:
                     raise SspError(f"{pwhere}: {source} has no such variable")
                 if ptype != var["type"]:
-                    raise SspError(f"{pwhere}: wrong type: {ptype} in the parameter set, {var['type']} in the FMU")
+                    raise SspError(
+                        f"{pwhere}: wrong type: {ptype} in the parameter set, "
+                        f"{var['type']} in the FMU"
+                    )
                 if unit and var["unit"] and unit != var["unit"]:
-                    raise SspError(f"{pwhere}: unit mismatch: {unit!r}, the FMU's is {var['unit']!r}")
+                    raise SspError(
+                        f"{pwhere}: unit mismatch: {unit!r}, the FMU's is {var['unit']!r}"
+                    )
                 comp.parameters[pname] = value
     return comp
 
 
 def _step_size(root: etree._Element, where: str) -> float:
-    node = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
-                     "/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    node = root.find(
+        "ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
+        "/osp:Algorithm/osp:FixedStepAlgorithm",
+        NS,
+    )
     if node is None or node.get("baseStepSize") is None:
-        raise SspError(f"{where}: DefaultExperiment: no step size (an OSP FixedStepAlgorithm annotation "
-                       f"with baseStepSize is needed)")
+        raise SspError(
+            f"{where}: DefaultExperiment: no step size (an OSP FixedStepAlgorithm annotation "
+            f"with baseStepSize is needed)"
+        )
     try:
         h = float(node.get("baseStepSize"))
     except ValueError:
         h = float("nan")
     if not h > 0 or h == float("inf"):
-        raise SspError(f"{where}: DefaultExperiment: baseStepSize {node.get('baseStepSize')!r} is not a "
-                       f"positive number")
+        raise SspError(
+            f"{where}: DefaultExperiment: baseStepSize {node.get('baseStepSize')!r} is not a "
+            f"positive number"
+        )
     return h
 
 
 def _master(root: etree._Element) -> dict[str, Any]:
-    node = root.find(f"ssd:Annotations/ssc:Annotation[@type='{master_annotation_type}']/her:Master", NS)
+    node = root.find(
+        f"ssd:Annotations/ssc:Annotation[@type='{master_annotation_type}']/her:Master", NS
+    )
     if node is None:
         return {}
-    out: dict[str, Any] = {"coupling": node.get("coupling", "gauss-seidel"), "delay": int(node.get("delay", "0"))}
+    out: dict[str, Any] = {
+        "coupling": node.get("coupling", "gauss-seidel"),
+        "delay": int(node.get("delay", "0")),
+    }
     if node.get("controllerPeriod") is not None:
         out["controller_period"] = float(node.get("controllerPeriod"))
     return out
@@ -198,25 +226,33 @@ def load_ssp(path: str | Path, directory: str | Path | None = None) -> SspSystem
         root = parse(ssd_file.read_bytes(), "ssd", where)
         sys_el = root.find("ssd:System", NS)
         if sys_el.find("ssd:ParameterBindings", NS) is not None:
-            raise SspError(f"{where}: System {sys_el.get('name')!r}: ParameterBindings on the system are not "
-                           f"supported (bind them on the components)")
+            raise SspError(
+                f"{where}: System {sys_el.get('name')!r}: ParameterBindings on the system are not "
+                f"supported (bind them on the components)"
+            )
         components = {}
         for el in sys_el.iterfind("ssd:Elements/*", NS):
             if etree.QName(el).localname != "Component":
-                raise SspError(f"{where}: {etree.QName(el).localname} {el.get('name')!r}: only FMU components "
-                               f"are supported")
+                raise SspError(
+                    f"{where}: {etree.QName(el).localname} {el.get('name')!r}: only FMU components "
+                    f"are supported"
+                )
             comp = _component(el, base, path)
             components[comp.name] = comp
         for needed in (PLANT, CONTROLLER):
             if needed not in components:
-                raise SspError(f"{where}: no component {needed!r} (the closed loop needs plant and controller)")
+                raise SspError(
+                    f"{where}: no component {needed!r} (the closed loop needs plant and controller)"
+                )
         connections = []
         for c in sys_el.iterfind("ssd:Connections/ssd:Connection", NS):
             ends = []
             for side in ("start", "end"):
                 el_name, conn = c.get(f"{side}Element"), c.get(f"{side}Connector")
-                cwhere = f"{where}: Connection {c.get('startElement')}.{c.get('startConnector')} -> " \
-                         f"{c.get('endElement')}.{c.get('endConnector')}"
+                cwhere = (
+                    f"{where}: Connection {c.get('startElement')}.{c.get('startConnector')} -> "
+                    f"{c.get('endElement')}.{c.get('endConnector')}"
+                )
                 if el_name not in components:
                     raise SspError(f"{cwhere}: unknown element {el_name!r}")
                 connector = components[el_name].connectors.get(conn)
@@ -228,8 +264,14 @@ def load_ssp(path: str | Path, directory: str | Path | None = None) -> SspSystem
                 raise SspError(f"{cwhere}: type mismatch: {a.type} -> {b.type}")
             if a.unit != b.unit:
                 raise SspError(f"{cwhere}: unit mismatch: {a.unit!r} -> {b.unit!r}")
-            connections.append((c.get("startElement"), c.get("startConnector"), c.get("endElement"),
-                                c.get("endConnector")))
+            connections.append(
+                (
+                    c.get("startElement"),
+                    c.get("startConnector"),
+                    c.get("endElement"),
+                    c.get("endConnector"),
+                )
+            )
         experiment = root.find("ssd:DefaultExperiment", NS)
         if experiment is None:
             raise SspError(f"{where}: no DefaultExperiment (start, stop time and step size)")
@@ -240,10 +282,19 @@ def load_ssp(path: str | Path, directory: str | Path | None = None) -> SspSystem
         if experiment.get("stopTime") is None:
             raise SspError(f"{where}: DefaultExperiment: no stopTime")
         stop = float(experiment.get("stopTime"))
-        system = SspSystem(path=path, directory=base, name=root.get("name"),
-                           description=sys_el.get("description", ""), start=start, stop=stop, step=h,
-                           components=components, connections=connections, master=_master(root),
-                           owns_directory=owns)
+        system = SspSystem(
+            path=path,
+            directory=base,
+            name=root.get("name"),
+            description=sys_el.get("description", ""),
+            start=start,
+            stop=stop,
+            step=h,
+            components=components,
+            connections=connections,
+            master=_master(root),
+            owns_directory=owns,
+        )
         return system
     finally:
         if system is None and owns:

@@ -13,9 +13,14 @@ from .read import load_ssp
 __all__ = ["run_ssp"]
 
 
-def run_ssp(ssp: str | Path | SspSystem, coupling: str | None = None, controller_period: float | None = None,
-            delay: int | None = None, output_every: int = 1,
-            progress: Callable[[float], None] | None = None) -> RunResult:
+def run_ssp(
+    ssp: str | Path | SspSystem,
+    coupling: str | None = None,
+    controller_period: float | None = None,
+    delay: int | None = None,
+    output_every: int = 1,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
     """Co-simulate an SSP's plant and controller FMUs with :func:`her_cosim.master.run`.
 
     Parameters
@@ -40,24 +45,49 @@ def run_ssp(ssp: str | Path | SspSystem, coupling: str | None = None, controller
     try:
         scenario = system.scenario()
         options: dict[str, Any] = dict(scenario.master_options)
-        for key, value in (("coupling", coupling), ("controller_period", controller_period), ("delay", delay)):
+        for key, value in (
+            ("coupling", coupling),
+            ("controller_period", controller_period),
+            ("delay", delay),
+        ):
             if value is not None:
                 options[key] = value
         plant_c, ctrl_c = system.components[PLANT], system.components[CONTROLLER]
         params = dict(ctrl_c.parameters)
         vd = params.pop("Vd", None)
         signals: dict[str, Any] = {}
-        if ctrl_c.model_identifier == NATIVE_FMU:  # the law's own inputs and diagnostics, as run --controller
+        if (
+            ctrl_c.model_identifier == NATIVE_FMU
+        ):  # the law's own inputs and diagnostics, as run --controller
             from ..controller_fmu.interface import LAWS
 
             cls = LAWS[system.law.removesuffix("-native")]
             signals = {"inputs": cls.inputs, "diag_names": cls.diag_names}
-        meta = {"scenario": scenario.id, "controller": system.law, "Vd": scenario.Vd, "h": scenario.h,
-                "t_end": scenario.t_end, "ssp": str(system.path), **options}
-        with ControllerFMU(ctrl_c.fmu, parameters=params, vd=vd, instance_name=CONTROLLER, **signals) as unit, \
-                Plant(plant_c.parameters, fmu=plant_c.fmu, instance_name=PLANT) as plant:
-            return run(plant, unit, scenario.t_end, scenario.h, output_every=output_every, progress=progress,
-                       meta=meta, **options)
+        meta = {
+            "scenario": scenario.id,
+            "controller": system.law,
+            "Vd": scenario.Vd,
+            "h": scenario.h,
+            "t_end": scenario.t_end,
+            "ssp": str(system.path),
+            **options,
+        }
+        with (
+            ControllerFMU(
+                ctrl_c.fmu, parameters=params, vd=vd, instance_name=CONTROLLER, **signals
+            ) as unit,
+            Plant(plant_c.parameters, fmu=plant_c.fmu, instance_name=PLANT) as plant,
+        ):
+            return run(
+                plant,
+                unit,
+                scenario.t_end,
+                scenario.h,
+                output_every=output_every,
+                progress=progress,
+                meta=meta,
+                **options,
+            )
     finally:
         if not isinstance(ssp, SspSystem):
             system.close()

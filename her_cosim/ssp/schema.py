@@ -1,4 +1,4 @@
-"""Validation of ``.ssd`` and ``.ssv`` documents against the SSP 1.0 schemas that fmpy ships (lxml)."""
+"""Validation of ``.ssd`` and ``.ssv`` documents against the SSP 1.0 schemas fmpy ships (lxml)."""
 
 from __future__ import annotations
 

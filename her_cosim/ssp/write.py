@@ -1,9 +1,12 @@
 """Write the closed loop (HER.fmu + DRTC.fmu / TVC.fmu) and a scenario as an SSP 1.0 archive.
 
-The archive holds ``SystemStructure.ssd`` (components ``plant`` and ``controller``, every FMU output and
-input as a connector, a connection for each signal the controller reads and for ``T1``, ``T2``, the units,
+The archive holds ``SystemStructure.ssd`` (components ``plant`` and ``controller``, every FMU output
+and
+input as a connector, a connection for each signal the controller reads and for ``T1``, ``T2``, the
+units,
 a DefaultExperiment with the OSP FixedStepAlgorithm annotation), one parameter set per component
-(``resources/plant.ssv``: the plant parameters and terrain; ``resources/controller.ssv``: the controller
+(``resources/plant.ssv``: the plant parameters and terrain; ``resources/controller.ssv``: the
+controller
 model and ``Vd``; bound on each component so that libcosim reads them too) and the two FMUs. A table
 terrain that is not one of HER.fmu's own tables is added to the archived HER.fmu's resources.
 """
@@ -55,10 +58,19 @@ def _typed_value(where: str, name: str, fmi_type: str, value: Any) -> str:
     raise SspError(f"{where}: parameter {name!r}: {fmi_type} expected, got {value!r}")
 
 
-def _parameter_set(name: str, values: Mapping[str, Any], variables: Mapping[str, dict[str, Any]],
-                   units: Mapping[str, dict[str, str]], where: str) -> bytes:
-    root = etree.Element(_q("ssv", "ParameterSet"), nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
-                         version="1.0", name=name)
+def _parameter_set(
+    name: str,
+    values: Mapping[str, Any],
+    variables: Mapping[str, dict[str, Any]],
+    units: Mapping[str, dict[str, str]],
+    where: str,
+) -> bytes:
+    root = etree.Element(
+        _q("ssv", "ParameterSet"),
+        nsmap={"ssv": NS["ssv"], "ssc": NS["ssc"]},
+        version="1.0",
+        name=name,
+    )
     params = etree.SubElement(root, _q("ssv", "Parameters"))
     used = set()
     for pname, value in values.items():
@@ -66,7 +78,9 @@ def _parameter_set(name: str, values: Mapping[str, Any], variables: Mapping[str,
         if var is None:
             raise SspError(f"{where}: no variable {pname!r} to bind a parameter to")
         p = etree.SubElement(params, _q("ssv", "Parameter"), name=pname)
-        typed = etree.SubElement(p, _q("ssv", var["type"]), value=_typed_value(where, pname, var["type"], value))
+        typed = etree.SubElement(
+            p, _q("ssv", var["type"]), value=_typed_value(where, pname, var["type"], value)
+        )
         if var["type"] == "Real" and var["unit"]:
             typed.set("unit", var["unit"])
             used.add(var["unit"])
@@ -76,7 +90,9 @@ def _parameter_set(name: str, values: Mapping[str, Any], variables: Mapping[str,
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def _units(parent: etree._Element, tag: str, units: Mapping[str, dict[str, str]], names: list[str]) -> None:
+def _units(
+    parent: etree._Element, tag: str, units: Mapping[str, dict[str, str]], names: list[str]
+) -> None:
     node = etree.SubElement(parent, tag)
     for u in names:
         unit = etree.SubElement(node, _q("ssc", "Unit"), name=u)
@@ -101,8 +117,13 @@ def _plant_with_table(plant_fmu: Path, table: Path, member: str) -> bytes:
     return out.getvalue()
 
 
-def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = None,
-               plant_fmu: Path | None = None, controller_fmu: Path | None = None) -> Path:
+def export_ssp(
+    scenario: Scenario,
+    out: str | Path,
+    controller: str | None = None,
+    plant_fmu: Path | None = None,
+    controller_fmu: Path | None = None,
+) -> Path:
     """Write ``scenario`` with its controller as an SSP 1.0 archive.
 
     Parameters
@@ -143,7 +164,11 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
     cvars, cunits = plant_variables(controller_fmu)
     units = {**cunits, **punits}
     with zipfile.ZipFile(controller_fmu) as z:
-        ident = etree.fromstring(z.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
+        ident = (
+            etree.fromstring(z.read("modelDescription.xml"))
+            .find("CoSimulation")
+            .get("modelIdentifier")
+        )
 
     plant_params = dict(scenario.fmu_parameters())
     plant_bytes: bytes | Path = plant_fmu
@@ -162,14 +187,24 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
     if native:
         ctrl_params["law"] = native
 
-    root = etree.Element(_q("ssd", "SystemStructureDescription"),
-                         nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "osp": NS["osp"], "her": NS["her"]},
-                         version="1.0", name=scenario.id, generationTool="her-cosim")
-    system = etree.SubElement(root, _q("ssd", "System"), name="her", description=scenario.description)
+    root = etree.Element(
+        _q("ssd", "SystemStructureDescription"),
+        nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "osp": NS["osp"], "her": NS["her"]},
+        version="1.0",
+        name=scenario.id,
+        generationTool="her-cosim",
+    )
+    system = etree.SubElement(
+        root, _q("ssd", "System"), name="her", description=scenario.description
+    )
     elements = etree.SubElement(system, _q("ssd", "Elements"))
-    for name, source, variables in ((PLANT, "resources/HER.fmu", pvars),
-                                    (CONTROLLER, f"resources/{ident}.fmu", cvars)):
-        comp = etree.SubElement(elements, _q("ssd", "Component"), name=name, type=_FMU_TYPE, source=source)
+    for name, source, variables in (
+        (PLANT, "resources/HER.fmu", pvars),
+        (CONTROLLER, f"resources/{ident}.fmu", cvars),
+    ):
+        comp = etree.SubElement(
+            elements, _q("ssd", "Component"), name=name, type=_FMU_TYPE, source=source
+        )
         conns = etree.SubElement(comp, _q("ssd", "Connectors"))
         for vname, var in variables.items():
             if var["causality"] == "input" and vname != "Vd":
@@ -183,25 +218,54 @@ def export_ssp(scenario: Scenario, out: str | Path, controller: str | None = Non
     for vname, var in cvars.items():
         if var["causality"] == "input" and vname != "Vd":
             if pvars.get(vname, {}).get("causality") != "output":
-                raise SspError(f"{where}: the controller reads {vname!r}, which {plant_fmu} does not output")
-            etree.SubElement(connections, _q("ssd", "Connection"), startElement=PLANT, startConnector=vname,
-                             endElement=CONTROLLER, endConnector=vname)
+                raise SspError(
+                    f"{where}: the controller reads {vname!r}, which {plant_fmu} does not output"
+                )
+            etree.SubElement(
+                connections,
+                _q("ssd", "Connection"),
+                startElement=PLANT,
+                startConnector=vname,
+                endElement=CONTROLLER,
+                endConnector=vname,
+            )
     for t in ("T1", "T2"):
-        etree.SubElement(connections, _q("ssd", "Connection"), startElement=CONTROLLER, startConnector=t,
-                         endElement=PLANT, endConnector=t)
-    used = sorted({v["unit"] for v in (*pvars.values(), *cvars.values()) if v["unit"]
-                   and v["causality"] in ("input", "output")})
+        etree.SubElement(
+            connections,
+            _q("ssd", "Connection"),
+            startElement=CONTROLLER,
+            startConnector=t,
+            endElement=PLANT,
+            endConnector=t,
+        )
+    used = sorted(
+        {
+            v["unit"]
+            for v in (*pvars.values(), *cvars.values())
+            if v["unit"] and v["causality"] in ("input", "output")
+        }
+    )
     _units(root, _q("ssd", "Units"), units, used)
-    experiment = etree.SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0",
-                                  stopTime=_number(scenario.t_end))
-    ann = etree.SubElement(etree.SubElement(experiment, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
-                           type="com.opensimulationplatform")
+    experiment = etree.SubElement(
+        root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=_number(scenario.t_end)
+    )
+    ann = etree.SubElement(
+        etree.SubElement(experiment, _q("ssd", "Annotations")),
+        _q("ssc", "Annotation"),
+        type="com.opensimulationplatform",
+    )
     algorithm = etree.SubElement(ann, _q("osp", "Algorithm"))
     etree.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"), baseStepSize=_number(scenario.h))
-    master = etree.SubElement(etree.SubElement(root, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
-                              type=master_annotation_type)
+    master = etree.SubElement(
+        etree.SubElement(root, _q("ssd", "Annotations")),
+        _q("ssc", "Annotation"),
+        type=master_annotation_type,
+    )
     options = dict(scenario.master_options)
-    attrs = {"coupling": str(options.get("coupling", "gauss-seidel")), "delay": str(int(options.get("delay", 0)))}
+    attrs = {
+        "coupling": str(options.get("coupling", "gauss-seidel")),
+        "delay": str(int(options.get("delay", 0))),
+    }
     if options.get("controller_period") is not None:
         attrs["controllerPeriod"] = _number(options["controller_period"])
     etree.SubElement(master, _q("her", "Master"), attrs)
