@@ -258,6 +258,46 @@ SSD = "SystemStructure.ssd"
             ["resources/controller.ssv"],
         ),
         (
+            "connection into an output",
+            SSD,
+            lambda s: s.replace(
+                'endElement="plant" endConnector="T2"', 'endElement="plant" endConnector="x"'
+            ),
+            None,
+            ["Connection controller.T2 -> plant.x", "end connector 'x' is an output, not an input"],
+        ),
+        (
+            "type mismatch across a connection",
+            SSD,
+            lambda s: s.replace(
+                'startConnector="V_L" endElement="controller" endConnector="V_L"',
+                'startConnector="wheel1.contact" endElement="controller" endConnector="V_L"',
+            ),
+            None,
+            ["Connection plant.wheel1.contact -> controller.V_L", "type mismatch: Boolean -> Real"],
+        ),
+        (
+            "not well-formed",
+            SSD,
+            lambda s: s.replace("</ssd:System>", "</ssd:Sys>"),
+            None,
+            ["SystemStructure.ssd: not well-formed XML"],
+        ),
+        (
+            "not SSP 1.0",
+            SSD,
+            lambda s: s.replace(' endConnector="T1"', ""),
+            None,
+            ["SystemStructure.ssd: line", "not SSP 1.0", "endConnector"],
+        ),
+        (
+            "no system structure",
+            None,
+            None,
+            SSD,
+            ["no SystemStructure.ssd in the archive"],
+        ),
+        (
             "no step size",
             SSD,
             lambda s: s.replace("FixedStepAlgorithm", "VariableStepAlgorithm"),
@@ -278,6 +318,13 @@ def test_bad_ssp_is_one_line_naming_file_element_problem(
     assert main(["run", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needles[-1] in err, err
+
+
+def test_not_a_zip_is_one_line(tmp_path):
+    bad = tmp_path / "text.ssp"
+    bad.write_text("not a zip")
+    _one_line_error(bad, "not a zip archive")
+    _one_line_error(tmp_path / "missing.ssp", "no such file")
 
 
 def _zip(path: Path, members) -> Path:

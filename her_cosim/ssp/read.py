@@ -260,6 +260,12 @@ def load_ssp(path: str | Path, directory: str | Path | None = None) -> SspSystem
                     raise SspError(f"{cwhere}: unknown connector {conn!r} of {el_name!r}")
                 ends.append(connector)
             a, b = ends
+            if a.kind not in ("output", "inout"):
+                raise SspError(
+                    f"{cwhere}: start connector {a.name!r} is an {a.kind}, not an output"
+                )
+            if b.kind not in ("input", "inout"):
+                raise SspError(f"{cwhere}: end connector {b.name!r} is an {b.kind}, not an input")
             if a.type != b.type:
                 raise SspError(f"{cwhere}: type mismatch: {a.type} -> {b.type}")
             if a.unit != b.unit:
