@@ -60,6 +60,8 @@ def control_fmu_path() -> Path:
     path = default_fmu_file().with_name("HERControl.fmu")
     if not path.is_file() or is_stale(path):
         build_fmu()
+        if path.is_file() and is_stale(path):  # up to date, nothing needed relinking: say so
+            os.utime(path)
     if not path.is_file():
         raise FMUBuildError(f"{path} was not built (run 'make fmu')")
     return path
