@@ -1,0 +1,91 @@
+"""The closed loop of an SSP in several co-simulation masters, behind one "run this system" call.
+
+>>> res = run_system("build/ssp/rough_drtc.ssp", "libcosim", t_end=1.0)   # doctest: +SKIP
+
+Each engine is an adapter module (``her``, ``libcosim``, ``fmpy_ssp``, ``ecos``, ``container``) with
+``simulate(system, coupling, n_steps) -> RunResult``; :data:`ENGINES` declares each one's couplings and
+package. Native engines run in a child process (:mod:`.worker`), so a crash in one of them (a C++
+``std::terminate``, a ``free()`` abort at exit) is reported as one line instead of ending ours.
+Every engine returns the same columns as ``her-cosim run --out`` (:mod:`.base`).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from ..master import RunResult
+from .base import Engine, package_version
+from .system import EngineError, System, load_system
+
+__all__ = ["ENGINES", "Engine", "EngineError", "System", "get_engine", "load_system", "run_system",
+           "package_version"]
+
+#: The engines, by ``--engine`` name.
+ENGINES: dict[str, Engine] = {e.name: e for e in (
+    Engine("her", ("gauss-seidel", "jacobi"), "her-cosim", "her", False,
+           "our master (her_cosim.master.run) with the Python controller the SSP parameterises"),
+    Engine("libcosim", ("jacobi",), "libcosimpy", "libcosim", True,
+           "libcosim's fixed-step algorithm (CosimExecution.from_ssp_file)"),
+    Engine("fmpy", ("jacobi",), "fmpy", "fmpy_ssp", True,
+           "fmpy.ssp.simulation.simulate_ssp"),
+    Engine("ecos", ("jacobi",), "ecospy", "ecos", True,
+           "Ecos (EcosSimulation from the SSP)"),
+    Engine("container", ("jacobi", "gauss-seidel"), "fmu_manipulation_toolbox", "container", True,
+           "an fmu_manipulation_toolbox FMU container of both FMUs (parallel, or sequential mode), run by fmpy"),
+)}
+
+
+def get_engine(name: str) -> Engine:
+    """The engine called ``name``; an unknown name is an :class:`EngineError` listing the known ones."""
+    try:
+        return ENGINES[name]
+    except KeyError:
+        raise EngineError(f"unknown engine {name!r}: use one of {', '.join(ENGINES)}") from None
+
+
+def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = None, t_end: float | None = None,
+               out: str | Path | None = None) -> RunResult:
+    """Run the closed loop of ``ssp`` in ``engine`` from t = 0 to ``t_end``.
+
+    Parameters
+    ----------
+    ssp : path
+        A zipped SSP with components ``plant`` and ``controller`` (``her-cosim export-ssp``).
+    engine : str
+        A name in :data:`ENGINES`.
+    coupling : {"gauss-seidel", "jacobi"}, optional
+        Default: the engine's own (the first it declares); refused if the engine does not implement it.
+    t_end : float, optional
+        Stop time (s); default the SSP's DefaultExperiment stopTime.
+    out : path, optional
+        Also write the result as CSV (:meth:`RunResult.to_csv`).
+
+    Returns
+    -------
+    RunResult
+        Rows at ``t_k = k h``, columns as ``her-cosim run --out``; ``meta`` has the engine, its version,
+        the coupling and the SSP.
+
+    Raises
+    ------
+    EngineError
+        Unknown engine or coupling, an SSP the engine cannot run, a failing or crashed engine.
+    """
+    eng = get_engine(engine)
+    coupling = eng.check_coupling(coupling)
+    ssp = Path(ssp)
+    if not ssp.is_file():
+        raise EngineError(f"no such SSP file: {str(ssp)!r}")
+    if eng.isolated:
+        from .worker import run_isolated
+
+        res = run_isolated(eng, ssp, coupling, t_end)
+    else:
+        with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
+            system = load_system(ssp, tmp)
+            res = eng.adapter().simulate(system, coupling, system.n_steps(t_end))
+    res.meta.update(engine=eng.name, version=eng.version(), coupling=coupling, ssp=str(ssp))
+    if out is not None:
+        res.to_csv(out)
+    return res

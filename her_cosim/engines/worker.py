@@ -1,0 +1,92 @@
+"""One engine run in a child process: ``python -m her_cosim.engines.worker ENGINE SSP OUT.npz``.
+
+The parent (:func:`run_isolated`) reads the result from ``OUT.npz``; an error in the child is its
+last stderr line, a crash (signal, abort) is reported with the signal's name. Either way our
+process goes on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import HerError
+from ..master import RunResult
+from .base import Engine
+from .system import EngineError, load_system
+
+__all__ = ["run_isolated"]
+
+#: Longest an engine may run (s) before it is killed: a hung native engine must not hang us.
+TIMEOUT_S = 1800.0
+
+
+def _last_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) -> RunResult:
+    """Run ``engine`` on ``ssp`` in a child Python process and return its result."""
+    with tempfile.TemporaryDirectory(prefix=f"her-{engine.name}-") as tmp:
+        out = Path(tmp) / "result.npz"
+        cmd = [sys.executable, "-m", __name__, engine.name, str(ssp.resolve()), str(out), "--coupling", coupling]
+        if t_end is not None:
+            cmd += ["--t-end", repr(float(t_end))]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp)
+        except subprocess.TimeoutExpired:
+            raise EngineError(f"engine {engine.name} did not finish {ssp} within {TIMEOUT_S:g} s") from None
+        if proc.returncode != 0:
+            detail = _last_line(proc.stderr) or _last_line(proc.stdout)
+            if proc.returncode < 0:
+                name = signal.Signals(-proc.returncode).name
+                raise EngineError(f"engine {engine.name} crashed ({name}) running {ssp}"
+                                  + (f": {detail}" if detail else ""))
+            raise EngineError(detail.removeprefix("her-cosim: error: ") or
+                              f"engine {engine.name} failed on {ssp} (exit status {proc.returncode})")
+        with np.load(out, allow_pickle=False) as z:
+            names = [str(n) for n in z["names"]]
+            info = json.loads(str(z["info"]))
+            data = z["data"]
+    rec = np.rec.fromarrays(data.T, names=names) if len(data) else np.zeros(0, [(n, "f8") for n in names])
+    return RunResult(data=np.asarray(rec), end_reason=info["end_reason"], steps=info["steps"],
+                     wall_s=info["wall_s"], meta=info["meta"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    from . import get_engine
+
+    ap = argparse.ArgumentParser(prog="python -m her_cosim.engines.worker")
+    ap.add_argument("engine")
+    ap.add_argument("ssp", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--coupling", required=True)
+    ap.add_argument("--t-end", type=float, default=None)
+    args = ap.parse_args(argv)
+    try:
+        eng = get_engine(args.engine)
+        with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
+            system = load_system(args.ssp, tmp)
+            res = eng.adapter().simulate(system, args.coupling, system.n_steps(args.t_end))
+            data = np.column_stack([res.data[n] for n in res.names]) if len(res.data) else np.zeros((0, 0))
+            info = {"end_reason": res.end_reason, "steps": res.steps, "wall_s": res.wall_s, "meta": res.meta}
+            np.savez(args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info)))
+    except (HerError, OSError, ValueError) as exc:
+        print(f"her-cosim: error: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc!r}",
+              file=sys.stderr)
+        return 2
+    sys.stdout.flush()
+    sys.stderr.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
