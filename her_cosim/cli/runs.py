@@ -29,6 +29,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from ..simulate import apply_sets, simulate
 
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    options = {k: v for k, v in (("coupling", args.coupling),
+                                 ("controller_period", args.controller_period),
+                                 ("delay", args.delay)) if v is not None}
+    if options:
+        scenario = scenario.with_overrides(**options)
     if args.out is not None:  # fail before the run, not after it
         _check_writable(args.out)
     pacer = None
@@ -119,14 +124,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers."""
+    from ..scenarios import RUNNABLE_CONTROLLERS
+
     p = subparsers.add_parser("demo", help="every built-in scenario with DRTC and TVC: a comparison table")
     p.set_defaults(func=_cmd_demo)
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--controller", choices=("drtc", "tvc"), default=None,
-                   help="controller (default: the scenario's, drtc for built-ins)")
+    p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
+                   help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
+                        "are the C++ laws of fmu/control through HERControl.fmu")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     p.add_argument("--realtime", action="store_true",
@@ -135,4 +143,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME "
                         "(controller); repeatable")
+    p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="master coupling: gauss-seidel applies the command from y(t_k) from t_k, "
+                        "jacobi from t_k+1 (default: the scenario's, gauss-seidel)")
+    p.add_argument("--controller-period", type=float, default=None, metavar="SECONDS",
+                   help="call the controller every SECONDS (a multiple of h) and hold its command "
+                        "(default: h)")
+    p.add_argument("--delay", type=int, default=None, metavar="N",
+                   help="actuation delay in master steps: the command reaches the plant N h later "
+                        "(default 0)")
     p.set_defaults(func=_cmd_run)
