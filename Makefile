@@ -62,6 +62,7 @@ deps:
 	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
 	command -v g++ >/dev/null 2>&1 || missing="$$missing g++"; \
 	$(PYTHON) -c 'import venv, ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	dpkg -s libtbb12 >/dev/null 2>&1 || missing="$$missing libtbb12"; \
 	if [ -n "$$missing" ]; then \
 	  echo "apt-get install$$missing"; \
 	  $(APT) install $$missing || { $(APT) update && $(APT) install $$missing; }; \

@@ -65,7 +65,7 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
     -------
     RunResult
         Rows at ``t_k = k h``, columns as ``her-cosim run --out``; ``meta`` has the engine, its version,
-        the coupling and the SSP.
+        the coupling, the SSP and ``Vd`` (m/s, for :func:`her_cosim.metrics.metrics`).
 
     Raises
     ------
@@ -85,6 +85,7 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(ssp, tmp)
             res = eng.adapter().simulate(system, coupling, system.n_steps(t_end))
+            res.meta["Vd"] = system.Vd
     res.meta.update(engine=eng.name, version=eng.version(), coupling=coupling, ssp=str(ssp))
     if out is not None:
         res.to_csv(out)

@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(args.ssp, tmp)
             res = eng.adapter().simulate(system, args.coupling, system.n_steps(args.t_end))
+            res.meta["Vd"] = system.Vd
             data = np.column_stack([res.data[n] for n in res.names]) if len(res.data) else np.zeros((0, 0))
             info = {"end_reason": res.end_reason, "steps": res.steps, "wall_s": res.wall_s, "meta": res.meta}
             np.savez(args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info)))
