@@ -44,6 +44,18 @@ def get_engine(name: str) -> Engine:
         raise EngineError(f"unknown engine {name!r}: use one of {', '.join(ENGINES)}") from None
 
 
+def simulate_system(eng: Engine, system: System, coupling: str, t_end: float | None) -> RunResult:
+    """Run a loaded ``system`` in this process with ``eng``'s adapter (the worker calls this too)."""
+    if eng.name != "her":
+        extra = {k: v for k, v in system.master.items() if k in ("delay", "controller_period") and v}
+        if extra:
+            raise EngineError(f"{system.ssp}: engine {eng.name!r} cannot apply the SSP's her-cosim master options "
+                              f"{', '.join(f'{k}={v!r}' for k, v in extra.items())} (only engine 'her' can)")
+    res = eng.adapter().simulate(system, coupling, system.n_steps(t_end))
+    res.meta["Vd"] = system.Vd
+    return res
+
+
 def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = None, t_end: float | None = None,
                out: str | Path | None = None) -> RunResult:
     """Run the closed loop of ``ssp`` in ``engine`` from t = 0 to ``t_end``.
@@ -55,7 +67,8 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
     engine : str
         A name in :data:`ENGINES`.
     coupling : {"gauss-seidel", "jacobi"}, optional
-        Default: the engine's own (the first it declares); refused if the engine does not implement it.
+        Default: for ``her`` the SSP's her-cosim annotation, else the engine's own (the first it
+        declares); refused if the engine does not implement it.
     t_end : float, optional
         Stop time (s); default the SSP's DefaultExperiment stopTime.
     out : path, optional
@@ -73,19 +86,21 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
         Unknown engine or coupling, an SSP the engine cannot run, a failing or crashed engine.
     """
     eng = get_engine(engine)
-    coupling = eng.check_coupling(coupling)
+    if coupling is not None:
+        eng.check_coupling(coupling)
     ssp = Path(ssp)
     if not ssp.is_file():
         raise EngineError(f"no such SSP file: {str(ssp)!r}")
     if eng.isolated:
         from .worker import run_isolated
 
+        coupling = eng.check_coupling(coupling)
         res = run_isolated(eng, ssp, coupling, t_end)
     else:
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(ssp, tmp)
-            res = eng.adapter().simulate(system, coupling, system.n_steps(t_end))
-            res.meta["Vd"] = system.Vd
+            coupling = eng.check_coupling(coupling or system.master.get("coupling"))
+            res = simulate_system(eng, system, coupling, t_end)
     res.meta.update(engine=eng.name, version=eng.version(), coupling=coupling, ssp=str(ssp))
     if out is not None:
         res.to_csv(out)

@@ -34,7 +34,7 @@ RUNS = (("her", "gauss-seidel"), ("her", "jacobi"), ("libcosim", "jacobi"), ("fm
 SIGNALS = ("x", "V_L", "alpha", "omega", "wheel1.xi", "wheel2.xi", "T1", "T2", "energy", "wheel1.N", "wheel2.N",
            "power")
 #: Plant outputs that depend on the torques at the same instant (direct feedthrough).
-FEEDTHROUGH = ("wheel1.N", "wheel1.F", "wheel1.F_cmd", "wheel2.N", "wheel2.F", "wheel2.F_cmd", "power",
+FEEDTHROUGH = ("a_L", "wheel1.N", "wheel1.F", "wheel1.F_cmd", "wheel2.N", "wheel2.F", "wheel2.F_cmd", "power",
                "power_cmd", "wheel1.slip", "wheel2.slip")
 
 
@@ -315,12 +315,13 @@ def _notes() -> list[str]:
     return [
         "## Reading the tables", "",
         "* The engines do not all expose the plant's outputs that depend on the torques of the same instant "
-        "(`wheel.N`, `wheel.F`, `wheel.F_cmd`, `power`, `power_cmd`, `wheel.slip`, marked `*`) at the same "
-        "moment: our master records them after setting the new torques, y(x_k, u_k), and so does Ecos (it "
-        "copies outputs to inputs before its values are read); libcosim, fmpy's SSP master and the container "
-        "read them right after `fmi2DoStep`, before the new torques are set: y(x_k, u_k-1). Their difference "
-        "is the change of command over one step, not a difference of the trajectories: the states (x, V_L, "
-        "alpha, xi...) and the torques agree.",
+        "(`a_L`, `wheel.N`, `wheel.F`, `wheel.F_cmd`, `power`, `power_cmd`, `wheel.slip`, marked `*`) at the "
+        "same moment: our master records them after setting the new torques, y(x_k, u_k), and so does Ecos "
+        "(it copies outputs to inputs before its values are read), except in the final row, where Ecos has "
+        "already set the next command; libcosim, fmpy's SSP master and the container read them right after "
+        "`fmi2DoStep`, before the new torques are set: y(x_k, u_k-1). That difference is the change of "
+        "command over one step, not a difference of the trajectories: the states (x, V_L, alpha, xi...) and "
+        "the torques agree.",
         "* Between engines of one coupling, what remains is rounding from the time each master passes to "
         "`fmi2DoStep` (k h, nanosecond ticks, or a running sum) and from the FMU's own "
         "arithmetic; the tests (`tests/test_engines.py`) hold the Jacobi engines to 1e-9 relative on x, V_L, "

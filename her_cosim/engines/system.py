@@ -2,7 +2,7 @@
 connections, the stop time and the step size.
 
 The SSP is read (and refused with one line when it is not a system we can run) by :mod:`her_cosim.ssp`;
-this module turns that into the flat view the adapters share, and lays out the recorded columns the
+this module turns that into the view the adapters share, and lays out the recorded columns the
 way ``her-cosim run --out`` does: ``time``, the plant's Real outputs then its Boolean outputs (FMU
 order), ``T1``, ``T2``, then the controller's ``ctrl.*`` outputs (FMU order).
 """
@@ -19,7 +19,7 @@ import fmpy
 from ..errors import HerError
 from ..master import CTRL_PREFIX, INPUT_COLUMNS
 
-__all__ = ["EngineError", "Component", "System", "PLANT", "CONTROLLER"]
+__all__ = ["EngineError", "Component", "System", "PLANT", "CONTROLLER", "load_system"]
 
 #: Component names of the SSP contract (interfaces.md).
 PLANT, CONTROLLER = "plant", "controller"
@@ -80,6 +80,10 @@ class System:
         Communication step (s): the OSP ``FixedStepAlgorithm`` ``baseStepSize``.
     law : str
         ``drtc`` or ``tvc`` (from the controller FMU's model identifier).
+    master : dict
+        The SSP's her-cosim master annotation (``coupling``, ``controller_period``, ``delay``), if any.
+    loaded : her_cosim.ssp.SspSystem
+        What :func:`her_cosim.ssp.load_ssp` read.
     """
 
     ssp: Path
@@ -88,6 +92,8 @@ class System:
     stop: float
     step: float
     law: str
+    master: dict[str, Any] = field(default_factory=dict)
+    loaded: Any = field(default=None, repr=False)
 
     @property
     def plant(self) -> Component:
@@ -124,87 +130,22 @@ class System:
         return [(ec, se, sc) for se, sc, ee, ec in self.connections if ee == element]
 
 
-_NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-       "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
-_CASTS = {"Real": float, "Integer": int, "Boolean": lambda s: s.strip().lower() in ("true", "1"), "String": str}
-
-
-def _parameter_set(node: Any, where: str) -> dict[str, Any]:
-    """``ssv:ParameterSet`` -> {name: value} typed by its ``ssv:Real|Integer|Boolean|String`` child."""
-    out: dict[str, Any] = {}
-    for p in node.iterfind("ssv:Parameters/ssv:Parameter", _NS):
-        for typ, cast in _CASTS.items():
-            v = p.find(f"ssv:{typ}", _NS)
-            if v is not None:
-                try:
-                    out[p.get("name")] = cast(v.get("value"))
-                except (TypeError, ValueError):
-                    raise EngineError(f"{where}: parameter {p.get('name')!r}: {v.get('value')!r} is not a "
-                                      f"{typ}") from None
-                break
-    return out
-
-
-def _extract(ssp: Path, workdir: Path) -> Path:
-    """Unzip ``ssp`` into ``workdir``; members must stay inside it."""
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(ssp) as z:
-            for m in z.infolist():
-                target = (workdir / m.filename).resolve()
-                if not target.is_relative_to(workdir.resolve()):
-                    raise EngineError(f"{ssp}: member {m.filename!r} leaves the extraction folder")
-            z.extractall(workdir)
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise EngineError(f"{ssp}: not a readable SSP archive: {exc}") from None
-    return workdir
-
 
 def load_system(ssp: str | Path, workdir: str | Path) -> System:
-    """Extract ``ssp`` into ``workdir`` and read the closed loop from its ``SystemStructure.ssd``.
+    """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`: safe
+    extraction, connectors, connections and parameters checked against the FMUs).
 
     Raises
     ------
     EngineError
-        Not a readable SSP, no ``plant``/``controller`` component, no step size.
+        Any problem :func:`~her_cosim.ssp.load_ssp` finds, as its one line.
     """
-    from lxml import etree
+    from ..ssp import SspError, load_ssp
 
-    ssp = Path(ssp)
-    root_dir = _extract(ssp, Path(workdir))
-    ssd_file = root_dir / "SystemStructure.ssd"
     try:
-        root = etree.parse(str(ssd_file)).getroot()
-    except (OSError, etree.XMLSyntaxError) as exc:
-        raise EngineError(f"{ssp}: cannot read SystemStructure.ssd: {exc}") from None
-    components: dict[str, Component] = {}
-    for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", _NS):
-        name, source = c.get("name"), c.get("source") or ""
-        params: dict[str, Any] = {}
-        for b in c.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", _NS):
-            src = b.get("source")
-            if src:
-                params.update(_parameter_set(etree.parse(str(root_dir / src)).getroot(), f"{ssp}: {src}"))
-            for s in b.iterfind("ssd:ParameterValues/ssv:ParameterSet", _NS):
-                params.update(_parameter_set(s, f"{ssp}: component {name!r}"))
-        components[name] = Component(name, root_dir / source, params)
-    missing = [n for n in (PLANT, CONTROLLER) if n not in components]
-    if missing:
-        raise EngineError(f"{ssp}: no component named {', '.join(map(repr, missing))} (the SSP contract's "
-                          f"'plant' and 'controller')")
-    connections = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-                   for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", _NS)]
-    exp = root.find("ssd:DefaultExperiment", _NS)
-    fixed = None if exp is None else exp.find(".//osp:FixedStepAlgorithm", _NS)
-    if fixed is None or fixed.get("baseStepSize") is None:
-        raise EngineError(f"{ssp}: SystemStructure.ssd has no step size (DefaultExperiment: OSP "
-                          f"FixedStepAlgorithm baseStepSize)")
-    start, stop = float(exp.get("startTime", 0.0)), float(exp.get("stopTime", "nan"))
-    if start != 0.0:
-        raise EngineError(f"{ssp}: DefaultExperiment startTime must be 0, not {start!r}")
-    ident = components[CONTROLLER].model_description.coSimulation.modelIdentifier
-    return System(ssp=ssp, components=components, connections=connections, stop=stop,
-                  step=float(fixed.get("baseStepSize")), law=ident.lower())
+        s = load_ssp(ssp, workdir)
+    except SspError as exc:
+        raise EngineError(str(exc)) from None
+    components = {n: Component(n, c.fmu, dict(c.parameters)) for n, c in s.components.items()}
+    return System(ssp=Path(ssp), components=components, connections=list(s.connections), stop=s.stop,
+                  step=s.step, law=s.law, master=dict(s.master), loaded=s)

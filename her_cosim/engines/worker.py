@@ -62,7 +62,7 @@ def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import get_engine
+    from . import get_engine, simulate_system
 
     ap = argparse.ArgumentParser(prog="python -m her_cosim.engines.worker")
     ap.add_argument("engine")
@@ -75,8 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         eng = get_engine(args.engine)
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(args.ssp, tmp)
-            res = eng.adapter().simulate(system, args.coupling, system.n_steps(args.t_end))
-            res.meta["Vd"] = system.Vd
+            res = simulate_system(eng, system, eng.check_coupling(args.coupling), args.t_end)
             data = np.column_stack([res.data[n] for n in res.names]) if len(res.data) else np.zeros((0, 0))
             info = {"end_reason": res.end_reason, "steps": res.steps, "wall_s": res.wall_s, "meta": res.meta}
             np.savez(args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info)))

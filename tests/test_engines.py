@@ -1,0 +1,146 @@
+"""The same SSP in every engine (her_cosim.engines): the Jacobi masters (libcosim, fmpy's simulate_ssp, Ecos,
+the parallel FMU container) against ``her-cosim run --coupling jacobi``, the sequential container against
+``her-cosim run``, on flat and rough with DRTC for 1 s; the cosim command's CSV and JSON; one-line errors."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from her_cosim.cli import main
+from her_cosim.engines import ENGINES, EngineError, run_system
+from her_cosim.master import RunResult
+from her_cosim.metrics import METRIC_KEYS
+from her_cosim.scenarios import get_scenario
+from her_cosim.simulate import simulate
+from her_cosim.ssp import export_ssp
+
+CASES = ("flat", "rough")
+#: Compared at every recorded point (the issue's criterion: <= 1e-9 relative).
+SIGNALS = ("x", "V_L", "T1", "T2")
+#: (engine, coupling) -> largest relative difference allowed on SIGNALS against our master with that coupling.
+#: fmpy, Ecos and the container pass the FMUs exactly the master's arguments: bit for bit (measured 0).
+#: libcosim passes doStep's step as the difference of two nanosecond time points converted to s, which is
+#: not exactly h: measured 1.5e-13 (rough) and 6e-16 (flat) relative, so 1e-11 (about 100x; the issue's
+#: bound is 1e-9).
+TOLERANCE = {("libcosim", "jacobi"): 1e-11, ("fmpy", "jacobi"): 0.0, ("ecos", "jacobi"): 0.0,
+             ("container", "jacobi"): 0.0, ("container", "gauss-seidel"): 0.0, ("her", "jacobi"): 0.0,
+             ("her", "gauss-seidel"): 0.0}
+
+
+@pytest.fixture(scope="module")
+def ssps(tmp_path_factory, her_fmu):
+    """flat and rough, 1 s, DRTC: the scenario and its SSP."""
+    folder = tmp_path_factory.mktemp("engines")
+    out = {}
+    for sid in CASES:
+        scenario = get_scenario(sid).with_overrides(t_end=1.0)
+        out[sid] = scenario, export_ssp(scenario, folder / f"{sid}.ssp", controller="drtc")
+    return out
+
+
+@pytest.fixture(scope="module")
+def references(ssps):
+    """``her-cosim run`` (Gauss-Seidel) and ``her-cosim run --coupling jacobi`` of each case: the Python class."""
+    return {(sid, c): simulate(s.with_overrides(coupling=c), "drtc")
+            for sid, (s, _) in ssps.items() for c in ("gauss-seidel", "jacobi")}
+
+
+@pytest.mark.parametrize("sid", CASES)
+@pytest.mark.parametrize("engine, coupling", list(TOLERANCE))
+def test_engine_agrees_with_our_master_of_the_same_coupling(ssps, references, sid, engine, coupling):
+    res = run_system(ssps[sid][1], engine, coupling=coupling)
+    ref = references[(sid, coupling)]
+    assert res.meta["coupling"] == coupling and res.end_reason == "t_end" and res.steps == 1000
+    assert res.names == ref.names  # same columns as her-cosim run --out
+    np.testing.assert_array_equal(res["time"], ref["time"])
+    for s in SIGNALS:
+        a, b = ref[s], res[s]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), s  # the final row has no command in both
+        ok = np.isfinite(a)
+        err = np.max(np.abs(a[ok] - b[ok])) / np.max(np.abs(a[ok]))
+        assert err <= TOLERANCE[(engine, coupling)], f"{engine} {coupling} {s}: {err:.3g}"
+    # The run is a closed loop that moved: DRTC accelerates the robot towards Vd.
+    assert res["x"][-1] > 0.1 and res["V_L"][-1] > 0.5 * ssps[sid][0].Vd
+
+
+#: Plant outputs that depend on the torques of the same instant. Our master records them after setting the
+#: torques, y(x_k, u_k); so does Ecos, except in the final row, where it has already set the next command;
+#: fmpy's SSP master, libcosim and the container read them after doStep, before the next torques: y(x_k, u_k-1).
+FEEDTHROUGH = ("a_L", "wheel1.N", "wheel1.F", "wheel1.F_cmd", "wheel2.N", "wheel2.F", "wheel2.F_cmd", "power",
+               "power_cmd", "wheel1.slip", "wheel2.slip")
+#: Metrics that do not read the final row's torque-dependent outputs (the rows with a command only).
+SAME_METRICS = ("t95", "V_end", "V_rms_err", "P_ss", "P_mean", "E", "N1_ss", "N2_ss", "slip_fraction",
+                "t_first_contact_loss", "flipped", "end_reason", "x_end", "t_end", "steps")
+
+
+def test_cosim_writes_the_csv_and_json_of_run(ssps, tmp_path, capsys):
+    assert main(["cosim", str(ssps["rough"][1]), "--engine", "ecos", "--out", str(tmp_path / "ecos.csv"),
+                 "--json"]) == 0
+    cosim = json.loads(capsys.readouterr().out)
+    assert main(["run", "rough", "--set", "t_end=1", "--coupling", "jacobi", "--out", str(tmp_path / "run.csv"),
+                 "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert list(cosim) == list(run) == list(METRIC_KEYS)
+    assert {k: cosim[k] for k in SAME_METRICS} == {k: run[k] for k in SAME_METRICS}
+    a, b = (RunResult.from_csv(tmp_path / f) for f in ("run.csv", "ecos.csv"))
+    assert a.names == b.names and a.names[0] == "time"
+    for name in a.names:  # bit for bit, but for the final row's torque-dependent outputs
+        rows = slice(None, -1) if name in FEEDTHROUGH else slice(None)
+        np.testing.assert_array_equal(a[name][rows], b[name][rows], err_msg=name)
+
+
+def test_torque_dependent_outputs_are_read_before_the_next_torques(ssps):
+    """fmpy's SSP master and the container read the plant after doStep: the same values, bit for bit, and
+    not our master's y(x_k, u_k) (the command changes between steps)."""
+    fm, co = (run_system(ssps["rough"][1], e, coupling="jacobi") for e in ("fmpy", "container"))
+    for name in FEEDTHROUGH:
+        np.testing.assert_array_equal(fm[name], co[name], err_msg=name)
+    assert np.max(np.abs(fm["wheel1.N"] - simulate(ssps["rough"][0].with_overrides(coupling="jacobi"),
+                                                   "drtc")["wheel1.N"])) > 1e-3
+
+
+def test_unknown_engine_is_one_line(ssps, capsys):
+    ssp = str(ssps["flat"][1])
+    assert main(["cosim", ssp, "--engine", "openmodelica"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown engine 'openmodelica'" in err
+    assert all(name in err for name in ENGINES), err
+    with pytest.raises(EngineError, match="unknown engine 'x'"):
+        run_system(ssp, "x")
+
+
+def test_a_coupling_the_engine_does_not_implement_is_one_line(ssps, capsys):
+    assert main(["cosim", str(ssps["flat"][1]), "--engine", "libcosim", "--coupling", "gauss-seidel"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "engine 'libcosim' implements jacobi coupling only" in err
+
+
+def test_ssp_without_step_size_is_one_line_in_every_native_engine(ssps, tmp_path, capsys):
+    """libcosim segfaulted on an SSP with neither a step size nor the OSP annotation: refused before it runs."""
+    src = ssps["flat"][1]
+    bad = tmp_path / "no_step.ssp"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = data.replace(b"FixedStepAlgorithm", b"VariableStepAlgorithm")
+            zout.writestr(info, data)
+    for name in ("libcosim", "ecos"):
+        assert main(["cosim", str(bad), "--engine", name]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "no step size" in err and str(bad) in err, err
+
+
+def test_missing_ssp_file_is_one_line(tmp_path, capsys):
+    assert main(["cosim", str(tmp_path / "nope.ssp"), "--engine", "ecos"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no such SSP file" in err
+
+
+def test_engine_versions_are_known():
+    for e in ENGINES.values():
+        assert e.version() != "not installed", e.package
