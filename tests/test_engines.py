@@ -144,3 +144,21 @@ def test_missing_ssp_file_is_one_line(tmp_path, capsys):
 def test_engine_versions_are_known():
     for e in ENGINES.values():
         assert e.version() != "not installed", e.package
+
+
+def test_the_stability_analysis_predicts_what_one_sample_of_delay_does():
+    """Jacobi is Gauss-Seidel with one more sample of delay (the report's delay section): on the 0.2 slope DRTC
+    keeps both wheels in grip, so the sampled loop of the stability analysis at the trim, answering the Vd step
+    from rest with and without the extra sample, gives the runs' V_L(Jacobi) - V_L(GS). Measured: 2.4e-6 of
+    the difference's peak (0.9 mm/s) over 1 s; the tolerance is about 100x that."""
+    from her_cosim.engines.report import step_from_rest
+    from her_cosim.stability import analyse
+
+    s = get_scenario("flat").with_overrides(t_end=1.0)
+    model = analyse(s, ["drtc"], hs=[s.h], kps=[2.45], delays=(0, 1)).models["drtc"][0]
+    gs, jac = simulate(s, "drtc"), simulate(s.with_overrides(coupling="jacobi"), "drtc")
+    runs = jac["V_L"] - gs["V_L"]
+    predicted = step_from_rest(model.loop(2.45, s.h, 1), len(runs), s.Vd) - \
+        step_from_rest(model.loop(2.45, s.h, 0), len(runs), s.Vd)
+    assert 5e-4 < np.max(np.abs(runs)) < 2e-3
+    assert np.max(np.abs(predicted - runs)) <= 2.5e-4 * np.max(np.abs(runs))

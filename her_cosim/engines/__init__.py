@@ -18,8 +18,8 @@ from ..master import RunResult
 from .base import Engine, package_version
 from .system import EngineError, System, load_system
 
-__all__ = ["ENGINES", "Engine", "EngineError", "System", "get_engine", "load_system", "run_system",
-           "package_version"]
+__all__ = ["ENGINES", "Engine", "EngineError", "System", "get_engine", "load_system", "package_version",
+           "run_system", "simulate_system"]
 
 #: The engines, by ``--engine`` name.
 ENGINES: dict[str, Engine] = {e.name: e for e in (

@@ -30,7 +30,7 @@ import numpy as np
 from .base import Recording, end_reason_of
 from .system import EngineError, System
 
-__all__ = ["simulate", "build_container"]
+__all__ = ["build_container", "simulate"]
 
 
 def _text(value: Any) -> str:
@@ -61,7 +61,7 @@ def build_container(system: System, coupling: str, folder: Path) -> Path:
             node.add_start_value(names[comp.name], name, _text(value))
     try:
         node.make_fmu(folder)
-    except Exception as exc:  # the toolbox raises its own errors and plain exceptions
+    except Exception as exc:  # noqa: BLE001 - the toolbox raises its own errors and plain exceptions
         raise EngineError(f"fmu_manipulation_toolbox could not build the container: {exc}") from None
     return folder / "loop.fmu"
 
@@ -79,7 +79,7 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         try:
             out = fmpy.simulate_fmu(str(fmu), stop_time=n_steps * system.step, step_size=system.step,
                                     output_interval=system.step, output=outputs, fmi_type="CoSimulation")
-        except Exception as exc:  # fmpy's FMICallException on a failing doStep
+        except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException on a failing doStep
             raise EngineError(f"the container failed on {system.ssp}: {exc}") from None
         wall = time.perf_counter() - wall0
     n = min(len(out), n_steps + 1)

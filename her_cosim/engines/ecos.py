@@ -38,7 +38,7 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
     rec = Recording(system, n_steps)
     try:
         sim = EcosSimulation(ssp_path=str(system.ssp), step_size=system.step)
-    except Exception as exc:  # ecospy raises a bare Exception with Ecos's last error
+    except Exception as exc:  # noqa: BLE001 - ecospy raises a bare Exception with Ecos's last error
         raise EngineError(f"Ecos could not load {system.ssp}: {exc}") from None
     try:
         for comp in system.components.values():

@@ -119,7 +119,7 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         with tempfile.TemporaryDirectory(prefix="her-fmpy-") as tmp:
             ssp = _with_all_outputs(system, Path(tmp) / system.ssp.name)
             out = sim.simulate_ssp(str(ssp), stop_time=(n_steps - 0.5) * h, step_size=h)
-    except Exception as exc:  # fmpy raises FMICallException (and plain Exceptions) on a failing call
+    except Exception as exc:  # noqa: BLE001 - fmpy raises FMICallException and plain Exceptions
         raise EngineError(f"fmpy simulate_ssp failed on {system.ssp}: {exc}") from None
     finally:
         sim.instantiate_fmu = original

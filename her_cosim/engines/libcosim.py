@@ -89,7 +89,7 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         wall0 = time.perf_counter()
         ok = ex.step(n_steps)
         wall = time.perf_counter() - wall0
-        done = int(round(ex.status().current_time / step_ns))
+        done = round(ex.status().current_time / step_ns)
         reason = "t_end" if ok and done == n_steps else (
             f"engine_error: libcosim stopped at t = {done * system.step:.6g} s")
 

@@ -23,7 +23,7 @@ import numpy as np
 from ..master import RunResult
 from . import ENGINES, run_system
 
-__all__ = ["CASES", "RUNS", "Case", "run_case", "write_report", "main"]
+__all__ = ["CASES", "RUNS", "Case", "main", "run_case", "step_from_rest", "write_report"]
 
 #: (scenario, controller) pairs of the report.
 CASES = (("flat", "drtc"), ("flat", "tvc"), ("rough", "drtc"), ("rough", "tvc"))
@@ -109,12 +109,31 @@ def stability_prediction(scenario: Any, law: str, runs: dict[tuple[str, str], Ru
         }
     model = an.models[law][0]
     gs, jac = runs[("her", "gauss-seidel")], runs[("her", "jacobi")]
-    n = min(len(gs), len(jac))
-    resp = [model.loop(kp, h, d).step(n, dv=scenario.Vd)["V_L"] for d in (0, 1)]
+    n = min(len(gs.data), len(jac.data))
+    resp = [step_from_rest(model.loop(kp, h, d), n, scenario.Vd) for d in (0, 1)]
     out["predicted_dV_L"] = (resp[1] - resp[0]).tolist()
     out["predicted_max_dV_L"] = float(np.max(np.abs(resp[1] - resp[0])))
     out["runs_max_dV_L"] = abs_diff(gs["V_L"][:n], jac["V_L"][:n])
+    slip = (gs["wheel1.slip"] > 0.5) | (gs["wheel2.slip"] > 0.5)
+    out["runs_slip_until_s"] = float(gs["time"][np.flatnonzero(slip)[-1]]) if slip.any() else None
     out["point"] = model.point.label
+    return out
+
+
+def step_from_rest(loop: Any, n: int, dv: float) -> np.ndarray:
+    """V_L (deviation, m/s) of a sampled loop answering a Vd step ``dv`` from sample 0, the delay line
+    filled with the first command, as :func:`her_cosim.master.run` fills it (the robot was at rest,
+    issuing that command, before t = 0)."""
+    X = np.zeros(loop.A.shape[0])
+    if loop.delay:
+        nz = np.flatnonzero(np.any(loop.B != 0.0, axis=1))  # the commands enter the first delay stage
+        first = np.array([loop.D["T1"], loop.D["T2"]]) * dv
+        for i in range(loop.delay):  # stage i sits 2 i rows after the first
+            X[nz[0] + 2 * i:nz[0] + 2 * i + 2] = first
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = float(loop.C["V_L"] @ X)
+        X = loop.A @ X + loop.B.ravel() * dv
     return out
 
 
@@ -152,25 +171,34 @@ def _figure(case: Case, path: Path) -> Path:
     styles = {"her": ("k", "-", 2.6), "libcosim": ("tab:blue", "--", 1.6), "fmpy": ("tab:orange", ":", 1.6),
               "ecos": ("tab:green", "-.", 1.4), "container": ("tab:red", (0, (1, 3)), 1.4)}
     fig, axes = plt.subplots(4, 1, figsize=(9, 10.5), sharex=True)
-    ref = case.runs[("her", "gauss-seidel")]
+    refs = {c: case.runs[("her", c)] for c in ("gauss-seidel", "jacobi")}
+    exact = []
     for (e, c), r in case.runs.items():
         color, ls, lw = styles[e]
         if c == "gauss-seidel":
             lw = lw + 0.8
-        kw = dict(color=color, ls=ls, lw=lw, alpha=0.85 if c == "jacobi" else 0.45, label=label(e, c))
+        kw = {"color": color, "ls": ls, "lw": lw, "alpha": 0.85 if c == "jacobi" else 0.45, "label": label(e, c)}
         for ax, s in zip(axes[:3], ("V_L", "T1", "T2")):
             ax.plot(r["time"], r[s], **kw)
-        if (e, c) != ("her", "gauss-seidel"):
-            d = np.abs(r["V_L"] - ref["V_L"])
-            axes[3].semilogy(r["time"], np.where(d > 0, d, np.nan), **kw)
+        if e != "her":
+            d = np.abs(r["V_L"] - refs[c]["V_L"])
+            if np.nanmax(d) > 0:
+                axes[3].semilogy(r["time"], np.where(d > 0, d, np.nan), **kw)
+            else:
+                exact.append(label(e, c))
+    d = np.abs(refs["jacobi"]["V_L"] - refs["gauss-seidel"]["V_L"])
+    axes[3].semilogy(refs["jacobi"]["time"], np.where(d > 0, d, np.nan), color="k", lw=1.6,
+                     label="her (Jacobi) vs her (GS): one sample of delay")
+    axes[3].legend(fontsize=8, loc="center right", title="equal bit for bit to her of the same coupling: "
+                   + (", ".join(exact) if exact else "none"), title_fontsize=7)
     for ax, s, unit in zip(axes, ("V_L", "T1", "T2"), ("m/s", "N·m", "N·m")):
         ax.set_ylabel(f"{s} [{unit}]")
         ax.grid(alpha=0.3)
-    axes[3].set_ylabel("|V_L − V_L(her GS)| [m/s]")
+    axes[3].set_ylabel("|ΔV_L| vs her, same coupling [m/s]")
     axes[3].grid(alpha=0.3, which="both")
     axes[3].set_xlabel("time [s]")
     axes[0].legend(ncol=3, fontsize=8, loc="lower right")
-    axes[0].set_title(f"{case.scenario} / {case.law.upper()}: every engine overlaid (zeros left out of the log panel)")
+    axes[0].set_title(f"{case.scenario} / {case.law.upper()}: every engine overlaid")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -186,7 +214,7 @@ def _delay_figure(cases: list[Case], path: Path) -> Path:
     fig, axes = plt.subplots(len(cases), 1, figsize=(9, 2.4 * len(cases)), sharex=False)
     for ax, case in zip(np.atleast_1d(axes), cases):
         gs, jac = case.runs[("her", "gauss-seidel")], case.runs[("her", "jacobi")]
-        n = min(len(gs), len(jac))
+        n = min(len(gs.data), len(jac.data))
         t = gs["time"][:n]
         ax.plot(t, jac["V_L"][:n] - gs["V_L"][:n], "k", lw=1.2, label="runs: Jacobi − GS (her)")
         ax.plot(t, case.stability["predicted_dV_L"][:n], "tab:red", ls="--", lw=1.2,
@@ -234,10 +262,10 @@ def write_report(out: str | Path, t_end: float | None = None, cases: tuple[tuple
         *[f"| {e.name} | {e.package} {e.version()} | {', '.join(e.couplings)} |" for e in ENGINES.values()],
         "",
         "Row k of every result is t_k = k h: the plant's outputs as the engine exposes them, the torques the "
-        "plant holds over [t_k, t_k+1) and the controller outputs of the same evaluation. Our master "
-        "(`her`) calls the Python controller class; every other engine runs the controller FMU. "
-        "The Jacobi runs must agree with `her (Jacobi)` (`her-cosim run --coupling jacobi`), the Gauss-Seidel "
-        "runs with `her (GS)` (`her-cosim run`).",
+        "plant holds over [t_k, t_k+1) and the controller outputs of the same evaluation. Every engine runs "
+        "the SSP's two FMUs; `her` is our master on the SSP (`her-cosim run FILE.ssp`, bit for bit "
+        "`her-cosim run` with the Python class). The Jacobi runs must agree with `her (Jacobi)`, the "
+        "Gauss-Seidel runs with `her (GS)`.",
         "",
     ]
     for case in done:
@@ -262,7 +290,7 @@ def write_report(out: str | Path, t_end: float | None = None, cases: tuple[tuple
             a = ag[s]
             star = " *" if s in FEEDTHROUGH else ""
             md.append(f"| {s}{star} | {_g(a['jacobi'])} | {_g(a['gauss-seidel'])} | {_g(a['gs_vs_jacobi'])} |")
-        md += ["", "Cost per step as a ratio to our master (GS, Python controller) in this run: "
+        md += ["", "Cost per step as a ratio to our master (GS) in this run: "
                + ", ".join(f"{k} {v:.2f}" for k, v in cost.items()) + ".", ""]
     md += _stability_section(done, out)
     md += _cost_section(done)
@@ -279,20 +307,26 @@ def _stability_section(cases: list[Case], out: Path) -> list[str]:
           "stability analysis (`her-cosim stability SCENARIO --h H --kp KP --delay 1`) at the case's h and Kp, "
           "worst case over its operating points:", "",
           "| case | delay | stable | PM V_L | delay margin V_L | max abs(z) | largest stable Kp | predicted max ΔV_L "
-          "| runs: max ΔV_L |", "|---|---|---|---|---|---|---|---|---|"]
+          "| runs: max ΔV_L | runs: a wheel at its friction limit until |", "|---|---|---|---|---|---|---|---|---|---|"]
     for c in cases:
         st = c.stability
         for d in (0, 1):
             x = st["delay"][d]
             pred = f"{st['predicted_max_dV_L']:.3g} m/s" if d == 1 else ""
             runs = f"{st['runs_max_dV_L']:.3g} m/s" if d == 1 else ""
+            slip = "" if d == 0 else ("never" if st["runs_slip_until_s"] is None else
+                                      f"{st['runs_slip_until_s']:.3g} s")
             md.append(f"| {c.scenario} / {c.law.upper()} | {d} | {'yes' if x['stable'] else 'NO'} | "
                       f"{x['pm_V_L_deg']:.4g}° | {x['dm_V_L_s'] * 1e3:.4g} ms | {x['max_abs_z']:.6f} | "
-                      f"{x['max_stable_kp']:.4g} | {pred} | {runs} |")
+                      f"{x['max_stable_kp']:.4g} | {pred} | {runs} | {slip} |")
     md += ["", f"![delay]({fig.name})", "",
-           "The predicted ΔV_L is the linear loop at the first operating point (the trim on flat, the first "
-           "frozen point on rough) answering a Vd step from rest with and without the extra sample; the runs "
-           "start from rest too. ", ""]
+           "The predicted ΔV_L is the sampled loop of the stability analysis at its first operating point (the "
+           "trim on flat, the first frozen point on rough) answering a Vd step from rest with and without the "
+           "extra sample, the delay line filled with the first command as our master fills it; the runs start "
+           "from rest too. On a constant slope the linear loop is the run's loop as long as no wheel is at "
+           "its friction limit (the last column: TVC drives the front wheel at its limit at the start, where the "
+           "linear loop, which assumes grip, over-predicts the difference); on rough terrain one frozen point stands for a loop whose operating point "
+           "moves with the terrain, so only the size of the difference is comparable.", ""]
     return md
 
 

@@ -19,7 +19,7 @@ import fmpy
 from ..errors import HerError
 from ..master import CTRL_PREFIX, INPUT_COLUMNS
 
-__all__ = ["EngineError", "Component", "System", "PLANT", "CONTROLLER", "load_system"]
+__all__ = ["CONTROLLER", "PLANT", "Component", "EngineError", "System", "load_system"]
 
 #: Component names of the SSP contract (interfaces.md).
 PLANT, CONTROLLER = "plant", "controller"
@@ -116,7 +116,7 @@ class System:
         t = self.stop if t_end is None else t_end
         if not (t > 0 and math.isfinite(t)):
             raise EngineError(f"t_end must be positive and finite, not {t!r}")
-        return int(math.floor(t / self.step + 1e-9))
+        return math.floor(t / self.step + 1e-9)
 
     def columns(self) -> list[str]:
         """Recorded columns, as ``her-cosim run --out`` writes them."""

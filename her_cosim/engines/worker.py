@@ -41,7 +41,7 @@ def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) 
         if t_end is not None:
             cmd += ["--t-end", repr(float(t_end))]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp)
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp, check=False)
         except subprocess.TimeoutExpired:
             raise EngineError(f"engine {engine.name} did not finish {ssp} within {TIMEOUT_S:g} s") from None
         if proc.returncode != 0:
