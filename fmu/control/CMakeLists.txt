@@ -1,6 +1,6 @@
 # The native control laws (her_control: DRTC and TVC, no FMI) and HERControl.fmu, the FMI 2.0 Co-Simulation
 # controller that holds both (parameter `law`). Included by fmu/CMakeLists.txt (add_subdirectory), which
-# defines HER_FMU_DIR, HER_PLATFORM, HER_WARNINGS and the her_tests fixture.
+# defines HER_FMU_DIR, HER_PLATFORM, HER_WARNINGS, HER_FMI2_FILES and the her_tests target.
 #
 #   build/fmu/HERControl.fmu             (target control_fmu, part of ALL)
 #   ctest -R control                     (unit tests of the laws and of the FMI glue)
@@ -88,13 +88,12 @@ target_compile_options(bench_control PRIVATE ${HER_WARNINGS})
 # ---- tests ----------------------------------------------------------------------------------------------------
 if(HER_BUILD_TESTS)
   foreach(name test_control_laws test_control_fmi2)
-    add_executable(${name} EXCLUDE_FROM_ALL tests/${name}.cpp)
+    add_executable(${name} tests/${name}.cpp)
     target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/../tests"
                                                "${CMAKE_CURRENT_SOURCE_DIR}/../include")
     target_compile_options(${name} PRIVATE ${HER_WARNINGS})
     add_dependencies(her_tests ${name})
     add_test(NAME ${name} COMMAND ${name})
-    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED her_build_tests)
   endforeach()
   target_link_libraries(test_control_laws PRIVATE her_control)
   target_link_libraries(test_control_fmi2 PRIVATE HERControl her_control)
