@@ -1,0 +1,151 @@
+"""What an engine adapter needs from an SSP: the two components, their FMUs and typed parameters, the
+connections, the stop time and the step size.
+
+The SSP is read (and refused with one line when it is not a system we can run) by :mod:`her_cosim.ssp`;
+this module turns that into the view the adapters share, and lays out the recorded columns the
+way ``her-cosim run --out`` does: ``time``, the plant's Real outputs then its Boolean outputs (FMU
+order), ``T1``, ``T2``, then the controller's ``ctrl.*`` outputs (FMU order).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import fmpy
+
+from ..errors import HerError
+from ..master import CTRL_PREFIX, INPUT_COLUMNS
+
+__all__ = ["CONTROLLER", "PLANT", "Component", "EngineError", "System", "load_system"]
+
+#: Component names of the SSP contract (interfaces.md).
+PLANT, CONTROLLER = "plant", "controller"
+
+
+class EngineError(HerError):
+    """An engine could not run a system: refused input, a failing engine call, or a crashed engine."""
+
+
+@dataclass
+class Component:
+    """One SSP component: its FMU (extracted next to the SSD) and the parameters the SSP binds.
+
+    Attributes
+    ----------
+    name : str
+        SSP component name (``plant`` or ``controller``).
+    fmu : Path
+        The component's FMU file.
+    parameters : dict
+        Values by variable name, typed as the FMU declares them (float, int, bool, str); the
+        controller's ``Vd`` input (m/s) is among them.
+    """
+
+    name: str
+    fmu: Path
+    parameters: dict[str, Any] = field(default_factory=dict)
+    _md: Any = field(default=None, repr=False)
+
+    @property
+    def model_description(self) -> Any:
+        """The FMU's model description (fmpy), read once."""
+        if self._md is None:
+            self._md = fmpy.read_model_description(str(self.fmu), validate=False)
+        return self._md
+
+    def variables(self, causality: str, type_: str | None = None) -> list[Any]:
+        """The FMU's variables of one causality (and type: ``Real``, ``Boolean``...), in FMU order."""
+        return [v for v in self.model_description.modelVariables
+                if v.causality == causality and (type_ is None or v.type == type_)]
+
+
+@dataclass
+class System:
+    """A closed loop read from an SSP: plant, controller, connections, experiment.
+
+    Attributes
+    ----------
+    ssp : Path
+        The ``.ssp`` archive.
+    components : dict[str, Component]
+        By SSP name: ``plant`` and ``controller``.
+    connections : list of (str, str, str, str)
+        ``(start element, start connector, end element, end connector)``.
+    stop : float
+        DefaultExperiment stop time (s); the start time is 0.
+    step : float
+        Communication step (s): the OSP ``FixedStepAlgorithm`` ``baseStepSize``.
+    law : str
+        ``drtc`` or ``tvc`` (from the controller FMU's model identifier).
+    master : dict
+        The SSP's her-cosim master annotation (``coupling``, ``controller_period``, ``delay``), if any.
+    loaded : her_cosim.ssp.SspSystem
+        What :func:`her_cosim.ssp.load_ssp` read.
+    """
+
+    ssp: Path
+    components: dict[str, Component]
+    connections: list[tuple[str, str, str, str]]
+    stop: float
+    step: float
+    law: str
+    master: dict[str, Any] = field(default_factory=dict)
+    loaded: Any = field(default=None, repr=False)
+
+    @property
+    def plant(self) -> Component:
+        return self.components[PLANT]
+
+    @property
+    def controller(self) -> Component:
+        return self.components[CONTROLLER]
+
+    @property
+    def Vd(self) -> float:
+        """Desired speed (m/s): the controller's ``Vd`` as the SSP sets it, else the FMU's start value."""
+        if "Vd" in self.controller.parameters:
+            return float(self.controller.parameters["Vd"])
+        (v,) = [v for v in self.controller.variables("input") if v.name == "Vd"]
+        return float(v.start)
+
+    def n_steps(self, t_end: float | None = None) -> int:
+        """Communication steps to ``t_end`` (default: the SSP's stop time), as our master counts them."""
+        t = self.stop if t_end is None else t_end
+        if not (t > 0 and math.isfinite(t)):
+            raise EngineError(f"t_end must be positive and finite, not {t!r}")
+        return math.floor(t / self.step + 1e-9)
+
+    def columns(self) -> list[str]:
+        """Recorded columns, as ``her-cosim run --out`` writes them."""
+        p, c = self.plant, self.controller
+        outs = [v.name for v in p.variables("output", "Real")] + [v.name for v in p.variables("output", "Boolean")]
+        diags = [v.name for v in c.variables("output") if v.name.startswith(CTRL_PREFIX)]
+        return ["time", *outs, *INPUT_COLUMNS, *diags]
+
+    def feeds(self, element: str) -> list[tuple[str, str, str]]:
+        """Connections into ``element``: ``(its connector, source element, source connector)``."""
+        return [(ec, se, sc) for se, sc, ee, ec in self.connections if ee == element]
+
+
+
+def load_system(ssp: str | Path, workdir: str | Path) -> System:
+    """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`: safe
+    extraction, connectors, connections and parameters checked against the FMUs).
+
+    Raises
+    ------
+    EngineError
+        Any problem :func:`~her_cosim.ssp.load_ssp` finds, as its one line.
+    """
+    from ..ssp import SspError, load_ssp
+
+    try:
+        s = load_ssp(ssp, workdir)
+    except SspError as exc:
+        raise EngineError(str(exc)) from None
+    components = {n: Component(n, c.fmu, dict(c.parameters)) for n, c in s.components.items()}
+    return System(ssp=Path(ssp), components=components, connections=list(s.connections), stop=s.stop,
+                  step=s.step, law=s.law, master=dict(s.master), loaded=s)
