@@ -11,16 +11,17 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test fmu controller-fmus deps venv clean distclean
+.PHONY: help demo bench report studies stability test fmu controller-fmus masters deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
-	@echo "make test      build the FMU and run the test suite (pytest -q)"
+	@echo "make test      build the FMU and its C++ tests, run ctest and the test suite (pytest -q)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
+	@echo "make masters   flat and rough with DRTC and TVC as SSP in every engine: reports/masters/"
 	@echo "make controller-fmus  build build/fmu/DRTC.fmu and TVC.fmu from controllers/ (pythonfmu)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
@@ -45,6 +46,7 @@ stability: fmu venv
 	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
 
 test: fmu venv controller-fmus
+	ctest --test-dir build/cmake --output-on-failure
 	$(PY) -m pytest -q
 
 # Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
@@ -64,6 +66,7 @@ deps:
 	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
 	command -v g++ >/dev/null 2>&1 || missing="$$missing g++"; \
 	$(PYTHON) -c 'import venv, ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	dpkg -s libtbb12 >/dev/null 2>&1 || missing="$$missing libtbb12"; \
 	if [ -n "$$missing" ]; then \
 	  echo "apt-get install$$missing"; \
 	  $(APT) install $$missing || { $(APT) update && $(APT) install $$missing; }; \
@@ -82,6 +85,10 @@ fmu: deps
 	cmake --build build/cmake -j$(JOBS)
 
 # DRTC.fmu and TVC.fmu from the classes in controllers/ (rebuilt only when a source or HER.fmu is newer).
+# The same SSPs in every engine (her, libcosim, fmpy, Ecos, an FMU container): reports/masters/.
+masters: fmu venv controller-fmus
+	$(PY) -m her_cosim.engines.report --out reports/masters
+
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
