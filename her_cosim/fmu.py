@@ -33,8 +33,10 @@ def repo_root() -> Path:
     return _ROOT
 
 
-def default_fmu_file() -> Path:
-    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu``."""
+def default_fmu_file(fmi: int = 2) -> Path:
+    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu`` (FMI 2.0) or ``build/fmu/fmi3/HER.fmu``."""
+    if fmi == 3:
+        return _ROOT / "build" / "fmu" / "fmi3" / "HER.fmu"
     return _ROOT / "build" / "fmu" / "HER.fmu"
 
 
@@ -111,7 +113,7 @@ def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
     return target
 
 
-def fmu_path(rebuild: bool | None = None) -> Path:
+def fmu_path(rebuild: bool | None = None, fmi: int = 2) -> Path:
     """Path of the plant FMU, building it when needed.
 
     Parameters
@@ -119,26 +121,37 @@ def fmu_path(rebuild: bool | None = None) -> Path:
     rebuild : bool | None
         ``None`` (default): build when the FMU is missing or a file under ``fmu/`` is newer.
         ``True``: always run the build. ``False``: never build (error when missing).
+    fmi : int
+        2 (default) or 3: the FMI 2.0 or the FMI 3.0 FMU (the same build writes both).
 
     Returns
     -------
     Path
-        ``$HER_FMU`` when set (used as is), otherwise ``<repo>/build/fmu/HER.fmu``.
+        ``$HER_FMU`` (FMI 3.0: ``$HER_FMU3``) when set (used as is), otherwise
+        :func:`default_fmu_file`.
 
     Raises
     ------
     FMUBuildError
-        The FMU is missing and could not be built, or ``$HER_FMU`` names no file.
+        The FMU is missing and could not be built, or the environment variable names no file.
+    ValueError
+        ``fmi`` is neither 2 nor 3.
     """
-    env = os.environ.get("HER_FMU")
+    if fmi not in (2, 3):
+        raise ValueError(f"fmi must be 2 or 3, not {fmi!r}")
+    var = "HER_FMU3" if fmi == 3 else "HER_FMU"
+    env = os.environ.get(var)
     if env:
         path = Path(env).expanduser().resolve()
         if not path.is_file():
-            raise FMUBuildError(f"HER_FMU={env!r} is not a file")
+            raise FMUBuildError(f"{var}={env!r} is not a file")
         return path
-    target = default_fmu_file()
+    target = default_fmu_file(fmi)
     if rebuild or (rebuild is None and is_stale(target)):
-        return build_fmu()
+        build_fmu()
+        if not target.is_file():
+            raise FMUBuildError(f"the build finished but {target} does not exist")
+        return target
     if not target.is_file():
         raise FMUBuildError(f"{target} does not exist (run 'her-cosim build-fmu' or 'make fmu')")
     return target

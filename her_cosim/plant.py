@@ -1,4 +1,4 @@
-"""The HER plant FMU as Python objects: FMI 2.0 instances driven through fmpy's ctypes functions.
+"""The HER plant FMU as Python objects: FMI 2.0 or 3.0 instances driven through fmpy's ctypes functions.
 
 :class:`FMUInstance` is the base of both faces (extraction, library loading, logging, parameter
 conversion, variable access, life cycle); :class:`Plant` is a Co-Simulation instance,
@@ -6,7 +6,8 @@ conversion, variable access, life cycle); :class:`Plant` is a Co-Simulation inst
 :meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions directly with preallocated
 ctypes arrays through prototypes whose pointer arguments are ``c_void_p`` (fmpy's typed prototypes
 check every argument on each call, about 1 us per call); masters read the outputs straight into their
-record buffers with :meth:`Plant.outputs_into`.
+record buffers with :meth:`Plant.outputs_into`. What differs between FMI 2.0 and 3.0 (function names,
+instantiation, DoStep's outputs, Boolean values) is in :mod:`her_cosim.fmi_standard`.
 """
 
 from __future__ import annotations
@@ -27,8 +28,6 @@ from typing import Any
 
 import fmpy
 from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
@@ -36,11 +35,10 @@ from fmpy.fmi2 import (
     fmi2Discard,
     fmi2Error,
     fmi2FMUstate,
-    fmi2LastSuccessfulTime,
-    fmi2Terminated,
 )
 
 from .errors import FMUError, ParameterError
+from .fmi_standard import LOG_MESSAGE_CALLBACK, standard_of
 from .fmu import fmu_path, temp_dir, unpack
 
 __all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value", "fmi2_callbacks",
@@ -50,20 +48,6 @@ _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
 END_REASONS = ("flipped", "end_of_terrain", "discard")
 _LOG_KEEP = 50
-
-# Hot-path prototypes: fmi2GetReal / fmi2GetBoolean / fmi2SetReal (component, vr*, n, values*) and
-# fmi2DoStep.
-_RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                                   ctypes.c_void_p)
-_UNTYPED = ctypes.CFUNCTYPE(ctypes.c_int)
-_RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                ctypes.c_int)
-
-
-def _raw(function: Any, prototype: Any) -> Any:
-    """``function`` (a ctypes function of the FMU's library) called through ``prototype``."""
-    return prototype(ctypes.cast(function, ctypes.c_void_p).value)
-
 
 # --------------------------------------------------------------------------------------------------
 # Logger callback. fmpy formats the variadic message in a small C proxy whose target is a global of
@@ -85,7 +69,12 @@ def _py_logger(env, instance_name, status, category, message) -> None:  # pragma
         pass
 
 
+def _py_logger3(env, status, category, message) -> None:  # pragma: no cover - C call
+    _py_logger(env, None, status, category, message)
+
+
 _LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
+_LOGGER3 = LOG_MESSAGE_CALLBACK(_py_logger3)
 _ALLOC = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(fmpy.free)
 _proxy: Callable[[Any], None] | None = None
@@ -250,10 +239,6 @@ class FMUInstance:
 
     #: The model description's interface attribute (``"coSimulation"`` or ``"modelExchange"``).
     interface = ""
-    #: fmpy's class that loads the library for that interface.
-    _fmpy_class: Any = None
-    #: fmi2Type of fmi2Instantiate (fmi2ModelExchange = 0, fmi2CoSimulation = 1).
-    _fmi_type = -1
     #: Statuses from this one up raise :class:`FMUError` in :meth:`_call`.
     _raise_from = fmi2Error
 
@@ -262,14 +247,15 @@ class FMUInstance:
                  logger: logging.Logger | Callable[[int, str, str], None] | None = None,
                  debug_logging: bool = False) -> None:
         self.component: int | None = None
-        self.fmu: FMU2Slave | FMU2Model | None = None
+        self.fmu: Any = None  # fmpy's FMU2Slave, FMU2Model, FMU3Slave or FMU3Model
         self._failed = False
         self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
         self._unpacked = unpack(self.fmu_file)
         md = self.model_description = self._unpacked.model_description
+        self._std = standard_of(md)
         if getattr(md, self.interface) is None:
             kind = {"coSimulation": "co-simulation", "modelExchange": "Model Exchange"}[self.interface]
-            raise FMUError(f"{self.fmu_file} does not implement FMI 2.0 {kind}")
+            raise FMUError(f"{self.fmu_file} does not implement FMI {self._std.version}.0 {kind}")
         self.instance_name = instance_name
         self.log: collections.deque[tuple[int, str, str]] = collections.deque(maxlen=_LOG_KEEP)
         self._nlog = 0
@@ -277,33 +263,38 @@ class FMUInstance:
         self._debug_logging = debug_logging
         # name -> (value reference, type); all variables, and the parameters apart
         self.variables = {v.name: v for v in md.modelVariables}
-        self._vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        self._vr = {v.name: (v.valueReference, self._std.type_of(v)) for v in md.modelVariables}
         self.parameter_names = [v.name for v in md.modelVariables if v.causality == "parameter"]
         self.input_names = [v.name for v in md.modelVariables if v.causality == "input"]
         self._params = self._convert_params(params or {})
 
     def _instantiate(self) -> None:
-        """Load the library and call fmi2Instantiate (the FMI 2.0 specifics of the life cycle)."""
-        md, unpacked = self.model_description, self._unpacked
-        self.fmu = self._fmpy_class(guid=md.guid, unzipDirectory=str(unpacked.directory),
-                                    modelIdentifier=getattr(md, self.interface).modelIdentifier,
-                                    instanceName=self.instance_name)
+        """Load the library and instantiate (the standard's specifics: :mod:`her_cosim.fmi_standard`)."""
+        md, unpacked, std = self.model_description, self._unpacked, self._std
+        self.fmu = std.fmpy_classes[self.interface](
+            guid=md.guid, unzipDirectory=str(unpacked.directory),
+            modelIdentifier=getattr(md, self.interface).modelIdentifier, instanceName=self.instance_name)
         f = self._f = self.fmu._functions
-        self._id, self._callbacks = fmi2_callbacks(self._make_sink())
+        if std.version == 2:
+            self._id, self._callbacks = fmi2_callbacks(self._make_sink())
+        else:
+            self._id, self._callbacks = next(_ids), _LOGGER3
+            _sinks[self._id] = self._make_sink()
         self.fmu.callbacks = self._callbacks  # keep alive with the FMU object
-
-        resources = (unpacked.directory / "resources").as_uri()
         n0 = self._nlog
-        comp = f["fmi2Instantiate"](self.instance_name.encode(), self._fmi_type, md.guid.encode(),
-                                    resources.encode(), ctypes.byref(self._callbacks), 0,
-                                    1 if self._debug_logging else 0)
+        name = std.names["instantiate"]
+        if std.version == 3 and self.interface == "modelExchange":
+            name = "fmi3InstantiateModelExchange"
+        comp = std.instantiate(f, self.instance_name, md.guid, unpacked.directory / "resources",
+                               self.interface == "modelExchange", self._debug_logging, self._id,
+                               self._callbacks)
         if not comp:
             self._release()
-            raise FMUError(self._message("fmi2Instantiate", None, n0), "fmi2Instantiate", None,
-                           self._since(n0))
+            raise FMUError(self._message(name, None, n0), name, None, self._since(n0))
         self.component = comp
         self.fmu.component = comp
-        self._finalizer = weakref.finalize(self, FMUInstance._free, f, comp, self.fmu, self._id)
+        self._finalizer = weakref.finalize(self, FMUInstance._free, f, comp, self.fmu, self._id,
+                                           std.names["free_instance"])
 
     @property
     def functions(self) -> dict[str, Any]:
@@ -384,19 +375,21 @@ class FMUInstance:
                 raise ParameterError(f"unknown parameter {name!r} (known: {', '.join(self.parameter_names)})")
             if v.causality == "parameter" and v.variability not in ("fixed", "tunable"):
                 raise ParameterError(f"parameter {name!r} is {v.variability}: it cannot be set")
-            out[name] = (v.valueReference, v.type, convert_value(name, v.type, value))
+            typ = self._std.type_of(v)
+            out[name] = (v.valueReference, typ, convert_value(name, typ, value))
         return out
 
     def _set_value(self, vr: int, typ: str, value: Any) -> None:
         vrs = (ctypes.c_uint * 1)(vr)
+        names, more = self._std.names, self._std.array_args(1)
         if typ == "Real":
-            self._call("fmi2SetReal", vrs, 1, (ctypes.c_double * 1)(value))
+            self._call(names["set_real"], vrs, 1, (ctypes.c_double * 1)(value), *more)
         elif typ in ("Integer", "Enumeration"):
-            self._call("fmi2SetInteger", vrs, 1, (ctypes.c_int * 1)(value))
+            self._call(names["set_integer"], vrs, 1, (ctypes.c_int * 1)(value), *more)
         elif typ == "Boolean":
-            self._call("fmi2SetBoolean", vrs, 1, (ctypes.c_int * 1)(1 if value else 0))
+            self._call(names["set_boolean"], vrs, 1, (self._std.bool_ctype * 1)(1 if value else 0), *more)
         else:
-            self._call("fmi2SetString", vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")))
+            self._call(names["set_string"], vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")), *more)
 
     def _set_params(self) -> None:
         for name, (vr, typ, value) in self._params.items():
@@ -413,20 +406,21 @@ class FMUInstance:
         except KeyError:
             raise ParameterError(f"unknown variable {name!r}") from None
         vrs = (ctypes.c_uint * 1)(vr)
+        names, more = self._std.names, self._std.array_args(1)
         if typ == "Real":
             val: Any = (ctypes.c_double * 1)()
-            self._call("fmi2GetReal", vrs, 1, val)
+            self._call(names["get_real"], vrs, 1, val, *more)
             return float(val[0])
         if typ in ("Integer", "Enumeration"):
             val = (ctypes.c_int * 1)()
-            self._call("fmi2GetInteger", vrs, 1, val)
+            self._call(names["get_integer"], vrs, 1, val, *more)
             return int(val[0])
         if typ == "Boolean":
-            val = (ctypes.c_int * 1)()
-            self._call("fmi2GetBoolean", vrs, 1, val)
+            val = (self._std.bool_ctype * 1)()
+            self._call(names["get_boolean"], vrs, 1, val, *more)
             return bool(val[0])
         val = (ctypes.c_char_p * 1)()
-        self._call("fmi2GetString", vrs, 1, val)
+        self._call(names["get_string"], vrs, 1, val, *more)
         return (val[0] or b"").decode("utf-8")
 
     @property
@@ -438,9 +432,10 @@ class FMUInstance:
     # life cycle
 
     @staticmethod
-    def _free(functions: dict, component: int, library: FMU2Slave | FMU2Model, ident: int) -> None:
+    def _free(functions: dict, component: int, library: Any, ident: int,
+              free_instance: str = "fmi2FreeInstance") -> None:
         try:
-            functions["fmi2FreeInstance"](component)
+            functions[free_instance](component)
         finally:
             try:
                 library.freeLibrary()
@@ -458,7 +453,7 @@ class FMUInstance:
         if self.component is None:
             return
         if not self._failed:
-            self._f["fmi2Terminate"](self.component)
+            self._f[self._std.names["terminate"]](self.component)
         self.component = None
         self._finalizer()
 
@@ -498,8 +493,6 @@ class Plant(FMUInstance):
     """
 
     interface = "coSimulation"
-    _fmpy_class = FMU2Slave
-    _fmi_type = 1
 
     def __init__(self, params: Mapping[str, float | bool | int | str] | None = None,
                  fmu: Path | str | None = None, instance_name: str = "her",
@@ -507,10 +500,11 @@ class Plant(FMUInstance):
                  debug_logging: bool = False) -> None:
         super().__init__(params, fmu, instance_name, logger, debug_logging)
         md = self.model_description
-        real_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-        bool_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
+        typ = self._std.type_of
+        real_out = [v for v in md.modelVariables if v.causality == "output" and typ(v) == "Real"]
+        bool_out = [v for v in md.modelVariables if v.causality == "output" and typ(v) == "Boolean"]
         other = [v.name for v in md.modelVariables
-                 if v.causality == "output" and v.type not in ("Real", "Boolean")]
+                 if v.causality == "output" and typ(v) not in ("Real", "Boolean")]
         if other:
             raise FMUError(f"outputs of a type Plant does not read: {other}")
         self._out_real_names = [v.name for v in real_out]
@@ -531,11 +525,12 @@ class Plant(FMUInstance):
         self._one_vr = (ctypes.c_uint * 1)()
 
         self._instantiate()
-        f = self._f
-        self._fDoStep = _raw(f["fmi2DoStep"], _RAW_DO_STEP)
-        self._fSetReal = _raw(f["fmi2SetReal"], _RAW_ARRAY_CALL)
-        self._fGetReal = _raw(f["fmi2GetReal"], _RAW_ARRAY_CALL)
-        self._fGetBoolean = _raw(f["fmi2GetBoolean"], _RAW_ARRAY_CALL)
+        f, std = self._f, self._std
+        self._step_out = std.step_outputs()
+        self._fDoStep = std.hot(f, "do_step", out=self._step_out)
+        self._fSetReal = std.hot(f, "set_real")
+        self._fGetReal = std.hot(f, "get_real")
+        self._fGetBoolean = std.hot(f, "get_boolean")
         self._torque_vr_p = ctypes.addressof(self._torque_vr)
         self._torque_p = ctypes.addressof(self._torque)
         self._out_real_vr_p = ctypes.addressof(self._out_real_vr)
@@ -554,11 +549,15 @@ class Plant(FMUInstance):
         self.terminated = False
         self.end_reason: str | None = None
         self._torque[0] = self._torque[1] = 0.0
-        # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
-        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-        self._set_params()
-        self._call("fmi2EnterInitializationMode")
-        self._call("fmi2ExitInitializationMode")
+        if self._std.version == 2:
+            # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
+            self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+            self._set_params()
+            self._call("fmi2EnterInitializationMode")
+        else:  # parameters before the experiment (fmi3EnterInitializationMode takes its settings)
+            self._set_params()
+            self._std.start(self._call)
+        self._call(self._std.names["exit_init"])
 
     # ----------------------------------------------------------------------------------------------
     # stepping
@@ -601,15 +600,9 @@ class Plant(FMUInstance):
         return False  # not reached
 
     def _on_discard(self) -> None:
-        term = ctypes.c_int(0)
-        if self._f["fmi2GetBooleanStatus"](self.component, fmi2Terminated, ctypes.byref(term)) < fmi2Error:
-            self.terminated = bool(term.value)
-        else:
-            self.terminated = True
-        last = ctypes.c_double(self.time)
-        if self._f["fmi2GetRealStatus"](self.component, fmi2LastSuccessfulTime, ctypes.byref(last)) == 0:
-            if math.isfinite(last.value) and last.value >= self.time:
-                self.time = last.value  # the last valid sub-step inside the discarded step
+        _, last = self._std.step_end(self._f, self.component, self._step_out)
+        if last is not None and math.isfinite(last) and last >= self.time:
+            self.time = last  # the last valid sub-step inside the discarded step
         self.terminated = True  # a discarded step is not retried: the run is over
         self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         reason = "discard"
@@ -735,7 +728,7 @@ class Plant(FMUInstance):
         r_val = ctypes.c_void_p(ctypes.addressof(values) + Values.real.offset)
         b_val = ctypes.c_void_p(ctypes.addressof(values) + Values.boolean.offset)
         n_real, n_bool = ctypes.c_size_t(nr), ctypes.c_size_t(nb)
-        get_real, get_bool = self._untyped("fmi2GetReal"), self._untyped("fmi2GetBoolean")
+        get_real, get_bool = self._untyped("get_real"), self._untyped("get_boolean")
         comp, check = ctypes.c_void_p(self.component), self._check
 
         def read() -> Sequence[Any]:
@@ -761,8 +754,8 @@ class Plant(FMUInstance):
         out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
         n_real, n_bool = ctypes.c_size_t(self._nr), ctypes.c_size_t(self._nb)
         real_ptr, bool_ptr = ctypes.c_void_p(), ctypes.c_void_p()
-        set_real, get_real = self._untyped("fmi2SetReal"), self._untyped("fmi2GetReal")
-        get_bool, do_step = self._untyped("fmi2GetBoolean"), self._untyped("fmi2DoStep")
+        set_real, get_real = self._untyped("set_real"), self._untyped("get_real")
+        get_bool, do_step = self._untyped("get_boolean"), self._untyped("do_step")
         comp, check = ctypes.c_void_p(self.component), self._check
         now, step = ctypes.c_double(), ctypes.c_double()  # doStep's currentCommunicationPoint and h
 
@@ -798,11 +791,11 @@ class Plant(FMUInstance):
 
         return advance
 
-    def _untyped(self, name: str) -> Any:
-        """The FMU function ``name`` without argument types (returning int): called with ctypes objects
-        (c_void_p, c_double, c_size_t, arrays) and small ints (fmi2Boolean) only, which skips the
-        per-argument conversion of typed prototypes."""
-        return _UNTYPED(ctypes.cast(self._f[name], ctypes.c_void_p).value)
+    def _untyped(self, role: str) -> Any:
+        """The FMU function of ``role`` (:meth:`her_cosim.fmi_standard.Standard.hot`) without argument
+        types (returning int): called with ctypes objects (c_void_p, c_double, c_size_t, arrays) and
+        small ints (fmi2Boolean) only, which skips the per-argument conversion of typed prototypes."""
+        return self._std.hot(self._f, role, typed=False, out=self._step_out)
 
     @property
     def output_counts(self) -> tuple[int, int]:
@@ -839,18 +832,18 @@ class Plant(FMUInstance):
     def get_state(self) -> PlantState:
         """Save the FMU state (fmi2GetFMUstate); free it with :meth:`free_state`."""
         handle = fmi2FMUstate()
-        self._call("fmi2GetFMUstate", ctypes.byref(handle))
+        self._call(self._std.names["get_state"], ctypes.byref(handle))
         return PlantState(handle, self.time, self.terminated, self.end_reason)
 
     def set_state(self, state: PlantState) -> None:
         """Restore a state saved by :meth:`get_state` (of this or another instance of the same FMU)."""
-        self._call("fmi2SetFMUstate", state.handle)
+        self._call(self._std.names["set_state"], state.handle)
         self.time, self.terminated, self.end_reason = state.time, state.terminated, state.end_reason
 
     def free_state(self, state: PlantState) -> None:
         """Release a saved state."""
         if state.handle:
-            self._call("fmi2FreeFMUstate", ctypes.byref(state.handle))
+            self._call(self._std.names["free_state"], ctypes.byref(state.handle))
             state.handle = fmi2FMUstate()
 
     def serialize(self) -> bytes:
@@ -858,10 +851,10 @@ class Plant(FMUInstance):
         st = self.get_state()
         try:
             size = ctypes.c_size_t()
-            self._call("fmi2SerializedFMUstateSize", st.handle, ctypes.byref(size))
-            buf = ctypes.create_string_buffer(size.value)
-            self._call("fmi2SerializeFMUstate", st.handle, buf, size)
-            body = buf.raw
+            self._call(self._std.names["state_size"], st.handle, ctypes.byref(size))
+            buf = (self._std.byte_ctype * size.value)()
+            self._call(self._std.names["serialize"], st.handle, buf, size)
+            body = bytes(buf)
         finally:
             self.free_state(st)
         code = END_REASONS.index(self.end_reason) + 1 if self.end_reason else 0
@@ -873,19 +866,20 @@ class Plant(FMUInstance):
             raise FMUError("deserialize: not a Plant state (bad header)", "deserialize")
         _, time, terminated, code = _HEADER.unpack_from(data)
         body = data[_HEADER.size:]
-        buf = ctypes.create_string_buffer(body, len(body))
+        buf = (self._std.byte_ctype * len(body)).from_buffer_copy(body)
         handle = fmi2FMUstate()
-        self._call("fmi2DeSerializeFMUstate", buf, len(body), ctypes.byref(handle))
+        names = self._std.names
+        self._call(names["deserialize"], buf, len(body), ctypes.byref(handle))
         try:
-            self._call("fmi2SetFMUstate", handle)
+            self._call(names["set_state"], handle)
         finally:
-            self._f["fmi2FreeFMUstate"](self.component, ctypes.byref(handle))
+            self._f[names["free_state"]](self.component, ctypes.byref(handle))
         self.time, self.terminated = time, bool(terminated)
         self.end_reason = END_REASONS[code - 1] if code else None
 
     def reset(self) -> None:
         """fmi2Reset, then the constructor's parameters again and a new initialisation at t = 0."""
-        self._call("fmi2Reset")
+        self._call(self._std.names["reset"])
         self._initialize()
 
     def __enter__(self) -> Plant:

@@ -24,6 +24,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     import json
 
+    from ..fmu import fmu_path
     from ..metrics import metrics
     from ..scenarios import get_scenario
     from ..simulate import apply_sets, simulate
@@ -52,8 +53,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if args.out is not None:
             res.to_csv(args.out)
     else:  # --out: the rows are streamed to the file in chunks as the run goes
-        res = simulate(scenario, args.controller, pacer=pacer, diagnostics=args.diag, out=args.out,
-                       keep=not args.no_keep)
+        fmu = fmu_path(fmi=args.fmi) if args.fmi != 2 else None
+        res = simulate(scenario, args.controller, fmu=fmu, pacer=pacer, diagnostics=args.diag,
+                       out=args.out, keep=not args.no_keep)
     if args.no_keep:
         return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
@@ -171,6 +173,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
                    help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
                         "are the C++ laws of fmu/control through HERControl.fmu")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="drive the FMI 2.0 plant FMU (build/fmu/HER.fmu, default) or the FMI 3.0 one "
+                        "(build/fmu/fmi3/HER.fmu, $HER_FMU3); the results are the same")
     p.add_argument("--out", type=Path, default=None,
                    help="stream every recorded signal to this file as the run goes: CSV, or Parquet "
                         "for a .parquet name (needs pyarrow)")
