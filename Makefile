@@ -27,6 +27,7 @@ help:
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
 	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
+	@echo "make fmu3-multi  build/fmu/fmi3-multi/HER.fmu: the FMI 3.0 FMU with x86_64-linux and aarch64-linux binaries"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
@@ -88,12 +89,14 @@ controller-fmus: fmu venv
 .PHONY: check-native asan fuzz robustness-report
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu
-FUZZ_EXAMPLES ?= 3000
+ASAN_FMU3     := $(CURDIR)/$(ASAN_DIR)/fmu/fmi3/HER.fmu
+FUZZ_EXAMPLES ?= 6000
 CHECK_FUZZ_EXAMPLES ?= 150
 # libasan must be the first library of the Python process that loads the ASan HER.so.
 ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
-           UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 HER_FMU=$(ASAN_FMU)
-ASAN_TESTS := tests/test_fmu_api.py tests/test_fmu_errors.py tests/test_robustness_fmu.py tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
+           UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 HER_FMU=$(ASAN_FMU) HER_FMU3=$(ASAN_FMU3)
+ASAN_TESTS := tests/test_fmu_api.py tests/test_fmu_errors.py tests/test_robustness_fmu.py tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py \
+              tests/test_fmi3.py tests/test_robustness_fuzz3.py
 
 asan: deps
 	cmake -S fmu -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHER_SANITIZE=ON -DHER_FMU_DIR=$(ASAN_FMU:/HER.fmu=)
@@ -107,8 +110,12 @@ check-native: asan fmu venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(CHECK_FUZZ_EXAMPLES) $(PY) -m pytest -q -p no:cacheprovider $(ASAN_TESTS)
 	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
 
+# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS and ME fuzzers (~170 calls each); FMI 3.0: sequences until
+# FUZZ_CALLS calls were made.
+FUZZ_CALLS ?= 1000000
 fuzz: asan venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
+	$(ASAN_RUN) HER_FUZZ_CALLS=$(FUZZ_CALLS) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz3.py
 
 ROBUSTNESS_LOG := $(CURDIR)/build/robustness/log.jsonl
 robustness-report: asan fmu venv
@@ -154,3 +161,11 @@ cross: deps cross-deps
 # The C++ tests under qemu-aarch64, then the aarch64 closed loop against the x86-64 one.
 cross-test: cross fmu venv
 	ctest --test-dir $(CROSS_DIR) --output-on-failure
+
+# The FMI 3.0 plant FMU for two platforms in one archive: the host's x86_64-linux binary and the aarch64-linux one
+# of the cross build (make cross-test runs its C++ tests, test_fmi3_glue among them, under qemu-user).
+.PHONY: fmu3-multi
+FMU3_MULTI := $(CURDIR)/build/fmu/fmi3-multi/HER.fmu
+fmu3-multi: fmu cross venv
+	$(PY) tools/fmu_platforms.py build/fmu/fmi3/HER.fmu $(FMU3_MULTI) aarch64-linux=$(CROSS_DIR)/fmi3/HER.so
+	HER_FMU3_MULTI=$(FMU3_MULTI) $(PY) -m pytest -q -p no:cacheprovider tests/test_fmi3_platforms.py

@@ -151,6 +151,8 @@ def fmu_path(rebuild: bool | None = None, fmi: int = 2) -> Path:
         build_fmu()
         if not target.is_file():
             raise FMUBuildError(f"the build finished but {target} does not exist")
+        if is_stale(target):  # the build did not need to repack it: mark it as up to date
+            os.utime(target)
         return target
     if not target.is_file():
         raise FMUBuildError(f"{target} does not exist (run 'her-cosim build-fmu' or 'make fmu')")

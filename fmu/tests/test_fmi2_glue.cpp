@@ -401,6 +401,47 @@ void test_step_does_not_allocate() {
     }
 }
 
+// fmi2SetFMUstate / fmi2GetFMUstate into an existing handle allocate nothing while the parameters are those of
+// the state; restoring a state with other parameters re-initializes the plant with the state's.
+void test_set_fmu_state_allocation() {
+    Log log;
+    fmi2Component a = make(log), b = make(log), other = make(log);
+    set(other, "terrain.slope", 0.1);
+    expect(start(a) == fmi2OK && start(b) == fmi2OK && start(other) == fmi2OK, "three instances");
+    const double T[2] = {30.0, 25.0};
+    fmi2SetReal(a, kT, 2, T);
+    for (int k = 0; k < 200; ++k) fmi2DoStep(a, k * 1e-3, 1e-3, fmi2True);
+    fmi2FMUstate s = nullptr;
+    expect(fmi2GetFMUstate(a, &s) == fmi2OK && s, "get state");
+    // (no expect() inside the measurement: its message strings allocate)
+    long n0 = g_allocations, m0 = g_mallocs;
+    const fmi2Status set_a = fmi2SetFMUstate(a, s);
+    const fmi2Status get_a = fmi2GetFMUstate(a, &s);
+    const fmi2Status set_b = fmi2SetFMUstate(b, s);
+    const long allocated = g_allocations - n0, c_allocated = g_mallocs - m0;
+    expect(set_a == fmi2OK && get_a == fmi2OK && set_b == fmi2OK, "set, get into the same handle, set in b");
+    expect(allocated == 0, "fmi2SetFMUstate / fmi2GetFMUstate with the same parameters: no operator new (" +
+                               std::to_string(allocated) + ")");
+#ifdef HER_COUNT_MALLOC
+    expect(c_allocated == 0, "fmi2SetFMUstate / fmi2GetFMUstate with the same parameters: no malloc (" +
+                                 std::to_string(c_allocated) + ")");
+#endif
+    // A state with other parameters re-initializes the plant with the state's (its terrain vectors keep their
+    // capacity, so a terrain of the same size is rebuilt in place) and replays like the original.
+    expect(fmi2SetFMUstate(other, s) == fmi2OK && get(other, "terrain.slope") == 0.0, "the state's parameters");
+    fmi2SetReal(other, kT, 2, T);
+    for (int k = 200; k < 400; ++k) {
+        fmi2DoStep(a, k * 1e-3, 1e-3, fmi2True);
+        fmi2DoStep(other, k * 1e-3, 1e-3, fmi2True);
+    }
+    expect(get(other, "x") == get(a, "x") && get(other, "alpha") == get(a, "alpha"),
+           "a state restored over other parameters replays bit-identically");
+    fmi2FreeFMUstate(a, &s);
+    fmi2FreeInstance(a);
+    fmi2FreeInstance(b);
+    fmi2FreeInstance(other);
+}
+
 void test_independent_instances() {
     Log la, lb;
     fmi2Component a = make(la), b = make(lb);
@@ -499,6 +540,7 @@ int main() {
     test_lifecycle_and_errors();
     test_end_of_terrain_discards();
     test_fmu_state();
+    test_set_fmu_state_allocation();
     test_independent_instances();
     test_freed_fmu_state_handle_is_refused();
     test_free_instance_frees_its_states();
