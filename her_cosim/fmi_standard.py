@@ -1,9 +1,10 @@
 """What differs between FMI 2.0 and FMI 3.0 for :class:`her_cosim.plant.FMUInstance`, in one place.
 
 :func:`standard_of` picks :data:`FMI2` or :data:`FMI3` from a model description. Each gives the C
-function names by role, the C types of Boolean values and FMU states, the instantiation, the start of
-the initialization, the hot-path callers of the array functions and of DoStep, and how a discarded
-step reports its end. Variable types are reported in FMI 2.0 spelling (``Real``, ``Integer``,
+function names by role, the C types of Boolean values and FMU states, the instantiation, the start
+of the initialization, the hot-path callers of the array functions and of DoStep, and how a
+discarded step reports its end. Variable types are reported in FMI 2.0 spelling (``Real``,
+``Integer``,
 ``Boolean``, ``String``) for both standards.
 """
 
@@ -19,16 +20,32 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3IntermediateUpdateCallback, fmi3
 
 __all__ = ["Standard", "FMI2", "FMI3", "standard_of"]
 
-_ARRAY4 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                           ctypes.c_void_p)
-_ARRAY5 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                           ctypes.c_void_p, ctypes.c_size_t)
-_DO_STEP2 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                             ctypes.c_int)
+_ARRAY4 = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p
+)
+_ARRAY5 = ctypes.CFUNCTYPE(
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_size_t,
+    ctypes.c_void_p,
+    ctypes.c_size_t,
+)
+_DO_STEP2 = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
+)
 _UNTYPED = ctypes.CFUNCTYPE(ctypes.c_int)
-_DO_STEP3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                             ctypes.c_bool, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                             ctypes.c_void_p)
+_DO_STEP3 = ctypes.CFUNCTYPE(
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_double,
+    ctypes.c_double,
+    ctypes.c_bool,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+)
 
 
 def _raw(function: Any, prototype: Any) -> Any:
@@ -52,7 +69,7 @@ class Standard:
     type_names: dict[str, str] = field(default_factory=dict)
 
     def type_of(self, variable: Any) -> str:
-        """The variable's type in FMI 2.0 spelling (``Float64`` -> ``Real``, ``Int32`` -> ``Integer``)."""
+        """The variable's type in FMI 2.0 spelling (Float64: Real, Int32: Integer)."""
         return self.type_names.get(variable.type, variable.type)
 
     def step_outputs(self) -> Any:
@@ -61,13 +78,16 @@ class Standard:
             return None
         return _StepOutputs()
 
-    def hot(self, functions: dict, role: str, typed: bool = True, out: Any = None) -> Callable[..., int]:
+    def hot(
+        self, functions: dict, role: str, typed: bool = True, out: Any = None
+    ) -> Callable[..., int]:
         """A fast caller with the FMI 2.0 signature of ``role``.
 
-        Array roles take ``(component, vr, n, values)``, Boolean values as C ints (fmi2Boolean) for both
-        standards; ``do_step`` takes ``(component, t, h, noSetFMUStatePriorToCurrentPoint)``. FMI 2.0:
-        the C function itself (``typed``: pointer arguments declared ``c_void_p``; otherwise no
-        argument types, for callers that pass ctypes objects only). FMI 3.0: a wrapper that passes
+        Array roles take ``(component, vr, n, values)``, Boolean values as C ints (fmi2Boolean) for
+        both standards; ``do_step`` takes ``(component, t, h, noSetFMUStatePriorToCurrentPoint)``.
+        FMI 2.0: the C function itself (``typed``: pointer arguments declared ``c_void_p``;
+        otherwise no argument types, for callers that pass ctypes objects only). FMI 3.0: a wrapper
+        that passes
         ``nValues``, converts Boolean values, and gives DoStep the output buffers ``out``
         (:meth:`step_outputs`).
         """
@@ -101,11 +121,20 @@ class Standard:
         return boolean
 
     def array_args(self, n: int) -> tuple[int, ...]:
-        """Arguments after ``(component, vr, n, values)`` of fmpy's typed array functions (FMI 3.0: nValues)."""
+        """Arguments after ``(component, vr, n, values)`` of fmpy's array functions (nValues)."""
         return () if self.version == 2 else (n,)
 
-    def instantiate(self, functions: dict, name: str, token: str, resources: Any, model_exchange: bool,
-                    logging_on: bool, env: int, callbacks: Any) -> int:
+    def instantiate(
+        self,
+        functions: dict,
+        name: str,
+        token: str,
+        resources: Any,
+        model_exchange: bool,
+        logging_on: bool,
+        env: int,
+        callbacks: Any,
+    ) -> int:
         """Call the standard's instantiate function; returns the component (0 on failure).
 
         Parameters
@@ -113,31 +142,52 @@ class Standard:
         resources : pathlib.Path
             The unpacked FMU's ``resources`` folder.
         env : int
-            The instance environment (routes log messages, see :func:`her_cosim.plant.fmi2_callbacks`).
+            The instance environment (routes log messages, see
+            :func:`her_cosim.plant.fmi2_callbacks`).
         callbacks : Any
             FMI 2.0: the callback structure; FMI 3.0: the log message callback.
         """
         if self.version == 2:
-            return functions["fmi2Instantiate"](name.encode(), 0 if model_exchange else 1, token.encode(),
-                                                resources.as_uri().encode(), ctypes.byref(callbacks), 0,
-                                                1 if logging_on else 0)
+            return functions["fmi2Instantiate"](
+                name.encode(),
+                0 if model_exchange else 1,
+                token.encode(),
+                resources.as_uri().encode(),
+                ctypes.byref(callbacks),
+                0,
+                1 if logging_on else 0,
+            )
         path = (str(resources) + "/").encode()
         if model_exchange:
-            return functions["fmi3InstantiateModelExchange"](name.encode(), token.encode(), path, False,
-                                                             logging_on, env, callbacks)
-        return functions["fmi3InstantiateCoSimulation"](name.encode(), token.encode(), path, False,
-                                                        logging_on, False, False, None, 0, env, callbacks,
-                                                        fmi3IntermediateUpdateCallback())
+            return functions["fmi3InstantiateModelExchange"](
+                name.encode(), token.encode(), path, False, logging_on, env, callbacks
+            )
+        return functions["fmi3InstantiateCoSimulation"](
+            name.encode(),
+            token.encode(),
+            path,
+            False,
+            logging_on,
+            False,
+            False,
+            None,
+            0,
+            env,
+            callbacks,
+            fmi3IntermediateUpdateCallback(),
+        )
 
     def start(self, call: Callable[..., int]) -> None:
-        """Set up the experiment (start 0, no stop time) and enter initialization mode via ``call``."""
+        """Set up the experiment (start 0, no stop time), enter initialization mode via ``call``."""
         if self.version == 2:
             call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
             call("fmi2EnterInitializationMode")
         else:
             call("fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0)
 
-    def step_end(self, functions: dict, component: int, out: Any) -> tuple[bool | None, float | None]:
+    def step_end(
+        self, functions: dict, component: int, out: Any
+    ) -> tuple[bool | None, float | None]:
         """After a discarded step: ``(terminated, last successful time)``; None where unknown."""
         if self.version == 2:
             term = ctypes.c_int(0)
@@ -145,7 +195,12 @@ class Standard:
             if functions["fmi2GetBooleanStatus"](component, fmi2Terminated, ctypes.byref(term)) < 3:
                 terminated = bool(term.value)
             last = ctypes.c_double()
-            got = functions["fmi2GetRealStatus"](component, fmi2LastSuccessfulTime, ctypes.byref(last)) == 0
+            got = (
+                functions["fmi2GetRealStatus"](
+                    component, fmi2LastSuccessfulTime, ctypes.byref(last)
+                )
+                == 0
+            )
             return terminated, (last.value if got else None)
         return bool(out.flags[1]), out.last.value
 
@@ -172,14 +227,28 @@ def _address(values: Any) -> int:
 
 FMI2 = Standard(
     version=2,
-    names={"get_real": "fmi2GetReal", "get_integer": "fmi2GetInteger", "get_boolean": "fmi2GetBoolean",
-           "get_string": "fmi2GetString", "set_real": "fmi2SetReal", "set_integer": "fmi2SetInteger",
-           "set_boolean": "fmi2SetBoolean", "set_string": "fmi2SetString", "do_step": "fmi2DoStep",
-           "exit_init": "fmi2ExitInitializationMode", "terminate": "fmi2Terminate", "reset": "fmi2Reset",
-           "free_instance": "fmi2FreeInstance", "instantiate": "fmi2Instantiate",
-           "get_state": "fmi2GetFMUstate", "set_state": "fmi2SetFMUstate", "free_state": "fmi2FreeFMUstate",
-           "state_size": "fmi2SerializedFMUstateSize", "serialize": "fmi2SerializeFMUstate",
-           "deserialize": "fmi2DeSerializeFMUstate"},
+    names={
+        "get_real": "fmi2GetReal",
+        "get_integer": "fmi2GetInteger",
+        "get_boolean": "fmi2GetBoolean",
+        "get_string": "fmi2GetString",
+        "set_real": "fmi2SetReal",
+        "set_integer": "fmi2SetInteger",
+        "set_boolean": "fmi2SetBoolean",
+        "set_string": "fmi2SetString",
+        "do_step": "fmi2DoStep",
+        "exit_init": "fmi2ExitInitializationMode",
+        "terminate": "fmi2Terminate",
+        "reset": "fmi2Reset",
+        "free_instance": "fmi2FreeInstance",
+        "instantiate": "fmi2Instantiate",
+        "get_state": "fmi2GetFMUstate",
+        "set_state": "fmi2SetFMUstate",
+        "free_state": "fmi2FreeFMUstate",
+        "state_size": "fmi2SerializedFMUstateSize",
+        "serialize": "fmi2SerializeFMUstate",
+        "deserialize": "fmi2DeSerializeFMUstate",
+    },
     fmpy_classes={"coSimulation": FMU2Slave, "modelExchange": FMU2Model},
     bool_ctype=ctypes.c_int,
     byte_ctype=ctypes.c_char,
@@ -187,14 +256,28 @@ FMI2 = Standard(
 
 FMI3 = Standard(
     version=3,
-    names={"get_real": "fmi3GetFloat64", "get_integer": "fmi3GetInt32", "get_boolean": "fmi3GetBoolean",
-           "get_string": "fmi3GetString", "set_real": "fmi3SetFloat64", "set_integer": "fmi3SetInt32",
-           "set_boolean": "fmi3SetBoolean", "set_string": "fmi3SetString", "do_step": "fmi3DoStep",
-           "exit_init": "fmi3ExitInitializationMode", "terminate": "fmi3Terminate", "reset": "fmi3Reset",
-           "free_instance": "fmi3FreeInstance", "instantiate": "fmi3InstantiateCoSimulation",
-           "get_state": "fmi3GetFMUState", "set_state": "fmi3SetFMUState", "free_state": "fmi3FreeFMUState",
-           "state_size": "fmi3SerializedFMUStateSize", "serialize": "fmi3SerializeFMUState",
-           "deserialize": "fmi3DeserializeFMUState"},
+    names={
+        "get_real": "fmi3GetFloat64",
+        "get_integer": "fmi3GetInt32",
+        "get_boolean": "fmi3GetBoolean",
+        "get_string": "fmi3GetString",
+        "set_real": "fmi3SetFloat64",
+        "set_integer": "fmi3SetInt32",
+        "set_boolean": "fmi3SetBoolean",
+        "set_string": "fmi3SetString",
+        "do_step": "fmi3DoStep",
+        "exit_init": "fmi3ExitInitializationMode",
+        "terminate": "fmi3Terminate",
+        "reset": "fmi3Reset",
+        "free_instance": "fmi3FreeInstance",
+        "instantiate": "fmi3InstantiateCoSimulation",
+        "get_state": "fmi3GetFMUState",
+        "set_state": "fmi3SetFMUState",
+        "free_state": "fmi3FreeFMUState",
+        "state_size": "fmi3SerializedFMUStateSize",
+        "serialize": "fmi3SerializeFMUState",
+        "deserialize": "fmi3DeserializeFMUState",
+    },
     fmpy_classes={"coSimulation": FMU3Slave, "modelExchange": FMU3Model},
     bool_ctype=ctypes.c_bool,
     byte_ctype=ctypes.c_uint8,

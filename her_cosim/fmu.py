@@ -34,7 +34,7 @@ def repo_root() -> Path:
 
 
 def default_fmu_file(fmi: int = 2) -> Path:
-    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu`` (FMI 2.0) or ``build/fmu/fmi3/HER.fmu``."""
+    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu`` or (FMI 3.0) ``fmi3/HER.fmu``."""
     if fmi == 3:
         return _ROOT / "build" / "fmu" / "fmi3" / "HER.fmu"
     return _ROOT / "build" / "fmu" / "HER.fmu"

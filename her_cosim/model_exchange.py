@@ -66,8 +66,8 @@ class ModelExchangePlant(FMUInstance):
                  instance_name: str = "her-me") -> None:
         super().__init__(params, fmu, instance_name)
         if self._std.version != 2:
-            raise FMUError(f"{self.fmu_file}: ModelExchangePlant drives the FMI 2.0 FMU (build/fmu/HER.fmu); "
-                           "the FMI 3.0 Model Exchange face is checked through fmpy.simulate_fmu")
+            raise FMUError(f"{self.fmu_file}: ModelExchangePlant drives the FMI 2.0 FMU "
+                           "(build/fmu/HER.fmu); the FMI 3.0 ME face is run through fmpy")
         for name in (*STATES, *INPUTS, *(f"der({s})" for s in STATES)):
             if name not in self.variables:
                 raise FMUError(f"{self.fmu_file}: the FMU has no variable {name!r}")

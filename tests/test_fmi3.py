@@ -1,9 +1,11 @@
-"""The FMI 3.0 plant FMU (build/fmu/fmi3/HER.fmu) against the FMI 2.0 one: validation, the closed loop on
-every scenario bit for bit, fmpy's CS and ME (CVODE) runs, FMU-state round trips across instances, and the
-directional/adjoint derivatives against central differences of fmi3GetContinuousStateDerivatives.
+"""The FMI 3.0 plant FMU (build/fmu/fmi3/HER.fmu) against the FMI 2.0 one: validation, the closed
+loop on every scenario bit for bit, fmpy's CS and ME (CVODE) runs, FMU-state round trips across
+instances, and the directional/adjoint derivatives against central differences of
+fmi3GetContinuousStateDerivatives.
 
-Both FMUs are built from the same plant sources, variables table and standard-neutral glue: only the C API
-differs, so every result is expected to be identical to the bit, and is compared with array_equal."""
+Both FMUs are built from the same plant sources, variables table and standard-neutral glue: only the
+C API
+differs, so every result is expected to be identical to the bit (compared with array_equal)."""
 
 from __future__ import annotations
 
@@ -40,7 +42,9 @@ def test_fmi3_fmu_validates_and_declares_both_interfaces(her_fmu3):
     with zipfile.ZipFile(her_fmu3) as z:
         root = ElementTree.fromstring(z.read("modelDescription.xml"))
     me, cs = root.find("ModelExchange"), root.find("CoSimulation")
-    assert me.get("providesDirectionalDerivatives") == me.get("providesAdjointDerivatives") == "true"
+    assert (
+        me.get("providesDirectionalDerivatives") == me.get("providesAdjointDerivatives") == "true"
+    )
     assert cs.get("canGetAndSetFMUState") == cs.get("canSerializeFMUState") == "true"
     types = {v.name: v.type for v in md.modelVariables}
     assert types["terrain.kind"] == "Int32" and types["flipped"] == "Boolean"
@@ -53,9 +57,15 @@ def test_fmi3_fmu_validates_and_declares_both_interfaces(her_fmu3):
 
 
 def test_the_two_fmus_have_the_same_variables(her_fmu, her_fmu3):
-    v2 = [(v.name, v.valueReference, v.causality, v.unit) for v in fmpy.read_model_description(str(her_fmu)).modelVariables]
-    v3 = [(v.name, v.valueReference, v.causality, v.unit)
-          for v in fmpy.read_model_description(str(her_fmu3)).modelVariables if v.causality != "independent"]
+    v2 = [
+        (v.name, v.valueReference, v.causality, v.unit)
+        for v in fmpy.read_model_description(str(her_fmu)).modelVariables
+    ]
+    v3 = [
+        (v.name, v.valueReference, v.causality, v.unit)
+        for v in fmpy.read_model_description(str(her_fmu3)).modelVariables
+        if v.causality != "independent"
+    ]
     assert v2 == v3
 
 
@@ -70,7 +80,9 @@ def test_closed_loop_is_bit_identical_on_fmi2_and_fmi3(her_fmu, her_fmu3, scenar
     assert a.end_reason == b.end_reason
     assert a.names == b.names
     for name in a.names:
-        assert np.array_equal(a[name], b[name], equal_nan=True), f"{scenario}/{controller}: {name} differs"
+        assert np.array_equal(a[name], b[name], equal_nan=True), (
+            f"{scenario}/{controller}: {name} differs"
+        )
 
 
 def test_discard_at_the_end_of_the_terrain_latches_the_same_flags(her_fmu, her_fmu3):
@@ -80,14 +92,19 @@ def test_discard_at_the_end_of_the_terrain_latches_the_same_flags(her_fmu, her_f
             p.set_torques(60.0, 60.0)
             assert not p.run(10.0)
             o = p.outputs()
-            ends.append((p.time, p.end_reason, p.terminated, o["end_of_terrain"], o["flipped"], o["x"]))
+            ends.append(
+                (p.time, p.end_reason, p.terminated, o["end_of_terrain"], o["flipped"], o["x"])
+            )
     assert ends[0] == ends[1]
     assert ends[1][1:5] == ("end_of_terrain", True, 1.0, 0.0)
 
 
 def test_fmu_state_round_trip_across_instances(her_fmu3):
     params = {"terrain.kind": 3, "terrain.file": "rough_seed6.csv"}
-    with Plant(params, fmu=her_fmu3, instance_name="A") as a, Plant(params, fmu=her_fmu3, instance_name="B") as b:
+    with (
+        Plant(params, fmu=her_fmu3, instance_name="A") as a,
+        Plant(params, fmu=her_fmu3, instance_name="B") as b,
+    ):
         a.set_torques(35.0, 30.0)
         assert a.run(1.0)
         data = a.serialize()
@@ -113,26 +130,40 @@ def test_fmi2_state_is_refused_by_the_fmi3_fmu(her_fmu, her_fmu3):
 
 
 def test_fmpy_cosimulation_is_identical_and_me_cvode_matches(her_fmu, her_fmu3):
-    kw = dict(stop_time=2.0, output_interval=0.01, start_values={"T1": 25.0, "T2": 20.0, "terrain.slope": 0.1},
-              output=["x", "vx", "alpha", "wheel1.N"])
+    kw = dict(
+        stop_time=2.0,
+        output_interval=0.01,
+        start_values={"T1": 25.0, "T2": 20.0, "terrain.slope": 0.1},
+        output=["x", "vx", "alpha", "wheel1.N"],
+    )
     cs2 = fmpy.simulate_fmu(str(her_fmu), fmi_type="CoSimulation", **kw)
     cs3 = fmpy.simulate_fmu(str(her_fmu3), fmi_type="CoSimulation", **kw)
     assert np.array_equal(cs2, cs3)
     me2 = fmpy.simulate_fmu(str(her_fmu), fmi_type="ModelExchange", solver="CVode", **kw)
     me3 = fmpy.simulate_fmu(str(her_fmu3), fmi_type="ModelExchange", solver="CVode", **kw)
-    # fmpy drives the two ME faces with the same CVODE settings and the same event logic: equal to the bit
+    # fmpy drives the two ME faces with the same CVODE settings and the same event logic: equal to
+    # the bit
     assert np.array_equal(me2, me3)
-    # ME (CVODE, fmpy's default rtol 1e-4 here) against CS (RK4, 1 ms): measured 2e-6 m in x on this slope
+    # ME (CVODE, fmpy's default rtol 1e-4 here) against CS (RK4, 1 ms): measured 2e-6 m in x on this
+    # slope
     assert np.max(np.abs(me3["x"] - cs3["x"])) < 2e-4
 
 
 def test_me_cvode_run_of_the_closed_loop_torques_matches_cosimulation(her_fmu3):
-    # as test_model_exchange for FMI 2.0: the torques of a CS run replayed in an ME run (CVODE, rtol 1e-8)
+    # as test_model_exchange for FMI 2.0: the torques of a CS run replayed in an ME run (CVODE, rtol
+    # 1e-8)
     sc = get_scenario("flat").with_overrides(t_end=3.0, h=0.01)
     res = simulate(sc, "drtc", fmu=her_fmu3)
     ok = np.isfinite(res["T1"])  # the last row has no command yet
-    me = simulate_me(sc.fmu_parameters(), res["time"][ok], res["T1"][ok], res["T2"][ok], ["V_L", "x", "alpha"],
-                     3.0, fmu=her_fmu3)
+    me = simulate_me(
+        sc.fmu_parameters(),
+        res["time"][ok],
+        res["T1"][ok],
+        res["T2"][ok],
+        ["V_L", "x", "alpha"],
+        3.0,
+        fmu=her_fmu3,
+    )
     rows = [np.flatnonzero(np.isclose(me["time"], t, rtol=0, atol=1e-9))[-1] for t in res["time"]]
     for name, tol in {"V_L": 5e-3, "x": 1e-3, "alpha": 1e-3}.items():  # test_model_exchange.TOL
         assert np.max(np.abs(me[name][rows] - res[name])) <= tol
@@ -147,17 +178,29 @@ class _ME3:
         md = u.model_description
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.messages = []
-        self.fmu = FMU3Model(guid=md.guid, unzipDirectory=str(u.directory), modelIdentifier="HER",
-                             instanceName="me3")
-        self._log = fmi3LogMessageCallback(lambda env, st, cat, msg: self.messages.append(msg.decode()))
+        self.fmu = FMU3Model(
+            guid=md.guid, unzipDirectory=str(u.directory), modelIdentifier="HER", instanceName="me3"
+        )
+        self._log = fmi3LogMessageCallback(
+            lambda env, st, cat, msg: self.messages.append(msg.decode())
+        )
         f = self.f = self.fmu._functions
-        self.c = f["fmi3InstantiateModelExchange"](b"me3", md.guid.encode(), (str(u.directory / "resources") + "/").encode(),
-                                                   False, False, None, self._log)
+        self.c = f["fmi3InstantiateModelExchange"](
+            b"me3",
+            md.guid.encode(),
+            (str(u.directory / "resources") + "/").encode(),
+            False,
+            False,
+            None,
+            self._log,
+        )
         assert self.c
         for name, value in params.items():
             vr = (ctypes.c_uint * 1)(self.vr[name])
             if isinstance(value, str):
-                assert f["fmi3SetString"](self.c, vr, 1, (ctypes.c_char_p * 1)(value.encode()), 1) == 0
+                assert (
+                    f["fmi3SetString"](self.c, vr, 1, (ctypes.c_char_p * 1)(value.encode()), 1) == 0
+                )
             elif isinstance(value, int):
                 assert f["fmi3SetInt32"](self.c, vr, 1, (ctypes.c_int32 * 1)(value), 1) == 0
             else:
@@ -184,8 +227,20 @@ class _ME3:
         kvr = (ctypes.c_uint * len(knowns))(*[self.vr[n] for n in knowns])
         n_out = len(knowns) if fn == "fmi3GetAdjointDerivative" else len(unknowns)
         out = (ctypes.c_double * n_out)()
-        assert self.f[fn](self.c, uvr, len(unknowns), kvr, len(knowns), (ctypes.c_double * len(seed))(*seed),
-                          len(seed), out, n_out) == 0, self.messages
+        assert (
+            self.f[fn](
+                self.c,
+                uvr,
+                len(unknowns),
+                kvr,
+                len(knowns),
+                (ctypes.c_double * len(seed))(*seed),
+                len(seed),
+                out,
+                n_out,
+            )
+            == 0
+        ), self.messages
         return np.array(out[:])
 
     def close(self):
@@ -193,25 +248,44 @@ class _ME3:
         self.fmu.freeLibrary()
 
 
-@pytest.mark.parametrize("params, q_shift, u", [
-    ({"terrain.slope": 0.2}, (0.0, -0.004, 0.01, 0.9, 0.18, 0.05), (40.0, 30.0)),
-    ({"terrain.kind": 3, "terrain.file": "rough_seed6.csv", "x0": 1.0}, (0.3, 0.0, -0.02, 0.5, 0.1, -0.2),
-     (20.0, 45.0)),
-], ids=["slope", "rough"])
-def test_directional_and_adjoint_derivatives_match_central_differences(her_fmu3, params, q_shift, u):
+@pytest.mark.parametrize(
+    "params, q_shift, u",
+    [
+        ({"terrain.slope": 0.2}, (0.0, -0.004, 0.01, 0.9, 0.18, 0.05), (40.0, 30.0)),
+        (
+            {"terrain.kind": 3, "terrain.file": "rough_seed6.csv", "x0": 1.0},
+            (0.3, 0.0, -0.02, 0.5, 0.1, -0.2),
+            (20.0, 45.0),
+        ),
+    ],
+    ids=["slope", "rough"],
+)
+def test_directional_and_adjoint_derivatives_match_central_differences(
+    her_fmu3, params, q_shift, u
+):
     me = _ME3(her_fmu3, params)
     try:
         p0 = np.concatenate([me.q0 + np.array(q_shift), u])
         me.set_point(p0)
         ders, knowns = [f"der({s})" for s in STATES], [*STATES, *INPUTS]
-        J = np.column_stack([me.product("fmi3GetDirectionalDerivative", ders, knowns, np.eye(8)[j])
-                             for j in range(8)])
-        Ja = np.vstack([me.product("fmi3GetAdjointDerivative", ders, knowns, np.eye(6)[i]) for i in range(6)])
+        J = np.column_stack(
+            [
+                me.product("fmi3GetDirectionalDerivative", ders, knowns, np.eye(8)[j])
+                for j in range(8)
+            ]
+        )
+        Ja = np.vstack(
+            [me.product("fmi3GetAdjointDerivative", ders, knowns, np.eye(6)[i]) for i in range(6)]
+        )
         # both are built from the same central-difference columns: the same numbers
         assert np.array_equal(J, Ja)
         seed = np.linspace(-1.0, 1.0, 8)
-        np.testing.assert_allclose(me.product("fmi3GetDirectionalDerivative", ders, knowns, seed), J @ seed,
-                                   rtol=1e-12, atol=1e-9 * np.max(np.abs(J)))
+        np.testing.assert_allclose(
+            me.product("fmi3GetDirectionalDerivative", ders, knowns, seed),
+            J @ seed,
+            rtol=1e-12,
+            atol=1e-9 * np.max(np.abs(J)),
+        )
         fd = np.empty_like(J)
         for j in range(8):
             step = 1e-5 * max(1.0, abs(p0[j]))
@@ -224,7 +298,8 @@ def test_directional_and_adjoint_derivatives_match_central_differences(her_fmu3,
             fd[:, j] = (fp - me.derivatives()) / (2 * step)
     finally:
         me.close()
-    # tolerances of test_model_exchange (FMI 2.0): the FMU's step is 1e-6 max(1, |p|), this one's 1e-5
+    # tolerances of test_model_exchange (FMI 2.0): the FMU's step is 1e-6 max(1, |p|), this one's
+    # 1e-5
     scale = np.max(np.abs(fd), axis=0, keepdims=True)
     np.testing.assert_allclose(J, fd, rtol=1e-4, atol=1e-5 * float(np.max(scale)))
     assert np.array_equal(J[:3, 3:6], np.eye(3))  # der(x) = vx, der(y) = vy, der(alpha) = omega

@@ -1,25 +1,27 @@
-"""API fuzzer for the FMI 3.0 FMU: random call sequences against a Co-Simulation and a Model Exchange
-instance of build/fmu/fmi3/HER.so (or ``$HER_FMU3``) through fmpy's ctypes functions.
+"""API fuzzer for the FMI 3.0 FMU: random call sequences against a Co-Simulation and a Model
+Exchange instance of build/fmu/fmi3/HER.so (or ``$HER_FMU3``) through fmpy's ctypes functions.
 
-A hypothesis state machine calls, in and out of order: the life cycle (fmi3EnterInitializationMode with
-good and bad experiment times), get/set of Float64, Int32, Boolean and String with random value references
-(valid, of the wrong type, out of range, the independent variable), nValues that do not match, the types
-without variables (Float32, Int64, Binary, Clock), NaN/Inf/huge values, DoStep with bad steps and
-communication points, the Model Exchange functions with good and bad array sizes, and FMU states that are
-live, freed, foreign, of the other interface, serialized intact, truncated or corrupted. Well-formed
-fmi3GetContinuousStateDerivatives and directional/adjoint derivative calls at random states and inputs are
-frequent. The fuzzer keeps its own model of the FMI 3.0 state machines (written from the standard) and
-checks after every call:
+A hypothesis state machine calls, in and out of order: the life cycle (fmi3EnterInitializationMode
+with good and bad experiment times), get/set of Float64, Int32, Boolean and String with random value
+references (valid, of the wrong type, out of range, the independent variable), nValues that do not
+match, the types without variables (Float32, Int64, Binary, Clock), NaN/Inf/huge values, DoStep with
+bad steps and communication points, the Model Exchange functions with good and bad array sizes, and
+FMU states that are live, freed, foreign, of the other interface, serialized intact, truncated or
+corrupted. Well-formed fmi3GetContinuousStateDerivatives and directional/adjoint derivative calls at
+random states and inputs are frequent. The fuzzer keeps its own model of the FMI 3.0 state machines
+(written from the standard) and checks after every call:
 
 - the call returns OK, Warning, Discard or Error (never Fatal, never a crash);
 - a call illegal in the current state returns fmi3Error and logs "illegal call";
 - every Discard or Error comes with a message through the logger;
-- a well-formed call returns OK (a step, derivatives or directional derivatives: OK or Discard) and every
+- a well-formed call returns OK (a step, derivatives or directional derivatives: OK or Discard) and
+every
   Float64 read is finite; the adjoint derivative is the transposed directional one;
 - after fmi3Reset, a well-formed run gives results bit-identical to a fresh instance's.
 
-``HER_FUZZ_EXAMPLES`` (sequences, default 20) and ``HER_FUZZ_STEPS`` (rules per sequence, default 40) size the
-campaign, ``HER_FUZZ_CALLS`` repeats it until that many FMI calls were made: ``make test`` runs the default,
+``HER_FUZZ_EXAMPLES`` (sequences, default 20) and ``HER_FUZZ_STEPS`` (rules per sequence, default
+40) size the campaign, ``HER_FUZZ_CALLS`` repeats it until that many FMI calls were made: ``make
+test`` runs the default,
 ``make fuzz`` at least 10^6 calls against the ASan FMU.
 """
 
@@ -35,23 +37,32 @@ import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from robustness_log import record
 
 from her_cosim.fmu import fmu_path
 from her_cosim.plant import FMUInstance, Plant
 
-from robustness_log import record
-
 N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "20"))  # 20 in make test: ~3000 calls
 N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))
-#: make fuzz: run sequences (HER_FUZZ_EXAMPLES at a time) until at least this many FMI calls were made.
+# : make fuzz: run sequences (HER_FUZZ_EXAMPLES at a time) until at least this many FMI calls were
+# made.
 MIN_CALLS = int(os.environ.get("HER_FUZZ_CALLS", "0"))
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 INST, INIT, STEP, STEP_FAILED, EVENT, CONT, TERM, ERR, FATAL_STATE = (
-    "Instantiated", "InitializationMode", "StepMode", "StepMode(discarded)", "EventMode", "ContinuousTimeMode",
-    "Terminated", "Error", "Fatal")
+    "Instantiated",
+    "InitializationMode",
+    "StepMode",
+    "StepMode(discarded)",
+    "EventMode",
+    "ContinuousTimeMode",
+    "Terminated",
+    "Error",
+    "Fatal",
+)
 ALL = {INST, INIT, STEP, STEP_FAILED, EVENT, CONT, TERM, ERR}
-# FMI 3.0 state machines (standard, sections 3.2 and 4.2); StepMode after a discarded step only allows
+# FMI 3.0 state machines (standard, sections 3.2 and 4.2); StepMode after a discarded step only
+# allows
 # getters, FMU states, Terminate and Reset (the run ended or must be rolled back).
 LEGAL = {
     "enter": {INST},
@@ -75,8 +86,18 @@ LEGAL = {
     "nominals": {INST, INIT, EVENT, CONT, TERM, ERR},
     "number_of": ALL,
 }
-ME_ONLY = {"enter_event", "update", "enter_cont", "completed", "set_time", "set_states", "get_ders", "get_states",
-           "nominals", "number_of"}
+ME_ONLY = {
+    "enter_event",
+    "update",
+    "enter_cont",
+    "completed",
+    "set_time",
+    "set_states",
+    "get_ders",
+    "get_states",
+    "nominals",
+    "number_of",
+}
 
 SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, -1e308, 5e-324]
 SLOW_FLOOR = {"solver.max_step": 1e-4, "terrain.dx": 1e-3}
@@ -120,17 +141,26 @@ class Handle:
         self.ptr, self.snap, self.me, self.live = ptr, snap, me, True
 
 
-def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, reference_q0: np.ndarray,
-                 stats: Counter):
+def make_machine(
+    fmu,
+    reference_cs: np.ndarray,
+    reference_me: np.ndarray,
+    reference_q0: np.ndarray,
+    stats: Counter,
+):
     with Plant(fmu=fmu, instance_name="probe") as probe:
         variables = probe.model_description.modelVariables
     typ = {"Float64": "Real", "Int32": "Integer"}
-    by_type = {t: [v for v in variables if typ.get(v.type, v.type) == t] for t in ("Real", "Integer", "Boolean",
-                                                                                      "String")}
+    by_type = {
+        t: [v for v in variables if typ.get(v.type, v.type) == t]
+        for t in ("Real", "Integer", "Boolean", "String")
+    }
     vr_info = {v.valueReference: v for v in variables}
     n_vars = max(vr_info) + 1
     vr_of = {v.name: v.valueReference for v in variables}
-    outputs_real = [v.valueReference for v in variables if v.causality == "output" and v.type == "Float64"]
+    outputs_real = [
+        v.valueReference for v in variables if v.causality == "output" and v.type == "Float64"
+    ]
     t_vr = [vr_of["T1"], vr_of["T2"]]
     state_vr = [vr_of[s] for s in STATES]
     der_vr = [vr_of[f"der({s})"] for s in STATES]
@@ -141,23 +171,29 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
 
     def vrs_of(t):
         valid = st.sampled_from([v.valueReference for v in by_type[t]])
-        anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(0, n_vars - 1)
+        anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(
+            0, n_vars - 1
+        )
         return st.lists(st.one_of(valid, valid, anything), min_size=0, max_size=4)
 
     class FMI3Machine(RuleBasedStateMachine):
-        """A CS instance (0) and an ME instance (1) of the FMI 3.0 FMU and a pool of FMU state handles."""
+        """A CS instance (0), an ME instance (1) of the FMI 3.0 FMU, a pool of FMU state handles."""
 
         @initialize()
         def start(self) -> None:
             stats["sequences"] += 1
-            self.plants = [Plant(fmu=fmu, instance_name="fuzz3-cs"), ModelExchange3(fmu, "fuzz3-me")]
+            self.plants = [
+                Plant(fmu=fmu, instance_name="fuzz3-cs"),
+                ModelExchange3(fmu, "fuzz3-me"),
+            ]
             self.f = self.plants[0].functions
             self.models = [Model(False), Model(True)]
             self.handles: list[Handle] = []
             self.blobs: list[tuple[bytes, tuple, bool]] = []
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)
 
-        # ---- the contract -------------------------------------------------------------------------
+        # ---- the contract
+        # -------------------------------------------------------------------------
 
         def call(self, i, fname, *args, legal=None, expect=None):
             p, m = self.plants[i], self.models[i]
@@ -170,14 +206,19 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             if status in (DISCARD, ERROR):
                 assert new, f"{fname} returned {status} without logging a reason"
             if legal is not None and legal in ME_ONLY and not m.me:
-                assert status == ERROR and any("Model Exchange" in s for s in new), f"{fname} on CS: {status} {new}"
+                assert status == ERROR and any("Model Exchange" in s for s in new), (
+                    f"{fname} on CS: {status} {new}"
+                )
                 stats["ME calls refused by CS"] += 1
             elif legal is not None and m.phase not in LEGAL[legal]:
-                assert status == ERROR and any("illegal call" in s for s in new), \
+                assert status == ERROR and any("illegal call" in s for s in new), (
                     f"{fname} in {m.phase}: expected fmi3Error 'illegal call', got {status} {new}"
+                )
                 stats["illegal calls refused"] += 1
             elif expect is not None:
-                assert status in expect, f"{fname} in {m.phase}: expected {expect}, got {status}: {new}"
+                assert status in expect, (
+                    f"{fname} in {m.phase}: expected {expect}, got {status}: {new}"
+                )
             if status == ERROR:
                 m.phase = ERR
             return status
@@ -189,15 +230,31 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
             self.handles.append(Handle(ptr, snap, me))
 
-        # ---- lifecycle ----------------------------------------------------------------------------
+        # ---- lifecycle
+        # ----------------------------------------------------------------------------
 
-        @rule(i=st.integers(0, 1), start=st.sampled_from([0.0, 0.0, 1.5, -2.0, math.nan, math.inf]),
-              stop_defined=st.booleans(), stop=st.sampled_from([10.0, 1e9, 0.0, -1.0, math.nan]))
+        @rule(
+            i=st.integers(0, 1),
+            start=st.sampled_from([0.0, 0.0, 1.5, -2.0, math.nan, math.inf]),
+            stop_defined=st.booleans(),
+            stop=st.sampled_from([10.0, 1e9, 0.0, -1.0, math.nan]),
+        )
         def enter(self, i, start, stop_defined, stop):
             m = self.models[i]
-            good = math.isfinite(start) and (not stop_defined or (math.isfinite(stop) and stop >= start))
-            s = self.call(i, "fmi3EnterInitializationMode", False, 0.0, start, stop_defined, stop, legal="enter",
-                          expect={OK} if good else {ERROR})
+            good = math.isfinite(start) and (
+                not stop_defined or (math.isfinite(stop) and stop >= start)
+            )
+            s = self.call(
+                i,
+                "fmi3EnterInitializationMode",
+                False,
+                0.0,
+                start,
+                stop_defined,
+                stop,
+                legal="enter",
+                expect={OK} if good else {ERROR},
+            )
             if s == OK:
                 m.phase, m.time, m.stop = INIT, start, (stop if stop_defined else None)
 
@@ -220,7 +277,7 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
 
         @rule(i=st.integers(0, 1))
         def reset_then_well_formed_run(self, i):
-            """After fmi3Reset from any state, the usual sequence works and matches a fresh instance."""
+            """After fmi3Reset from any state, the usual sequence matches a fresh instance."""
             m = self.models[i]
             self.call(i, "fmi3Reset", legal="reset", expect={OK})
             assert self.call(i, "fmi3EnterInitializationMode", False, 0.0, 0.0, False, 0.0) == OK
@@ -230,28 +287,50 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             if m.me:
                 assert self.call(i, "fmi3EnterContinuousTimeMode") == OK
                 m.phase = CONT
-                assert self.call(i, "fmi3SetFloat64", vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2) == OK
+                assert (
+                    self.call(i, "fmi3SetFloat64", vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2)
+                    == OK
+                )
                 dx = (ctypes.c_double * 6)()
                 assert self.call(i, "fmi3GetContinuousStateDerivatives", dx, 6) == OK
                 np.testing.assert_array_equal(np.array(dx[:]), reference_me)
             else:
                 m.phase = STEP
-                assert self.call(i, "fmi3SetFloat64", vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2) == OK
+                assert (
+                    self.call(i, "fmi3SetFloat64", vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2)
+                    == OK
+                )
                 out_vr = (ctypes.c_uint * len(outputs_real))(*outputs_real)
                 out = (ctypes.c_double * len(outputs_real))()
                 flags = [ctypes.c_bool() for _ in range(3)]
                 last = ctypes.c_double()
                 rows = []
                 for k in range(len(reference_cs)):
-                    assert self.call(i, "fmi3DoStep", k * 2.0**-10, 2.0**-10, True,
-                                     *[ctypes.byref(b) for b in flags], ctypes.byref(last)) == OK
-                    assert self.call(i, "fmi3GetFloat64", out_vr, len(outputs_real), out, len(outputs_real)) == OK
+                    assert (
+                        self.call(
+                            i,
+                            "fmi3DoStep",
+                            k * 2.0**-10,
+                            2.0**-10,
+                            True,
+                            *[ctypes.byref(b) for b in flags],
+                            ctypes.byref(last),
+                        )
+                        == OK
+                    )
+                    assert (
+                        self.call(
+                            i, "fmi3GetFloat64", out_vr, len(outputs_real), out, len(outputs_real)
+                        )
+                        == OK
+                    )
                     rows.append(out[:])
                 m.time = len(reference_cs) * 2.0**-10
                 np.testing.assert_array_equal(np.array(rows), reference_cs)
             stats["recoveries after reset"] += 1
 
-        # ---- variables ----------------------------------------------------------------------------
+        # ---- variables
+        # ----------------------------------------------------------------------------
 
         def _settable(self, i, vrs, t):
             m = self.models[i]
@@ -269,7 +348,12 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             if status == OK and any(vr_info[vr].causality == "parameter" for vr in vrs):
                 self.models[i].ready = False
 
-        @rule(i=st.integers(0, 1), vrs=vrs_of("Real"), data=st.data(), extra=st.sampled_from([0, 0, 0, 1]))
+        @rule(
+            i=st.integers(0, 1),
+            vrs=vrs_of("Real"),
+            data=st.data(),
+            extra=st.sampled_from([0, 0, 0, 1]),
+        )
         def set_float64(self, i, vrs, data, extra):
             values = []
             for vr in vrs:
@@ -280,55 +364,105 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 if v is not None and v.name == "r" and math.isfinite(x) and 5.0 < x < 1e300:
                     x = 5.0
                 values.append(x)
-            good = self._settable(i, vrs, "Real") and all(math.isfinite(x) for x in values) and extra == 0
+            good = (
+                self._settable(i, vrs, "Real")
+                and all(math.isfinite(x) for x in values)
+                and extra == 0
+            )
             if len(vrs) == 0:
                 good = extra == 0
-            s = self.call(i, "fmi3SetFloat64", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_double * (len(vrs) + extra))(*values), len(vrs) + extra, legal="set_float",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SetFloat64",
+                (ctypes.c_uint * len(vrs))(*vrs),
+                len(vrs),
+                (ctypes.c_double * (len(vrs) + extra))(*values),
+                len(vrs) + extra,
+                legal="set_float",
+                expect={OK} if good else {ERROR},
+            )
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Integer"), data=st.data())
         def set_int32(self, i, vrs, data):
-            values = [data.draw(st.sampled_from([-2**31, -1, 0, 1, 2, 3, 4, 2**31 - 1])) for _ in vrs]
+            values = [
+                data.draw(st.sampled_from([-(2**31), -1, 0, 1, 2, 3, 4, 2**31 - 1])) for _ in vrs
+            ]
             good = self._settable(i, vrs, "Integer") and all(1 <= x <= 3 for x in values)
-            s = self.call(i, "fmi3SetInt32", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_int32 * len(vrs))(*values), len(vrs), legal="set_other",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SetInt32",
+                (ctypes.c_uint * len(vrs))(*vrs),
+                len(vrs),
+                (ctypes.c_int32 * len(vrs))(*values),
+                len(vrs),
+                legal="set_other",
+                expect={OK} if good else {ERROR},
+            )
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Boolean"), data=st.data())
         def set_boolean(self, i, vrs, data):
             values = [data.draw(st.booleans()) for _ in vrs]
             good = self._settable(i, vrs, "Boolean")
-            s = self.call(i, "fmi3SetBoolean", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_bool * len(vrs))(*values), len(vrs), legal="set_other",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SetBoolean",
+                (ctypes.c_uint * len(vrs))(*vrs),
+                len(vrs),
+                (ctypes.c_bool * len(vrs))(*values),
+                len(vrs),
+                legal="set_other",
+                expect={OK} if good else {ERROR},
+            )
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("String"), data=st.data())
         def set_string(self, i, vrs, data):
-            values = [data.draw(st.sampled_from([None, b"", b"nope.csv", b"rough_seed6.csv", b"x" * 5000,
-                                                 b"%s%n%d.csv"])) for _ in vrs]
+            values = [
+                data.draw(
+                    st.sampled_from(
+                        [None, b"", b"nope.csv", b"rough_seed6.csv", b"x" * 5000, b"%s%n%d.csv"]
+                    )
+                )
+                for _ in vrs
+            ]
             good = self._settable(i, vrs, "String") and all(x is not None for x in values)
-            s = self.call(i, "fmi3SetString", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_char_p * len(vrs))(*values), len(vrs), legal="set_other",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SetString",
+                (ctypes.c_uint * len(vrs))(*vrs),
+                len(vrs),
+                (ctypes.c_char_p * len(vrs))(*values),
+                len(vrs),
+                legal="set_other",
+                expect={OK} if good else {ERROR},
+            )
             self._after_set(i, vrs, s)
 
-        @rule(i=st.integers(0, 1), t=st.sampled_from(["Real", "Integer", "Boolean", "String"]), data=st.data(),
-              with_time=st.booleans())
+        @rule(
+            i=st.integers(0, 1),
+            t=st.sampled_from(["Real", "Integer", "Boolean", "String"]),
+            data=st.data(),
+            with_time=st.booleans(),
+        )
         def get(self, i, t, data, with_time):
             vrs = data.draw(vrs_of(t))
             if with_time and t == "Real":
                 vrs = vrs + [n_vars - 1]  # the independent variable (after the table)
             m = self.models[i]
-            fname, ctype = {"Real": ("fmi3GetFloat64", ctypes.c_double), "Integer": ("fmi3GetInt32", ctypes.c_int32),
-                            "Boolean": ("fmi3GetBoolean", ctypes.c_bool),
-                            "String": ("fmi3GetString", ctypes.c_char_p)}[t]
+            fname, ctype = {
+                "Real": ("fmi3GetFloat64", ctypes.c_double),
+                "Integer": ("fmi3GetInt32", ctypes.c_int32),
+                "Boolean": ("fmi3GetBoolean", ctypes.c_bool),
+                "String": ("fmi3GetString", ctypes.c_char_p),
+            }[t]
             valid = all(type_of(vr) == t for vr in vrs)
-            needs_plant = any(vr in vr_info and vr_info[vr].causality in ("output", "calculatedParameter", "local")
-                              for vr in vrs)
+            needs_plant = any(
+                vr in vr_info
+                and vr_info[vr].causality in ("output", "calculatedParameter", "local")
+                for vr in vrs
+            )
             if not valid:
                 expect = {ERROR}
             elif needs_plant and not m.ready:
@@ -336,21 +470,38 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             else:
                 expect = {OK}
             out = (ctype * max(len(vrs), 1))()
-            s = self.call(i, fname, (ctypes.c_uint * len(vrs))(*vrs), len(vrs), out, len(vrs), legal="get",
-                          expect=expect)
+            s = self.call(
+                i,
+                fname,
+                (ctypes.c_uint * len(vrs))(*vrs),
+                len(vrs),
+                out,
+                len(vrs),
+                legal="get",
+                expect=expect,
+            )
             if s == OK:
                 if needs_plant:
                     m.ready = True
                 if t == "Real":
-                    vals = out[:len(vrs)]
-                    assert all(math.isfinite(x) for x in vals), f"non-finite Float64 read: {dict(zip(vrs, vals))}"
+                    vals = out[: len(vrs)]
+                    assert all(math.isfinite(x) for x in vals), (
+                        f"non-finite Float64 read: {dict(zip(vrs, vals))}"
+                    )
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi3GetFloat32", "fmi3GetInt64", "fmi3GetUInt8",
-                                                        "fmi3SetUInt64"]), n=st.integers(0, 2))
+        @rule(
+            i=st.integers(0, 1),
+            fn=st.sampled_from(["fmi3GetFloat32", "fmi3GetInt64", "fmi3GetUInt8", "fmi3SetUInt64"]),
+            n=st.integers(0, 2),
+        )
         def types_without_variables(self, i, fn, n):
             vrs = (ctypes.c_uint * max(n, 1))(*([0] * n))
-            ctype = {"fmi3GetFloat32": ctypes.c_float, "fmi3GetInt64": ctypes.c_int64, "fmi3GetUInt8": ctypes.c_uint8,
-                     "fmi3SetUInt64": ctypes.c_uint64}[fn]
+            ctype = {
+                "fmi3GetFloat32": ctypes.c_float,
+                "fmi3GetInt64": ctypes.c_int64,
+                "fmi3GetUInt8": ctypes.c_uint8,
+                "fmi3SetUInt64": ctypes.c_uint64,
+            }[fn]
             buf = (ctype * max(n, 1))()
             legal = "get" if "Get" in fn else "set_other"
             self.call(i, fn, vrs, n, buf, n, legal=legal, expect={OK} if n == 0 else {ERROR})
@@ -364,30 +515,57 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             if self.models[i].phase != FATAL_STATE:
                 self.call(i, "fmi3SetFloat64", *args, legal="set_float", expect={ERROR})
 
-        # ---- Co-Simulation ------------------------------------------------------------------------
+        # ---- Co-Simulation
+        # ------------------------------------------------------------------------
 
-        @rule(i=st.integers(0, 1), off=st.sampled_from([0.0, 0.0, 0.0, 1e-13, 1e-3, -1e-3, math.nan]),
-              h=st.sampled_from([1e-3, 2.0**-10, 0.01, 0.05, 1e-300, 0.0, -1e-3, math.nan, math.inf]),
-              T=st.sampled_from([None, (0.0, 0.0), (60.0, 60.0), (-200.0, 300.0), (1e6, -1e6)]),
-              null_out=st.sampled_from([False, False, False, True]))
+        @rule(
+            i=st.integers(0, 1),
+            off=st.sampled_from([0.0, 0.0, 0.0, 1e-13, 1e-3, -1e-3, math.nan]),
+            h=st.sampled_from([1e-3, 2.0**-10, 0.01, 0.05, 1e-300, 0.0, -1e-3, math.nan, math.inf]),
+            T=st.sampled_from([None, (0.0, 0.0), (60.0, 60.0), (-200.0, 300.0), (1e6, -1e6)]),
+            null_out=st.sampled_from([False, False, False, True]),
+        )
         def step(self, i, off, h, T, null_out):
             m = self.models[i]
             if T is not None and self.legal(i, "set_float"):
-                self.call(i, "fmi3SetFloat64", (ctypes.c_uint * 2)(*t_vr), 2, (ctypes.c_double * 2)(*T), 2,
-                          expect={OK})
+                self.call(
+                    i,
+                    "fmi3SetFloat64",
+                    (ctypes.c_uint * 2)(*t_vr),
+                    2,
+                    (ctypes.c_double * 2)(*T),
+                    2,
+                    expect={OK},
+                )
             t = m.time + off
             tol = 1e-9 * max(1.0, abs(m.time))
-            good = (math.isfinite(h) and h > 0 and abs(t - m.time) <= tol and not null_out and
-                    (m.stop is None or t + h <= m.stop + 1e-9 * max(1.0, abs(m.stop))))
+            good = (
+                math.isfinite(h)
+                and h > 0
+                and abs(t - m.time) <= tol
+                and not null_out
+                and (m.stop is None or t + h <= m.stop + 1e-9 * max(1.0, abs(m.stop)))
+            )
             flags = [ctypes.c_bool(True) for _ in range(3)]
             last = ctypes.c_double(math.nan)
             ptrs = [ctypes.byref(b) for b in flags]
             if null_out:
                 ptrs[1] = None
-            s = self.call(i, "fmi3DoStep", t, h, True, *ptrs, ctypes.byref(last), legal="step",
-                          expect={OK, DISCARD} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3DoStep",
+                t,
+                h,
+                True,
+                *ptrs,
+                ctypes.byref(last),
+                legal="step",
+                expect={OK, DISCARD} if good else {ERROR},
+            )
             if s in (OK, DISCARD):
-                assert not flags[0].value and not flags[2].value, "eventHandlingNeeded / earlyReturn"
+                assert not flags[0].value and not flags[2].value, (
+                    "eventHandlingNeeded / earlyReturn"
+                )
                 assert math.isfinite(last.value) and m.time - 1e-12 <= last.value <= t + h + 1e-12
             if s == OK:
                 assert not flags[1].value
@@ -398,8 +576,8 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
 
         @rule(data=st.data(), n=st.integers(1, 50))
         def well_formed_steps(self, data, n):
-            """On the CS instance in Step Mode: n steps of 1 ms with random torques, each followed by a read of
-            every Float64 output (all finite); a discard ends the run as in the step rule."""
+            """On the CS instance in Step Mode: n steps of 1 ms with random torques, each followed
+            by a read of every Float64 output (all finite); a discard ends the run."""
             m = self.models[0]
             if m.phase != STEP:
                 return
@@ -409,14 +587,24 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             last = ctypes.c_double()
             ptrs = [ctypes.byref(b) for b in flags] + [ctypes.byref(last)]
             for _ in range(n):
-                T = (ctypes.c_double * 2)(data.draw(st.floats(-400.0, 400.0)), data.draw(st.floats(-400.0, 400.0)))
+                T = (ctypes.c_double * 2)(
+                    data.draw(st.floats(-400.0, 400.0)), data.draw(st.floats(-400.0, 400.0))
+                )
                 self.call(0, "fmi3SetFloat64", (ctypes.c_uint * 2)(*t_vr), 2, T, 2, expect={OK})
                 h = 1e-3
                 if m.stop is not None and m.time + h > m.stop:
                     return
                 s = self.call(0, "fmi3DoStep", m.time, h, True, *ptrs, expect={OK, DISCARD})
-                self.call(0, "fmi3GetFloat64", out_vr, len(outputs_real), out, len(outputs_real), expect={OK})
-                assert all(math.isfinite(x) for x in out[:len(outputs_real)])
+                self.call(
+                    0,
+                    "fmi3GetFloat64",
+                    out_vr,
+                    len(outputs_real),
+                    out,
+                    len(outputs_real),
+                    expect={OK},
+                )
+                assert all(math.isfinite(x) for x in out[: len(outputs_real)])
                 if s == DISCARD:
                     m.phase = STEP_FAILED
                     stats["discarded steps"] += 1
@@ -424,9 +612,13 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 m.time += h
                 stats["well-formed steps"] += 1
 
-        # ---- Model Exchange -----------------------------------------------------------------------
+        # ---- Model Exchange
+        # -----------------------------------------------------------------------
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi3EnterEventMode", "fmi3EnterContinuousTimeMode"]))
+        @rule(
+            i=st.integers(0, 1),
+            fn=st.sampled_from(["fmi3EnterEventMode", "fmi3EnterContinuousTimeMode"]),
+        )
         def modes(self, i, fn):
             key = "enter_event" if fn == "fmi3EnterEventMode" else "enter_cont"
             if self.call(i, fn, legal=key, expect={OK}) == OK:
@@ -439,35 +631,72 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             ptrs = [ctypes.byref(x) for x in b]
             if null:
                 ptrs[2] = None
-            self.call(i, "fmi3UpdateDiscreteStates", *ptrs, ctypes.byref(nxt), legal="update",
-                      expect={ERROR} if null else {OK})
+            self.call(
+                i,
+                "fmi3UpdateDiscreteStates",
+                *ptrs,
+                ctypes.byref(nxt),
+                legal="update",
+                expect={ERROR} if null else {OK},
+            )
 
         @rule(i=st.integers(0, 1))
         def completed_integrator_step(self, i):
             enter, term = ctypes.c_bool(), ctypes.c_bool()
-            self.call(i, "fmi3CompletedIntegratorStep", True, ctypes.byref(enter), ctypes.byref(term),
-                      legal="completed", expect={OK, DISCARD})
+            self.call(
+                i,
+                "fmi3CompletedIntegratorStep",
+                True,
+                ctypes.byref(enter),
+                ctypes.byref(term),
+                legal="completed",
+                expect={OK, DISCARD},
+            )
 
         @rule(i=st.integers(0, 1), t=st.sampled_from([0.0, 0.5, 3.0, -1.0, math.nan, math.inf]))
         def set_time(self, i, t):
-            s = self.call(i, "fmi3SetTime", t, legal="set_time", expect={OK} if math.isfinite(t) else {ERROR})
+            s = self.call(
+                i, "fmi3SetTime", t, legal="set_time", expect={OK} if math.isfinite(t) else {ERROR}
+            )
             if s == OK:
                 self.models[i].time = t
 
         @rule(i=st.integers(0, 1), n=st.sampled_from([6, 6, 6, 5, 7, 0]), data=st.data())
         def set_continuous_states(self, i, n, data):
-            q = [data.draw(st.floats(-2.0, 2.0) | st.sampled_from(SPECIAL[:3])) for _ in range(max(n, 1))]
+            q = [
+                data.draw(st.floats(-2.0, 2.0) | st.sampled_from(SPECIAL[:3]))
+                for _ in range(max(n, 1))
+            ]
             good = n == 6 and all(math.isfinite(x) for x in q[:6])
-            self.call(i, "fmi3SetContinuousStates", (ctypes.c_double * max(n, 1))(*q), n, legal="set_states",
-                      expect={OK} if good else {ERROR})
+            self.call(
+                i,
+                "fmi3SetContinuousStates",
+                (ctypes.c_double * max(n, 1))(*q),
+                n,
+                legal="set_states",
+                expect={OK} if good else {ERROR},
+            )
 
-        @rule(i=st.integers(0, 1), n=st.sampled_from([6, 6, 6, 6, 5, 0]), null=st.sampled_from([False] * 5 + [True]),
-              fn=st.sampled_from(["fmi3GetContinuousStateDerivatives", "fmi3GetContinuousStateDerivatives",
-                                  "fmi3GetContinuousStates", "fmi3GetNominalsOfContinuousStates"]))
+        @rule(
+            i=st.integers(0, 1),
+            n=st.sampled_from([6, 6, 6, 6, 5, 0]),
+            null=st.sampled_from([False] * 5 + [True]),
+            fn=st.sampled_from(
+                [
+                    "fmi3GetContinuousStateDerivatives",
+                    "fmi3GetContinuousStateDerivatives",
+                    "fmi3GetContinuousStates",
+                    "fmi3GetNominalsOfContinuousStates",
+                ]
+            ),
+        )
         def state_arrays(self, i, n, null, fn):
             m = self.models[i]
-            key = {"fmi3GetContinuousStateDerivatives": "get_ders", "fmi3GetContinuousStates": "get_states",
-                   "fmi3GetNominalsOfContinuousStates": "nominals"}[fn]
+            key = {
+                "fmi3GetContinuousStateDerivatives": "get_ders",
+                "fmi3GetContinuousStates": "get_states",
+                "fmi3GetNominalsOfContinuousStates": "nominals",
+            }[fn]
             good = n == 6 and not null
             needs_plant = fn != "fmi3GetNominalsOfContinuousStates"
             if not good:
@@ -485,15 +714,28 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 if key == "get_ders":
                     stats["well-formed derivative reads"] += 1
 
-        @rule(i=st.integers(0, 1), data=st.data(), well_formed=st.sampled_from([True, True, True, False]))
+        @rule(
+            i=st.integers(0, 1),
+            data=st.data(),
+            well_formed=st.sampled_from([True, True, True, False]),
+        )
         def directional_derivatives(self, i, data, well_formed):
-            """fmi3GetDirectionalDerivative and fmi3GetAdjointDerivative at the current point; a well-formed
-            call's adjoint is the transposed directional product (the same central-difference columns)."""
+            """fmi3GetDirectionalDerivative and fmi3GetAdjointDerivative at the current point; a
+            well-formed call's adjoint is the transposed directional product (the same
+            central-difference columns)."""
             m = self.models[i]
             if well_formed:
-                unknowns = data.draw(st.lists(st.sampled_from(der_vr + outputs_real[:8]), min_size=1, max_size=6,
-                                              unique=True))
-                knowns = data.draw(st.lists(st.sampled_from(state_vr + t_vr), min_size=1, max_size=8, unique=True))
+                unknowns = data.draw(
+                    st.lists(
+                        st.sampled_from(der_vr + outputs_real[:8]),
+                        min_size=1,
+                        max_size=6,
+                        unique=True,
+                    )
+                )
+                knowns = data.draw(
+                    st.lists(st.sampled_from(state_vr + t_vr), min_size=1, max_size=8, unique=True)
+                )
                 seed = [data.draw(st.floats(-2.0, 2.0)) for _ in knowns]
             else:
                 unknowns = data.draw(st.lists(st.integers(0, n_vars + 2), min_size=0, max_size=3))
@@ -509,8 +751,20 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 expect = {OK, DISCARD} if ok else ({OK, DISCARD, ERROR} if m.me else {ERROR})
             else:
                 expect = None  # only the general contract
-            s = self.call(i, "fmi3GetDirectionalDerivative", uvr, nu, kvr, nk, (ctypes.c_double * max(nk, 1))(*seed),
-                          nk, sens, nu, legal="get", expect=expect)
+            s = self.call(
+                i,
+                "fmi3GetDirectionalDerivative",
+                uvr,
+                nu,
+                kvr,
+                nk,
+                (ctypes.c_double * max(nk, 1))(*seed),
+                nk,
+                sens,
+                nu,
+                legal="get",
+                expect=expect,
+            )
             if not (well_formed and s == OK and legal_here):
                 return
             m.ready = True
@@ -521,20 +775,36 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             for u in range(nu):
                 e = (ctypes.c_double * nu)(*[1.0 if k == u else 0.0 for k in range(nu)])
                 row = (ctypes.c_double * nk)()
-                s = self.call(i, "fmi3GetAdjointDerivative", uvr, nu, kvr, nk, e, nu, row, nk, legal="get",
-                              expect={OK, DISCARD})
+                s = self.call(
+                    i,
+                    "fmi3GetAdjointDerivative",
+                    uvr,
+                    nu,
+                    kvr,
+                    nk,
+                    e,
+                    nu,
+                    row,
+                    nk,
+                    legal="get",
+                    expect={OK, DISCARD},
+                )
                 if s != OK:
                     return
                 J[u] = row[:nk]
             stats["well-formed adjoint derivatives"] += nu
-            np.testing.assert_allclose(J @ np.array(seed), directional, rtol=1e-9,
-                                       atol=1e-9 * (1.0 + float(np.max(np.abs(J)))))
+            np.testing.assert_allclose(
+                J @ np.array(seed),
+                directional,
+                rtol=1e-9,
+                atol=1e-9 * (1.0 + float(np.max(np.abs(J)))),
+            )
 
         @rule(data=st.data(), n=st.integers(1, 4))
         def well_formed_me_evaluations(self, data, n):
-            """On the ME instance (recovered by a reset first when it cannot evaluate): n points near the initial
-            state with random torques, each with fmi3GetContinuousStateDerivatives and the full directional
-            Jacobian (6 x 8)."""
+            """On the ME instance (recovered by a reset first when it cannot evaluate): n points
+            near the initial state with random torques, each with
+            fmi3GetContinuousStateDerivatives and the full directional Jacobian (6 x 8)."""
             m = self.models[1]
             if m.phase not in (EVENT, CONT) or not m.ready:
                 self.reset_then_well_formed_run(1)
@@ -542,10 +812,20 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 q = reference_q0 + np.array([data.draw(st.floats(-0.2, 0.2)) for _ in range(6)])
                 T = [data.draw(st.floats(-400.0, 400.0)) for _ in range(2)]
                 self.call(1, "fmi3SetContinuousStates", (ctypes.c_double * 6)(*q), 6, expect={OK})
-                self.call(1, "fmi3SetFloat64", (ctypes.c_uint * 2)(*t_vr), 2, (ctypes.c_double * 2)(*T), 2,
-                          expect={OK})
+                self.call(
+                    1,
+                    "fmi3SetFloat64",
+                    (ctypes.c_uint * 2)(*t_vr),
+                    2,
+                    (ctypes.c_double * 2)(*T),
+                    2,
+                    expect={OK},
+                )
                 dx = (ctypes.c_double * 6)()
-                if self.call(1, "fmi3GetContinuousStateDerivatives", dx, 6, expect={OK, DISCARD}) == OK:
+                if (
+                    self.call(1, "fmi3GetContinuousStateDerivatives", dx, 6, expect={OK, DISCARD})
+                    == OK
+                ):
                     stats["well-formed derivative reads"] += 1
                     assert all(math.isfinite(x) for x in dx[:6])
                 uvr = (ctypes.c_uint * 6)(*der_vr)
@@ -553,37 +833,72 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 col = (ctypes.c_double * 6)()
                 for k in range(8):
                     seed = (ctypes.c_double * 8)(*[1.0 if j == k else 0.0 for j in range(8)])
-                    if self.call(1, "fmi3GetDirectionalDerivative", uvr, 6, kvr, 8, seed, 8, col, 6,
-                                 expect={OK, DISCARD}) == OK:
+                    if (
+                        self.call(
+                            1,
+                            "fmi3GetDirectionalDerivative",
+                            uvr,
+                            6,
+                            kvr,
+                            8,
+                            seed,
+                            8,
+                            col,
+                            6,
+                            expect={OK, DISCARD},
+                        )
+                        == OK
+                    ):
                         stats["well-formed directional derivatives"] += 1
                         if k in (3, 4, 5):  # der(x, y, alpha) / d(vx, vy, omega) = 1
                             assert col[k - 3] == 1.0
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi3GetNumberOfContinuousStates",
-                                                        "fmi3GetNumberOfEventIndicators"]))
+        @rule(
+            i=st.integers(0, 1),
+            fn=st.sampled_from(
+                ["fmi3GetNumberOfContinuousStates", "fmi3GetNumberOfEventIndicators"]
+            ),
+        )
         def number_of(self, i, fn):
             n = ctypes.c_size_t(99)
             if self.call(i, fn, ctypes.byref(n), legal="number_of", expect={OK}) == OK:
                 assert n.value == (6 if fn == "fmi3GetNumberOfContinuousStates" else 0)
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi3EnterConfigurationMode", "fmi3EnterStepMode",
-                                                        "fmi3EvaluateDiscreteStates"]))
+        @rule(
+            i=st.integers(0, 1),
+            fn=st.sampled_from(
+                ["fmi3EnterConfigurationMode", "fmi3EnterStepMode", "fmi3EvaluateDiscreteStates"]
+            ),
+        )
         def unsupported(self, i, fn):
             self.call(i, fn, expect={ERROR})
 
-        @rule(i=st.integers(0, 1), on=st.booleans(),
-              cats=st.lists(st.sampled_from([b"logEvents", b"logStatusWarning", b"bogus", None]), max_size=3))
+        @rule(
+            i=st.integers(0, 1),
+            on=st.booleans(),
+            cats=st.lists(
+                st.sampled_from([b"logEvents", b"logStatusWarning", b"bogus", None]), max_size=3
+            ),
+        )
         def debug_logging(self, i, on, cats):
             good = all(c in (b"logEvents", b"logStatusWarning") for c in cats)
-            self.call(i, "fmi3SetDebugLogging", on, len(cats), (ctypes.c_char_p * max(len(cats), 1))(*cats),
-                      legal="log", expect={OK} if good else {ERROR})
+            self.call(
+                i,
+                "fmi3SetDebugLogging",
+                on,
+                len(cats),
+                (ctypes.c_char_p * max(len(cats), 1))(*cats),
+                legal="log",
+                expect={OK} if good else {ERROR},
+            )
 
         @rule(fn=st.sampled_from(["fmi3Reset", "fmi3Terminate", "fmi3EnterEventMode"]))
         def null_instance(self, fn):
             assert self.f[fn](None) == ERROR
             stats["calls"] += 1
 
-        # ---- FMU states ---------------------------------------------------------------------------
+        # ---- FMU states
+        # ---------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1), reuse=st.booleans())
         def get_state(self, i, reuse):
@@ -605,9 +920,17 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
         @rule(i=st.integers(0, 1), data=st.data())
         def set_state(self, i, data):
             kind, h = self._pick(data)
-            ptr = {"foreign": ctypes.addressof(self.foreign), "null": None}.get(kind, h.ptr if h else None)
+            ptr = {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
+                kind, h.ptr if h else None
+            )
             good = kind == "handle" and h.live and h.me == self.models[i].me
-            s = self.call(i, "fmi3SetFMUState", ctypes.c_void_p(ptr), legal="state", expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SetFMUState",
+                ctypes.c_void_p(ptr),
+                legal="state",
+                expect={OK} if good else {ERROR},
+            )
             if s == OK:
                 self.models[i].restore(h.snap)
                 stats["states restored"] += 1
@@ -615,10 +938,19 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
         @rule(i=st.integers(0, 1), data=st.data())
         def free_state(self, i, data):
             kind, h = self._pick(data)
-            ptr = ctypes.c_void_p({"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                kind, h.ptr if h else None))
+            ptr = ctypes.c_void_p(
+                {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
+                    kind, h.ptr if h else None
+                )
+            )
             good = kind == "null" or (kind == "handle" and h.live)
-            s = self.call(i, "fmi3FreeFMUState", ctypes.byref(ptr), legal="state", expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3FreeFMUState",
+                ctypes.byref(ptr),
+                legal="state",
+                expect={OK} if good else {ERROR},
+            )
             if s == OK and kind == "handle":
                 h.live = False
                 assert not ptr.value
@@ -626,22 +958,42 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
         @rule(i=st.integers(0, 1), data=st.data(), short=st.booleans())
         def serialize(self, i, data, short):
             kind, h = self._pick(data)
-            ptr = ctypes.c_void_p({"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                kind, h.ptr if h else None))
+            ptr = ctypes.c_void_p(
+                {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
+                    kind, h.ptr if h else None
+                )
+            )
             good = kind == "handle" and h.live
             size = ctypes.c_size_t(0)
-            s = self.call(i, "fmi3SerializedFMUStateSize", ptr, ctypes.byref(size), legal="state",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3SerializedFMUStateSize",
+                ptr,
+                ctypes.byref(size),
+                legal="state",
+                expect={OK} if good else {ERROR},
+            )
             if s != OK:
                 return
             n = size.value - 1 if short else size.value
             buf = (ctypes.c_uint8 * max(n, 1))()
-            s = self.call(i, "fmi3SerializeFMUState", ptr, buf, n, legal="state", expect={ERROR} if short else {OK})
+            s = self.call(
+                i,
+                "fmi3SerializeFMUState",
+                ptr,
+                buf,
+                n,
+                legal="state",
+                expect={ERROR} if short else {OK},
+            )
             if s == OK:
                 self.blobs.append((bytes(buf)[:n], h.snap, h.me))
 
-        @rule(i=st.integers(0, 1), data=st.data(),
-              how=st.sampled_from(["intact", "intact", "truncate", "flip", "garbage", "empty"]))
+        @rule(
+            i=st.integers(0, 1),
+            data=st.data(),
+            how=st.sampled_from(["intact", "intact", "truncate", "flip", "garbage", "empty"]),
+        )
         def deserialize(self, i, data, how):
             if self.blobs:
                 blob, snap, me = data.draw(st.sampled_from(self.blobs))
@@ -649,10 +1001,10 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
                 blob, snap, me = b"HERFMUST" + bytes(200), None, False
                 how = "garbage" if how == "intact" else how
             if how == "truncate":
-                blob = blob[:data.draw(st.integers(0, len(blob) - 1))]
+                blob = blob[: data.draw(st.integers(0, len(blob) - 1))]
             elif how == "flip":
                 k = data.draw(st.integers(0, len(blob) - 1))
-                blob = blob[:k] + bytes([blob[k] ^ data.draw(st.integers(1, 255))]) + blob[k + 1:]
+                blob = blob[:k] + bytes([blob[k] ^ data.draw(st.integers(1, 255))]) + blob[k + 1 :]
             elif how == "garbage":
                 blob = data.draw(st.binary(min_size=0, max_size=600))
             elif how == "empty":
@@ -662,8 +1014,15 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             ptr = ctypes.c_void_p(into.ptr if into else None)
             buf = (ctypes.c_uint8 * max(len(blob), 1)).from_buffer_copy(blob.ljust(1, b"\0"))
             good = how == "intact"
-            s = self.call(i, "fmi3DeserializeFMUState", buf, len(blob), ctypes.byref(ptr), legal="state",
-                          expect={OK} if good else {ERROR})
+            s = self.call(
+                i,
+                "fmi3DeserializeFMUState",
+                buf,
+                len(blob),
+                ctypes.byref(ptr),
+                legal="state",
+                expect={OK} if good else {ERROR},
+            )
             if s == OK:
                 if into is not None:
                     assert ptr.value == into.ptr
@@ -673,7 +1032,8 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             elif not good:
                 stats["corrupted states refused"] += 1
 
-        # ---- checks -------------------------------------------------------------------------------
+        # ---- checks
+        # -------------------------------------------------------------------------------
 
         @invariant()
         def never_fatal(self):
@@ -686,7 +1046,10 @@ def make_machine(fmu, reference_cs: np.ndarray, reference_me: np.ndarray, refere
             for k, h in enumerate(getattr(self, "handles", [])):
                 if h.live and k % 2:  # free half of them, leave the rest to fmi3FreeInstance
                     ptr = ctypes.c_void_p(h.ptr)
-                    assert self.f["fmi3FreeFMUState"](self.plants[0].component, ctypes.byref(ptr)) == OK
+                    assert (
+                        self.f["fmi3FreeFMUState"](self.plants[0].component, ctypes.byref(ptr))
+                        == OK
+                    )
             for p in getattr(self, "plants", []):
                 p.close()
 
@@ -707,11 +1070,16 @@ def references(her_fmu3_fuzz):
         rows = []
         for _ in range(20):
             assert p.step(2.0**-10)
-            rows.append(p.output_values()[:p.output_counts[0]])
+            rows.append(p.output_values()[: p.output_counts[0]])
     me = ModelExchange3(her_fmu3_fuzz, "reference-me")
     try:
         vr = (ctypes.c_uint * 2)(*[me.variables[n].valueReference for n in ("T1", "T2")])
-        assert me.functions["fmi3SetFloat64"](me.component, vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2) == OK
+        assert (
+            me.functions["fmi3SetFloat64"](
+                me.component, vr, 2, (ctypes.c_double * 2)(30.0, 30.0), 2
+            )
+            == OK
+        )
         dx = (ctypes.c_double * 6)()
         assert me.functions["fmi3GetContinuousStateDerivatives"](me.component, dx, 6) == OK
         q0 = (ctypes.c_double * 6)()
@@ -724,21 +1092,41 @@ def references(her_fmu3_fuzz):
 def test_fmi3_call_sequences_keep_the_contract(her_fmu3_fuzz, references):
     stats: Counter = Counter()
     machine = make_machine(her_fmu3_fuzz, *references, stats)
-    machine.TestCase.settings = settings(max_examples=N_EXAMPLES, stateful_step_count=N_STEPS, deadline=None,
-                                         suppress_health_check=list(HealthCheck), database=None)
+    machine.TestCase.settings = settings(
+        max_examples=N_EXAMPLES,
+        stateful_step_count=N_STEPS,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+        database=None,
+    )
     try:
         machine.TestCase().runTest()
         while stats["calls"] < MIN_CALLS:
             machine.TestCase().runTest()
     finally:
-        print(f"fuzz3: {stats['sequences']} sequences, {stats['calls']} calls; " +
-              ", ".join(f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")))
-    record("FMI 3.0 call sequences (fuzz, CS + ME)", stats["sequences"], "contract held: no crash, legal status, "
-           "illegal calls fmi3Error + reason, adjoint = transposed directional, recovery after reset bit-identical",
-           calls=stats["calls"], illegal=stats["illegal calls refused"], errors=stats["status 3"],
-           discards=stats["status 2"], recoveries=stats["recoveries after reset"],
-           corrupted=stats["corrupted states refused"],
-           derivatives=stats["well-formed derivative reads"],
-           directional=stats["well-formed directional derivatives"])
+        print(
+            f"fuzz3: {stats['sequences']} sequences, {stats['calls']} calls; "
+            + ", ".join(
+                f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")
+            )
+        )
+    record(
+        "FMI 3.0 call sequences (fuzz, CS + ME)",
+        stats["sequences"],
+        "contract held: no crash, legal status, "
+        "illegal calls fmi3Error + reason, adjoint = transposed directional, "
+        "recovery after reset bit-identical",
+        calls=stats["calls"],
+        illegal=stats["illegal calls refused"],
+        errors=stats["status 3"],
+        discards=stats["status 2"],
+        recoveries=stats["recoveries after reset"],
+        corrupted=stats["corrupted states refused"],
+        derivatives=stats["well-formed derivative reads"],
+        directional=stats["well-formed directional derivatives"],
+    )
     assert stats["sequences"] >= min(N_EXAMPLES, 10)
-    assert stats["well-formed directional derivatives"] > 0 and stats["well-formed derivative reads"] > 0
+    assert (
+        stats["well-formed directional derivatives"] > 0
+        and stats["well-formed derivative reads"] > 0
+    )

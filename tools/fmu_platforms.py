@@ -3,9 +3,10 @@
 usage: python tools/fmu_platforms.py IN.fmu OUT.fmu PLATFORM=LIBRARY [PLATFORM=LIBRARY ...]
 
 e.g. ``python tools/fmu_platforms.py build/fmu/fmi3/HER.fmu build/fmu/fmi3-multi/HER.fmu
-aarch64-linux=build/cross/aarch64/fmi3/HER.so`` (``make fmu3-multi``). Every entry of IN is copied; each
-LIBRARY becomes ``binaries/PLATFORM/<model identifier>.so`` after a check that it is an ELF shared object
-for that platform's architecture. OUT is written next to itself and renamed, so it is never half-written.
+aarch64-linux=build/cross/aarch64/fmi3/HER.so`` (``make fmu3-multi``). Every entry of IN is copied;
+each LIBRARY becomes ``binaries/PLATFORM/<model identifier>.so`` after a check that it is an ELF
+shared object for that platform's architecture. OUT is written next to itself and renamed, so it is
+never half-written.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def elf_machine(data: bytes) -> int:
 
 
 def add_platforms(src: Path, dst: Path, binaries: dict[str, Path]) -> list[str]:
-    """Write ``dst``: ``src`` plus the given binaries; returns the platforms of ``dst``'s binaries."""
+    """Write ``dst``: ``src`` plus ``binaries``; returns the platforms of ``dst``'s binaries."""
     with zipfile.ZipFile(src) as zin:
         root = ElementTree.fromstring(zin.read("modelDescription.xml"))
         if root.get("fmiVersion", "").split(".")[0] != "3":
@@ -47,7 +48,9 @@ def add_platforms(src: Path, dst: Path, binaries: dict[str, Path]) -> list[str]:
         for platform, library in binaries.items():
             arch, _, system = platform.partition("-")
             if arch not in ELF_MACHINE or system != "linux":
-                raise ValueError(f"{platform}: only <arch>-linux with arch in {sorted(ELF_MACHINE)} is supported")
+                raise ValueError(
+                    f"{platform}: only <arch>-linux with arch in {sorted(ELF_MACHINE)} is supported"
+                )
             data = Path(library).read_bytes()
             if elf_machine(data) != ELF_MACHINE[arch]:
                 raise ValueError(f"{library} is not an {arch} shared object")
@@ -62,8 +65,13 @@ def add_platforms(src: Path, dst: Path, binaries: dict[str, Path]) -> list[str]:
                 zout.writestr(name, data)
         os.replace(tmp, dst)
     with zipfile.ZipFile(dst) as z:
-        return sorted({n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") >= 2
-                       and not n.endswith("/")})
+        return sorted(
+            {
+                n.split("/")[1]
+                for n in z.namelist()
+                if n.startswith("binaries/") and n.count("/") >= 2 and not n.endswith("/")
+            }
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -174,8 +174,8 @@ def register(subparsers: Any) -> None:
                    help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
                         "are the C++ laws of fmu/control through HERControl.fmu")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
-                   help="drive the FMI 2.0 plant FMU (build/fmu/HER.fmu, default) or the FMI 3.0 one "
-                        "(build/fmu/fmi3/HER.fmu, $HER_FMU3); the results are the same")
+                   help="drive the FMI 2.0 plant FMU (build/fmu/HER.fmu, default) or the FMI 3.0 "
+                        "one (build/fmu/fmi3/HER.fmu, $HER_FMU3); the results are the same")
     p.add_argument("--out", type=Path, default=None,
                    help="stream every recorded signal to this file as the run goes: CSV, or Parquet "
                         "for a .parquet name (needs pyarrow)")
