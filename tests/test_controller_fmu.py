@@ -310,3 +310,16 @@ def test_export_fmu_command(tmp_path, capsys):
     assert main(["export-fmu", "tvc", "--out", str(tmp_path), "--set", "plant.mu=0.4"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "control.NAME=VALUE" in err
+
+
+def test_a_custom_export_into_build_fmu_is_not_taken_for_the_default(tmp_path):
+    """``export-fmu --set ...`` without --out writes build/fmu/TVC.fmu: the default path rebuilds
+    it."""
+    from her_cosim.controller_fmu.build import default_controller_fmu, is_default_build
+
+    target = default_controller_fmu("tvc")
+    build_controller_fmu("tvc", target.parent, control={"Kp": 9.0})
+    assert not is_default_build(target, "tvc")
+    assert controller_fmu_path("tvc") == target and is_default_build(target, "tvc")
+    params = {v.name: v.start for v in fmpy_vars(target) if v.causality == "parameter"}
+    assert float(params["Kp"]) == RobotModel().Kp

@@ -13,6 +13,7 @@ import os
 import shutil
 import sys
 import tempfile
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,13 @@ from ..fmu import fmu_path, repo_root
 from .interface import CONTROLLERS_DIR, LAWS, MODEL_IDENTIFIERS, controller_interface
 from .slave import CONFIG_FILE
 
-__all__ = ["build_controller_fmu", "controller_fmu_path", "default_controller_fmu", "is_stale"]
+__all__ = [
+    "build_controller_fmu",
+    "controller_fmu_path",
+    "default_controller_fmu",
+    "is_default_build",
+    "is_stale",
+]
 
 _SLAVE = Path(__file__).resolve().parent / "slave.py"
 _MODULE = "her_controller_slave"
@@ -47,6 +54,18 @@ def is_stale(fmu_file: Path) -> bool:
     if plant.is_file():
         newest = max(newest, plant.stat().st_mtime)
     return newest > fmu_file.stat().st_mtime
+
+
+def is_default_build(fmu_file: Path, law: str) -> bool:
+    """True when ``fmu_file`` holds the interface a default build writes now (default parameter
+    starts, ``Vd`` = 1 m/s, the current HER.fmu's variables and the current ``controllers``): an
+    ``export-fmu --set ...`` into ``build/fmu`` is not the default FMU the tests and SSPs use."""
+    try:
+        with zipfile.ZipFile(fmu_file) as z:
+            built = json.loads(z.read(f"resources/{CONFIG_FILE}"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return False
+    return built == json.loads(json.dumps(controller_interface(law, fmu_path())))
 
 
 def build_controller_fmu(
@@ -136,13 +155,13 @@ def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:
     ----------
     law : {"drtc", "tvc"}
     rebuild : bool | None
-        ``None``: build when missing or stale (:func:`is_stale`); ``True``: always; ``False``:
-        never.
+        ``None``: build when missing, stale (:func:`is_stale`) or not a default build
+        (:func:`is_default_build`); ``True``: always; ``False``: never.
     """
     if law not in LAWS:
         raise FMUBuildError(f"unknown controller {law!r}: use one of {', '.join(LAWS)}")
     target = default_controller_fmu(law)
-    if rebuild or (rebuild is None and is_stale(target)):
+    if rebuild or (rebuild is None and (is_stale(target) or not is_default_build(target, law))):
         return build_controller_fmu(law)
     if not target.is_file():
         raise FMUBuildError(
