@@ -162,3 +162,20 @@ def test_the_stability_analysis_predicts_what_one_sample_of_delay_does():
         step_from_rest(model.loop(2.45, s.h, 0), len(runs), s.Vd)
     assert 5e-4 < np.max(np.abs(runs)) < 2e-3
     assert np.max(np.abs(predicted - runs)) <= 2.5e-4 * np.max(np.abs(runs))
+
+
+def test_a_crashing_child_is_one_error_line(tmp_path):
+    """A native engine that aborts (as pythonfmu 0.7's double release did at exit: free(): corrupted unsorted
+    chunks) kills only the worker process; the parent reports the signal and the child's last line."""
+    import subprocess
+    import sys
+
+    from her_cosim.engines.worker import check_child
+
+    code = "import os, sys; print('free(): corrupted unsorted chunks', file=sys.stderr, flush=True); os.abort()"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert proc.returncode < 0
+    with pytest.raises(EngineError) as exc:
+        check_child("ecos", tmp_path / "loop.ssp", proc)
+    msg = str(exc.value)
+    assert "\n" not in msg and "engine ecos crashed (SIGABRT)" in msg and "free(): corrupted" in msg, msg

@@ -113,6 +113,8 @@ def stability_prediction(scenario: Any, law: str, runs: dict[tuple[str, str], Ru
     resp = [step_from_rest(model.loop(kp, h, d), n, scenario.Vd) for d in (0, 1)]
     out["predicted_dV_L"] = (resp[1] - resp[0]).tolist()
     out["predicted_max_dV_L"] = float(np.max(np.abs(resp[1] - resp[0])))
+    # At a frozen point where the command sits at a bound of DRTC's rectangle, it does not depend on Vd.
+    out["responds_to_Vd"] = bool(np.any(model.loop(kp, h, 0).B != 0.0))
     out["runs_max_dV_L"] = abs_diff(gs["V_L"][:n], jac["V_L"][:n])
     slip = (gs["wheel1.slip"] > 0.5) | (gs["wheel2.slip"] > 0.5)
     out["runs_slip_until_s"] = float(gs["time"][np.flatnonzero(slip)[-1]]) if slip.any() else None
@@ -125,8 +127,8 @@ def step_from_rest(loop: Any, n: int, dv: float) -> np.ndarray:
     filled with the first command, as :func:`her_cosim.master.run` fills it (the robot was at rest,
     issuing that command, before t = 0)."""
     X = np.zeros(loop.A.shape[0])
-    if loop.delay:
-        nz = np.flatnonzero(np.any(loop.B != 0.0, axis=1))  # the commands enter the first delay stage
+    nz = np.flatnonzero(np.any(loop.B != 0.0, axis=1))  # with a delay, the commands enter its first stage
+    if loop.delay and nz.size:  # (no row: the command does not depend on Vd at this point)
         first = np.array([loop.D["T1"], loop.D["T2"]]) * dv
         for i in range(loop.delay):  # stage i sits 2 i rows after the first
             X[nz[0] + 2 * i:nz[0] + 2 * i + 2] = first
@@ -312,7 +314,8 @@ def _stability_section(cases: list[Case], out: Path) -> list[str]:
         st = c.stability
         for d in (0, 1):
             x = st["delay"][d]
-            pred = f"{st['predicted_max_dV_L']:.3g} m/s" if d == 1 else ""
+            pred = "" if d == 0 else (f"{st['predicted_max_dV_L']:.3g} m/s" if st["responds_to_Vd"] else
+                                      "none: no Vd path at that point")
             runs = f"{st['runs_max_dV_L']:.3g} m/s" if d == 1 else ""
             slip = "" if d == 0 else ("never" if st["runs_slip_until_s"] is None else
                                       f"{st['runs_slip_until_s']:.3g} s")
@@ -326,7 +329,9 @@ def _stability_section(cases: list[Case], out: Path) -> list[str]:
            "from rest too. On a constant slope the linear loop is the run's loop as long as no wheel is at "
            "its friction limit (the last column: TVC drives the front wheel at its limit at the start, where the "
            "linear loop, which assumes grip, over-predicts the difference); on rough terrain one frozen point stands for a loop whose operating point "
-           "moves with the terrain, so only the size of the difference is comparable.", ""]
+           "moves with the terrain, so only the size of the difference is comparable, and where DRTC's command "
+           "sits at a bound of its rectangle the linearised command does not depend on Vd at all (no "
+           "prediction).", ""]
     return md
 
 

@@ -22,7 +22,7 @@ from ..master import RunResult
 from .base import Engine
 from .system import EngineError, load_system
 
-__all__ = ["run_isolated"]
+__all__ = ["check_child", "run_isolated"]
 
 #: Longest an engine may run (s) before it is killed: a hung native engine must not hang us.
 TIMEOUT_S = 1800.0
@@ -31,6 +31,19 @@ TIMEOUT_S = 1800.0
 def _last_line(text: str) -> str:
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     return lines[-1] if lines else ""
+
+
+def check_child(engine: str, ssp: Path, proc: subprocess.CompletedProcess) -> None:
+    """Nothing if the child exited with 0; else one :class:`EngineError` line: the child's own error
+    line, or the signal that killed it (SIGSEGV, SIGABRT...) with its last output line."""
+    if proc.returncode == 0:
+        return
+    detail = _last_line(proc.stderr or "") or _last_line(proc.stdout or "")
+    if proc.returncode < 0:
+        name = signal.Signals(-proc.returncode).name
+        raise EngineError(f"engine {engine} crashed ({name}) running {ssp}" + (f": {detail}" if detail else ""))
+    raise EngineError(detail.removeprefix("her-cosim: error: ") or
+                      f"engine {engine} failed on {ssp} (exit status {proc.returncode})")
 
 
 def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) -> RunResult:
@@ -44,14 +57,7 @@ def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) 
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp, check=False)
         except subprocess.TimeoutExpired:
             raise EngineError(f"engine {engine.name} did not finish {ssp} within {TIMEOUT_S:g} s") from None
-        if proc.returncode != 0:
-            detail = _last_line(proc.stderr) or _last_line(proc.stdout)
-            if proc.returncode < 0:
-                name = signal.Signals(-proc.returncode).name
-                raise EngineError(f"engine {engine.name} crashed ({name}) running {ssp}"
-                                  + (f": {detail}" if detail else ""))
-            raise EngineError(detail.removeprefix("her-cosim: error: ") or
-                              f"engine {engine.name} failed on {ssp} (exit status {proc.returncode})")
+        check_child(engine.name, ssp, proc)
         with np.load(out, allow_pickle=False) as z:
             names = [str(n) for n in z["names"]]
             info = json.loads(str(z["info"]))
