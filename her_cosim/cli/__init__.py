@@ -19,7 +19,7 @@ from .runs import compare
 __all__ = ["main", "drive", "compare", "MODULES"]
 
 #: The subcommand modules (``her_cosim.cli.<name>``), each with ``register(subparsers) -> None``.
-MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench"]
+MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "bus"]
 
 
 class _Parser(argparse.ArgumentParser):
