@@ -23,7 +23,7 @@ set(HER_FP_CONTRACT off CACHE STRING "-ffp-contract for the target build (off | 
 set_property(CACHE HER_FP_CONTRACT PROPERTY STRINGS off fast)
 
 find_program(HER_CROSS_CXX ${HER_CROSS_TRIPLE}-g++)
-if(NOT HER_CROSS_CXX)
+if(NOT HER_CROSS_CXX OR NOT EXISTS "${HER_CROSS_CXX}")
   message(FATAL_ERROR "${HER_CROSS_TRIPLE}-g++ not found: apt-get install g++-${HER_CROSS_TRIPLE} (or run `make cross`)")
 endif()
 set(CMAKE_CXX_COMPILER "${HER_CROSS_CXX}")
