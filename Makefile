@@ -126,10 +126,11 @@ distclean: clean
 # ---- aarch64 target: cross build with Debian's g++-aarch64-linux-gnu, tests under qemu-user -----------
 .PHONY: cross cross-deps cross-test
 CROSS_ARCH      := aarch64
-CROSS_DIR       := build/cross/$(CROSS_ARCH)
+CROSS_DIR       ?= build/cross/$(CROSS_ARCH)
 CROSS_TOOLCHAIN := $(CURDIR)/fmu/cmake/$(CROSS_ARCH)-linux-gnu.cmake
 CROSS_CXX       ?= $(CROSS_ARCH)-linux-gnu-g++
 CROSS_QEMU      ?= qemu-$(CROSS_ARCH)
+CROSS_SYSROOT   := /usr/$(CROSS_ARCH)-linux-gnu
 # off: the same arithmetic as the x86-64 build (see the toolchain file); fast: fused multiply-adds.
 CROSS_FP_CONTRACT ?= off
 
@@ -150,6 +151,13 @@ cross: deps cross-deps
 	      -DHER_FP_CONTRACT=$(CROSS_FP_CONTRACT) -DHER_FMU_DIR=$(CURDIR)/$(CROSS_DIR)/fmu
 	cmake --build $(CROSS_DIR) -j$(JOBS) --target all her_tests
 
-# The C++ tests under qemu-aarch64, then the aarch64 closed loop against the x86-64 one.
+# The C++ tests under qemu-aarch64, then the same plant trajectory (FMI API, fixed torques, 4 s) from the
+# x86-64 build and the aarch64 one under qemu, compared column by column (CROSS_MAX_REL: relative to each
+# column's range; with -ffp-contract=off only libm's hypot differs, by 1 ulp: 1.5e-16, x ~100).
+CROSS_MAX_REL ?= 2e-14
 cross-test: cross fmu venv
 	ctest --test-dir $(CROSS_DIR) --output-on-failure
+	build/cmake/plant_trajectory $(CROSS_DIR)/trajectory-x86_64.csv
+	$(CROSS_QEMU) -L $(CROSS_SYSROOT) $(CROSS_DIR)/plant_trajectory $(CROSS_DIR)/trajectory-$(CROSS_ARCH).csv
+	$(PY) tools/cross_compare.py $(CROSS_DIR)/trajectory-x86_64.csv $(CROSS_DIR)/trajectory-$(CROSS_ARCH).csv \
+	      --json $(CROSS_DIR)/trajectory-compare.json --max-rel $(CROSS_MAX_REL) --label "plant, x86-64 vs $(CROSS_ARCH) (qemu): "

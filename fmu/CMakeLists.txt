@@ -183,3 +183,9 @@ if(HER_BUILD_TESTS)
            COMMAND "${CMAKE_COMMAND}" --build "${CMAKE_BINARY_DIR}" --target her_tests fmu --config $<CONFIG>)
   set_tests_properties(her_build_tests PROPERTIES FIXTURES_SETUP her_build_tests)
 endif()
+
+# ---- a plant trajectory under fixed torques through the FMI API (make cross-test compares builds) ----
+add_executable(plant_trajectory cross/plant_trajectory.cpp)
+target_include_directories(plant_trajectory PRIVATE "${HER_SRC_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/include")
+target_link_libraries(plant_trajectory PRIVATE HER Eigen3::Eigen)
+target_compile_options(plant_trajectory PRIVATE ${HER_WARNINGS})
