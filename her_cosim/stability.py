@@ -188,7 +188,10 @@ class SampledLoop:
     def dominant_speed_pole(self) -> complex:
         """The closed-loop pole that carries most of the V_L response to a Vd step (largest residue weight)."""
         w, V = np.linalg.eig(self.A)
-        left = np.linalg.solve(V, self.B)           # modal inputs
+        try:
+            left = np.linalg.solve(V, self.B)       # modal inputs
+        except np.linalg.LinAlgError:  # a defective A (rough, delay 3: repeated poles): least-squares modal inputs
+            left = np.linalg.lstsq(V, self.B, rcond=None)[0]
         right = self.C["V_L"] @ V                    # modal outputs
         weight = np.abs(right * left.ravel()) / np.maximum(1e-300, np.abs(1 - w))
         return complex(w[int(np.argmax(weight))])

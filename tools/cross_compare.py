@@ -1,6 +1,6 @@
 """Compare two trajectories written by different builds (x86-64 and aarch64 under qemu), column by column.
 
-    python tools/cross_compare.py REF.csv OTHER.csv [--json OUT.json] [--max-rel R]
+    python tools/cross_compare.py REF.csv OTHER.csv [--json OUT.json] [--markdown OUT.md --title T] [--max-rel R]
 
 Prints one line per differing column and a summary: the largest difference relative to the column's
 largest magnitude, where it is (column, time) and the first step at which any column differs. Exits 1
@@ -49,12 +49,33 @@ def compare(ref_path: str, other_path: str) -> dict:
             "differing": columns}
 
 
+def append_markdown(r: dict, path: str, title: str, ref: str, other: str) -> None:
+    """Append ``## title`` with the summary and the ten largest differing columns to ``path``."""
+    w = r["largest"]
+    lines = [f"## {title}", "", f"`{ref}` against `{other}`: {r['rows']} rows x {r['columns']} output columns, "
+             f"{r['identical_columns']} bit-identical."]
+    if w["column"] is None:
+        lines += ["", "Every value is bit-identical."]
+    else:
+        lines += [f"Largest difference: {w['abs']:.3g} in `{w['column']}` ({w['rel']:.3g} of the column's largest "
+                  f"magnitude) at t = {w['time']:g} s; first difference at t = {r['first_difference_time']:g} s.", "",
+                  "| column | max abs diff | relative to range | at t (s) | first at t (s) | steps differing |",
+                  "|---|---|---|---|---|---|"]
+        for name, c in sorted(r["differing"].items(), key=lambda kv: -kv[1]["max_rel"])[:10]:
+            lines.append(f"| {name} | {c['max_abs']:.3g} | {c['max_rel']:.3g} | {c['at_time']:g} | {c['first_time']:g} | "
+                         f"{c['steps_differing']} |")
+    with open(path, "a") as f:
+        f.write("\n".join(lines) + "\n\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ref")
     ap.add_argument("other")
     ap.add_argument("--json", default=None, help="write the comparison to this JSON file")
     ap.add_argument("--label", default="", help="printed before the summary")
+    ap.add_argument("--markdown", default=None, help="append a section with the comparison to this Markdown file")
+    ap.add_argument("--title", default="comparison", help="the Markdown section's title")
     ap.add_argument("--max-rel", type=float, default=None, help="fail above this relative difference")
     args = ap.parse_args(argv)
     r = compare(args.ref, args.other)
@@ -71,6 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.label}{r['rows']} rows x {r['columns']} columns: {r['identical_columns']} bit-identical; "
               f"largest difference {w['abs']:.3g} in {w['column']} ({w['rel']:.3g} of its range) at t = "
               f"{w['time']:g} s; first difference at t = {r['first_difference_time']:g} s")
+    if args.markdown:
+        append_markdown(r, args.markdown, args.title, args.ref, args.other)
     if args.max_rel is not None and w["rel"] > args.max_rel:
         print(f"cross_compare: largest relative difference {w['rel']:.3g} exceeds {args.max_rel:g}", file=sys.stderr)
         return 1

@@ -87,6 +87,27 @@ def _stability(scenario: str, delays: Sequence[int]) -> dict[int, dict[str, Any]
     return out
 
 
+def _kp_limit_runs(pred: dict[int, dict[str, Any]], log=print) -> list[dict[str, Any]]:
+    """flat, 3 s, float signals, Kp at 0.8 and 1.25 times the predicted largest stable Kp for each latency.
+
+    Float signals: the prediction is about the linear loop, and at a Kp of hundreds one step of the CAN
+    V_L (0.5 mm/s) already moves the torque by several N.m.
+    """
+    rows = []
+    for n in LATENCIES:
+        for factor in (0.8, 1.25):
+            kp = factor * pred[n]["max_stable_kp"]
+            log(f"flat: float signals, latency {n}, Kp {kp:.4g}")
+            sc = get_scenario("flat").with_overrides(control={"Kp": kp}, t_end=3.0)
+            br = run_bus(sc, latency=n, signals="float")
+            t, v, T1 = br.result["time"], br.result["V_L"], br.result["T1"]
+            late = t > t[-1] - 1.0
+            rows.append({"latency": n, "factor": factor, "kp": kp, "predicted_stable": factor < 1.0,
+                         "V_L_p2p_late": float(np.ptp(v[late])), "T1_p2p_late": float(np.nanmax(T1[late]) - np.nanmin(T1[late])),
+                         "end_reason": br.result.end_reason})
+    return rows
+
+
 def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
     """Every run of the report (two-process bus runs; about a minute on two cores)."""
     codec = CanCodec()
@@ -109,7 +130,7 @@ def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
             q[signals] = metrics(br.result, sc.Vd)
             traces[f"{sc_name}/{signals}"] = (br.result["time"], br.result["V_L"], br.result["T1"])
         res["quantisation"][sc_name] = q
-        pred = _stability(sc_name, LATENCIES)
+        pred = _stability(sc_name, LATENCIES)  # the full scenario: its linearisation points
         lat = []
         for n in LATENCIES:
             log(f"{sc_name}: can signals, latency {n}")
@@ -122,6 +143,8 @@ def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
                         "overshoot": over, **{k: m.get(k) for k in METRICS}, "V_L_p2p_late": float(np.ptp(v[t > t[-1] - 1.0]))})
             traces[f"{sc_name}/latency{n}"] = (t, v, br.result["T1"])
         res["latency"][sc_name] = lat
+        if sc_name == "flat":
+            res["kp_limit"] = _kp_limit_runs(pred, log)
     sc = get_scenario("rough") if t_end is None else get_scenario("rough").with_overrides(t_end=t_end)
     for p in LOSSES:
         log(f"rough: can signals, latency 1, loss {p}")
@@ -235,6 +258,13 @@ def write_report(res: dict[str, Any], out: Path) -> Path:
                          r["slip_fraction"]])
     L += _table(["scenario", "N", "measured (periods)", "predicted stable", "PM (deg)", "DM (s)", "largest stable Kp",
                  "t95", "overshoot (m/s)", "V_rms_err", "V_L p2p, last 1 s", "slip_fraction"], rows)
+    L += ["", "At the predicted limit (flat, 3 s, float signals, last second): below it the loop settles, above it "
+          "the speed loop oscillates and DRTC's torque swings between its bounds (a limit cycle the traction "
+          "rectangle keeps bounded). Analytically, the sampled speed loop V_k+1 = V_k + h Kp (Vd - V_k-N) is "
+          "stable up to h Kp = 2 sin(pi / (2 (2N + 1))): Kp = 2000, 1000, 618, 445 for N = 0..3 at h = 1 ms.", ""]
+    L += _table(["N", "Kp / predicted limit", "Kp", "predicted", "V_L p2p (m/s)", "T1 p2p (N.m)", "end"],
+                [[r["latency"], r["factor"], r["kp"], "stable" if r["predicted_stable"] else "unstable",
+                  r["V_L_p2p_late"], r["T1_p2p_late"], r["end_reason"]] for r in res.get("kp_limit", [])])
     L += ["", f"![latency]({figs[1]})", "", "## Frame loss", "",
           f"rough, CAN signals, latency 1, each frame lost with probability P in each direction (seeded). On a lost "
           f"`Bench_Sensors` the ECU sends its last command again (hold); after {DEFAULT_TIMEOUT} periods without one "
