@@ -102,12 +102,13 @@ def _same(a, b, names=("x", "V_L", "alpha", "wheel1.N", "wheel2.N", "T1", "T2"))
         np.testing.assert_array_equal(a[n], b[n], err_msg=n)
 
 
-@pytest.mark.parametrize("latency", [0, 2])
-def test_float_bus_equals_master_delay_bit_for_bit(latency):
-    """Two processes exchanging unquantised frames reproduce `run --delay N` exactly."""
+@pytest.mark.parametrize("latency, ecu", [(0, "drtc"), (2, "drtc"), (1, "drtc-native")])
+def test_float_bus_equals_master_delay_bit_for_bit(latency, ecu):
+    """Two processes exchanging unquantised frames reproduce `run --delay N` (Python DRTC) exactly; so does
+    the native DRTC (HERControl.fmu) in the ECU process, whose torques equal the Python class's bit for bit."""
     sc = get_scenario("flat")
     t0 = time.monotonic()
-    br = run_bus(sc, latency=latency, signals="float", t_end=2.0)
+    br = run_bus(sc, ecu, latency=latency, signals="float", t_end=2.0)
     assert time.monotonic() - t0 < 60
     assert br.result.end_reason == "t_end" and br.result.steps == 2000
     _same(br.result, _master(sc, 2.0, delay=latency))
@@ -176,11 +177,13 @@ def test_cli_hil_bus_json(capsys):
 
     from her_cosim.cli import main
 
+    # The default ECU controller is the native DRTC (HERControl.fmu in the ECU process).
     assert main(["hil", "flat", "--bus", "can", "--latency", "1", "--loss", "0.05", "--set", "t_end=0.5",
                  "--json"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert m["end_reason"] == "t_end" and m["steps"] == 500
     bus = m["bus"]
+    assert bus["controller"] == "drtc-native"
     assert bus["latency"] == 1 and bus["loss"] == 0.05 and bus["signals"] == "can"
     assert bus["frames"]["Bench_Sensors"]["sent"] == 500 and bus["latency_samples"]["min"] == 1
 
@@ -188,10 +191,12 @@ def test_cli_hil_bus_json(capsys):
 def test_cli_hil_bus_bad_arguments(capsys):
     from her_cosim.cli import main
 
-    for argv in (["hil", "flat", "--bus", "can", "--latency", "-1"], ["hil", "flat", "--bus", "can", "--loss", "1"],
-                 ["hil", "flat", "--bus", "can", "--controller", "drtc-native"]):
+    for argv in (["hil", "flat", "--bus", "can", "--latency", "-1"], ["hil", "flat", "--bus", "can", "--loss", "1"]):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "error" in err
+    assert main(["hil", "flat", "--bus", "can", "--realtime"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--realtime" in err

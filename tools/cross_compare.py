@@ -1,5 +1,7 @@
 """Compare two trajectories written by different builds (x86-64 and aarch64 under qemu), column by column.
 
+A value that is nan in both files counts as equal (the last row of a run has no command).
+
     python tools/cross_compare.py REF.csv OTHER.csv [--json OUT.json] [--markdown OUT.md --title T] [--max-rel R]
 
 Prints one line per differing column and a summary: the largest difference relative to the column's
@@ -32,11 +34,14 @@ def compare(ref_path: str, other_path: str) -> dict:
     worst = {"column": None, "time": None, "abs": 0.0, "rel": 0.0}
     first = None
     for j, name in enumerate(names[1:], start=1):
-        d = np.abs(a[:, j] - b[:, j])
+        x, y = a[:, j], b[:, j]
+        both_nan = np.isnan(x) & np.isnan(y)  # the final row has no command: nan torques in both
+        d = np.where(both_nan, 0.0, np.abs(x - y))
+        d[np.isnan(d)] = np.inf  # nan on one side only
         if not d.any():
             continue
         i = int(np.argmax(d))
-        scale = max(float(np.max(np.abs(a[:, j]))), 1e-300)
+        scale = max(float(np.nanmax(np.abs(x))) if not np.isnan(x).all() else 0.0, 1e-300)
         rel = float(d[i]) / scale
         k0 = int(np.flatnonzero(d)[0])
         columns[name] = {"max_abs": float(d[i]), "max_rel": rel, "at_time": float(a[i, 0]),
@@ -76,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--label", default="", help="printed before the summary")
     ap.add_argument("--markdown", default=None, help="append a section with the comparison to this Markdown file")
     ap.add_argument("--title", default="comparison", help="the Markdown section's title")
+    ap.add_argument("--section", default="", help="prefix of the title (e.g. the build variant)")
     ap.add_argument("--max-rel", type=float, default=None, help="fail above this relative difference")
     args = ap.parse_args(argv)
     r = compare(args.ref, args.other)
@@ -93,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
               f"largest difference {w['abs']:.3g} in {w['column']} ({w['rel']:.3g} of its range) at t = "
               f"{w['time']:g} s; first difference at t = {r['first_difference_time']:g} s")
     if args.markdown:
-        append_markdown(r, args.markdown, args.title, args.ref, args.other)
+        title = f"{args.section}: {args.title}" if args.section else args.title
+        append_markdown(r, args.markdown, title, args.ref, args.other)
     if args.max_rel is not None and w["rel"] > args.max_rel:
         print(f"cross_compare: largest relative difference {w['rel']:.3g} exceeds {args.max_rel:g}", file=sys.stderr)
         return 1

@@ -1,7 +1,7 @@
 """``her-cosim hil SCENARIO --bus can``: the controller in an ECU process behind the CAN FD bus.
 
-Adds ``--bus`` and its options to the ``hil`` subcommand when another module registered it (the native
-bench loop), or registers ``hil`` for the bus runs alone.
+Adds ``--bus`` and its options to the ``hil`` subcommand (the native bench loop's): with ``--bus`` the
+plant runs in this process and the ``--controller`` (default ``drtc-native``, the C++ law) in the ECU process.
 """
 
 from __future__ import annotations
@@ -21,20 +21,19 @@ def _cmd_bus(args: argparse.Namespace) -> int:
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
 
-    controller = getattr(args, "controller", None)
-    if controller is not None and controller not in ("drtc", "tvc"):
-        raise HerError(f"--bus: the ECU runs the Python laws: use --controller drtc or tvc, not {controller}")
-    scenario = apply_sets(get_scenario(args.scenario), getattr(args, "set", None) or [])
-    out = getattr(args, "out", None)
+    if args.realtime or args.write_config is not None:
+        raise HerError("--bus runs unpaced in lock step: --realtime and --write-config are for the native loop")
+    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    out = args.out
     if out is not None and not Path(out).resolve().parent.is_dir():
         raise HerError(f"cannot write {str(out)!r}: its folder does not exist")
-    br = run_bus(scenario, controller, latency=args.latency, loss=args.loss, signals=args.bus, seed=args.seed,
+    br = run_bus(scenario, args.controller, latency=args.latency, loss=args.loss, signals=args.bus, seed=args.seed,
                  timeout=args.bus_timeout)
     if out is not None:
         br.result.to_csv(out)
     m = metrics(br.result, scenario.Vd)
     m["bus"] = {**br.options, **br.stats.summary()}
-    if getattr(args, "json", False):
+    if args.json:
         print(json.dumps(m))
     else:
         f = m["bus"]["frames"]
@@ -45,12 +44,6 @@ def _cmd_bus(args: argparse.Namespace) -> int:
               f"{f['ECU_Torque']['received']} lost {f['ECU_Torque']['lost']}; latency {lat['min']}..{lat['max']} "
               f"periods (mean {lat['mean']})")
     return 0
-
-
-def _add(p: argparse.ArgumentParser, *names: str, **kw: Any) -> None:
-    """Add an option unless the parser has it already (the native loop's ``--json``, ``--set`` ...)."""
-    if not any(n in p._option_string_actions for n in names):
-        p.add_argument(*names, **kw)
 
 
 def _latency(text: str) -> int:
@@ -68,15 +61,11 @@ def _probability(text: str) -> float:
 
 
 def register(subparsers: Any) -> None:
-    """Add the bus options to ``hil`` (registering ``hil`` if no other module did)."""
+    """Add ``--bus`` and its options to the ``hil`` subcommand (registered before, by ``cli.hil``)."""
     from ..bus.bench import DEFAULT_TIMEOUT
 
-    p = subparsers.choices.get("hil")
-    native = p is not None
-    if p is None:
-        p = subparsers.add_parser("hil", help="a bench run: the controller in an ECU process behind the bus")
-        p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
-    p.add_argument("--bus", choices=("can", "float"), default=None, required=not native,
+    p = subparsers.choices["hil"]
+    p.add_argument("--bus", choices=("can", "float"), default=None,
                    help="run the controller in a separate ECU process that exchanges the her.dbc CAN FD frames "
                         "with the bench over 127.0.0.1 (float: the same frames with unquantised doubles)")
     p.add_argument("--latency", type=_latency, default=0, metavar="N",
@@ -86,16 +75,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="--bus: seed of the frame-loss draws (default 0)")
     p.add_argument("--bus-timeout", type=int, default=DEFAULT_TIMEOUT, metavar="N",
                    help=f"--bus: periods without a frame before zero torque (default {DEFAULT_TIMEOUT})")
-    _add(p, "--controller", choices=("drtc", "tvc"), default=None, help="the ECU's controller (default: the scenario's)")
-    _add(p, "--json", action="store_true", help="print the metrics and the bus figures as one JSON object")
-    _add(p, "--out", type=Path, default=None, help="write every recorded signal to this CSV")
-    _add(p, "--set", action="append", metavar="NAME=VALUE", help="override, as for 'run'; repeatable")
-    if native:
-        native_func = p.get_default("func")
+    native = p.get_default("func")
 
-        def dispatch(args: argparse.Namespace) -> int:
-            return _cmd_bus(args) if args.bus else native_func(args)
+    def dispatch(args: argparse.Namespace) -> int:
+        return _cmd_bus(args) if args.bus else native(args)
 
-        p.set_defaults(func=dispatch)
-    else:
-        p.set_defaults(func=_cmd_bus)
+    p.set_defaults(func=dispatch)
