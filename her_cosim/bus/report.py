@@ -30,6 +30,8 @@ SCENARIOS = ("flat", "rough")
 LATENCIES = (0, 1, 2, 3)
 LOSSES = (0.0, 0.01, 0.05, 0.2, 0.5)
 KP = 2.45  # RobotModel's default speed gain (1/s)
+SF_MARGIN = 1.002  # a friction safety factor just above the quantisation error of the predicted N
+LOSS_TIMEOUTS = ((0.5, 3),)  # (P, timeout): a short drive/ECU timeout that fires
 
 
 def _fmt(v: Any) -> str:
@@ -129,6 +131,9 @@ def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
             br = run_bus(sc, signals=signals)
             q[signals] = metrics(br.result, sc.Vd)
             traces[f"{sc_name}/{signals}"] = (br.result["time"], br.result["V_L"], br.result["T1"])
+        log(f"{sc_name}: can signals, latency 0, sf {SF_MARGIN}")
+        sc_sf = sc.with_overrides(control={**dict(sc.control or {}), "sf": SF_MARGIN})
+        q[f"can, sf = {SF_MARGIN}"] = metrics(run_bus(sc_sf, signals="can").result, sc.Vd)
         res["quantisation"][sc_name] = q
         pred = _stability(sc_name, LATENCIES)  # the full scenario: its linearisation points
         lat = []
@@ -146,15 +151,16 @@ def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
         if sc_name == "flat":
             res["kp_limit"] = _kp_limit_runs(pred, log)
     sc = get_scenario("rough") if t_end is None else get_scenario("rough").with_overrides(t_end=t_end)
-    for p in LOSSES:
-        log(f"rough: can signals, latency 1, loss {p}")
-        br = run_bus(sc, latency=1, loss=p, signals="can", seed=1)
+    for p, timeout in [(p, DEFAULT_TIMEOUT) for p in LOSSES] + list(LOSS_TIMEOUTS):
+        log(f"rough: can signals, latency 1, loss {p}, timeout {timeout}")
+        br = run_bus(sc, latency=1, loss=p, signals="can", seed=1, timeout=timeout)
         s = br.stats.summary()
         m = metrics(br.result, sc.Vd)
-        res["loss"].append({"loss": p, "frames": s["frames"], "latency": s["latency_samples"],
+        res["loss"].append({"loss": p, "timeout": timeout, "frames": s["frames"], "latency": s["latency_samples"],
                             "ecu_status": s["ecu_status"], "drive": s["drive"],
                             **{k: m.get(k) for k in METRICS}})
-        traces[f"rough/loss{p:g}"] = (br.result["time"], br.result["V_L"], br.result["T1"])
+        if timeout == DEFAULT_TIMEOUT:
+            traces[f"rough/loss{p:g}"] = (br.result["time"], br.result["V_L"], br.result["T1"])
     res["_traces"] = traces
     return res
 
@@ -195,16 +201,22 @@ def _figures(res: dict[str, Any], out: Path) -> list[str]:
     fig.savefig(out / "latency.png", dpi=90)
     plt.close(fig)
     names.append("latency.png")
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5))
     for p in LOSSES:
         t, v, T1 = tr[f"rough/loss{p:g}"]
         axes[0].plot(t, v, lw=1, label=f"loss {p:g}")
         axes[1].plot(t, T1, lw=0.6, label=f"loss {p:g}")
+        if p in (0.0, LOSSES[-1]):
+            win = (t >= 1.05) & (t <= 1.2)
+            axes[2].step(t[win], T1[win], where="post", lw=1, label=f"loss {p:g}")
     axes[0].set_title("rough: DRTC over CAN FD, latency 1, frame loss each way")
     axes[0].set_ylabel("V_L (m/s)")
     axes[1].set_ylabel("T1 applied (N.m)")
-    axes[1].set_xlabel("t (s)")
-    axes[0].legend(ncol=len(LOSSES))
+    axes[2].set_ylabel("T1 applied (N.m)")
+    axes[2].set_title("zoom: the torque held over lost frames (steps of 1 ms)")
+    axes[2].set_xlabel("t (s)")
+    axes[0].legend(ncol=len(LOSSES), loc="lower right")
+    axes[2].legend()
     fig.tight_layout()
     fig.savefig(out / "loss.png", dpi=90)
     plt.close(fig)
@@ -239,11 +251,15 @@ def write_report(res: dict[str, Any], out: Path) -> Path:
           "carries it in one 20-byte frame and one 8-byte frame at about a third of the bus: the DBC's choice.", "",
           "## Float signals against CAN-quantised ones (latency 0)", "",
           "`float`: the same two processes and frames carrying IEEE doubles (equal to `her-cosim run` bit for bit, "
-          "tests/test_bus.py); `can`: the DBC's scaling.", ""]
+          f"tests/test_bus.py); `can`: the DBC's scaling; `can, sf = {SF_MARGIN}`: the same with the controller's "
+          "friction safety factor raised by 0.2 %. DRTC commands the friction limit mu N_pred exactly; with "
+          "quantised deflections (2 µm: K 1e-6 m + c 1e-4 m/s, about 0.6 N of a 500 N normal force) the command "
+          "grazes the true limit by up to 0.12 % (ratio_max 0.5006) and the plant flags slip for that step, so "
+          "slip_fraction jumps while the transmitted force changes by at most 0.12 %. A 0.2 % margin removes it.", ""]
     rows = []
     for sc, q in res["quantisation"].items():
-        for sig in ("float", "can"):
-            rows.append([sc, sig, *_row(q[sig])])
+        for sig, m in q.items():
+            rows.append([sc, sig, *_row(m)])
     L += _table(["scenario", "signals", *METRICS], rows)
     L += ["", f"![quantisation]({figs[0]})", "", "## Latency against the stability prediction", "",
           f"CAN signals, latency N periods (the command from period k's sensors acts from k + N). Prediction: "
@@ -269,15 +285,16 @@ def write_report(res: dict[str, Any], out: Path) -> Path:
           f"rough, CAN signals, latency 1, each frame lost with probability P in each direction (seeded). On a lost "
           f"`Bench_Sensors` the ECU sends its last command again (hold); after {DEFAULT_TIMEOUT} periods without one "
           f"it sends zero torque. On a lost `ECU_Torque` the drive holds the last torque, zero after {DEFAULT_TIMEOUT} "
-          "periods.", ""]
+          "periods. `ECU zero` also counts the periods before the ECU's first sensor frame (start-up). The last row "
+          "uses a 3-period timeout, so that zero torque actually occurs.", ""]
     rows = []
     for r in res["loss"]:
         f = r["frames"]
-        rows.append([r["loss"], f"{f['Bench_Sensors']['lost']} / {f['Bench_Sensors']['sent']}",
+        rows.append([r["loss"], r["timeout"], f"{f['Bench_Sensors']['lost']} / {f['Bench_Sensors']['sent']}",
                      f"{f['ECU_Torque']['lost']} / {f['ECU_Torque']['sent']}", r["latency"]["max"],
                      r["ecu_status"]["hold"], r["ecu_status"]["timeout"], r["drive"]["hold"], r["drive"]["timeout"],
                      r["t95"], r["V_rms_err"], r["x_end"], r["slip_fraction"]])
-    L += _table(["P", "sensors lost", "torque lost", "latency max", "ECU hold", "ECU zero", "drive hold", "drive zero",
+    L += _table(["P", "timeout", "sensors lost", "torque lost", "latency max", "ECU hold", "ECU zero", "drive hold", "drive zero",
                  "t95", "V_rms_err", "x_end", "slip_fraction"], rows)
     L += ["", f"![loss]({figs[2]})", ""]
     path = out / "README.md"
