@@ -11,7 +11,7 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test fmu controller-fmus deps venv clean distclean
+.PHONY: help demo bench report studies stability test fmu controller-fmus masters deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
@@ -21,6 +21,7 @@ help:
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
+	@echo "make masters   flat and rough with DRTC and TVC as SSP in every engine: reports/masters/"
 	@echo "make controller-fmus  build build/fmu/DRTC.fmu and TVC.fmu from controllers/ (pythonfmu)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
@@ -28,6 +29,8 @@ help:
 	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
 	@echo "make fmu3-multi  build/fmu/fmi3-multi/HER.fmu: the FMI 3.0 FMU with x86_64-linux and aarch64-linux binaries"
+	@echo "make cross-report  cross-test with -ffp-contract=off and =fast: reports/target/README.md"
+	@echo "make bus-report  the CAN FD bench <-> ECU bus: load, quantisation, latency vs stability, frame loss: reports/bus/"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
@@ -64,6 +67,7 @@ deps:
 	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
 	command -v g++ >/dev/null 2>&1 || missing="$$missing g++"; \
 	$(PYTHON) -c 'import venv, ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	dpkg -s libtbb12 >/dev/null 2>&1 || missing="$$missing libtbb12"; \
 	if [ -n "$$missing" ]; then \
 	  echo "apt-get install$$missing"; \
 	  $(APT) install $$missing || { $(APT) update && $(APT) install $$missing; }; \
@@ -82,6 +86,10 @@ fmu: deps
 	cmake --build build/cmake -j$(JOBS)
 
 # DRTC.fmu and TVC.fmu from the classes in controllers/ (rebuilt only when a source or HER.fmu is newer).
+# The same SSPs in every engine (her, libcosim, fmpy, Ecos, an FMU container): reports/masters/.
+masters: fmu venv controller-fmus
+	$(PY) -m her_cosim.engines.report --out reports/masters
+
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
@@ -134,10 +142,11 @@ distclean: clean
 # ---- aarch64 target: cross build with Debian's g++-aarch64-linux-gnu, tests under qemu-user -----------
 .PHONY: cross cross-deps cross-test
 CROSS_ARCH      := aarch64
-CROSS_DIR       := build/cross/$(CROSS_ARCH)
+CROSS_DIR       ?= build/cross/$(CROSS_ARCH)
 CROSS_TOOLCHAIN := $(CURDIR)/fmu/cmake/$(CROSS_ARCH)-linux-gnu.cmake
 CROSS_CXX       ?= $(CROSS_ARCH)-linux-gnu-g++
 CROSS_QEMU      ?= qemu-$(CROSS_ARCH)
+CROSS_SYSROOT   := /usr/$(CROSS_ARCH)-linux-gnu
 # off: the same arithmetic as the x86-64 build (see the toolchain file); fast: fused multiply-adds.
 CROSS_FP_CONTRACT ?= off
 
@@ -158,9 +167,47 @@ cross: deps cross-deps
 	      -DHER_FP_CONTRACT=$(CROSS_FP_CONTRACT) -DHER_FMU_DIR=$(CURDIR)/$(CROSS_DIR)/fmu
 	cmake --build $(CROSS_DIR) -j$(JOBS) --target all her_tests
 
-# The C++ tests under qemu-aarch64, then the aarch64 closed loop against the x86-64 one.
+# The C++ tests under qemu-aarch64; then, from the x86-64 build and from the aarch64 one under qemu, the
+# same plant trajectory (FMI API, fixed torques, 4 s) and the same unpaced closed loop (her-hil with HER.so
+# and HERControl.so, DRTC on rough, CROSS_LOOP_T s), compared column by column. CROSS_MAX_REL is relative
+# to each column's largest magnitude: with -ffp-contract=off the closed loop is bit-identical and the
+# plant trajectory differs only in wheelI.V (libm's hypot, 1 ulp: 1.5e-16), so 2e-14 is ~100x that.
+CROSS_MAX_REL ?= 2e-14
+CROSS_COMPARE_ARGS ?=
+CROSS_LOOP_T ?= 4
+CROSS_LOOP_CFG = $(CROSS_DIR)/loop/rough.cfg
 cross-test: cross fmu venv
 	ctest --test-dir $(CROSS_DIR) --output-on-failure
+	build/cmake/plant_trajectory $(CROSS_DIR)/trajectory-x86_64.csv
+	$(CROSS_QEMU) -L $(CROSS_SYSROOT) $(CROSS_DIR)/plant_trajectory $(CROSS_DIR)/trajectory-$(CROSS_ARCH).csv
+	$(PY) tools/cross_compare.py $(CROSS_DIR)/trajectory-x86_64.csv $(CROSS_DIR)/trajectory-$(CROSS_ARCH).csv \
+	      --json $(CROSS_DIR)/trajectory-compare.json --max-rel $(CROSS_MAX_REL) \
+	      --label "plant, x86-64 vs $(CROSS_ARCH) (qemu): " --title="plant alone, fixed torques" $(CROSS_COMPARE_ARGS)
+	mkdir -p $(CROSS_DIR)/loop
+	$(VENV)/bin/her-cosim hil rough --controller drtc-native --set t_end=$(CROSS_LOOP_T) --write-config $(CROSS_LOOP_CFG)
+	build/hil/her-hil $(CROSS_LOOP_CFG) out=$(CURDIR)/$(CROSS_DIR)/loop-x86_64.csv > $(CROSS_DIR)/loop-x86_64.json
+	$(CROSS_QEMU) -L $(CROSS_SYSROOT) $(CROSS_DIR)/hil/her-hil $(CROSS_LOOP_CFG) plant_binary=$(CURDIR)/$(CROSS_DIR)/HER.so \
+	      controller_binary=$(CURDIR)/$(CROSS_DIR)/control/HERControl.so out=$(CURDIR)/$(CROSS_DIR)/loop-$(CROSS_ARCH).csv \
+	      > $(CROSS_DIR)/loop-$(CROSS_ARCH).json
+	$(PY) tools/cross_compare.py $(CROSS_DIR)/loop-x86_64.csv $(CROSS_DIR)/loop-$(CROSS_ARCH).csv \
+	      --json $(CROSS_DIR)/loop-compare.json --max-rel $(CROSS_MAX_REL) \
+	      --label "closed loop (her-hil, DRTC, rough), x86-64 vs $(CROSS_ARCH) (qemu): " \
+	      --title="closed loop: her-hil + HERControl (DRTC) on rough, $(CROSS_LOOP_T) s" $(CROSS_COMPARE_ARGS)
+
+# reports/target/README.md: the comparison with -ffp-contract=off (the default) and with fast (FMA).
+.PHONY: cross-report
+cross-report:
+	mkdir -p reports/target
+	printf '# aarch64 target against x86-64\n\nGenerated by `make cross-report`: `make cross-test` with the default `-ffp-contract=off` and with `CROSS_FP_CONTRACT=fast` (fused multiply-adds, `build/cross/aarch64-fma`). The aarch64 binaries run under qemu-user; the x86-64 ones natively. Runs: `plant_trajectory` (the plant alone, 4 s, `sine` terrain, T1 = T2 = 40 + 30 sin(pi t) N.m, FMI 2.0 API) and `her-hil` (HER.so + HERControl.so, DRTC, `rough`, 4 s, unpaced). Relative differences are to the column'"'"'s largest magnitude.\n\n' > reports/target/README.md
+	$(MAKE) cross-test CROSS_COMPARE_ARGS="--markdown reports/target/README.md --section='-ffp-contract=off (default)'"
+	$(MAKE) cross-test CROSS_FP_CONTRACT=fast CROSS_DIR=build/cross/$(CROSS_ARCH)-fma CROSS_MAX_REL=1 \
+	        CROSS_COMPARE_ARGS="--markdown reports/target/README.md --section='-ffp-contract=fast (FMA)'"
+
+# The CAN FD bus: signal scaling, bus load, float vs quantised signals, latency vs the stability prediction,
+# frame loss (two-process runs on 127.0.0.1): reports/bus/README.md, results.json, figures.
+.PHONY: bus-report
+bus-report: fmu venv
+	$(PY) -m her_cosim.bus.report --out reports/bus
 
 # The FMI 3.0 plant FMU for two platforms in one archive: the host's x86_64-linux binary and the aarch64-linux one
 # of the cross build (make cross-test runs its C++ tests, test_fmi3_glue among them, under qemu-user).
