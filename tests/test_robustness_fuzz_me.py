@@ -452,6 +452,36 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             np.testing.assert_array_equal(rows, reference)
             stats["recoveries after reset"] += 1
 
+        @rule(i=st.integers(0, 1), data=st.data(), n=st.integers(1, 4))
+        def well_formed_evaluations(self, i, data, n):
+            """Well-formed evaluations (recovered by a reset first when the instance cannot evaluate): n
+            points near the initial state with random torques, each with fmi2GetDerivatives and the full
+            directional Jacobian of the derivatives (6 x 8, one call per known)."""
+            m = self.models[i]
+            if m.phase not in (EVENT, CT) or not m.ready:
+                self.reset_then_well_formed_run(i)
+            uvr = (ctypes.c_uint * 6)(*der_vr)
+            kvr = (ctypes.c_uint * 8)(*(state_vr + t_vr))
+            col, dx = (ctypes.c_double * 6)(), (ctypes.c_double * 6)()
+            for _ in range(n):
+                q = self.q0 + np.array([data.draw(st.floats(-0.2, 0.2)) for _ in range(6)])
+                T = [data.draw(st.floats(-400.0, 400.0)) for _ in range(2)]
+                self.call(i, "fmi2SetContinuousStates", (ctypes.c_double * 6)(*q), 6, expect={OK})
+                self.call(i, "fmi2SetReal", (ctypes.c_uint * 2)(*t_vr), 2, (ctypes.c_double * 2)(*T),
+                          expect={OK})
+                m.wild = False
+                if self.call(i, "fmi2GetDerivatives", dx, 6, expect={OK, DISCARD}) == OK:
+                    assert all(math.isfinite(x) for x in dx[:6])
+                    stats["well-formed derivative reads"] += 1
+                for k in range(8):
+                    seed = (ctypes.c_double * 8)(*[1.0 if j == k else 0.0 for j in range(8)])
+                    s = self.call(i, "fmi2GetDirectionalDerivative", uvr, 6, kvr, 8, seed, col,
+                                  expect={OK, DISCARD})
+                    if s == OK:
+                        stats["well-formed directional derivatives"] += 1
+                        if k in (3, 4, 5):  # der(x, y, alpha) / d(vx, vy, omega) = 1
+                            assert col[k - 3] == 1.0
+
         @invariant()
         def never_fatal(self):
             for m in getattr(self, "models", []):
@@ -511,8 +541,11 @@ def test_model_exchange_call_sequences_keep_the_contract(her_fmu):
     record("FMI Model Exchange call sequences (fuzz)", stats["sequences"], "contract held: no crash, legal "
            "status, illegal calls fmi2Error + reason, recovery after reset bit-identical", calls=stats["calls"],
            illegal=stats["illegal calls refused"], errors=stats["status 3"], discards=stats["status 2"],
-           recoveries=stats["recoveries after reset"])
+           recoveries=stats["recoveries after reset"],
+           derivatives=stats["well-formed derivative reads"],
+           directional=stats["well-formed directional derivatives"])
     assert stats["sequences"] >= min(N_EXAMPLES, 10)
+    assert stats["well-formed derivative reads"] > 0 and stats["well-formed directional derivatives"] > 0
 
 
 def test_get_derivatives_in_error_state_needs_an_initialized_plant(her_fmu):

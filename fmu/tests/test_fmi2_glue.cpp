@@ -420,12 +420,10 @@ void test_set_fmu_state_allocation() {
     const fmi2Status set_b = fmi2SetFMUstate(b, s);
     const long allocated = g_allocations - n0, c_allocated = g_mallocs - m0;
     expect(set_a == fmi2OK && get_a == fmi2OK && set_b == fmi2OK, "set, get into the same handle, set in b");
-    expect(allocated == 0, "fmi2SetFMUstate / fmi2GetFMUstate with the same parameters: no operator new (" +
-                               std::to_string(allocated) + ")");
-#ifdef HER_COUNT_MALLOC
-    expect(c_allocated == 0, "fmi2SetFMUstate / fmi2GetFMUstate with the same parameters: no malloc (" +
-                                 std::to_string(c_allocated) + ")");
-#endif
+    // (g_mallocs counts nothing under a sanitizer)
+    expect(allocated == 0 && c_allocated == 0,
+           "fmi2SetFMUstate / fmi2GetFMUstate with the same parameters do not allocate (" +
+               std::to_string(allocated) + " operator new, " + std::to_string(c_allocated) + " malloc)");
     // A state with other parameters re-initializes the plant with the state's (its terrain vectors keep their
     // capacity, so a terrain of the same size is rebuilt in place) and replays like the original.
     expect(fmi2SetFMUstate(other, s) == fmi2OK && get(other, "terrain.slope") == 0.0, "the state's parameters");
