@@ -1,16 +1,43 @@
 // HERControl.so through its FMI 2.0 API (linked directly): direct feedthrough before fmi2DoStep, both laws,
 // parameters, refusals (wrong GUID, bad law, fixed parameter after initialization, Model out of range), two
-// independent instances.
+// independent instances, and no heap allocation on the step path (set inputs, get outputs, doStep).
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
 #include <string>
 
 #include "expect.hpp"
 #include "fmi2/fmi2Functions.h"
 #include "fmi2/variables.hpp"
+
+// Counts C allocations of the whole process on glibc (not under a sanitizer, which owns malloc); the glue is
+// built without exceptions and allocates only through the importer's callbacks, so malloc covers it.
+#if defined(__SANITIZE_ADDRESS__)
+#define HER_TEST_ASAN 1
+#endif
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define HER_TEST_ASAN 1
+#endif
+#endif
+#if defined(__GLIBC__) && !defined(HER_TEST_ASAN)
+static long g_mallocs = 0;
+extern "C" void* __libc_malloc(std::size_t);
+extern "C" void* __libc_calloc(std::size_t, std::size_t);
+extern "C" void* malloc(std::size_t n) noexcept {
+    ++g_mallocs;
+    return __libc_malloc(n);
+}
+extern "C" void* calloc(std::size_t n, std::size_t size) noexcept {
+    ++g_mallocs;
+    return __libc_calloc(n, size);
+}
+#else
+static long g_mallocs = -1;  // not counted
+#endif
 
 namespace {
 
@@ -111,12 +138,47 @@ void test_instances_independent() {
     fmi2FreeInstance(b);
 }
 
+void test_step_does_not_allocate() {
+    const long before_instantiate = g_mallocs;
+    for (const char* law : {"drtc", "tvc"}) {
+        fmi2Component c = make(law);
+        if (g_mallocs >= 0) expect(g_mallocs > before_instantiate, "the counter sees fmi2Instantiate's calloc");
+        const fmi2ValueReference lvr = her::control::fmi::kLawVr;
+        fmi2SetString(c, &lvr, 1, &law);
+        fmi2EnterInitializationMode(c);
+        fmi2ExitInitializationMode(c);
+        const fmi2ValueReference in[] = {17, 18, 19, 20, 21, 22, 24, 25, 26, 28};
+        const fmi2ValueReference cvr[] = {23, 27};
+        fmi2ValueReference out[2 + her::control::kNumDiagnostics];
+        for (std::uint32_t i = 0; i < 2 + her::control::kNumDiagnostics; ++i) out[i] = her::control::fmi::kT1Vr + i;
+        fmi2Real y[2 + her::control::kNumDiagnostics];
+        int bad = 0;
+        const long before = g_mallocs;
+        for (int k = 0; k < 1000; ++k) {  // every branch: contact loss, vertices, the segment, a sensor fault
+            const double u = k / 1000.0;
+            const fmi2Real v[] = {u, 0.2 * u - 0.1, 0.3 - u, -0.005 * u, 0.01, 0.05 - u * 0.1, -0.004, -0.01,
+                                  k % 97 == 0 ? NAN : 0.02, 4.0 * u - 1.0};
+            const fmi2Boolean cv[] = {k % 7 != 0, k % 11 != 0};
+            bad += fmi2SetReal(c, in, 10, v) != fmi2OK;
+            bad += fmi2SetBoolean(c, cvr, 2, cv) != fmi2OK;
+            bad += fmi2GetReal(c, out, 2 + her::control::kNumDiagnostics, y) != fmi2OK;
+            bad += fmi2DoStep(c, k * 1e-3, 1e-3, fmi2True) != fmi2OK;
+        }
+        const long allocated = g_mallocs - before;
+        expect(bad == 0, std::string(law) + ": every step call returned fmi2OK");
+        if (g_mallocs >= 0)
+            expect(allocated == 0, std::string(law) + ": 1000 steps allocated " + std::to_string(allocated) + " times");
+        fmi2FreeInstance(c);
+    }
+}
+
 }  // namespace
 
 int main() {
     test_feedthrough_and_laws();
     test_refusals();
     test_instances_independent();
+    test_step_does_not_allocate();
     if (failures) std::printf("%d check(s) failed\n", failures);
     return failures ? 1 : 0;
 }
