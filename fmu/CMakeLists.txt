@@ -140,6 +140,12 @@ if(HER_BUILD_TESTS)
   endforeach()
 endif()
 
+# ---- a plant trajectory under fixed torques through the FMI API (make cross-test compares builds) ----
+add_executable(plant_trajectory cross/plant_trajectory.cpp)
+target_include_directories(plant_trajectory PRIVATE "${HER_SRC_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/include")
+target_link_libraries(plant_trajectory PRIVATE HER Eigen3::Eigen)
+target_compile_options(plant_trajectory PRIVATE ${HER_WARNINGS})
+
 # ---- the native control laws and HERControl.fmu (fmu/control), the bench loop her-hil (fmu/hil) ---------
 add_subdirectory(control)
 add_subdirectory(hil)
