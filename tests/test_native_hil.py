@@ -74,6 +74,21 @@ def test_paced_run_keeps_the_wall_clock():
     assert r.report["real_time_factor"] <= 1.01
 
 
+def test_refused_real_time_priority_is_one_notice(tmp_path):
+    """SCHED_FIFO refused (an out-of-range priority: EINVAL even for root): a notice, the run goes on."""
+    s = BUILTIN["flat"].with_overrides(t_end=0.05)
+    cfg = write_bundle(tmp_path / "p.cfg", s, realtime=True)
+    proc = subprocess.run(
+        [str(hil_path()), str(cfg), "rt_priority=1000"], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    notices = [ln for ln in proc.stderr.splitlines() if ln.startswith("her-hil: notice: ")]
+    assert any("SCHED_FIFO priority 1000 refused" in n for n in notices), proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["rt"]["sched_fifo"] is False and rep["timing"]["paced"] is True
+    assert rep["steps"] == 50
+
+
 def test_bundle_runs_without_python(tmp_path):
     cfg = write_bundle(tmp_path / "flat.cfg", BUILTIN["flat"].with_overrides(t_end=0.1))
     out = tmp_path / "flat.csv"

@@ -497,12 +497,13 @@ int main(int argc, char** argv) {
     bool locked = false, fifo = false;
     if (realtime) {
         locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
-        if (!locked) notice(std::string("mlockall not permitted (") + std::strerror(errno) + "); memory may page");
+        if (!locked) notice(std::string("mlockall refused (") + std::strerror(errno) + "); memory may page");
         sched_param sp{};
         sp.sched_priority = priority;
         fifo = sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
         if (!fifo)
-            notice(std::string("SCHED_FIFO not permitted (") + std::strerror(errno) + "); running at normal priority");
+            notice("SCHED_FIFO priority " + std::to_string(priority) + " refused (" + std::strerror(errno) +
+                   "); running at normal priority");
     }
 
     std::string reason = "t_end";
