@@ -75,7 +75,7 @@ def test_paced_run_keeps_the_wall_clock():
 
 
 def test_refused_real_time_priority_is_one_notice(tmp_path):
-    """SCHED_FIFO refused (an out-of-range priority: EINVAL even for root): a notice, the run goes on."""
+    """SCHED_FIFO refused (priority out of range: EINVAL): a notice, the run goes on."""
     s = BUILTIN["flat"].with_overrides(t_end=0.05)
     cfg = write_bundle(tmp_path / "p.cfg", s, realtime=True)
     proc = subprocess.run(
