@@ -4,6 +4,7 @@ the parallel FMU container) against ``her-cosim run --coupling jacobi``, the seq
 
 from __future__ import annotations
 
+import io
 import json
 import zipfile
 
@@ -133,6 +134,33 @@ def test_ssp_without_step_size_is_one_line_in_every_native_engine(ssps, tmp_path
         assert main(["cosim", str(bad), "--engine", name]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "no step size" in err and str(bad) in err, err
+        assert err.startswith(f"her-cosim: error: {bad}: "), err  # the child's line, as it wrote it
+
+
+def test_a_controller_fmu_from_another_controllers_version_is_one_line(ssps, tmp_path, capsys):
+    """The controller FMU refuses to run under another ``controllers`` package than the one bundled in it, and
+    pythonfmu crashed its host on that refusal (a segfault in our master's process): refused before any engine
+    instantiates it."""
+    bad = tmp_path / "stale.ssp"
+    with zipfile.ZipFile(ssps["flat"][1]) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "resources/DRTC.fmu":
+                buf = io.BytesIO()
+                with zipfile.ZipFile(io.BytesIO(data)) as fin, zipfile.ZipFile(buf, "w") as fout:
+                    for m in fin.infolist():
+                        body = fin.read(m)
+                        if m.filename == "resources/her_controller.json":
+                            cfg = json.loads(body)
+                            cfg["controllers_sha256"] = "0" * 64
+                            body = json.dumps(cfg).encode()
+                        fout.writestr(m, body)
+                data = buf.getvalue()
+            zout.writestr(info, data)
+    for name in ("her", "libcosim"):
+        assert main(["cosim", str(bad), "--engine", name]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "built from another version of controllers/" in err, err
 
 
 def test_missing_ssp_file_is_one_line(tmp_path, capsys):

@@ -4,8 +4,9 @@
 
 Each engine is an adapter module (``her``, ``libcosim``, ``fmpy_ssp``, ``ecos``, ``container``) with
 ``simulate(system, coupling, n_steps) -> RunResult``; :data:`ENGINES` declares each one's couplings and
-package. Native engines run in a child process (:mod:`.worker`), so a crash in one of them (a C++
-``std::terminate``, a ``free()`` abort at exit) is reported as one line instead of ending ours.
+package. Every engine runs in a child process (:mod:`.worker`), so a crash in one of them (a C++
+``std::terminate``, a ``free()`` abort, a segfault in a Python FMU's host) is reported as one line
+instead of ending ours.
 Every engine returns the same columns as ``her-cosim run --out`` (:mod:`.base`).
 """
 
@@ -23,7 +24,7 @@ __all__ = ["ENGINES", "Engine", "EngineError", "System", "get_engine", "load_sys
 
 #: The engines, by ``--engine`` name.
 ENGINES: dict[str, Engine] = {e.name: e for e in (
-    Engine("her", ("gauss-seidel", "jacobi"), "her-cosim", "her", False,
+    Engine("her", ("gauss-seidel", "jacobi"), "her-cosim", "her", True,
            "our master (her_cosim.master.run) with the Python controller the SSP parameterises"),
     Engine("libcosim", ("jacobi",), "libcosimpy", "libcosim", True,
            "libcosim's fixed-step algorithm (CosimExecution.from_ssp_file)"),
@@ -44,8 +45,13 @@ def get_engine(name: str) -> Engine:
         raise EngineError(f"unknown engine {name!r}: use one of {', '.join(ENGINES)}") from None
 
 
-def simulate_system(eng: Engine, system: System, coupling: str, t_end: float | None) -> RunResult:
-    """Run a loaded ``system`` in this process with ``eng``'s adapter (the worker calls this too)."""
+def simulate_system(eng: Engine, system: System, coupling: str | None, t_end: float | None) -> RunResult:
+    """Run a loaded ``system`` in this process with ``eng``'s adapter (what the worker does).
+
+    ``coupling`` None: for ``her`` the SSP's her-cosim annotation, else the engine's own.
+    """
+    default = system.master.get("coupling") if eng.name == "her" else None
+    coupling = eng.check_coupling(coupling or default)
     if eng.name != "her":
         extra = {k: v for k, v in system.master.items() if k in ("delay", "controller_period") and v}
         if extra:
@@ -94,14 +100,11 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
     if eng.isolated:
         from .worker import run_isolated
 
-        coupling = eng.check_coupling(coupling)
         res = run_isolated(eng, ssp, coupling, t_end)
     else:
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
-            system = load_system(ssp, tmp)
-            coupling = eng.check_coupling(coupling or system.master.get("coupling"))
-            res = simulate_system(eng, system, coupling, t_end)
-    res.meta.update(engine=eng.name, version=eng.version(), coupling=coupling, ssp=str(ssp))
+            res = simulate_system(eng, load_system(ssp, tmp), coupling, t_end)
+    res.meta.update(engine=eng.name, version=eng.version(), ssp=str(ssp))
     if out is not None:
         res.to_csv(out)
     return res

@@ -131,6 +131,29 @@ class System:
 
 
 
+def _check_controllers_package(fmu: Path, ssp: Path) -> None:
+    """A controller FMU from :mod:`her_cosim.controller_fmu` runs the ``controllers`` package our
+    process has imported, and refuses to instantiate when that is not the version bundled in it; the
+    refused instantiation crashed pythonfmu hosts. Refuse such an SSP here, with one line."""
+    import json
+    import zipfile
+
+    from ..controller_fmu.slave import CONFIG_FILE, controllers_digest
+
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            cfg = json.loads(z.read(f"resources/{CONFIG_FILE}"))
+    except KeyError:  # not one of ours (HERControl.fmu, another tool's controller)
+        return
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise EngineError(f"{ssp}: cannot read the controller FMU's configuration: {exc}") from None
+    import controllers
+
+    if cfg.get("controllers_sha256") != controllers_digest(Path(controllers.__file__).parent):
+        raise EngineError(f"{ssp}: its controller FMU was built from another version of controllers/ than the "
+                          f"one this her-cosim runs; export the SSP again (her-cosim export-ssp)")
+
+
 def load_system(ssp: str | Path, workdir: str | Path) -> System:
     """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`: safe
     extraction, connectors, connections and parameters checked against the FMUs).
@@ -146,6 +169,7 @@ def load_system(ssp: str | Path, workdir: str | Path) -> System:
         s = load_ssp(ssp, workdir)
     except SspError as exc:
         raise EngineError(str(exc)) from None
+    _check_controllers_package(s.components[CONTROLLER].fmu, Path(ssp))
     components = {n: Component(n, c.fmu, dict(c.parameters)) for n, c in s.components.items()}
     return System(ssp=Path(ssp), components=components, connections=list(s.connections), stop=s.stop,
                   step=s.step, law=s.law, master=dict(s.master), loaded=s)

@@ -46,11 +46,14 @@ def check_child(engine: str, ssp: Path, proc: subprocess.CompletedProcess) -> No
                       f"engine {engine} failed on {ssp} (exit status {proc.returncode})")
 
 
-def run_isolated(engine: Engine, ssp: Path, coupling: str, t_end: float | None) -> RunResult:
-    """Run ``engine`` on ``ssp`` in a child Python process and return its result."""
+def run_isolated(engine: Engine, ssp: Path, coupling: str | None, t_end: float | None) -> RunResult:
+    """Run ``engine`` on ``ssp`` in a child Python process and return its result (``coupling`` None:
+    the engine's default, see :func:`her_cosim.engines.simulate_system`)."""
     with tempfile.TemporaryDirectory(prefix=f"her-{engine.name}-") as tmp:
         out = Path(tmp) / "result.npz"
-        cmd = [sys.executable, "-m", __name__, engine.name, str(ssp.resolve()), str(out), "--coupling", coupling]
+        cmd = [sys.executable, "-m", __name__, engine.name, str(ssp.resolve()), str(out)]
+        if coupling is not None:
+            cmd += ["--coupling", coupling]
         if t_end is not None:
             cmd += ["--t-end", repr(float(t_end))]
         try:
@@ -74,20 +77,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("engine")
     ap.add_argument("ssp", type=Path)
     ap.add_argument("out", type=Path)
-    ap.add_argument("--coupling", required=True)
+    ap.add_argument("--coupling", default=None)
     ap.add_argument("--t-end", type=float, default=None)
     args = ap.parse_args(argv)
     try:
         eng = get_engine(args.engine)
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(args.ssp, tmp)
-            res = simulate_system(eng, system, eng.check_coupling(args.coupling), args.t_end)
+            res = simulate_system(eng, system, args.coupling, args.t_end)
             data = np.column_stack([res.data[n] for n in res.names]) if len(res.data) else np.zeros((0, 0))
             info = {"end_reason": res.end_reason, "steps": res.steps, "wall_s": res.wall_s, "meta": res.meta}
             np.savez(args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info)))
     except (HerError, OSError, ValueError) as exc:
-        print(f"her-cosim: error: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc!r}",
-              file=sys.stderr)
+        text = str(exc).strip()
+        print(f"her-cosim: error: {text.splitlines()[0] if text else type(exc).__name__}", file=sys.stderr)
         return 2
     sys.stdout.flush()
     sys.stderr.flush()
