@@ -30,6 +30,8 @@ CASES = (("flat", "drtc"), ("flat", "tvc"), ("rough", "drtc"), ("rough", "tvc"))
 #: (engine, coupling) runs of each case; the first is the reference of the cost ratios.
 RUNS = (("her", "gauss-seidel"), ("her", "jacobi"), ("libcosim", "jacobi"), ("fmpy", "jacobi"),
         ("ecos", "jacobi"), ("container", "jacobi"), ("container", "gauss-seidel"))
+#: Cost per step: rounds of every run, interleaved, of this many seconds; the fastest round of each run counts.
+COST_ROUNDS, COST_T_END = 3, 1.0
 #: Signals compared in the tables (states, the command, and outputs that depend on the torques).
 SIGNALS = ("x", "V_L", "alpha", "omega", "wheel1.xi", "wheel2.xi", "T1", "T2", "energy", "wheel1.N", "wheel2.N",
            "power")
@@ -50,6 +52,7 @@ class Case:
     law: str
     runs: dict[tuple[str, str], RunResult]
     stability: dict[str, Any]
+    step_s: dict[tuple[str, str], float]
 
     @property
     def name(self) -> str:
@@ -81,7 +84,12 @@ def run_case(scenario_id: str, law: str, folder: Path, t_end: float | None = Non
         scenario = scenario.with_overrides(t_end=t_end)
     ssp = export_ssp(scenario, folder / f"{scenario_id}_{law}.ssp", controller=law)
     runs = {(e, c): run_system(ssp, e, coupling=c) for e, c in RUNS}
-    return Case(scenario_id, law, runs, stability_prediction(scenario, law, runs))
+    step_s = {run: math.inf for run in RUNS}
+    for _ in range(COST_ROUNDS):  # interleaved, so that a burst of load on the shared cores hits every engine
+        for e, c in RUNS:
+            r = run_system(ssp, e, coupling=c, t_end=min(COST_T_END, scenario.t_end))
+            step_s[(e, c)] = min(step_s[(e, c)], r.wall_s / max(r.steps, 1))
+    return Case(scenario_id, law, runs, stability_prediction(scenario, law, runs), step_s)
 
 
 def stability_prediction(scenario: Any, law: str, runs: dict[tuple[str, str], RunResult]) -> dict[str, Any]:
@@ -154,10 +162,9 @@ def agreement(case: Case) -> dict[str, dict[str, float]]:
 
 
 def costs(case: Case) -> dict[str, float]:
-    """Wall time per step of each run over that of our master (Gauss-Seidel) in the same invocation."""
-    ref = case.runs[RUNS[0]]
-    per = ref.wall_s / max(ref.steps, 1)
-    return {label(e, c): (r.wall_s / max(r.steps, 1)) / per for (e, c), r in case.runs.items()}
+    """Wall time per step of each run over that of our master (Gauss-Seidel), fastest of the rounds."""
+    per = case.step_s[RUNS[0]]
+    return {label(e, c): v / per for (e, c), v in case.step_s.items()}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -279,7 +286,7 @@ def write_report(out: str | Path, t_end: float | None = None, cases: tuple[tuple
         results["cases"][case.name] = {
             "steps": ref.steps, "h": case.stability["h"],
             "agreement": ag, "cost_ratio": cost,
-            "wall_s_per_step": {label(e, c): r.wall_s / max(r.steps, 1) for (e, c), r in case.runs.items()},
+            "wall_s_per_step": {label(e, c): v for (e, c), v in case.step_s.items()},
             "end_reason": {label(e, c): r.end_reason for (e, c), r in case.runs.items()},
             "stability": {k: v for k, v in case.stability.items() if k != "predicted_dV_L"},
         }
@@ -340,8 +347,10 @@ def _cost_section(cases: list[Case]) -> list[str]:
     labels = [label(e, c) for e, c in RUNS]
     md = ["## Cost per step", "",
           "Wall time of each engine's stepping loop (without loading and initialisation) per step, over that of "
-          "our master with Gauss-Seidel in the same case of the same invocation; the 2 cores of this machine "
-          "are shared, so single ratios move by tens of percent from one invocation to the next.", "",
+          f"our master with Gauss-Seidel, in the same case of the same invocation: {COST_ROUNDS} interleaved "
+          f"rounds of every run for {COST_T_END:g} s each, the fastest round of each run counting (the 2 "
+          "cores of this machine are shared with other work, which only ever slows a round down). Absolute "
+          "times are in `results.json`.", "",
           "| case | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for c in cases:
         cost = costs(c)
