@@ -12,6 +12,7 @@ import pytest
 
 from her_cosim.cli import main
 from her_cosim.errors import HerError
+from her_cosim.master import RunResult
 from her_cosim.metrics import METRIC_KEYS, metrics
 from her_cosim.native import hil_path, run_hil, write_bundle
 from her_cosim.scenarios import BUILTIN
@@ -19,7 +20,7 @@ from her_cosim.simulate import simulate
 
 
 @pytest.mark.parametrize("law", ["drtc", "tvc"])
-def test_native_loop_gives_the_python_masters_results_on_flat(law):
+def test_native_loop_gives_the_python_masters_results_on_flat(law, tmp_path):
     """her-hil (C++ loop, both FMUs through the C API) against our master with the Python class.
 
     Measured: every recorded signal is bit-identical (the same FMI calls in the same order on the
@@ -29,7 +30,9 @@ def test_native_loop_gives_the_python_masters_results_on_flat(law):
     """
     s = BUILTIN["flat"]
     ref = simulate(s, law)
-    r = run_hil(s, f"{law}-native")
+    r = run_hil(s, f"{law}-native", out=tmp_path / "flat.csv")  # result read from the .npy
+    csv = RunResult.from_csv(tmp_path / "flat.csv")
+    assert np.array_equal(csv.data.view(np.float64), r.result.data.view(np.float64), equal_nan=True)
     assert r.result.names == ref.names
     a, b = ref.data.view(np.float64), r.result.data.view(np.float64)
     assert a.shape == b.shape

@@ -19,6 +19,8 @@
 //   spin_us = 0            paced: sleep until spin_us before the due time, then spin on the clock
 //   out = FILE.csv         write every step: time, the plant's outputs (Real, then Boolean as 0/1), T1, T2,
 //                          ctrl.<diag> (the columns of `her-cosim run --out`)
+//   out_npy = FILE.npy     the same table as a NumPy .npy file (float64, rows x columns; the column names are
+//                          the JSON's "columns"): no text formatting, for sweeps that compute metrics in Python
 //   diag = a,b,...         controller outputs ctrl.<name> to record (default: every ctrl.* output)
 //   plant.NAME = VALUE     a plant parameter (or input start) by name; the type comes from its model description
 //   controller.NAME = VALUE  a controller parameter or input by name (law, tie_break, mu, Vd, ...)
@@ -86,7 +88,7 @@ struct Config {
             controller.emplace_back(key.substr(11), value);
         } else {
             static const char* known[] = {"plant", "controller", "plant_binary", "controller_binary", "h", "t_end",
-                                          "stop_time", "realtime", "rt_priority", "spin_us", "out", "diag"};
+                                          "stop_time", "realtime", "rt_priority", "spin_us", "out", "out_npy", "diag"};
             bool ok = false;
             for (const char* k : known) ok = ok || key == k;
             if (!ok) die(where + ": unknown key '" + key + "' (docs/hil.md lists the keys)");
@@ -484,9 +486,12 @@ int main(int argc, char** argv) {
 
     const long n_steps = static_cast<long>(std::floor(t_end / h + 1e-9));
     const std::size_t width = columns.size();
-    const bool record = !out_path.empty();
-    std::FILE* out_file = record ? std::fopen(out_path.c_str(), "w") : nullptr;  // fail before the run, not after
-    if (record && out_file == nullptr) die("cannot write " + out_path + ": " + std::strerror(errno));
+    const std::string npy_path = cfg.get("out_npy");
+    const bool record = !out_path.empty() || !npy_path.empty();
+    std::FILE* out_file = out_path.empty() ? nullptr : std::fopen(out_path.c_str(), "w");  // fail before the run
+    if (!out_path.empty() && out_file == nullptr) die("cannot write " + out_path + ": " + std::strerror(errno));
+    std::FILE* npy_file = npy_path.empty() ? nullptr : std::fopen(npy_path.c_str(), "wb");
+    if (!npy_path.empty() && npy_file == nullptr) die("cannot write " + npy_path + ": " + std::strerror(errno));
     std::vector<double> rows(record ? static_cast<std::size_t>(n_steps + 2) * width : 0, NAN);
     std::vector<std::int64_t> exec(static_cast<std::size_t>(n_steps + 2), 0), late;
     if (realtime) late.assign(static_cast<std::size_t>(n_steps + 2), 0);
@@ -612,7 +617,25 @@ int main(int argc, char** argv) {
     plant.close();
     ctrl.close();
 
-    if (record) {
+    if (npy_file) {  // NumPy format 1.0: magic, header length, a dict padded so the data start at a multiple of 64
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__
+        const char* descr = ">f8";
+#else
+        const char* descr = "<f8";
+#endif
+        std::string header = std::string("{'descr': '") + descr + "', 'fortran_order': False, 'shape': (" +
+                             std::to_string(row) + ", " + std::to_string(width) + "), }";
+        while ((10 + header.size() + 1) % 64 != 0) header += ' ';
+        header += '\n';
+        const unsigned char len[2] = {static_cast<unsigned char>(header.size() & 0xff),
+                                      static_cast<unsigned char>(header.size() >> 8)};
+        const bool ok = std::fwrite("\x93NUMPY\x01\x00", 1, 8, npy_file) == 8 && std::fwrite(len, 1, 2, npy_file) == 2 &&
+                        std::fwrite(header.data(), 1, header.size(), npy_file) == header.size() &&
+                        std::fwrite(rows.data(), sizeof(double), static_cast<std::size_t>(row) * width, npy_file) ==
+                            static_cast<std::size_t>(row) * width;
+        if (std::fclose(npy_file) != 0 || !ok) die("cannot write " + npy_path + ": " + std::strerror(errno));
+    }
+    if (out_file) {
         std::FILE* f = out_file;
         for (std::size_t i = 0; i < width; ++i) std::fprintf(f, "%s%s", i ? "," : "", columns[i].c_str());
         std::fputc('\n', f);
@@ -627,13 +650,21 @@ int main(int argc, char** argv) {
     exec.resize(static_cast<std::size_t>(std::max(0L, steps)));
     if (realtime) late.resize(static_cast<std::size_t>(steps + 1));
     const double sim_s = steps * h;
+    std::string extra;
+    if (!out_path.empty()) extra += ", \"out\": " + json_string(out_path);
+    if (!npy_path.empty()) extra += ", \"out_npy\": " + json_string(npy_path);
+    if (record) {
+        extra += ", \"columns\": [";
+        for (std::size_t i = 0; i < width; ++i) extra += (i ? ", " : "") + json_string(columns[i]);
+        extra += "]";
+    }
     std::printf("{\"end_reason\": %s, \"t_end\": %.17g, \"steps\": %ld, \"wall_s\": %.9g, \"real_time_factor\": %.6g, "
                 "\"timing\": {\"paced\": %s, \"h_s\": %.9g, %s, %s, \"overruns\": %s}, "
-                "\"rt\": {\"mlockall\": %s, \"sched_fifo\": %s}, \"cpu_s\": %.9g, \"real_time_factor_cpu\": %.6g%s%s}\n",
+                "\"rt\": {\"mlockall\": %s, \"sched_fifo\": %s}, \"cpu_s\": %.9g, \"real_time_factor_cpu\": %.6g%s}\n",
                 json_string(reason).c_str(), t_final,
                 steps, wall_s, wall_s > 0 ? sim_s / wall_s : 0.0, realtime ? "true" : "false", h,
                 quantiles_json(exec, "exec").c_str(), quantiles_json(late, "jitter").c_str(),
                 realtime ? std::to_string(overruns).c_str() : "null", locked ? "true" : "false", fifo ? "true" : "false",
-                cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0, record ? ", \"out\": " : "", record ? json_string(out_path).c_str() : "");
+                cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0, extra.c_str());
     return 0;
 }

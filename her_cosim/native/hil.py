@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import fmpy
+import numpy as np
 
 from controllers.params import RobotModel
 
@@ -251,7 +252,7 @@ def run_hil(
     """
     exe = hil_path()
     with tempfile.TemporaryDirectory(prefix="her-hil-") as tmp:
-        csv = Path(out) if out is not None else Path(tmp) / "run.csv"
+        npy = Path(tmp) / "run.npy"  # read back without parsing text; out= adds the CSV
         cfg = Path(tmp) / "run.cfg"
         plant_dir = unpack(fmu).directory if fmu is not None else None
         cfg.write_text(
@@ -259,10 +260,11 @@ def run_hil(
                 scenario,
                 controller,
                 realtime=realtime,
-                out=csv,
+                out=out,
                 spin_us=spin_us,
                 plant_dir=plant_dir,
-            ),
+            )
+            + f"out_npy = {npy}\n",
             encoding="utf-8",
         )
         try:
@@ -288,7 +290,14 @@ def run_hil(
             report = json.loads(proc.stdout)
         except json.JSONDecodeError:
             raise HerError(f"her-hil printed no JSON report: {proc.stdout[:200]!r}") from None
-        res = RunResult.from_csv(csv, end_reason=report["end_reason"])
+        table = np.load(npy)
+    names = report["columns"]
+    data = (
+        np.rec.fromarrays(table.T, names=names)
+        if len(table)
+        else np.zeros(0, [(n, "f8") for n in names])
+    )
+    res = RunResult(data=np.asarray(data), end_reason=report["end_reason"])
     res.steps = int(report["steps"])
     res.wall_s = float(report["wall_s"])
     res.meta = {
