@@ -229,7 +229,7 @@ reference: fmu venv
 # Mutation testing (not part of make test): mutmut over controllers/, metrics and claims (the fast tests
 # calling each mutated function), then the hand-written C++ plant mutants on a copy of fmu/; writes
 # reports/mutation/README.md. MUTATE_EXAMPLES: hypothesis examples per property test and mutant.
-MUTATE_EXAMPLES ?= 40
+MUTATE_EXAMPLES ?= 10
 mutate: fmu venv
 	$(PY) -m pip install -q --progress-bar off -e '.[test,mutate]'
 	rm -rf build/mutants

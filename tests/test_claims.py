@@ -476,6 +476,72 @@ BRANCHES = [
         "not",
     ),
     (
+        "flat-power 2.9 % low",
+        "flat-power",
+        {("flat", "drtc", "P_ss"): 224.3, ("flat", "tvc", "P_ss"): 224.3},
+        {},
+        "reproduced",
+    ),
+    (
+        "flat-tvc-ratio on mu",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.64},
+        {"mu": 0.64},
+        "not",
+    ),
+    (
+        "flat-tvc-ratio h + r at 0.64",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.7, ("flat_hr", "tvc", "ratio2_max_1s"): 0.64},
+        {},
+        "partly",
+    ),
+    (
+        "flat-tvc-ratio h + r up to 0.64",
+        "flat-tvc-ratio",
+        {("flat", "tvc", "ratio2_max_1s"): 0.6, ("flat_hr", "tvc", "ratio2_max_1s"): 0.64},
+        {},
+        "partly",
+    ),
+    (
+        "flat-normal tvc tie",
+        "flat-normal",
+        {("flat", "tvc", "N2_ss"): ("flat", "tvc", "N1_ss")},
+        {},
+        "not",
+    ),
+    # L1 such that atan(L1 / (h1 + r)) is exactly the steepest slope's angle (found by search)
+    ("steep-quasi-static tie", "steep-quasi-static", {}, {"L1": 0.5800000000000001}, "not"),
+    ("steep-tvc-flip tip tie", "steep-tvc-flip", {}, {"L1": 0.5800000000000001}, "not"),
+    (
+        "steep-tvc-flip from rest loses",
+        "steep-tvc-flip",
+        {("steep_rest", "tvc", "t_first_contact_loss"): 2.0},
+        {},
+        "not",
+    ),
+    (
+        "steep-drtc tvc loses",
+        "steep-drtc",
+        {("steep", "tvc", "t_first_contact_loss"): 1.5},
+        {},
+        "partly",
+    ),
+    (
+        "rough-tvc-speed 0.2 m/s rms",
+        "rough-tvc-speed",
+        {("rough", "tvc", "V_rms_err"): 0.2},
+        {},
+        "reproduced",
+    ),
+    (
+        "rough-fast at the ballistic limit",
+        "rough-fast-contact",
+        {("rough_fast", "drtc", "unload_V"): ("rough_fast", "drtc", "unload_V_ballistic")},
+        {},
+        "partly",
+    ),
+    (
         "rough-fast paper",
         "rough-fast-contact",
         {("rough_fast", "drtc", "t_first_contact_loss"): None},
@@ -727,3 +793,120 @@ def test_unload_over_a_crest_gives_the_ballistic_speed():
             "unload_V_ballistic",
         )
     )
+
+
+def test_intervals_count_the_minimum_length_itself():
+    t = np.array([0.0, 0.02 - 1e-12, 1.0, 1.01, 1.03])
+    assert C._intervals(np.array([True, True, False, True, True]), t, 0.02) == 2
+    assert C._intervals(np.array([True, True, False, True, False]), t, 0.02) == 1
+    assert C._intervals(np.zeros(5, dtype=bool), t, 0.02) == 0
+
+
+def test_ratio_share_edges():
+    n = 1000
+    k = np.arange(n + 1)
+    F1 = np.where(k % 4 == 0, 300.0, 100.0)  # wheel 1 above mu on a quarter of the rows
+    F1[k % 4 == 1] = 250.00000025000003  # exactly mu (1 + 1e-9): not above
+    off = (k % 4 == 2).astype(float)  # both wheels in the air: no ratio, not above
+    q = quantities(
+        run_array(n, **{"wheel1.F_cmd": F1, "wheel1.contact": 1 - off, "wheel2.contact": 1 - off})
+    )
+    assert q["frac_ratio_above_mu"] == pytest.approx(250 / 1000, rel=1e-12)
+
+
+def test_motor_off_threshold_and_stall_edges():
+    n = 1000
+    T1 = np.full(n + 1, 30.0)
+    T1[100:140] = 0.3  # |F1| = 0.3 / 0.3 = 1 N exactly: not below MOTOR_OFF_N
+    assert quantities(run_array(n, T1=T1))["motor_off_events"] == 0
+    t = np.arange(n + 1) * H
+    # exactly 0.1 Vd counts as moving; so does 0.1 m/s for Vd = 0.5 m/s
+    assert quantities(run_array(n, V_L=np.where(t < 0.5, 1.0, 0.1)))["t_stall"] is None
+    assert quantities(run_array(n, V_L=np.where(t < 0.5, 1.0, 0.1)), Vd=0.5)["t_stall"] is None
+    V = np.ones(n + 1)
+    V[-1] = 0.0  # only the final row at rest
+    assert quantities(run_array(n, V_L=V))["t_stall"] == pytest.approx(1.0)
+
+
+def test_t99_edges():
+    n = 100
+    V = np.where(np.arange(n + 1) >= 30, 0.99, 0.0)  # exactly 0.99 Vd from row 30
+    assert quantities(run_array(n, V_L=V))["t99"] == pytest.approx(0.03)
+    assert quantities(run_array(n, V_L=V / 2), Vd=0.5)["t99"] == pytest.approx(0.03)
+    assert quantities(run_array(n, V_L=0.0), Vd=-1.0)["t99"] is None
+    assert quantities(run_array(n, V_L=0.0), Vd=0.0)["t99"] is None
+
+
+def test_end_state_is_the_last_command_row_or_the_last_row():
+    n = 5
+    alpha = np.radians(np.arange(n + 1.0))
+    q = quantities(run_array(n, alpha=alpha, T1=np.arange(n + 1.0)))
+    assert q["alpha_end"] == pytest.approx(4.0) and q["F1_cmd_end"] == pytest.approx(4.0 / 0.3)
+    d = run_array(n, alpha=alpha)
+    d["T1"] = d["T2"] = np.nan  # no command at all
+    q = quantities(d)
+    assert q["alpha_end"] == pytest.approx(5.0) and q["F1_cmd_end"] is None
+    assert q["frac_ratio_above_mu"] == 0.0 and q["F_cmd_max"] is None
+
+
+def test_unload_window_thresholds_and_ties():
+    n, V0 = 400, 2.0
+    t = np.arange(n + 1) * H
+    k = np.arange(n + 1)
+    # gamma flat until 0.03 s before the unload at row 200, then falling 0.5 rad/s: only the last
+    # 0.02 s count, so kappa = -0.5 / V0 as over that window
+    gam = np.where(t < 0.17, 0.0, -0.5 * (t - 0.17))
+    off = (k >= 200).astype(float)
+    V = np.full(n + 1, V0)
+    V[199], V[198], V[201] = 2.5, 3.0, 3.5
+    d = run_array(
+        n, **{"wheel2.x": V0 * t, "wheel2.gamma": gam, "wheel2.V": V, "wheel2.contact": 1 - off}
+    )
+    q = C.run_quantities(d, 1.0, {"r": 0.3, "mu": 0.5, "g": 5.0})
+    assert q["unload_R"] == pytest.approx(-V0 / 0.5, rel=1e-9) and q["unload_V"] == 2.5
+    assert q["unload_V_ballistic"] == pytest.approx(math.sqrt(5.0 * 4.0 * math.cos(gam[199])))
+    q = C.run_quantities(d, 1.0, {"r": 0.3, "mu": 0.5})  # g defaults to 9.8 m/s2
+    assert q["unload_V_ballistic"] == pytest.approx(math.sqrt(9.8 * 4.0 * math.cos(gam[199])))
+    # a small positive N while touching is not an unload; an isolated early row is
+    N2 = np.where(k == 50, 0.5, 500.0)
+    c2 = np.where(k == 40, 0.0, 1.0) * (1 - off)
+    N1 = np.where(k >= 100, 0.0, 500.0)
+    q = quantities(run_array(n, **{"wheel2.N": N2, "wheel2.contact": c2, "wheel1.N": N1}))
+    assert q["unload_wheel"] == 2 and q["unload_t"] == pytest.approx(0.04)
+    # a tie keeps the rear wheel
+    tie = quantities(run_array(n, **{"wheel1.contact": 1 - off, "wheel2.contact": 1 - off}))
+    assert tie["unload_wheel"] == 1
+    # unloading at the first rows: no window for the curvature (row 1), a window of one row (row 2)
+    for row, expect_v in ((1, None), (2, 3.0)):
+        c = (k < row).astype(float) + (k > row + 5)
+        q = quantities(run_array(n, **{"wheel2.contact": c, "wheel2.V": 3.0}))
+        assert q["unload_t"] == pytest.approx(row * H) and q["unload_V"] == expect_v
+    # a wheel at rest in the window: no distance, no curvature
+    q = quantities(run_array(n, **{"wheel2.contact": 1 - off, "wheel2.gamma": gam}))
+    assert q["unload_R"] is None and q["unload_V_ballistic"] is None
+
+
+def test_steep_argument_from_the_parameters():
+    a = C.steep_argument(PARAMS)
+    assert a["slope_max"] == pytest.approx(0.8) and a["mu"] == 0.5
+    assert a["theta_max_deg"] == pytest.approx(math.degrees(math.atan(0.8)))
+    assert a["mu_lift_h"] == pytest.approx(0.7 / 0.425)
+    assert a["mu_lift_hr"] == pytest.approx(0.7 / 0.725)
+    assert a["climb_force"] == pytest.approx(120 * 9.8 * math.sin(math.atan(0.8)))
+    assert a["sat_force"] == 640.0
+    assert a["theta_friction_deg"] == pytest.approx(math.degrees(math.atan(0.5)))
+    assert a["theta_sat_deg"] == pytest.approx(math.degrees(math.asin(640 / (120 * 9.8))))
+    assert a["theta_tip_deg"] == pytest.approx(math.degrees(math.atan(0.7 / 0.725)))
+    # motors stronger than the weight: any slope, asin clipped at 1
+    strong = C.steep_argument({**PARAMS, "Fsat1": 1000.0, "Fsat2": 1000.0})
+    assert strong["theta_sat_deg"] == 90.0
+
+
+def test_small_positive_normal_force_and_front_motor_threshold():
+    n = 400
+    k = np.arange(n + 1)
+    q = quantities(run_array(n, **{"wheel2.N": np.where(k == 50, 0.5, 500.0)}))
+    assert q["unload_t"] is None  # 0.5 N still presses
+    T2 = np.full(n + 1, 30.0)
+    T2[100:140] = 0.3  # |F2| = 1 N exactly: not below MOTOR_OFF_N
+    assert quantities(run_array(n, T2=T2))["motor_off_events"] == 0

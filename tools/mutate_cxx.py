@@ -205,7 +205,7 @@ def _failed_tests(output: str) -> list[str]:
 def run_mutant(m: Mutant, fmu: Path, jobs: int) -> dict:
     """Apply ``m`` to the copy, rebuild, run its tests, restore the copy; the outcome as a dict."""
     path = WORK / "fmu" / "src" / "plant" / m.file
-    pristine = (ROOT / "fmu" / "src" / "plant" / m.file).read_text(encoding="utf-8")
+    pristine = path.read_text(encoding="utf-8")  # the copy made by prepare(), unmutated
     if pristine.count(m.old) != 1:
         return {
             "name": m.name,
