@@ -21,6 +21,7 @@ from controllers.traction_model import (
     eta,
     friction_ratio,
     normal_force,
+    power_weight,
     suspension_force,
     traction_interval,
 )
@@ -285,3 +286,41 @@ def test_tvc_is_not_saturated():
     out = TVC(10.0)(0.0, meas(alpha=0.5))
     assert out.diag["F1"] == pytest.approx(60 * (2.45 * 10 + 9.8 * math.sin(0.5)))
     assert out.diag["F1"] > 320.0
+
+
+def test_tvc_uses_its_own_model():
+    """TVC designs with the model it is given (the controller's belief), not the defaults."""
+    model = RobotModel(m=200.0, r=0.25, Kp=3.0)
+    out = TVC(1.0, model)(0.0, meas(alpha=0.0, V_L=0.5))
+    assert out.diag["F1"] == pytest.approx(100.0 * 3.0 * 0.5, rel=1e-12)
+    assert out.T1 == pytest.approx(0.25 * 150.0, rel=1e-12)
+
+
+def test_small_suspension_force_still_gives_an_interval():
+    # 0.5 N of suspension force: friction bounds +-mu Fs on level contact, far inside Fsat
+    assert traction_interval(0.5, 0.0, 0.5, 320.0) == pytest.approx((-0.25, 0.25), rel=1e-12)
+
+
+def test_singular_contact_has_no_power_weight():
+    assert power_weight(1.0, 0.2, 0.4, math.pi / 2) == 0.0
+    assert power_weight(1.0, 0.2, 0.4, 0.0) == pytest.approx(1.08, rel=1e-12)
+
+
+def test_robot_model_names_every_unknown_parameter():
+    with pytest.raises(ValueError) as exc:
+        RobotModel().replace(zz=1.0, aa=2.0)
+    msg = str(exc.value)
+    assert msg.startswith("unknown RobotModel parameter(s) 'aa', 'zz'; known: m, I, r, ")
+
+
+def test_a_controller_class_needs_two_inputs_and_a_sensor_fault_diag():
+    from controllers.base import ControllerBase
+
+    class Two(ControllerBase):
+        inputs = ("V_L", "alpha")
+        diag_names = ("sensor_fault",)
+
+    assert Two.inputs == ("V_L", "alpha")
+    for inputs, diags in ((("V_L",), ("sensor_fault",)), (("V_L", "alpha"), ("a_des",))):
+        with pytest.raises(TypeError, match=r"needs >= 2 inputs and a 'sensor_fault' diag"):
+            type("Bad", (ControllerBase,), {"inputs": inputs, "diag_names": diags})
