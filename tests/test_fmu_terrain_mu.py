@@ -82,3 +82,18 @@ def test_equilibrium_found_on_every_study_terrain(tmp_path, make_plant):
         o = plant.outputs()
         assert o["wheel1.contact"] == 1.0 and o["wheel2.contact"] == 1.0
         assert abs(o["wheel1.Fs"] + o["wheel2.Fs"]) > 0.5 * 120 * 9.8
+
+
+def test_mu_is_interpolated_linearly_between_samples(tmp_path, make_plant):
+    """A mu ramp (samples 5 mm apart): a slipping wheel transmits mu(x) N at its contact point,
+    interpolated inside its cell (x0 = 0.0013 m puts both contacts 26 % into theirs)."""
+    ramp = 0.2 + 0.05 * (X - X[0])
+    plant = make_plant({"terrain.kind": 3, "terrain.file": _table(tmp_path, "ramp.csv", ramp),
+                        "x0": 0.0013})
+    plant.set_torques(0.3 * 300.0, 0.3 * 300.0)  # 300 N per wheel: slips where mu N < 300 N
+    o = plant.outputs()
+    for i in (1, 2):
+        assert o[f"wheel{i}.slip"] == 1.0
+        mu_x = 0.2 + 0.05 * (o[f"wheel{i}.x"] - X[0])  # level ground: contact abscissa = wheel x
+        # measured 1.0e-14 relative; swapped interpolation weights are off by 3e-4
+        assert abs(o[f"wheel{i}.F"]) / o[f"wheel{i}.N"] == pytest.approx(mu_x, rel=1e-9)
