@@ -454,9 +454,9 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1), data=st.data(), n=st.integers(1, 4))
         def well_formed_evaluations(self, i, data, n):
-            """Well-formed evaluations (recovered by a reset first when the instance cannot evaluate): n
-            points near the initial state with random torques, each with fmi2GetDerivatives and the full
-            directional Jacobian of the derivatives (6 x 8, one call per known)."""
+            """Well-formed evaluations (recovered by a reset first when the instance cannot
+            evaluate): n points near the initial state with random torques, each with
+            fmi2GetDerivatives and the full directional Jacobian of the derivatives (6 x 8)."""
             m = self.models[i]
             if m.phase not in (EVENT, CT) or not m.ready:
                 self.reset_then_well_formed_run(i)
@@ -467,8 +467,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 q = self.q0 + np.array([data.draw(st.floats(-0.2, 0.2)) for _ in range(6)])
                 T = [data.draw(st.floats(-400.0, 400.0)) for _ in range(2)]
                 self.call(i, "fmi2SetContinuousStates", (ctypes.c_double * 6)(*q), 6, expect={OK})
-                self.call(i, "fmi2SetReal", (ctypes.c_uint * 2)(*t_vr), 2, (ctypes.c_double * 2)(*T),
-                          expect={OK})
+                vr_t = (ctypes.c_uint * 2)(*t_vr)
+                self.call(i, "fmi2SetReal", vr_t, 2, (ctypes.c_double * 2)(*T), expect={OK})
                 m.wild = False
                 if self.call(i, "fmi2GetDerivatives", dx, 6, expect={OK, DISCARD}) == OK:
                     assert all(math.isfinite(x) for x in dx[:6])
@@ -545,7 +545,8 @@ def test_model_exchange_call_sequences_keep_the_contract(her_fmu):
            derivatives=stats["well-formed derivative reads"],
            directional=stats["well-formed directional derivatives"])
     assert stats["sequences"] >= min(N_EXAMPLES, 10)
-    assert stats["well-formed derivative reads"] > 0 and stats["well-formed directional derivatives"] > 0
+    assert stats["well-formed derivative reads"] > 0
+    assert stats["well-formed directional derivatives"] > 0
 
 
 def test_get_derivatives_in_error_state_needs_an_initialized_plant(her_fmu):
