@@ -98,7 +98,7 @@ controller-fmus: fmu venv
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu
 ASAN_FMU3     := $(CURDIR)/$(ASAN_DIR)/fmu/fmi3/HER.fmu
-FUZZ_EXAMPLES ?= 6000
+FUZZ_EXAMPLES ?= 3000
 CHECK_FUZZ_EXAMPLES ?= 150
 # libasan must be the first library of the Python process that loads the ASan HER.so.
 ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
@@ -118,8 +118,8 @@ check-native: asan fmu venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(CHECK_FUZZ_EXAMPLES) $(PY) -m pytest -q -p no:cacheprovider $(ASAN_TESTS)
 	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
 
-# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS and ME fuzzers (~170 calls each); FMI 3.0: sequences until
-# FUZZ_CALLS calls were made.
+# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS fuzzer (~170 calls each) and the ME fuzzer (~500 calls each,
+# mostly well-formed evaluations), about 2e6 calls; FMI 3.0: sequences until FUZZ_CALLS calls were made.
 FUZZ_CALLS ?= 1000000
 fuzz: asan venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
