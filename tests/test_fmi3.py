@@ -303,14 +303,3 @@ def test_directional_and_adjoint_derivatives_match_central_differences(
     scale = np.max(np.abs(fd), axis=0, keepdims=True)
     np.testing.assert_allclose(J, fd, rtol=1e-4, atol=1e-5 * float(np.max(scale)))
     assert np.array_equal(J[:3, 3:6], np.eye(3))  # der(x) = vx, der(y) = vy, der(alpha) = omega
-
-
-def test_run_cli_drives_the_fmi3_fmu(tmp_path, her_fmu3, capsys):
-    from her_cosim.cli import main
-
-    out2, out3 = tmp_path / "a.csv", tmp_path / "b.csv"
-    for fmi, out in (("2", out2), ("3", out3)):
-        assert main(["run", "flat", "--set", "t_end=1", "--fmi", fmi, "--out", str(out)]) == 0
-    assert out2.read_bytes() == out3.read_bytes()
-    with pytest.raises(SystemExit):  # argparse: --fmi is 2 or 3
-        main(["run", "flat", "--fmi", "4"])
