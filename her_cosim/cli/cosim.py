@@ -1,4 +1,4 @@
-"""``her-cosim cosim FILE.ssp --engine NAME``: the SSP's closed loop in another co-simulation master."""
+"""``her-cosim cosim FILE.ssp --engine NAME``: an SSP's closed loop in another master."""
 
 from __future__ import annotations
 
@@ -23,9 +23,12 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(m))
     else:
-        print(f"{args.ssp} / {engine.name} {res.meta['version']} ({res.meta['coupling']}): {m['end_reason']} at "
-              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
-              f"{res.wall_s / max(res.steps, 1) * 1e6:.0f} us/step")
+        print(
+            f"{args.ssp} / {engine.name} {res.meta['version']} ({res.meta['coupling']}): "
+            f"{m['end_reason']} at "
+            f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
+            f"{res.wall_s / max(res.steps, 1) * 1e6:.0f} us/step"
+        )
         if args.out is not None:
             print(f"wrote {args.out}")
     return 0
@@ -35,15 +38,37 @@ def register(subparsers: Any) -> None:
     """Add ``cosim`` to the CLI's subparsers."""
     from ..engines import ENGINES
 
-    p = subparsers.add_parser("cosim", help="run an SSP's closed loop in another master (libcosim, fmpy, Ecos, "
-                                            "an FMU container) or ours")
+    p = subparsers.add_parser(
+        "cosim",
+        help="run an SSP's closed loop in another master (libcosim, fmpy, Ecos, "
+        "an FMU container) or ours",
+    )
     p.add_argument("ssp", type=Path, help="a zipped SSP (her-cosim export-ssp)")
-    p.add_argument("--engine", default="her", metavar="NAME",
-                   help="; ".join(f"{e.name}: {e.summary} ({', '.join(e.couplings)})" for e in ENGINES.values())
-                        + " (default %(default)s)")
-    p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
-                   help="default: the engine's first; an engine refuses a coupling it does not implement")
-    p.add_argument("--t-end", type=float, default=None, help="stop time, s (default: the SSP's stopTime)")
-    p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV (as run --out)")
-    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (as run --json)")
+    p.add_argument(
+        "--engine",
+        default="her",
+        metavar="NAME",
+        help="; ".join(
+            f"{e.name}: {e.summary} ({', '.join(e.couplings)})" for e in ENGINES.values()
+        )
+        + " (default %(default)s)",
+    )
+    p.add_argument(
+        "--coupling",
+        choices=("gauss-seidel", "jacobi"),
+        default=None,
+        help="default: the engine's first; an engine refuses a coupling it does not implement",
+    )
+    p.add_argument(
+        "--t-end", type=float, default=None, help="stop time, s (default: the SSP's stopTime)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write every recorded signal to this CSV (as run --out)",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print the metrics as one JSON object (as run --json)"
+    )
     p.set_defaults(func=_cmd_cosim)

@@ -3,11 +3,11 @@
 >>> res = run_system("build/ssp/rough_drtc.ssp", "libcosim", t_end=1.0)   # doctest: +SKIP
 
 Each engine is an adapter module (``her``, ``libcosim``, ``fmpy_ssp``, ``ecos``, ``container``) with
-``simulate(system, coupling, n_steps) -> RunResult``; :data:`ENGINES` declares each one's couplings and
-package. Every engine runs in a child process (:mod:`.worker`), so a crash in one of them (a C++
+``simulate(system, coupling, n_steps) -> RunResult``; :data:`ENGINES` declares each one's couplings
+and package. Every engine runs in a child process (:mod:`.worker`), so a crash in one of them (a C++
 ``std::terminate``, a ``free()`` abort, a segfault in a Python FMU's host) is reported as one line
-instead of ending ours.
-Every engine returns the same columns as ``her-cosim run --out`` (:mod:`.base`).
+instead of ending ours. Every engine returns the same columns as ``her-cosim run --out``
+(:mod:`.base`).
 """
 
 from __future__ import annotations
@@ -19,33 +19,65 @@ from ..master import RunResult
 from .base import Engine, package_version
 from .system import EngineError, System, load_system
 
-__all__ = ["ENGINES", "Engine", "EngineError", "System", "get_engine", "load_system", "package_version",
-           "run_system", "simulate_system"]
+__all__ = [
+    "ENGINES",
+    "Engine",
+    "EngineError",
+    "System",
+    "get_engine",
+    "load_system",
+    "package_version",
+    "run_system",
+    "simulate_system",
+]
 
 #: The engines, by ``--engine`` name.
-ENGINES: dict[str, Engine] = {e.name: e for e in (
-    Engine("her", ("gauss-seidel", "jacobi"), "her-cosim", "her", True,
-           "our master (her_cosim.master.run) with the Python controller the SSP parameterises"),
-    Engine("libcosim", ("jacobi",), "libcosimpy", "libcosim", True,
-           "libcosim's fixed-step algorithm (CosimExecution.from_ssp_file)"),
-    Engine("fmpy", ("jacobi",), "fmpy", "fmpy_ssp", True,
-           "fmpy.ssp.simulation.simulate_ssp"),
-    Engine("ecos", ("jacobi",), "ecospy", "ecos", True,
-           "Ecos (EcosSimulation from the SSP)"),
-    Engine("container", ("jacobi", "gauss-seidel"), "fmu_manipulation_toolbox", "container", True,
-           "an fmu_manipulation_toolbox FMU container of both FMUs (parallel, or sequential mode), run by fmpy"),
-)}
+ENGINES: dict[str, Engine] = {
+    e.name: e
+    for e in (
+        Engine(
+            "her",
+            ("gauss-seidel", "jacobi"),
+            "her-cosim",
+            "her",
+            True,
+            "our master (her_cosim.master.run) with the Python controller the SSP parameterises",
+        ),
+        Engine(
+            "libcosim",
+            ("jacobi",),
+            "libcosimpy",
+            "libcosim",
+            True,
+            "libcosim's fixed-step algorithm (CosimExecution.from_ssp_file)",
+        ),
+        Engine("fmpy", ("jacobi",), "fmpy", "fmpy_ssp", True, "fmpy.ssp.simulation.simulate_ssp"),
+        Engine("ecos", ("jacobi",), "ecospy", "ecos", True, "Ecos (EcosSimulation from the SSP)"),
+        Engine(
+            "container",
+            ("jacobi", "gauss-seidel"),
+            "fmu_manipulation_toolbox",
+            "container",
+            True,
+            "an fmu_manipulation_toolbox FMU container of both FMUs (parallel, or sequential "
+            "mode), "
+            "run by fmpy",
+        ),
+    )
+}
 
 
 def get_engine(name: str) -> Engine:
-    """The engine called ``name``; an unknown name is an :class:`EngineError` listing the known ones."""
+    """The engine called ``name``; an unknown one is an :class:`EngineError` naming the others."""
     try:
         return ENGINES[name]
     except KeyError:
         raise EngineError(f"unknown engine {name!r}: use one of {', '.join(ENGINES)}") from None
 
 
-def simulate_system(eng: Engine, system: System, coupling: str | None, t_end: float | None) -> RunResult:
+def simulate_system(
+    eng: Engine, system: System, coupling: str | None, t_end: float | None
+) -> RunResult:
     """Run a loaded ``system`` in this process with ``eng``'s adapter (what the worker does).
 
     ``coupling`` None: for ``her`` the SSP's her-cosim annotation, else the engine's own.
@@ -53,17 +85,29 @@ def simulate_system(eng: Engine, system: System, coupling: str | None, t_end: fl
     default = system.master.get("coupling") if eng.name == "her" else None
     coupling = eng.check_coupling(coupling or default)
     if eng.name != "her":
-        extra = {k: v for k, v in system.master.items() if k in ("delay", "controller_period") and v}
+        extra = {
+            k: v for k, v in system.master.items() if k in ("delay", "controller_period") and v
+        }
         if extra:
-            raise EngineError(f"{system.ssp}: engine {eng.name!r} cannot apply the SSP's her-cosim master options "
-                              f"{', '.join(f'{k}={v!r}' for k, v in extra.items())} (only engine 'her' can)")
+            raise EngineError(
+                f"{system.ssp}: engine {eng.name!r} cannot apply the SSP's her-cosim master "
+                "options "
+                ""
+                f"{', '.join(f'{k}={v!r}' for k, v in extra.items())} (only engine 'her' can)"
+            )
     res = eng.adapter().simulate(system, coupling, system.n_steps(t_end))
     res.meta["Vd"] = system.Vd
     return res
 
 
-def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = None, t_end: float | None = None,
-               out: str | Path | None = None) -> RunResult:
+def run_system(
+    ssp: str | Path,
+    engine: str = "her",
+    *,
+    coupling: str | None = None,
+    t_end: float | None = None,
+    out: str | Path | None = None,
+) -> RunResult:
     """Run the closed loop of ``ssp`` in ``engine`` from t = 0 to ``t_end``.
 
     Parameters
@@ -83,8 +127,8 @@ def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = N
     Returns
     -------
     RunResult
-        Rows at ``t_k = k h``, columns as ``her-cosim run --out``; ``meta`` has the engine, its version,
-        the coupling, the SSP and ``Vd`` (m/s, for :func:`her_cosim.metrics.metrics`).
+        Rows at ``t_k = k h``, columns as ``her-cosim run --out``; ``meta`` has the engine, its
+        version, the coupling, the SSP and ``Vd`` (m/s, for :func:`her_cosim.metrics.metrics`).
 
     Raises
     ------

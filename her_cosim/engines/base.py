@@ -35,7 +35,8 @@ class Engine:
     package : str
         The distribution that provides it (for its version).
     module : str
-        The adapter module in :mod:`her_cosim.engines`; it has ``simulate(system, coupling, n_steps)``.
+        The adapter module in :mod:`her_cosim.engines`; it has ``simulate(system, coupling,
+        n_steps)``.
     isolated : bool
         Run in a child process (a native engine that may crash must not take ours with it).
     summary : str
@@ -56,12 +57,14 @@ class Engine:
         return importlib.import_module(f"{__package__}.{self.module}")
 
     def check_coupling(self, coupling: str | None) -> str:
-        """``coupling`` (default: the engine's own) if the engine implements it, else an EngineError."""
+        """``coupling`` (default: the engine's own) if the engine has it, else EngineError."""
         if coupling is None:
             return self.couplings[0]
         if coupling not in self.couplings:
-            raise EngineError(f"engine {self.name!r} implements {' and '.join(self.couplings)} coupling only, "
-                              f"not {coupling!r}")
+            raise EngineError(
+                f"engine {self.name!r} implements {' and '.join(self.couplings)} coupling only, "
+                f"not {coupling!r}"
+            )
         return coupling
 
 
@@ -98,14 +101,24 @@ class Recording:
         data = self.data[:n].copy()
         data[:, 0] = np.arange(n) * self.system.step
         if n and n - 1 == steps:  # the final state: nothing was commanded there
-            command = [i for name, i in self.col.items() if name in ("T1", "T2") or name.startswith(CTRL_PREFIX)]
+            command = [
+                i
+                for name, i in self.col.items()
+                if name in ("T1", "T2") or name.startswith(CTRL_PREFIX)
+            ]
             data[n - 1, command] = np.nan
-        rec = np.rec.fromarrays(data.T, names=self.names) if n else np.zeros(0, [(c, "f8") for c in self.names])
-        return RunResult(data=np.asarray(rec), end_reason=end_reason, steps=steps, wall_s=wall_s, meta=meta)
+        rec = (
+            np.rec.fromarrays(data.T, names=self.names)
+            if n
+            else np.zeros(0, [(c, "f8") for c in self.names])
+        )
+        return RunResult(
+            data=np.asarray(rec), end_reason=end_reason, steps=steps, wall_s=wall_s, meta=meta
+        )
 
 
 def end_reason_of(rec: Recording) -> str | None:
-    """``flipped`` / ``end_of_terrain`` when the last recorded row's plant flags say so, else None."""
+    """``flipped`` / ``end_of_terrain`` when the last row's plant flags say so, else None."""
     if not rec.rows:
         return None
     row = rec.data[rec.rows - 1]

@@ -1,14 +1,15 @@
-"""An FMU container (fmu_manipulation_toolbox) holding both FMUs, wired as the SSP connects them, and
-run as one FMU by ``fmpy.simulate_fmu``. The container is the master: in its default (parallel) mode
-every embedded FMU steps from the values at ``t_k`` (Jacobi); in sequential mode they step one after
-the other in the SSD's order, each with the outputs the previous ones just computed (Gauss-Seidel:
-the plant steps first, then the controller computes the next command from the new outputs).
+"""An FMU container (fmu_manipulation_toolbox) holding both FMUs, wired as the SSP connects them,
+and run as one FMU by ``fmpy.simulate_fmu``. The container is the master: in its default (parallel)
+mode every embedded FMU steps from the values at ``t_k`` (Jacobi); in sequential mode they step one
+after the other in the SSD's order, each with the outputs the previous ones just computed
+(Gauss-Seidel: the plant steps first, then the controller computes the next command from the new
+outputs).
 
 Quirks handled here:
 
-* The toolbox's own SSP import (``Assembly.read_ssp``) is marked alpha and ignores ParameterBindings:
-  the container is built here from the SSD's connections, with the SSP's parameters as start values
-  of the embedded FMUs (``add_start_value``, written as text).
+* The toolbox's own SSP import (``Assembly.read_ssp``) is marked alpha and ignores
+  ParameterBindings: the container is built here from the SSD's connections, with the SSP's
+  parameters as start values of the embedded FMUs (``add_start_value``, written as text).
 * Linked ports are not exposed: every output of both FMUs is exposed under its own name
   (``T1``, ``T2`` are then the controller's outputs, the torques of the next step).
 * It logs to stdout (``[WARNING] Container use SEQUENTIAL mode``...) and warns that a loop of links
@@ -48,8 +49,14 @@ def build_container(system: System, coupling: str, folder: Path) -> Path:
     for comp in (system.plant, system.controller):
         names[comp.name] = f"{comp.name}.fmu"
         shutil.copy(comp.fmu, folder / names[comp.name])
-    node = AssemblyNode("loop.fmu", step_size=system.step, sequential=coupling == "gauss-seidel",
-                        auto_link=False, auto_input=False, auto_output=False)
+    node = AssemblyNode(
+        "loop.fmu",
+        step_size=system.step,
+        sequential=coupling == "gauss-seidel",
+        auto_link=False,
+        auto_input=False,
+        auto_output=False,
+    )
     for comp in (system.plant, system.controller):
         node.add_fmu(names[comp.name])
     for se, sc, ee, ec in system.connections:
@@ -62,23 +69,32 @@ def build_container(system: System, coupling: str, folder: Path) -> Path:
     try:
         node.make_fmu(folder)
     except Exception as exc:  # noqa: BLE001 - the toolbox raises its own errors and plain exceptions
-        raise EngineError(f"fmu_manipulation_toolbox could not build the container: {exc}") from None
+        raise EngineError(
+            f"fmu_manipulation_toolbox could not build the container: {exc}"
+        ) from None
     return folder / "loop.fmu"
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` as a container; returns a RunResult."""
+    """Run ``system`` for ``n_steps`` steps of ``system.step`` as a container: a RunResult."""
     import fmpy
 
     rec = Recording(system, n_steps)
-    outputs = [v.name for v in system.plant.variables("output")] + \
-        [v.name for v in system.controller.variables("output")]
+    outputs = [v.name for v in system.plant.variables("output")] + [
+        v.name for v in system.controller.variables("output")
+    ]
     with tempfile.TemporaryDirectory(prefix="her-container-") as tmp:
         fmu = build_container(system, coupling, Path(tmp))
         wall0 = time.perf_counter()
         try:
-            out = fmpy.simulate_fmu(str(fmu), stop_time=n_steps * system.step, step_size=system.step,
-                                    output_interval=system.step, output=outputs, fmi_type="CoSimulation")
+            out = fmpy.simulate_fmu(
+                str(fmu),
+                stop_time=n_steps * system.step,
+                step_size=system.step,
+                output_interval=system.step,
+                output=outputs,
+                fmi_type="CoSimulation",
+            )
         except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException on a failing doStep
             raise EngineError(f"the container failed on {system.ssp}: {exc}") from None
         wall = time.perf_counter() - wall0
@@ -86,7 +102,16 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
     for name in outputs:
         rec.data[:n, rec.col[name]] = np.asarray(out[name][:n], dtype=float)
     rec.rows = n
-    reason = end_reason_of(rec) or ("t_end" if n == n_steps + 1 else "engine_error: the container stopped early")
-    return rec.result(reason, n - 1, wall, {"engine": "container", "coupling": coupling,
-                                            "mode": "sequential" if coupling == "gauss-seidel" else "parallel"})
-
+    reason = end_reason_of(rec) or (
+        "t_end" if n == n_steps + 1 else "engine_error: the container stopped early"
+    )
+    return rec.result(
+        reason,
+        n - 1,
+        wall,
+        {
+            "engine": "container",
+            "coupling": coupling,
+            "mode": "sequential" if coupling == "gauss-seidel" else "parallel",
+        },
+    )

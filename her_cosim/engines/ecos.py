@@ -32,7 +32,9 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
     try:
         from ecospy import EcosLib, EcosSimulation
     except OSError as exc:  # libecosc.so needs libtbb.so.12
-        raise EngineError(f"ecospy cannot load its native library ({exc}); install Debian's libtbb12") from None
+        raise EngineError(
+            f"ecospy cannot load its native library ({exc}); install Debian's libtbb12"
+        ) from None
 
     EcosLib.set_log_level("err")
     rec = Recording(system, n_steps)
@@ -44,8 +46,12 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         for comp in system.components.values():
             types = {v.name: v.type for v in comp.model_description.modelVariables}
             for name, value in comp.parameters.items():
-                setter = {"Real": sim.set_real, "Integer": sim.set_integer, "Boolean": sim.set_bool,
-                          "String": sim.set_string}[types[name]]
+                setter = {
+                    "Real": sim.set_real,
+                    "Integer": sim.set_integer,
+                    "Boolean": sim.set_bool,
+                    "String": sim.set_string,
+                }[types[name]]
                 setter(f"{comp.name}::{name}", value)
         if not sim.init():
             raise EngineError(f"Ecos could not initialise {system.ssp}: {EcosLib.get_last_error()}")

@@ -5,17 +5,17 @@ Quirks handled here:
 
 * It needs a zipped ``.ssp`` and records only the connectors the SSD declares: the adapter runs a
   copy of the SSP whose SSD also declares every output of both FMUs.
-* It applies no ParameterBinding (inline or ``.ssv``), and its own ``parameter_set`` argument turns a
-  Boolean ``"false"`` into True and refuses Strings (``terrain.file``): components are instantiated
-  here (fmpy's own steps: extract, ``instantiate``, ``setupExperiment``, initialisation), with the
-  SSP's parameters set by type before initialisation.
+* It applies no ParameterBinding (inline or ``.ssv``), and its own ``parameter_set`` argument turns
+  a Boolean ``"false"`` into True and refuses Strings (``terrain.file``): components are
+  instantiated here (fmpy's own steps: extract, ``instantiate``, ``setupExperiment``,
+  initialisation), with the SSP's parameters set by type before initialisation.
 * It starts every connector at 0, so the first step would run the plant with zero torque and the
   controller on zero measurements: after instantiation the connectors get the components' initial
   values, propagated through the connections (as libcosim's initialisation does).
 * ``fmpy.ssp.ssd.get_connections`` wires an input connector that no connection feeds (the
   controller's ``Vd``) to the source of the connection found before it (a stale loop variable), and
-  fmpy then sets it every step: the copy's SSD declares no unfed input connector, so ``Vd`` keeps the
-  value the SSP sets.
+  fmpy then sets it every step: the copy's SSD declares no unfed input connector, so ``Vd`` keeps
+  the value the SSP sets.
 * Its time accumulates ``time += step_size`` and it steps ``while time < stop_time``: the stop time
   passed is ``(n - 1/2) h`` so that it makes exactly ``n`` steps; its row ``j`` holds the values
   after step ``j``, i.e. our row ``j + 1``. Row 0 is taken after the propagation above.
@@ -62,18 +62,23 @@ def _with_all_outputs(system: System, dest: Path) -> Path:
             have = {k.get("name") for k in connectors}
             for v in c.variables("output"):
                 if v.name not in have:
-                    k = etree.SubElement(connectors, f"{{{_SSD}}}Connector", name=v.name, kind="output")
+                    k = etree.SubElement(
+                        connectors, f"{{{_SSD}}}Connector", name=v.name, kind="output"
+                    )
                     etree.SubElement(k, f"{{{_SSC}}}{v.type}")
         with zipfile.ZipFile(dest, "w") as out:
             for item in src.infolist():
-                data = (etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-                        if item.filename == "SystemStructure.ssd" else src.read(item))
+                data = (
+                    etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+                    if item.filename == "SystemStructure.ssd"
+                    else src.read(item)
+                )
                 out.writestr(item, data)
     return dest
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` with ``simulate_ssp``; returns a RunResult."""
+    """Run ``system`` for ``n_steps`` steps of ``system.step`` in ``simulate_ssp``: a RunResult."""
     import fmpy
     import fmpy.ssp.simulation as sim
     from fmpy.fmi2 import FMU2Slave
@@ -81,24 +86,39 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
 
     h = system.step
     rec = Recording(system, n_steps)
-    cols = {PLANT: {v.name: rec.col[v.name] for v in system.plant.variables("output")},
-            CONTROLLER: {v.name: rec.col[v.name] for v in system.controller.variables("output")}}
+    cols = {
+        PLANT: {v.name: rec.col[v.name] for v in system.plant.variables("output")},
+        CONTROLLER: {v.name: rec.col[v.name] for v in system.controller.variables("output")},
+    }
     instantiated: list[Any] = []
 
-    def instantiate(component: Any, ssp_unzipdir: str, start_time: float, stop_time: float | None = None,
-                    parameter_set: Any = None) -> None:
+    def instantiate(
+        component: Any,
+        ssp_unzipdir: str,
+        start_time: float,
+        stop_time: float | None = None,
+        parameter_set: Any = None,
+    ) -> None:
         fmu_file = str(Path(ssp_unzipdir) / component.source)
         component.unzipdir = fmpy.extract(fmu_file)
         md = fmpy.read_model_description(fmu_file, validate=False)
         component.variables = {v.name: v for v in md.modelVariables}
-        component.fmu = FMU2Slave(guid=md.guid, unzipDirectory=component.unzipdir,
-                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=component.name)
+        component.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=component.unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=component.name,
+        )
         component.fmu.instantiate()
         component.fmu.setupExperiment(startTime=start_time)
         for name, value in system.components[component.name].parameters.items():
             v = component.variables[name]
-            setter = {"Real": component.fmu.setReal, "Integer": component.fmu.setInteger,
-                      "Boolean": component.fmu.setBoolean, "String": component.fmu.setString}[v.type]
+            setter = {
+                "Real": component.fmu.setReal,
+                "Integer": component.fmu.setInteger,
+                "Boolean": component.fmu.setBoolean,
+                "String": component.fmu.setString,
+            }[v.type]
             setter([v.valueReference], [value])
         component.fmu.enterInitializationMode()
         component.fmu.exitInitializationMode()
@@ -158,4 +178,6 @@ def _propagate(components: list[Any], connections: list[tuple[Any, Any]], sim: A
             for k in c.connectors:
                 if k.kind == "input":
                     sim.set_value(c, k.name, k.value)
-    raise EngineError("fmpy: the initial values did not settle through the connections in 10 passes")
+    raise EngineError(
+        "fmpy: the initial values did not settle through the connections in 10 passes"
+    )

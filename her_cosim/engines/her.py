@@ -14,7 +14,7 @@ __all__ = ["simulate"]
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` with our master; returns a RunResult."""
+    """Run ``system`` for ``n_steps`` steps of ``system.step`` with our master: a RunResult."""
     from ..ssp import run_ssp
 
     loaded = dataclasses.replace(system.loaded, stop=n_steps * system.step, owns_directory=False)

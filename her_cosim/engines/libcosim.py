@@ -3,9 +3,9 @@ fixed-step algorithm, a Jacobi master (every slave steps from the values exchang
 
 Quirks handled here:
 
-* ``from_ssp_file`` takes the step size as an integer number of **nanoseconds** (``int(0.001)`` is 0)
-  and, given none, needs the OSP ``FixedStepAlgorithm`` annotation: it crashed without either. The
-  step always comes from :class:`~her_cosim.engines.system.System` and is passed in ns.
+* ``from_ssp_file`` takes the step size as an integer number of **nanoseconds** (``int(0.001)`` is
+  0) and, given none, needs the OSP ``FixedStepAlgorithm`` annotation: it crashed without either.
+  The step always comes from :class:`~her_cosim.engines.system.System` and is passed in ns.
 * libcosim logs every FMU message at trace level by default: the log level is set to ``error``.
 * The first ``step()`` also initialises, and the last-value observer holds zeros before it, so row 0
   (the values after initialisation) comes from observers that record from step 0: a time-series
@@ -39,8 +39,11 @@ __all__ = ["simulate"]
 
 def _log_config(path: Path, names: list[str]) -> Path:
     body = "".join(f'<variable name="{n}"/>' for n in names)
-    path.write_text(f'<?xml version="1.0" encoding="utf-8"?>\n<simulators><simulator name="{PLANT}" '
-                    f'decimationFactor="1">{body}</simulator></simulators>\n', encoding="utf-8")
+    path.write_text(
+        f'<?xml version="1.0" encoding="utf-8"?>\n<simulators><simulator name="{PLANT}" '
+        f'decimationFactor="1">{body}</simulator></simulators>\n',
+        encoding="utf-8",
+    )
     return path
 
 
@@ -55,8 +58,10 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
     log_output_level(CosimLogLevel.ERROR)
     step_ns = round(system.step * 1e9)
     if step_ns < 1 or abs(step_ns * 1e-9 - system.step) > 1e-12 * system.step:
-        raise EngineError(f"{system.ssp}: libcosim needs a step size that is a whole number of ns, not "
-                          f"{system.step!r} s")
+        raise EngineError(
+            f"{system.ssp}: libcosim needs a step size that is a whole number of ns, not "
+            f"{system.step!r} s"
+        )
     try:
         ex = CosimExecution.from_ssp_file(str(system.ssp), step_size=step_ns)
     except AssertionError as exc:
@@ -64,8 +69,10 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
     rec = Recording(system, n_steps)
     plant_i = ex.slave_index_from_instance_name(PLANT)
     ctrl_i = ex.slave_index_from_instance_name(CONTROLLER)
-    vref = {PLANT: {v.name.decode(): v.reference for v in ex.slave_variables(plant_i)},
-            CONTROLLER: {v.name.decode(): v.reference for v in ex.slave_variables(ctrl_i)}}
+    vref = {
+        PLANT: {v.name.decode(): v.reference for v in ex.slave_variables(plant_i)},
+        CONTROLLER: {v.name.decode(): v.reference for v in ex.slave_variables(ctrl_i)},
+    }
     p_real = [v.name for v in system.plant.variables("output", "Real")]
     p_bool = [v.name for v in system.plant.variables("output", "Boolean")]
     c_real = [v.name for v in system.controller.variables("output", "Real")]  # T1, T2, ctrl.*
@@ -78,9 +85,15 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
             raise EngineError(f"libcosim: cannot observe {comp}.{name}")
     with tempfile.TemporaryDirectory(prefix="her-libcosim-") as tmp:
         log_dir = Path(tmp) / "log"
-        create = wrap_function(lib=libcosimc(), funcname="cosim_file_observer_create_from_cfg",
-                               argtypes=[ctypes.c_char_p, ctypes.c_char_p], restype=ctypes.POINTER(CosimObserver))
-        fo_ptr = create(str(log_dir).encode(), str(_log_config(Path(tmp) / "LogConfig.xml", p_bool)).encode())
+        create = wrap_function(
+            lib=libcosimc(),
+            funcname="cosim_file_observer_create_from_cfg",
+            argtypes=[ctypes.c_char_p, ctypes.c_char_p],
+            restype=ctypes.POINTER(CosimObserver),
+        )
+        fo_ptr = create(
+            str(log_dir).encode(), str(_log_config(Path(tmp) / "LogConfig.xml", p_bool)).encode()
+        )
         if not fo_ptr:
             raise EngineError("libcosim: cannot create its file observer")
         fo = CosimObserver(CosimObserver._CosimObserver__create_key, fo_ptr)
@@ -90,14 +103,27 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         ok = ex.step(n_steps)
         wall = time.perf_counter() - wall0
         done = round(ex.status().current_time / step_ns)
-        reason = "t_end" if ok and done == n_steps else (
-            f"engine_error: libcosim stopped at t = {done * system.step:.6g} s")
+        reason = (
+            "t_end"
+            if ok and done == n_steps
+            else (f"engine_error: libcosim stopped at t = {done * system.step:.6g} s")
+        )
 
-        get = wrap_function(lib=libcosimc(), funcname="cosim_observer_slave_get_real_samples",
-                            argtypes=[ctypes.POINTER(CosimObserver), ctypes.c_int, ctypes.c_uint32, ctypes.c_int64,
-                                      ctypes.c_size_t, ctypes.POINTER(ctypes.c_double),
-                                      ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_int64)],
-                            restype=ctypes.c_int64)
+        get = wrap_function(
+            lib=libcosimc(),
+            funcname="cosim_observer_slave_get_real_samples",
+            argtypes=[
+                ctypes.POINTER(CosimObserver),
+                ctypes.c_int,
+                ctypes.c_uint32,
+                ctypes.c_int64,
+                ctypes.c_size_t,
+                ctypes.POINTER(ctypes.c_double),
+                ctypes.POINTER(ctypes.c_int64),
+                ctypes.POINTER(ctypes.c_int64),
+            ],
+            restype=ctypes.c_int64,
+        )
         n = done + 1
         values = np.empty(n)
         steps = np.empty(n, dtype=np.int64)
@@ -105,10 +131,16 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
         ts_ptr = ts._CosimObserver__ptr
         col = rec.col
         for slave, comp, name in series:
-            got = get(ts_ptr, slave, vref[comp][name], 0, n,
-                      values.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
-                      steps.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
-                      times.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)))
+            got = get(
+                ts_ptr,
+                slave,
+                vref[comp][name],
+                0,
+                n,
+                values.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                steps.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+                times.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            )
             if got != n or not np.array_equal(steps, np.arange(n)):
                 raise EngineError(f"libcosim: {got} samples of {comp}.{name}, expected {n}")
             rec.data[:n, col[name]] = values
@@ -123,7 +155,7 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
 
 
 def _read_log(log_dir: Path, names: list[str]) -> np.ndarray:
-    """The plant's Boolean columns from libcosim's file observer CSV, one row per step from step 0."""
+    """The plant's Boolean columns from libcosim's file observer CSV, a row per step from step 0."""
     files = sorted(f for f in log_dir.glob(f"{PLANT}_*.csv"))
     if len(files) != 1:
         raise EngineError(f"libcosim: expected one {PLANT} log in {log_dir}, found {len(files)}")
@@ -131,4 +163,6 @@ def _read_log(log_dir: Path, names: list[str]) -> np.ndarray:
         reader = csv.reader(fh)
         head = [h.strip() for h in next(reader)]
         idx = [head.index(n) for n in names]
-        return np.array([[float(r[i]) for i in idx] for r in reader if r], dtype=float).reshape(-1, len(names))
+        return np.array([[float(r[i]) for i in idx] for r in reader if r], dtype=float).reshape(
+            -1, len(names)
+        )

@@ -1,10 +1,10 @@
-"""What an engine adapter needs from an SSP: the two components, their FMUs and typed parameters, the
-connections, the stop time and the step size.
+"""What an engine adapter needs from an SSP: the two components, their FMUs and typed parameters,
+the connections, the stop time and the step size.
 
-The SSP is read (and refused with one line when it is not a system we can run) by :mod:`her_cosim.ssp`;
-this module turns that into the view the adapters share, and lays out the recorded columns the
-way ``her-cosim run --out`` does: ``time``, the plant's Real outputs then its Boolean outputs (FMU
-order), ``T1``, ``T2``, then the controller's ``ctrl.*`` outputs (FMU order).
+The SSP is read (and refused with one line when it is not a system we can run) by
+:mod:`her_cosim.ssp`; this module turns that into the view the adapters share, and lays out the
+recorded columns the way ``her-cosim run --out`` does: ``time``, the plant's Real outputs then its
+Boolean outputs (FMU order), ``T1``, ``T2``, then the controller's ``ctrl.*`` outputs (FMU order).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ PLANT, CONTROLLER = "plant", "controller"
 
 
 class EngineError(HerError):
-    """An engine could not run a system: refused input, a failing engine call, or a crashed engine."""
+    """An engine could not run a system: refused input, a failing engine call, a crashed engine."""
 
 
 @dataclass
@@ -57,9 +57,12 @@ class Component:
         return self._md
 
     def variables(self, causality: str, type_: str | None = None) -> list[Any]:
-        """The FMU's variables of one causality (and type: ``Real``, ``Boolean``...), in FMU order."""
-        return [v for v in self.model_description.modelVariables
-                if v.causality == causality and (type_ is None or v.type == type_)]
+        """The FMU's variables of one causality (and type: ``Real``, ``Boolean``...), FMU order."""
+        return [
+            v
+            for v in self.model_description.modelVariables
+            if v.causality == causality and (type_ is None or v.type == type_)
+        ]
 
 
 @dataclass
@@ -81,7 +84,8 @@ class System:
     law : str
         ``drtc`` or ``tvc`` (from the controller FMU's model identifier).
     master : dict
-        The SSP's her-cosim master annotation (``coupling``, ``controller_period``, ``delay``), if any.
+        The SSP's her-cosim master annotation (``coupling``, ``controller_period``, ``delay``), if
+        any.
     loaded : her_cosim.ssp.SspSystem
         What :func:`her_cosim.ssp.load_ssp` read.
     """
@@ -105,14 +109,14 @@ class System:
 
     @property
     def Vd(self) -> float:
-        """Desired speed (m/s): the controller's ``Vd`` as the SSP sets it, else the FMU's start value."""
+        """Desired speed (m/s): the controller's ``Vd`` from the SSP, else the FMU's start value."""
         if "Vd" in self.controller.parameters:
             return float(self.controller.parameters["Vd"])
         (v,) = [v for v in self.controller.variables("input") if v.name == "Vd"]
         return float(v.start)
 
     def n_steps(self, t_end: float | None = None) -> int:
-        """Communication steps to ``t_end`` (default: the SSP's stop time), as our master counts them."""
+        """Communication steps to ``t_end`` (default: the SSP's stop time), as our master counts."""
         t = self.stop if t_end is None else t_end
         if not (t > 0 and math.isfinite(t)):
             raise EngineError(f"t_end must be positive and finite, not {t!r}")
@@ -121,14 +125,15 @@ class System:
     def columns(self) -> list[str]:
         """Recorded columns, as ``her-cosim run --out`` writes them."""
         p, c = self.plant, self.controller
-        outs = [v.name for v in p.variables("output", "Real")] + [v.name for v in p.variables("output", "Boolean")]
+        outs = [v.name for v in p.variables("output", "Real")] + [
+            v.name for v in p.variables("output", "Boolean")
+        ]
         diags = [v.name for v in c.variables("output") if v.name.startswith(CTRL_PREFIX)]
         return ["time", *outs, *INPUT_COLUMNS, *diags]
 
     def feeds(self, element: str) -> list[tuple[str, str, str]]:
         """Connections into ``element``: ``(its connector, source element, source connector)``."""
         return [(ec, se, sc) for se, sc, ee, ec in self.connections if ee == element]
-
 
 
 def _check_controllers_package(fmu: Path, ssp: Path) -> None:
@@ -150,13 +155,15 @@ def _check_controllers_package(fmu: Path, ssp: Path) -> None:
     import controllers
 
     if cfg.get("controllers_sha256") != controllers_digest(Path(controllers.__file__).parent):
-        raise EngineError(f"{ssp}: its controller FMU was built from another version of controllers/ than the "
-                          f"one this her-cosim runs; export the SSP again (her-cosim export-ssp)")
+        raise EngineError(
+            f"{ssp}: its controller FMU was built from another version of controllers/ than the "
+            f"one this her-cosim runs; export the SSP again (her-cosim export-ssp)"
+        )
 
 
 def load_system(ssp: str | Path, workdir: str | Path) -> System:
-    """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`: safe
-    extraction, connectors, connections and parameters checked against the FMUs).
+    """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`:
+    safe extraction, connectors, connections and parameters checked against the FMUs).
 
     Raises
     ------
@@ -171,5 +178,13 @@ def load_system(ssp: str | Path, workdir: str | Path) -> System:
         raise EngineError(str(exc)) from None
     _check_controllers_package(s.components[CONTROLLER].fmu, Path(ssp))
     components = {n: Component(n, c.fmu, dict(c.parameters)) for n, c in s.components.items()}
-    return System(ssp=Path(ssp), components=components, connections=list(s.connections), stop=s.stop,
-                  step=s.step, law=s.law, master=dict(s.master), loaded=s)
+    return System(
+        ssp=Path(ssp),
+        components=components,
+        connections=list(s.connections),
+        stop=s.stop,
+        step=s.step,
+        law=s.law,
+        master=dict(s.master),
+        loaded=s,
+    )

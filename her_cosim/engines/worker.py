@@ -41,9 +41,13 @@ def check_child(engine: str, ssp: Path, proc: subprocess.CompletedProcess) -> No
     detail = _last_line(proc.stderr or "") or _last_line(proc.stdout or "")
     if proc.returncode < 0:
         name = signal.Signals(-proc.returncode).name
-        raise EngineError(f"engine {engine} crashed ({name}) running {ssp}" + (f": {detail}" if detail else ""))
-    raise EngineError(detail.removeprefix("her-cosim: error: ") or
-                      f"engine {engine} failed on {ssp} (exit status {proc.returncode})")
+        raise EngineError(
+            f"engine {engine} crashed ({name}) running {ssp}" + (f": {detail}" if detail else "")
+        )
+    raise EngineError(
+        detail.removeprefix("her-cosim: error: ")
+        or f"engine {engine} failed on {ssp} (exit status {proc.returncode})"
+    )
 
 
 def run_isolated(engine: Engine, ssp: Path, coupling: str | None, t_end: float | None) -> RunResult:
@@ -57,17 +61,30 @@ def run_isolated(engine: Engine, ssp: Path, coupling: str | None, t_end: float |
         if t_end is not None:
             cmd += ["--t-end", repr(float(t_end))]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp, check=False)
+            proc = subprocess.run(
+                cmd, capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp, check=False
+            )
         except subprocess.TimeoutExpired:
-            raise EngineError(f"engine {engine.name} did not finish {ssp} within {TIMEOUT_S:g} s") from None
+            raise EngineError(
+                f"engine {engine.name} did not finish {ssp} within {TIMEOUT_S:g} s"
+            ) from None
         check_child(engine.name, ssp, proc)
         with np.load(out, allow_pickle=False) as z:
             names = [str(n) for n in z["names"]]
             info = json.loads(str(z["info"]))
             data = z["data"]
-    rec = np.rec.fromarrays(data.T, names=names) if len(data) else np.zeros(0, [(n, "f8") for n in names])
-    return RunResult(data=np.asarray(rec), end_reason=info["end_reason"], steps=info["steps"],
-                     wall_s=info["wall_s"], meta=info["meta"])
+    rec = (
+        np.rec.fromarrays(data.T, names=names)
+        if len(data)
+        else np.zeros(0, [(n, "f8") for n in names])
+    )
+    return RunResult(
+        data=np.asarray(rec),
+        end_reason=info["end_reason"],
+        steps=info["steps"],
+        wall_s=info["wall_s"],
+        meta=info["meta"],
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,12 +102,26 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="her-ssp-") as tmp:
             system = load_system(args.ssp, tmp)
             res = simulate_system(eng, system, args.coupling, args.t_end)
-            data = np.column_stack([res.data[n] for n in res.names]) if len(res.data) else np.zeros((0, 0))
-            info = {"end_reason": res.end_reason, "steps": res.steps, "wall_s": res.wall_s, "meta": res.meta}
-            np.savez(args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info)))
+            data = (
+                np.column_stack([res.data[n] for n in res.names])
+                if len(res.data)
+                else np.zeros((0, 0))
+            )
+            info = {
+                "end_reason": res.end_reason,
+                "steps": res.steps,
+                "wall_s": res.wall_s,
+                "meta": res.meta,
+            }
+            np.savez(
+                args.out, data=data, names=np.array(res.names), info=np.array(json.dumps(info))
+            )
     except (HerError, OSError, ValueError) as exc:
         text = str(exc).strip()
-        print(f"her-cosim: error: {text.splitlines()[0] if text else type(exc).__name__}", file=sys.stderr)
+        print(
+            f"her-cosim: error: {text.splitlines()[0] if text else type(exc).__name__}",
+            file=sys.stderr,
+        )
         return 2
     sys.stdout.flush()
     sys.stderr.flush()
