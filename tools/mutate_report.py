@@ -1,0 +1,213 @@
+"""Write reports/mutation/README.md from a ``make mutate`` run.
+
+mutmut's results for the Python parts and ``tools/mutate_cxx.py``'s for the C++ plant, with the kill
+rate per part and every survivor either named as equivalent (a rule of
+``tools/mutants_equivalent.toml``, with the reason) or listed as a gap.
+
+Usage (from the repository root, after ``mutmut run`` and ``tools/mutate_cxx.py``)::
+
+    .venv/bin/python tools/mutate_report.py --cxx build/mutate-cxx/results.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import sys
+import tomllib
+from collections import Counter
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+EQUIVALENT = ROOT / "tools" / "mutants_equivalent.toml"
+INTRO = """\
+Python: [mutmut](https://pypi.org/project/mutmut/) 3 over `controllers/`, `her_cosim/metrics.py`
+and `her_cosim/claims.py` (`[tool.mutmut]` in pyproject.toml). Each mutant runs only the tests that
+call the mutated function, chosen among the fast FMU-free files `tests/test_metrics.py`,
+`tests/test_claims.py` and `tests/test_controllers_*.py` (property tests at `HER_PROPERTY_EXAMPLES`
+examples). C++: the hand-written plant mutants of `tools/mutate_cxx.py`, each built on a copy of
+`fmu/` in `build/mutate-cxx/` and run against the plant physics and reference-result tests
+(terrain mutants also the terrain tests).
+
+Kill rate = killed / all mutants; score = killed / (all − named equivalents). A timeout counts as
+killed; *no tests* (no selected test calls the function) and *not run* (the run was cut short)
+count as not killed."""
+KILLED = {"killed", "timeout", "segfault", "caught by type check"}
+
+
+def python_results(mutants_dir: Path) -> dict[str, dict[str, str]]:
+    """``{source file: {mutant name: status}}`` from mutmut's ``*.py.meta`` files."""
+    from mutmut.stats import status_by_exit_code
+
+    out: dict[str, dict[str, str]] = {}
+    for meta in sorted(mutants_dir.rglob("*.py.meta")):
+        data = json.loads(meta.read_text(encoding="utf-8"))
+        codes = data.get("exit_code_by_key", {})
+        if codes:
+            src = str(meta.relative_to(mutants_dir))[: -len(".meta")]
+            out[src] = {k: status_by_exit_code[v] for k, v in codes.items()}
+    return out
+
+
+def mutant_diff(name: str) -> str:
+    """The changed lines of a Python mutant (``-`` original, ``+`` mutant), from mutmut's files."""
+    from mutmut.mutation.diff_apply import get_diff_for_mutant
+
+    try:
+        diff = get_diff_for_mutant(name)
+    except Exception as exc:  # a report must not fail on one unreadable mutant
+        return f"(diff unavailable: {exc})"
+    lines = [ln for ln in diff.splitlines() if ln[:1] in "+-" and not ln.startswith(("+++", "---"))]
+    return " / ".join(" ".join(ln.split()) for ln in lines)
+
+
+def _rate(killed: int, total: int) -> str:
+    return f"{100.0 * killed / total:.1f} %" if total else "-"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def python_equivalent(rules: list[dict], name: str, diff: str) -> str | None:
+    """The reason of the first rule whose pattern occurs in ``"name: diff"``, or None."""
+    for rule in rules:
+        if re.search(rule["pattern"], f"{name}: {diff}"):
+            return rule["reason"]
+    return None
+
+
+def build(
+    mutants_dir: Path,
+    cxx: Path | None,
+    rules: list[dict],
+    cxx_equivalent: dict[str, str],
+    command: str,
+) -> str:
+    py = python_results(mutants_dir)
+    diffs: dict[str, str] = {}
+    equivalent: dict[str, str] = {}
+    for res in py.values():
+        for k, s in res.items():
+            if s not in KILLED:
+                diffs[k] = mutant_diff(k)
+                why = python_equivalent(rules, k, diffs[k])
+                if why:
+                    equivalent[k] = why
+    rows, survivors = [], []
+    totals = Counter()
+    for src, res in py.items():
+        c = Counter(res.values())
+        killed = sum(c[s] for s in KILLED)
+        eq = sum(1 for k, s in res.items() if s not in KILLED and k in equivalent)
+        n = len(res)
+        totals.update(total=n, killed=killed, equivalent=eq)
+        rows.append(
+            [
+                src,
+                str(n),
+                str(killed),
+                str(c["survived"]),
+                str(c["no tests"]),
+                str(c["not checked"]),
+                str(eq),
+                _rate(killed, n),
+                _rate(killed, n - eq),
+            ]
+        )
+        survivors += [(src, k, s) for k, s in res.items() if s not in KILLED]
+    cx = json.loads(cxx.read_text(encoding="utf-8")) if cxx and cxx.is_file() else []
+    ck = sum(r["status"] == "killed" for r in cx)
+    ceq = sum(1 for r in cx if r["status"] != "killed" and r["name"] in cxx_equivalent)
+    lines = [
+        "# Mutation testing",
+        "",
+        f"Generated by `{command}` on {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC "
+        f"({platform.machine()}, Python {platform.python_version()}). Do not edit: rerun the "
+        "target.",
+        "",
+        INTRO,
+        "",
+        "## Kill rate per part",
+        "",
+        "| part | mutants | killed | survived | no tests | not run | equivalent | kill rate "
+        "| score |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    n, k, e = totals["total"], totals["killed"], totals["equivalent"]
+    lines.append(
+        f"| **Python, all** | {n} | {k} | | | | {e} | **{_rate(k, n)}** | **{_rate(k, n - e)}** |"
+    )
+    lines.append(
+        f"| **C++ plant (hand-written)** | {len(cx)} | {ck} | {len(cx) - ck} | | | {ceq} | "
+        f"**{_rate(ck, len(cx))}** | **{_rate(ck, len(cx) - ceq)}** |"
+    )
+    lines += [
+        "",
+        "## C++ plant mutants",
+        "",
+        "| mutant | file | change | outcome | first failing tests |",
+        "|---|---|---|---|---|",
+    ]
+    for r in cx:
+        by = ", ".join(t.split("::")[-1] for t in r.get("by", [])[:3]) + (
+            " …" if len(r.get("by", [])) > 3 else ""
+        )
+        why = cxx_equivalent.get(r["name"]) if r["status"] != "killed" else None
+        outcome = r["status"] + (f" (equivalent: {why})" if why else "")
+        lines.append(
+            f"| `{r['name']}` | `{r['file']}` | {_cell(r['what'])} | {outcome} | {_cell(by)} |"
+        )
+    lines += ["", "## Python survivors", ""]
+    named = [(s, k, st) for s, k, st in survivors if k in equivalent]
+    gaps = [(s, k, st) for s, k, st in survivors if k not in equivalent]
+    lines.append(f"{len(named)} named as equivalent, {len(gaps)} not (gaps the tests leave).")
+    if named:
+        lines += [
+            "",
+            "### Equivalent (the reason from tools/mutants_equivalent.toml)",
+            "",
+            "| mutant | change | why it cannot be killed |",
+            "|---|---|---|",
+        ]
+        lines += [f"| `{k}` | `{_cell(diffs[k])}` | {_cell(equivalent[k])} |" for _, k, _ in named]
+    if gaps:
+        lines += [
+            "",
+            "### Not killed, not named",
+            "",
+            "| mutant | status | change |",
+            "|---|---|---|",
+        ]
+        lines += [f"| `{k}` | {st} | `{_cell(diffs[k])}` |" for _, k, st in gaps]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description="Tabulate a make mutate run into reports/mutation/README.md."
+    )
+    ap.add_argument(
+        "--mutants", type=Path, default=ROOT / "build" / "mutants", help="mutmut's mutants_dir"
+    )
+    ap.add_argument("--cxx", type=Path, default=ROOT / "build" / "mutate-cxx" / "results.json")
+    ap.add_argument("--out", type=Path, default=ROOT / "reports" / "mutation")
+    ap.add_argument("--command", default="make mutate")
+    args = ap.parse_args(argv)
+    if not args.mutants.is_dir():
+        print(f"{args.mutants} does not exist: run mutmut first (make mutate)", file=sys.stderr)
+        return 2
+    eq = tomllib.loads(EQUIVALENT.read_text(encoding="utf-8")) if EQUIVALENT.is_file() else {}
+    args.out.mkdir(parents=True, exist_ok=True)
+    text = build(args.mutants, args.cxx, eq.get("python", []), eq.get("cxx", {}), args.command)
+    (args.out / "README.md").write_text(text, encoding="utf-8")
+    print(f"wrote {args.out / 'README.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
