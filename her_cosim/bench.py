@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .native import bench as native_bench
+from .sweep import bench as sweep_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
@@ -660,6 +661,7 @@ def render(r: dict[str, Any]) -> str:
         add(f"Not measured: {ba.get('error')}")
     add("")
     L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
+    L += sweep_bench.render(r.get("sweep", {"error": "not run"}))
     return "\n".join(L)
 
 
@@ -682,7 +684,8 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_000, py_steps: int = 100_000,
-            baseline: str | None = BASELINE_REV, paced_s: float = 5.0, log: Callable[[str], None] = print) -> dict:
+            baseline: str | None = BASELINE_REV, paced_s: float = 5.0, log: Callable[[str], None] = print,
+            sweep_terrains: int = 20) -> dict:
     """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the results."""
     out_dir.mkdir(parents=True, exist_ok=True)
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
@@ -704,6 +707,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
             ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
+            ("sweep", lambda: sweep_bench.sweep_section(frozen, work, sweep_terrains)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
         ]
         for name, fn in steps:
@@ -711,7 +715,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
     r["machine"]["load_avg_end"] = os.getloadavg()
-    r["targets"] = targets(r) + native_bench.targets(r["native_loop"])
+    r["targets"] = targets(r) + native_bench.targets(r["native_loop"]) + sweep_bench.targets(r["sweep"])
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r

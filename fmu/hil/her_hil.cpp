@@ -4,6 +4,9 @@
 // HIL bench makes. No Python, no allocation and no I/O inside the loop; results are written after it.
 //
 //   her-hil CONFIG [KEY=VALUE ...]        (docs/hil.md; `her-cosim hil` writes CONFIG and runs this)
+//   her-hil --batch [KEY=VALUE ...]       many runs in one process (sweeps): reads one CONFIG path per line on
+//                                         stdin and prints one JSON line per run, flushed; a run that fails prints
+//                                         {"error": "<the one-line message>"} and the next one goes on. EOF ends.
 //
 // CONFIG holds KEY = VALUE lines (# comments); the same keys on the command line override it:
 //   plant = DIR            extracted plant FMU (modelDescription.xml, binaries/<platform>/<id>.so)
@@ -47,6 +50,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <sstream>
 #include <string>
@@ -58,11 +62,15 @@ namespace {
 
 // ---- errors ---------------------------------------------------------------------------------------------------
 
+/// A failed run: main() prints it as one "her-hil: error:" line and exits 2; --batch reports it and goes on.
+struct Failure {
+    std::string message;
+};
+
 [[noreturn]] void die(const std::string& message) {
     std::string line = message;
     std::replace(line.begin(), line.end(), '\n', ' ');
-    std::fprintf(stderr, "her-hil: error: %s\n", line.c_str());
-    std::exit(2);
+    throw Failure{line};
 }
 
 void notice(const std::string& message) { std::fprintf(stderr, "her-hil: notice: %s\n", message.c_str()); }
@@ -120,17 +128,14 @@ void parse_line(Config& cfg, const std::string& raw, const std::string& where) {
     cfg.put(trim(line.substr(0, eq)), trim(line.substr(eq + 1)), where);
 }
 
-Config read_config(int argc, char** argv) {
-    if (argc < 2 || std::strcmp(argv[1], "-h") == 0 || std::strcmp(argv[1], "--help") == 0) {
-        std::fprintf(stderr, "usage: her-hil CONFIG [KEY=VALUE ...]   (keys: see docs/hil.md)\n");
-        std::exit(argc < 2 ? 2 : 0);
-    }
+/// CONFIG's lines, then the KEY=VALUE arguments argv[first..] (which override them).
+Config read_config(const std::string& path, int argc, char** argv, int first) {
     Config cfg;
-    std::ifstream in(argv[1]);
-    if (!in) die(std::string("cannot read the configuration ") + argv[1] + ": " + std::strerror(errno));
+    std::ifstream in(path);
+    if (!in) die("cannot read the configuration " + path + ": " + std::strerror(errno));
     std::string line;
-    for (int n = 1; std::getline(in, line); ++n) parse_line(cfg, line, std::string(argv[1]) + ":" + std::to_string(n));
-    for (int i = 2; i < argc; ++i) parse_line(cfg, argv[i], "argument " + std::to_string(i - 1));
+    for (int n = 1; std::getline(in, line); ++n) parse_line(cfg, line, path + ":" + std::to_string(n));
+    for (int i = first; i < argc; ++i) parse_line(cfg, argv[i], "argument " + std::to_string(i - 1));
     return cfg;
 }
 
@@ -350,6 +355,8 @@ struct Fmu {
         }
     }
 
+    ~Fmu() { close(); }  // a failed run (--batch goes on) frees its instance too
+
     void close() {
         if (c) {
             terminate(c);
@@ -410,10 +417,16 @@ std::string json_string(const std::string& s) {
     return out + "\"";
 }
 
-}  // namespace
+/// Closes a file a failed run leaves open (--batch goes on, so no descriptor may leak).
+struct FileGuard {
+    std::FILE*& f;
+    ~FileGuard() {
+        if (f) std::fclose(f);
+    }
+};
 
-int main(int argc, char** argv) {
-    const Config cfg = read_config(argc, argv);
+/// One run of the loop; returns its JSON report (one line, no newline). Failures throw (die()).
+std::string run(const Config& cfg) {
     const double h = cfg.number("h", 1e-3);
     const double t_end = cfg.number("t_end", 6.0);
     const bool realtime = cfg.number("realtime", 0.0) != 0.0;
@@ -490,8 +503,10 @@ int main(int argc, char** argv) {
     const bool record = !out_path.empty() || !npy_path.empty();
     std::FILE* out_file = out_path.empty() ? nullptr : std::fopen(out_path.c_str(), "w");  // fail before the run
     if (!out_path.empty() && out_file == nullptr) die("cannot write " + out_path + ": " + std::strerror(errno));
+    const FileGuard out_guard{out_file};
     std::FILE* npy_file = npy_path.empty() ? nullptr : std::fopen(npy_path.c_str(), "wb");
     if (!npy_path.empty() && npy_file == nullptr) die("cannot write " + npy_path + ": " + std::strerror(errno));
+    const FileGuard npy_guard{npy_file};
     std::vector<double> rows(record ? static_cast<std::size_t>(n_steps + 2) * width : 0, NAN);
     std::vector<std::int64_t> exec(static_cast<std::size_t>(n_steps + 2), 0), late;
     if (realtime) late.assign(static_cast<std::size_t>(n_steps + 2), 0);
@@ -633,10 +648,13 @@ int main(int argc, char** argv) {
                         std::fwrite(header.data(), 1, header.size(), npy_file) == header.size() &&
                         std::fwrite(rows.data(), sizeof(double), static_cast<std::size_t>(row) * width, npy_file) ==
                             static_cast<std::size_t>(row) * width;
-        if (std::fclose(npy_file) != 0 || !ok) die("cannot write " + npy_path + ": " + std::strerror(errno));
+        const int closed = std::fclose(npy_file);
+        npy_file = nullptr;
+        if (closed != 0 || !ok) die("cannot write " + npy_path + ": " + std::strerror(errno));
     }
     if (out_file) {
         std::FILE* f = out_file;
+        out_file = nullptr;
         for (std::size_t i = 0; i < width; ++i) std::fprintf(f, "%s%s", i ? "," : "", columns[i].c_str());
         std::fputc('\n', f);
         for (long r = 0; r < row; ++r) {
@@ -658,13 +676,46 @@ int main(int argc, char** argv) {
         for (std::size_t i = 0; i < width; ++i) extra += (i ? ", " : "") + json_string(columns[i]);
         extra += "]";
     }
-    std::printf("{\"end_reason\": %s, \"t_end\": %.17g, \"steps\": %ld, \"wall_s\": %.9g, \"real_time_factor\": %.6g, "
+    char head[2048];
+    std::snprintf(head, sizeof head, "{\"end_reason\": %s, \"t_end\": %.17g, \"steps\": %ld, \"wall_s\": %.9g, \"real_time_factor\": %.6g, "
                 "\"timing\": {\"paced\": %s, \"h_s\": %.9g, %s, %s, \"overruns\": %s}, "
-                "\"rt\": {\"mlockall\": %s, \"sched_fifo\": %s}, \"cpu_s\": %.9g, \"real_time_factor_cpu\": %.6g%s}\n",
+                "\"rt\": {\"mlockall\": %s, \"sched_fifo\": %s}, \"cpu_s\": %.9g, \"real_time_factor_cpu\": %.6g",
                 json_string(reason).c_str(), t_final,
                 steps, wall_s, wall_s > 0 ? sim_s / wall_s : 0.0, realtime ? "true" : "false", h,
                 quantiles_json(exec, "exec").c_str(), quantiles_json(late, "jitter").c_str(),
                 realtime ? std::to_string(overruns).c_str() : "null", locked ? "true" : "false", fifo ? "true" : "false",
-                cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0, extra.c_str());
+                cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0);
+    return std::string(head) + extra + "}";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2 || std::strcmp(argv[1], "-h") == 0 || std::strcmp(argv[1], "--help") == 0) {
+        std::fprintf(stderr, "usage: her-hil CONFIG [KEY=VALUE ...]  |  her-hil --batch [KEY=VALUE ...] < CONFIG paths"
+                             "   (keys: see docs/hil.md)\n");
+        return argc < 2 ? 2 : 0;
+    }
+    if (std::strcmp(argv[1], "--batch") != 0) {
+        try {
+            std::printf("%s\n", run(read_config(argv[1], argc, argv, 2)).c_str());
+            return 0;
+        } catch (const Failure& f) {
+            std::fprintf(stderr, "her-hil: error: %s\n", f.message.c_str());
+            return 2;
+        }
+    }
+    for (std::string path; std::getline(std::cin, path);) {
+        path = trim(path);
+        if (path.empty()) continue;
+        std::string line;
+        try {
+            line = run(read_config(path, argc, argv, 2));
+        } catch (const Failure& f) {
+            line = "{\"error\": " + json_string(f.message) + "}";
+        }
+        std::printf("%s\n", line.c_str());
+        std::fflush(stdout);
+    }
     return 0;
 }

@@ -31,7 +31,7 @@ from ..metrics import metrics
 from ..scenarios import Scenario
 from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, control_fmu_path
 
-__all__ = ["HilResult", "hil_config", "hil_path", "run_hil", "write_bundle"]
+__all__ = ["HilResult", "hil_config", "hil_path", "hil_result", "run_hil", "write_bundle"]
 
 
 def hil_path() -> Path:
@@ -109,11 +109,13 @@ def hil_config(
     spin_us: float = 0.0,
     plant_dir: Path | None = None,
     control_dir: Path | None = None,
+    diag: bool = True,
 ) -> str:
     """her-hil's configuration text for ``scenario`` with the native ``controller``.
 
     ``plant_dir`` and ``control_dir`` are extracted FMU folders (default: this process's extraction
-    of ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits).
+    of ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits). With
+    ``diag=False`` no ``ctrl.*`` column is recorded (the metrics need none).
 
     Raises
     ------
@@ -153,7 +155,7 @@ def hil_config(
         f"t_end = {scenario.t_end!r}",
         f"realtime = {1 if realtime else 0}",
         f"spin_us = {spin_us!r}",
-        f"diag = {','.join(LAW_CLASSES[law].diag_names)}",
+        f"diag = {','.join(LAW_CLASSES[law].diag_names) if diag else ''}",
     ]
     if out is not None:
         lines.append(f"out = {Path(out).resolve()}")
@@ -291,6 +293,19 @@ def run_hil(
         except json.JSONDecodeError:
             raise HerError(f"her-hil printed no JSON report: {proc.stdout[:200]!r}") from None
         table = np.load(npy)
+    for line in notices:
+        print(f"her-hil: notice: {line}", file=sys.stderr)
+    return hil_result(report, table, scenario, controller, notices)
+
+
+def hil_result(
+    report: dict[str, Any],
+    table: np.ndarray,
+    scenario: Scenario,
+    controller: str,
+    notices: list[str] | None = None,
+) -> HilResult:
+    """A :class:`HilResult` from her-hil's JSON ``report`` and its ``out_npy`` ``table``."""
     names = report["columns"]
     data = (
         np.rec.fromarrays(table.T, names=names)
@@ -308,6 +323,4 @@ def run_hil(
         "t_end": scenario.t_end,
         "loop": "her-hil",
     }
-    for line in notices:
-        print(f"her-hil: notice: {line}", file=sys.stderr)
-    return HilResult(metrics(res, scenario.Vd), report, res, notices)
+    return HilResult(metrics(res, scenario.Vd), report, res, list(notices or []))

@@ -16,8 +16,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import HerError
-from ..scenarios import Scenario, Terrain
+from ..scenarios import CONTROLLERS, RUNNABLE_CONTROLLERS, Scenario, Terrain
 from .spec import COLUMNS, DEFAULT_OUT, METRIC_RENAME, SweepSpec, metric_keys
+
+#: The controllers that run on the native loop her-hil (C++ laws, no Python per step).
+NATIVE = tuple(c for c in RUNNABLE_CONTROLLERS if c not in CONTROLLERS)
 
 #: A run "reached the end" when it covered at least this fraction of :func:`ideal_distance`.
 REACH_FRACTION = 0.8
@@ -38,7 +41,7 @@ class RunTask:
     key : str
         Hash of the run's inputs (what resume matches on).
     controller : str
-        ``"drtc"`` or ``"tvc"``.
+        ``"drtc"``, ``"tvc"`` (our master) or ``"drtc-native"``, ``"tvc-native"`` (her-hil).
     inputs : dict
         Every axis of :data:`AXES` with its value (``terrain_seed``/``patch_mu`` None when unused).
     base : Scenario
@@ -49,6 +52,8 @@ class RunTask:
         Folder for generated terrain tables.
     fmu : str | None
         The FMU file.
+    hil, control_fmu : str | None
+        Native controllers: the her-hil executable and HERControl.fmu (default: ``build/``'s).
     """
 
     run_id: str
@@ -59,6 +64,8 @@ class RunTask:
     patch: tuple[float, float] | None
     terrain_dir: str
     fmu: str | None = None
+    hil: str | None = None
+    control_fmu: str | None = None
 
 
 def _defaults(base: Scenario) -> dict[str, Any]:
@@ -87,8 +94,12 @@ def _scenario_ident(s: Scenario) -> dict[str, Any]:
     return {"id": s.id, "terrain": terrain, "plant": dict(s.plant), "control": dict(s.control)}
 
 
-def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None = None) -> list[RunTask]:
-    """Every run of ``spec``, in enumeration order (product of the dimensions, controllers innermost)."""
+def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None = None,
+         hil: str | Path | None = None, control_fmu: str | Path | None = None) -> list[RunTask]:
+    """Every run of ``spec``, in enumeration order (product of the dimensions, controllers innermost).
+
+    ``hil`` and ``control_fmu`` (the her-hil executable and HERControl.fmu) go to the native runs.
+    """
     defaults = _defaults(spec.base)
     tasks: list[RunTask] = []
     width = max(5, len(str(spec.n_runs - 1)))
@@ -103,7 +114,9 @@ def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None =
         for c in spec.controllers:
             tasks.append(RunTask(run_id=f"{len(tasks):0{width}d}", key=_run_key(spec, c, inputs), controller=c,
                                  inputs=dict(inputs), base=spec.base, patch=spec.patch,
-                                 terrain_dir=str(terrain_dir), fmu=str(fmu) if fmu else None))
+                                 terrain_dir=str(terrain_dir), fmu=str(fmu) if fmu else None,
+                                 hil=str(hil) if hil and c in NATIVE else None,
+                                 control_fmu=str(control_fmu) if control_fmu and c in NATIVE else None))
     return tasks
 
 
@@ -202,6 +215,15 @@ def _derived(task: RunTask, res: Any, met: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def _run_native(task: RunTask, scen: Scenario) -> Any:
+    """The run on this thread's ``her-hil --batch`` process: the recorded plant outputs and torques."""
+    from ..native.batch import batch
+
+    # Like the Python path (our master at every step, Gauss-Seidel), whatever the base's master options.
+    scen = scen.with_overrides(coupling="gauss-seidel", controller_period=None, delay=0)
+    return batch(task.hil).run(scen, task.controller, fmu=task.fmu, control_fmu=task.control_fmu).result
+
+
 def run_task(task: RunTask) -> dict[str, Any]:
     """Run one task in this process and return its row (all :data:`COLUMNS`, plus ``wall_s``).
 
@@ -219,6 +241,13 @@ def run_task(task: RunTask) -> dict[str, Any]:
     row.update({"run_id": task.run_id, "key": task.key, "controller": task.controller, **task.inputs})
     try:
         scen = _scenario_for(task)
+        if task.controller in NATIVE:
+            res = _run_native(task, scen)
+            met = metrics(res, scen.Vd)
+            row.update({METRIC_RENAME.get(k, k): met[k] for k in metric_keys()})
+            row.update(_derived(task, res, met))
+            row["wall_s"] = time.perf_counter() - wall0
+            return row
         ctrl = make_controller(task.controller, scen.Vd, scen.control)
         inp = task.inputs
         if inp["noise_gamma"] > 0 or inp["noise_xi"] > 0:

@@ -18,7 +18,8 @@ if TYPE_CHECKING:
     from .run import SweepResult
 
 
-_CTRL_STYLE = {"drtc": ("tab:blue", "DRTC"), "tvc": ("tab:red", "TVC")}
+_CTRL_STYLE = {"drtc": ("tab:blue", "DRTC"), "tvc": ("tab:red", "TVC"),
+               "drtc-native": ("tab:cyan", "DRTC (native)"), "tvc-native": ("tab:orange", "TVC (native)")}
 
 
 #: Axes TVC does not read (it knows nothing of friction): its results are pooled over them.
@@ -76,7 +77,7 @@ def _pivot(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], a: str
     """A table with one line per value of ``a`` and one column per controller and value of ``b``."""
     cols: list[tuple[str, Any]] = []
     for c in controllers:
-        if c == "tvc" and b in _TVC_IGNORES:
+        if c in ("tvc", "tvc-native") and b in _TVC_IGNORES:
             cols.append((c, None))
         else:
             cols += [(c, v) for v in sorted({r[b] for r in rows})]
@@ -106,7 +107,7 @@ def _plot_axis(path: Path, rows: Sequence[Mapping[str, Any]], axis: str, control
     for c in controllers:
         color, label = _CTRL_STYLE.get(c, ("tab:gray", c))
         sub_vals: list[Any] = [None]
-        if lines_by and not (c == "tvc" and lines_by in _TVC_IGNORES):
+        if lines_by and not (c in ("tvc", "tvc-native") and lines_by in _TVC_IGNORES):
             sub_vals = sorted({r[lines_by] for r in rows})
         for j, sv in enumerate(sub_vals):
             sel = [r for r in rows if r["controller"] == c and (sv is None or r[lines_by] == sv)]
@@ -175,8 +176,9 @@ def _plot_terrains(path: Path, rows: Sequence[Mapping[str, Any]], controllers: S
 def _paired(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """DRTC vs TVC at the same inputs: who succeeds where the other does not."""
     by_inputs: dict[tuple, dict[str, Mapping[str, Any]]] = {}
-    for r in rows:
-        by_inputs.setdefault(tuple(r[a] for a in AXES), {})[r["controller"]] = r
+    for r in rows:  # drtc-native pairs with tvc-native
+        law, native = r["controller"].removesuffix("-native"), r["controller"].endswith("-native")
+        by_inputs.setdefault((native, *(r[a] for a in AXES)), {})[law] = r
     pairs = [v for v in by_inputs.values() if "drtc" in v and "tvc" in v]
     if not pairs:
         return []

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import HerError
-from .plan import plan, run_task
+from .plan import NATIVE, plan, run_task
 from .report import write_report
 from .spec import DEFAULT_OUT, SweepSpec, load_spec
 from .storage import read_log, write_csv
@@ -90,7 +90,8 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
         Local worker processes (default: the CPU count); ignored with ``scheduler``.
     scheduler : str, optional
         Address of a ``dask.distributed`` scheduler (``tcp://host:8786``); its workers must import
-        her_cosim and reach the FMU and ``OUT/terrains`` at the same paths.
+        her_cosim and reach the FMU and ``OUT/terrains`` at the same paths (native controllers:
+        also ``build/hil/her-hil`` and ``build/fmu/HERControl.fmu``).
     progress : bool
         Show a tqdm progress bar with ETA on stderr.
     fmu : path, optional
@@ -114,7 +115,13 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
     except OSError as exc:
         raise HerError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from None
     fmu_file = Path(fmu) if fmu else fmu_path()
-    tasks = plan(spec, terrain_dir=(out / "terrains").resolve(), fmu=fmu_file.resolve())
+    hil = control_fmu = None
+    if any(c in NATIVE for c in spec.controllers):
+        from ..native import control_fmu_path, hil_path
+
+        hil, control_fmu = hil_path(), control_fmu_path()  # built here once, not by each worker
+    tasks = plan(spec, terrain_dir=(out / "terrains").resolve(), fmu=fmu_file.resolve(), hil=hil,
+                 control_fmu=control_fmu)
     log_path = out / "runs.jsonl"
     done = read_log(log_path)
     # Rewrite the log without a line an interruption may have cut, so that appends start on a fresh line.

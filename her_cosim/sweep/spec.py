@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..fmu import repo_root
-from ..scenarios import BUILTIN, CONTROLLERS, Scenario, load_toml
+from ..scenarios import BUILTIN, CONTROLLERS, RUNNABLE_CONTROLLERS, Scenario, load_toml
 
 #: Default parent of a sweep's output folder.
 DEFAULT_OUT = repo_root() / "build" / "sweeps"
@@ -77,6 +77,10 @@ def metric_keys() -> tuple[str, ...]:
 
 
 #: Columns of ``runs.csv``.
+#: Axes the native loop (her-hil, controllers ``drtc-native``/``tvc-native``) cannot express:
+#: measurement noise is added in Python between the plant and the controller.
+NATIVE_REFUSED = ("noise_gamma", "noise_xi")
+
 COLUMNS = ("run_id", "key", "controller", *AXES, *_DERIVED, *(METRIC_RENAME.get(k, k) for k in metric_keys()),
            "error")
 
@@ -94,7 +98,8 @@ class SweepSpec:
     base : Scenario
         The scenario every run starts from.
     controllers : tuple[str, ...]
-        Controllers to run at each point.
+        Controllers to run at each point: ``drtc``, ``tvc`` (Python, in our master) or
+        ``drtc-native``, ``tvc-native`` (the C++ laws on the native loop her-hil).
     seed : int
         Seeds the random draws and the per-run measurement noise.
     dimensions : tuple
@@ -242,9 +247,10 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
     if isinstance(controllers, str):
         controllers = [controllers]
     if (not isinstance(controllers, list) or not controllers
-            or any(c not in CONTROLLERS for c in controllers) or len(set(controllers)) != len(controllers)):
+            or any(c not in RUNNABLE_CONTROLLERS for c in controllers)
+            or len(set(controllers)) != len(controllers)):
         raise ScenarioError(f"{where}: controllers must be a non-empty list of distinct names among "
-                            f"{', '.join(CONTROLLERS)}, got {controllers!r}")
+                            f"{', '.join(RUNNABLE_CONTROLLERS)}, got {controllers!r}")
     seed = data.get("seed", 0)
     if not _int_ge0(seed):
         raise ScenarioError(f"{where}: seed must be an integer >= 0, got {seed!r}")
@@ -301,6 +307,12 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
         dimensions.append(tuple({k: draws[k][i] for k in draws} for i in range(samples)))
     elif samples:
         raise ScenarioError(f"{where}: samples = {samples} but there is no [random] table")
+    native = [c for c in controllers if c not in CONTROLLERS]
+    noisy = [a for a in NATIVE_REFUSED if any(v.get(a, 0) for d in dimensions for v in d)]
+    if native and noisy:
+        raise ScenarioError(f"{where}: {', '.join(native)} run on the native loop her-hil, which has no "
+                            f"measurement noise: axis {', '.join(noisy)} needs the Python controllers "
+                            f"({', '.join(CONTROLLERS)})")
     if "patch_mu" in seen and patch is None:
         raise ScenarioError(f"{where}: axis patch_mu needs patch = [x_start, x_end]")
     # Sort the dimensions by their first axis so that the enumeration does not depend on the file's order.
