@@ -186,6 +186,11 @@ def test_out_of_range_status_kind_enum_is_answered(make_plant):
         n0 = p._nlog
         assert f["fmi2GetRealStatus"](p.component, kind, ctypes.byref(value)) == 2
         assert f["fmi2GetBooleanStatus"](p.component, kind, ctypes.byref(flag)) == 2
+        # regression (found by make fuzz): the functions that answer no kind took -1 for "their" kind
+        status = ctypes.c_int()
+        assert f["fmi2GetStatus"](p.component, kind, ctypes.byref(status)) == 2
+        assert f["fmi2GetIntegerStatus"](p.component, kind, ctypes.byref(flag)) == 2
+        assert f["fmi2GetStringStatus"](p.component, kind, ctypes.byref(ctypes.c_char_p())) == 2
         assert p._nlog > n0
     md = p.model_description
     comp = f["fmi2Instantiate"](b"bad-type", 7, md.guid.encode(), None, ctypes.byref(p._callbacks), 0, 0)

@@ -139,15 +139,22 @@ int enum_bits(const E& e) noexcept {
     return v;
 }
 
-/// One fmi2Get*Status query: `answered` is the one status kind this function answers (-1: none) with
-/// `answer`; every other kind is fmi2Discard with the reason `why`.
+/// A status kind a fmi2Get*Status function answers, or none (`known` false: every kind is refused).
+struct Answered {
+    bool known;
+    int kind;
+};
+constexpr Answered kNone{false, 0};
+
+/// One fmi2Get*Status query: `answered` is the status kind this function answers, with `answer`; every
+/// other kind (any int: an importer may pass -1 or 99) is fmi2Discard with the reason `why`.
 template <class T>
-fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value, int answered,
-                        T answer, const char* why) noexcept {
+fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value,
+                        Answered answered, T answer, const char* why) noexcept {
     const int kind = enum_bits(kind_arg);
     return call(c, fn, mask::GetStatus, [&](Instance& in) {
         if (in.null_pointer(value, fn, "value")) return her::fmi::kError;
-        if (kind == answered) {
+        if (answered.known && kind == answered.kind) {
             *value = answer;
             return her::fmi::kOK;
         }
@@ -454,27 +461,28 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
-    return status_query(c, "fmi2GetStatus", s, value, -1, fmi2OK, " (fmi2DoStep never returns fmi2Pending)");
+    return status_query(c, "fmi2GetStatus", s, value, kNone, fmi2OK, " (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
     const Instance* in = Instance::from(c);
-    return status_query(c, "fmi2GetRealStatus", s, value, static_cast<int>(fmi2LastSuccessfulTime),
+    return status_query(c, "fmi2GetRealStatus", s, value, Answered{true, static_cast<int>(fmi2LastSuccessfulTime)},
                         in ? in->last_successful_time() : 0.0, " (only fmi2LastSuccessfulTime)");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) {
-    return status_query(c, "fmi2GetIntegerStatus", s, value, -1, 0, "");
+    return status_query(c, "fmi2GetIntegerStatus", s, value, kNone, 0, "");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
     const Instance* in = Instance::from(c);
-    return status_query(c, "fmi2GetBooleanStatus", s, value, static_cast<int>(fmi2Terminated),
+    return status_query(c, "fmi2GetBooleanStatus", s, value, Answered{true, static_cast<int>(fmi2Terminated)},
                         in && in->terminated() ? fmi2True : fmi2False, " (only fmi2Terminated)");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) {
-    return status_query<fmi2String>(c, "fmi2GetStringStatus", s, value, -1, nullptr, " (fmi2DoStep is synchronous)");
+    return status_query<fmi2String>(c, "fmi2GetStringStatus", s, value, kNone, nullptr,
+                                    " (fmi2DoStep is synchronous)");
 }
 
 }  // extern "C"
