@@ -35,11 +35,13 @@ FOOTER = """
 | master fault tests | a controller whose `diag` lacked a name or held text ended the run with a `KeyError`/`ValueError` traceback and lost the results | diagnostics are converted inside the controller `try`: the run stops with `controller_error: ...` and keeps its rows | `test_controller_with_missing_diag_stops_and_keeps_results` |
 | CLI fault tests | argparse errors (unknown `--controller`, missing value, unknown command) printed a 4-line usage block | one line `her-cosim ...: error: ... (see '-h')`, exit 2 | `test_cli_fault_is_one_stderr_line_nonzero_exit_no_traceback` |
 | CLI fault tests | `--set Vd=abc` said only "could not convert string to float: 'abc'" | `--set Vd: expected a number, got 'abc'` | same |
+| `make fuzz` (FMI 2.0 CS fuzzer, ASan FMU) | after the glue split, `fmi2GetStatus`, `fmi2GetIntegerStatus` and `fmi2GetStringStatus` answered the status kind -1 with fmi2OK (the shared helper used -1 for "no kind answered") | an explicit `Answered{known, kind}` | `test_out_of_range_status_kind_enum_is_answered` (all five functions) |
 
 ## Known limits (not faults)
 - A legal but tiny `solver.max_step` or `terrain.dx`, or a wheel radius of metres, makes a step or the terrain
   build take long (work grows as h/max_step, N r/dx); the fuzzer keeps them above 1e-4 s, 1e-3 m and 5 m.
-- ME functions are not fuzzed here (the Model Exchange interface is being added separately).
+- The fuzzers' call rate is set by hypothesis, not by the FMU: about 700 FMI calls per CPU second under ASan,
+  so `make fuzz` (at least 10^6 calls per standard) is a campaign of hours on a loaded machine.
 """
 
 
