@@ -85,18 +85,27 @@ def test_closed_loop_is_bit_identical_on_fmi2_and_fmi3(her_fmu, her_fmu3, scenar
         )
 
 
-def test_discard_at_the_end_of_the_terrain_latches_the_same_flags(her_fmu, her_fmu3):
+# the end of the terrain at x = 4 m; a wheelie (ideal grip, 1500 N.m rear torque) flips in 0.3 s
+STOPS = {
+    "end_of_terrain": ({"terrain.x_max": 4.0}, (60.0, 60.0), (1.0, 0.0)),
+    "flipped": ({"terrain.slope": 0.8, "ideal_grip": True, "Fsat1": 5000.0, "Fsat2": 5000.0},
+                (1500.0, 0.0), (0.0, 1.0)),
+}
+
+
+@pytest.mark.parametrize("reason", list(STOPS))
+def test_discard_ends_the_run_with_the_same_latched_flags(her_fmu, her_fmu3, reason):
+    params, torques, flags = STOPS[reason]
     ends = []
     for fmu in (her_fmu, her_fmu3):
-        with Plant({"terrain.x_max": 4.0}, fmu=fmu) as p:
-            p.set_torques(60.0, 60.0)
+        with Plant(params, fmu=fmu) as p:
+            p.set_torques(*torques)
             assert not p.run(10.0)
             o = p.outputs()
-            ends.append(
-                (p.time, p.end_reason, p.terminated, o["end_of_terrain"], o["flipped"], o["x"])
-            )
+            ends.append((p.time, p.end_reason, p.terminated, o["end_of_terrain"], o["flipped"],
+                         o["x"], o["alpha"]))
     assert ends[0] == ends[1]
-    assert ends[1][1:5] == ("end_of_terrain", True, 1.0, 0.0)
+    assert ends[1][1:5] == (reason, True, *flags)
 
 
 def test_fmu_state_round_trip_across_instances(her_fmu3):
