@@ -207,14 +207,15 @@ class DRTC(ControllerBase):
             f1 = min(max(b / eta1, lo1), hi1)
             return f1, 0.0, lam1 * abs(f1)
         # Ends of Gamma, each placed exactly on the side of D it lies on: P1 (least F1), P2 (largest F1).
+        # ("hi1 if hi1 < x else x" is min(x, hi1), "lo1 if lo1 > x else x" max(x, lo1), without the call)
         x = (b - eta2 * hi2) / eta1
         if x > lo1:
-            a1, a2 = min(x, hi1), hi2
+            a1, a2 = hi1 if hi1 < x else x, hi2
         else:
             a1, a2 = lo1, min(max((b - eta1 * lo1) / eta2, lo2), hi2)
         x = (b - eta2 * lo2) / eta1
         if x < hi1:
-            b1, b2 = max(x, lo1), lo2
+            b1, b2 = lo1 if lo1 > x else x, lo2
         else:
             b1, b2 = hi1, min(max((b - eta1 * hi1) / eta2, lo2), hi2)
         # candidates (F1, F2, power) in the order P1, P2, F1 = 0, F2 = 0; p_min their least power

@@ -30,11 +30,16 @@ import zipfile
 from pathlib import Path
 from typing import Any, Callable
 
+from controllers.base import Command, ControllerBase
+
+from .errors import HerError
+
 __all__ = ["run_all", "BASELINE_REV"]
 
 _ROOT = Path(__file__).resolve().parent.parent
-#: The commit before the hot-path optimisation (plain fmpy prototypes, dict-built rows, unfused DRTC).
-BASELINE_REV = "589cd34"
+#: The commit before the Python path's second round (Command/dict per step, typed ctypes prototypes, a
+#: Python call per FMI call, rows converted at the end of the run).
+BASELINE_REV = "6c8b0a4"
 _NS = 1e-9
 
 
@@ -255,18 +260,21 @@ def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
     return out
 
 
-class _Constant:
-    """Constant torques, no diagnostics: the master's own cost."""
+class _Constant(ControllerBase):
+    """Constant torques through the master's hot path (``ControllerBase.solve``): the master's own cost."""
 
-    diag_names: tuple[str, ...] = ()
+    inputs = ("V_L", "alpha")
+    diag_names = ("sensor_fault",)
 
     def __init__(self, T: float) -> None:
-        from controllers.base import Command
+        super().__init__(0.0)
+        self._T = T
 
-        self._cmd = Command(T, T, {})
+    def _command(self, vd: float, values: tuple[Any, ...]) -> Any:
+        return Command(self._T, self._T, {"sensor_fault": 0.0})
 
-    def __call__(self, t: float, meas: dict[str, float]) -> Any:
-        return self._cmd
+    def _solve(self, vd: float, values: Any) -> tuple[float, float, tuple[float, ...]]:
+        return self._T, self._T, (0.0,)
 
 
 def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float = 10.0, T: float = 0.0) -> dict[str, Any]:
@@ -286,7 +294,7 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
     def ours(t_end: float) -> float:
         t0 = time.perf_counter()
         with Plant(params, fmu=fmu) as plant:
-            res = run(plant, _Constant(T), t_end, 1e-3)
+            res = run(plant, _Constant(T), t_end, 1e-3, diagnostics=False)
         assert res.end_reason == "t_end", res.end_reason
         return time.perf_counter() - t0
 
@@ -308,8 +316,8 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
     return {"terrain": "table rough_seed6.csv", "T1=T2": T, "t_short_s": t_short, "t_long_s": t_long,
             "ours_per_step_us": ours_us, "fmpy_per_step_us": fmpy_us, "ratio_ours_over_fmpy": ours_us / fmpy_us,
             "samples_us": {k: [v * 1e6 for v in vs] for k, vs in samples.items()},
-            "note": "both record every step; ours reads the outputs twice per step (before the controller and "
-                    "after the torques are set), fmpy once"}
+            "note": "both record every step; ours reads the controller's inputs (V_L, alpha) before the "
+                    "controller and every output after the torques are set, fmpy every output once"}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -345,7 +353,7 @@ def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
 
 
 _MEM_CHILD = textwrap.dedent("""
-    import json, sys
+    import json, resource, sys, time
     from pathlib import Path
     from her_cosim.scenarios import BUILTIN
     from her_cosim.simulate import simulate
@@ -353,28 +361,78 @@ _MEM_CHILD = textwrap.dedent("""
         for line in Path("/proc/self/status").read_text().splitlines():
             if line.startswith(key + ":"):
                 return int(line.split()[1]) / 1024
-    t_end = float(sys.argv[1])
-    simulate(BUILTIN["flat"].with_overrides(t_end=0.01), fmu=sys.argv[2])  # imports, FMU extraction, first load
+    t_end, fmu, mode, out = float(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+    # flat at 0.1 m/s: 1000 s stays on the default 220 m terrain, so every length has the same set-up
+    s = BUILTIN["flat"].with_overrides(Vd=0.1)
+    simulate(s.with_overrides(t_end=0.01), fmu=fmu)  # imports, FMU extraction, first load
     before = status("VmRSS")
     try:
         Path("/proc/self/clear_refs").write_text("5")  # reset the peak (VmHWM) to the current RSS
     except OSError:
         pass
-    r = simulate(BUILTIN["flat"].with_overrides(t_end=t_end), fmu=sys.argv[2])
-    print(json.dumps({"t_end_s": t_end, "steps": r.steps, "rows": len(r.data), "data_MiB": r.data.nbytes / 2**20,
-                      "rss_before_MiB": before, "peak_rss_MiB": status("VmHWM")}))
+    t0 = time.perf_counter()
+    if mode == "stream":
+        r = simulate(s.with_overrides(t_end=t_end), fmu=fmu, out=out, keep=False)
+    else:
+        r = simulate(s.with_overrides(t_end=t_end), fmu=fmu)
+    total = time.perf_counter() - t0
+    print(json.dumps({"t_end_s": t_end, "mode": mode, "steps": r.steps, "rows_in_memory": len(r.data),
+                      "data_MiB": r.data.nbytes / 2**20, "rss_before_MiB": before,
+                      "peak_rss_MiB": status("VmHWM"), "ru_maxrss_MiB": resource.getrusage(
+                          resource.RUSAGE_SELF).ru_maxrss / 1024, "file_MiB": Path(out).stat().st_size / 2**20
+                      if mode == "stream" else 0.0, "loop_s": r.wall_s, "total_s": total}))
 """)
 
 
-def memory(fmu: Path) -> dict[str, Any]:
-    """Peak RSS during a run of flat for 1 s and for 100 s (DRTC, every step recorded), in a fresh process
-    (Linux /proc: the peak is reset after a warm-up run, so it is the run's own)."""
-    out = []
-    for t_end in (1.0, 100.0):
-        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu)], capture_output=True,
-                              text=True, check=True, cwd=_ROOT)
-        out.append(json.loads(proc.stdout))
-    return {"runs": out, "growth_MiB": out[1]["peak_rss_MiB"] - out[0]["peak_rss_MiB"]}
+def memory(fmu: Path, work: Path) -> dict[str, Any]:
+    """Peak RSS of a fresh process running ``flat`` (DRTC, 0.1 m/s, every step recorded): rows kept in
+    memory (1 s, 100 s), and streamed to a CSV without keeping them (10 s, 100 s, 1000 s). Linux /proc:
+    the peak (VmHWM) is reset after a warm-up run, so it is the run's own; ``ru_maxrss`` is the process's."""
+    def child(t_end: float, mode: str) -> dict[str, Any]:
+        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu), mode,
+                               str(work / f"stream-{t_end:g}.csv")], capture_output=True, text=True, check=True,
+                              cwd=_ROOT)
+        (work / f"stream-{t_end:g}.csv").unlink(missing_ok=True)
+        return json.loads(proc.stdout)
+
+    kept = [child(t, "keep") for t in (1.0, 100.0)]
+    streamed = [child(t, "stream") for t in (10.0, 100.0, 1000.0)]
+    return {"runs": kept, "growth_MiB": kept[1]["peak_rss_MiB"] - kept[0]["peak_rss_MiB"],
+            "streamed": streamed,
+            "streamed_growth_MiB": streamed[-1]["peak_rss_MiB"] - streamed[0]["peak_rss_MiB"]}
+
+
+def native_loop(fmu: Path, repeat: int, work: Path) -> dict[str, Any]:
+    """Per-step cost of the native bench loop (``build/hil/her-hil``: HER.so and HERControl.so through the
+    FMI C API, no output file) against our master with the Python DRTC on ``rough`` (every step recorded),
+    interleaved, same FMU; wall time of each loop and CPU time of the whole process."""
+    from .native.hil import hil_path, write_bundle
+    from .scenarios import BUILTIN
+    from .simulate import simulate
+
+    try:
+        exe = hil_path()
+    except HerError as exc:
+        return {"error": str(exc).splitlines()[0]}
+    s = BUILTIN["rough"]
+    env = {**os.environ, "HER_FMU": str(fmu)}
+    (work / "hil").mkdir(exist_ok=True)
+    cfg = write_bundle(work / "hil" / "rough.cfg", s, "drtc-native")
+    samples: dict[str, list[float]] = {"ours": [], "native": [], "native_cpu": []}
+    steps = 0
+    for _ in range(repeat):
+        r = simulate(s, "drtc", fmu=fmu)
+        samples["ours"].append(r.wall_s / r.steps)
+        proc = subprocess.run([str(exe), str(cfg)], capture_output=True, text=True, check=True, env=env)
+        rep = json.loads(proc.stdout)
+        steps = int(rep["steps"])
+        samples["native"].append(float(rep["wall_s"]) / steps)
+        samples["native_cpu"].append(float(rep["cpu_s"]) / steps)
+    ours, nat = statistics.median(samples["ours"]) * 1e6, statistics.median(samples["native"]) * 1e6
+    return {"scenario": "rough", "steps": steps, "ours_per_step_us": ours, "native_per_step_us": nat,
+            "native_cpu_per_step_us": statistics.median(samples["native_cpu"]) * 1e6,
+            "ratio_ours_over_native": ours / nat,
+            "samples_us": {k: [v * 1e6 for v in vs] for k, vs in samples.items()}}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -382,7 +440,8 @@ def memory(fmu: Path) -> dict[str, Any]:
 
 
 def breakdown(fmu: Path, n: int) -> dict[str, Any]:
-    """Median cost of each part of a master step on rough with DRTC (each part timed alone, n calls)."""
+    """Median cost of each part of a master step on rough with DRTC (each part timed alone, n calls), as
+    the master's hot path makes them."""
     import numpy as np
 
     from .plant import Plant
@@ -392,36 +451,41 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
     s = BUILTIN["rough"]
     ctrl = make_controller("drtc", s.Vd, s.control)
     with Plant(s.fmu_parameters(), fmu=fmu) as p:
-        meas = p.outputs()
         nr, nb = p.output_counts
         buf = np.zeros((4, 1 + nr + nb + 2 + len(ctrl.diag_names)))
         flags = np.zeros((4, nb), dtype=np.intc)
-        cmd = ctrl(0.0, meas)
-        tail: list[tuple[float, ...]] = []
-        import operator
+        measure = p.values_reader(ctrl.inputs)
+        values = measure()
+        T1, T2, diag = ctrl.solve(0.0, values)
+        heads: list[tuple[float, float, float]] = []
+        diags: list[tuple[float, ...]] = []
 
-        get = operator.itemgetter(*ctrl.diag_names)
-        measure = p.reader(ctrl.inputs)
+        def rows() -> None:
+            heads.append((0.0, T1, T2))
+            diags.append(diag)
+            if len(heads) > 4096:
+                heads.clear()
+                diags.clear()
+
         parts = {
-            "reader(DRTC.inputs) -> dict (controller input)": measure,
-            "DRTC call": lambda: ctrl(0.0, meas),
-            "set_torques": lambda: p.set_torques(cmd.T1, cmd.T2),
-            "outputs_into (record row)": lambda: p.outputs_into(buf.ctypes.data + 8, flags.ctypes.data),
-            "time, torques, diagnostics into the row": lambda: tail.append((0.0, cmd.T1, cmd.T2,
-                                                                           *map(float, get(cmd.diag)))),
+            "values_reader(DRTC.inputs) (controller input: 2 FMI calls, one unpack)": measure,
+            "DRTC.solve": lambda: ctrl.solve(0.0, values),
+            "time, torques, diagnostics of the row (2 list appends)": rows,
         }
         out = {name: _q(_per_call_ns(fn, n), 0.5) / 1e3 for name, fn in parts.items()}
+        advance = p.stepper()
         start = p.get_state()
         ns = []
+        real_p, flag_p = buf.ctypes.data + 8, flags.ctypes.data
         for _ in range(n):
             t0 = time.perf_counter_ns()
-            ok = p.step(1e-3)
+            ok = advance(T1, T2, 1e-3, real_p, flag_p)
             ns.append(time.perf_counter_ns() - t0)
             if not ok:
                 p.set_state(start)
                 p.terminated = False
         p.free_state(start)
-        out["step (fmi2DoStep)"] = _q(ns, 0.5) / 1e3
+        out["stepper: set torques, record row (2 FMI calls), fmi2DoStep"] = _q(ns, 0.5) / 1e3
     return {"median_us": out, "sum_us": sum(out.values())}
 
 
@@ -493,7 +557,7 @@ def render(r: dict[str, Any]) -> str:
     m = r["machine"]
     L: list[str] = []
     add = L.append
-    add("# Performance report (issue 6)")
+    add("# Performance report")
     add("")
     add(f"Generated by `make bench` (`her-cosim bench --out reports/performance`) on {m['date']}; "
         f"every number is in `results.json` beside this file.")
@@ -602,16 +666,41 @@ def render(r: dict[str, Any]) -> str:
             f"{v['setup_s']:.3f} |")
     add("")
     mem = r["memory"]
-    add("Memory (peak RSS of a fresh process running `flat`, DRTC, every step recorded):")
+    add("Memory: peak RSS of a fresh process running `flat` (DRTC, 0.1 m/s, every step recorded), the rows kept "
+        "in memory (`simulate(...)`) or streamed to a CSV in chunks of 4096 rows without keeping them "
+        "(`simulate(..., out=CSV, keep=False)`, `her-cosim run --out CSV --no-keep`). *peak* is VmHWM reset after "
+        "a warm-up run (the run's own), *ru_maxrss* the whole process's:")
     add("")
-    add("| t_end s | rows | result MiB | RSS before the run MiB | peak RSS during the run MiB |")
-    add("|---|---|---|---|---|")
-    for v in mem["runs"]:
-        add(f"| {v['t_end_s']:g} | {v['rows']:,} | {v['data_MiB']:.1f} | {v['rss_before_MiB']:.1f} | "
-            f"{v['peak_rss_MiB']:.1f} |")
+    add("| rows | t_end s | steps | rows in memory | RSS before MiB | peak RSS MiB | ru_maxrss MiB | CSV MiB | "
+        "loop µs/step |")
+    add("|---|---|---|---|---|---|---|---|---|")
+    for v in [*mem["runs"], *mem.get("streamed", [])]:
+        add(f"| {'kept' if v['mode'] == 'keep' else 'streamed'} | {v['t_end_s']:g} | {v['steps']:,} | "
+            f"{v['rows_in_memory']:,} | {v['rss_before_MiB']:.1f} | {v['peak_rss_MiB']:.1f} | "
+            f"{v['ru_maxrss_MiB']:.1f} | {v['file_MiB']:.1f} | {v['loop_s'] / v['steps'] * 1e6:.1f} |")
     add("")
-    add(f"The 100 s run's peak is {mem['growth_MiB']:.1f} MiB above the 1 s run's: the record buffer "
-        f"(time, every output, 2 torques, 18 diagnostics per step, float64) and its copy into the structured result.")
+    add(f"Kept in memory, the 100 s run peaks {mem['growth_MiB']:.1f} MiB above the 1 s run (the record buffer: "
+        f"time, every output, 2 torques, 18 diagnostics per step, float64). Streamed, the 1000 s run peaks "
+        f"{mem['streamed_growth_MiB']:.1f} MiB above the 10 s run: flat in the run length. A streamed step costs "
+        f"more in the loop: each row is formatted as text (`repr` of 60 floats) while the run goes.")
+    add("")
+    nl = r.get("native_loop", {})
+    add("## Our master against the native bench loop")
+    add("")
+    if "ours_per_step_us" in nl:
+        add(f"`rough`, {nl['steps']:,} steps of 1 ms: our master with the Python DRTC (every step recorded) and "
+            f"`build/hil/her-hil` (HER.so and HERControl.so through the FMI 2.0 C API, the C++ DRTC, no output "
+            f"file), interleaved, medians of {r['repeat']}. Wall time of each loop; her-hil's CPU time too (on a "
+            f"loaded machine the wall time of a short loop includes waiting for a core).")
+        add("")
+        add("| loop | µs per step |")
+        add("|---|---|")
+        add(f"| `her_cosim.master.run`, Python DRTC | {nl['ours_per_step_us']:.2f} |")
+        add(f"| her-hil, C++ DRTC (wall) | {nl['native_per_step_us']:.2f} |")
+        add(f"| her-hil, C++ DRTC (CPU) | {nl['native_cpu_per_step_us']:.2f} |")
+        add(f"| **ratio ours / native (wall)** | **{nl['ratio_ours_over_native']:.2f}** |")
+    else:
+        add(f"Not measured: {nl.get('error', 'skipped')}")
     add("")
     bd = r["breakdown"]
     add("## Where a master step goes now (rough, DRTC)")
@@ -635,18 +724,21 @@ def render(r: dict[str, Any]) -> str:
         f"{pa['real_time_factor']:.4f}. A general-purpose kernel shared with other jobs: see docs/hil.md.")
     add("")
     ba = r["before_after"]
-    add("## Before / after the hot-path optimisation")
+    add("## Before / after the Python path's speed work")
     add("")
     if "cases" in ba:
         add(f"`her_cosim` and `controllers` at {ba['baseline_rev']} (before) and now (after), each in a fresh "
-            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile (pyinstrument) of the "
-            f"baseline showed DRTC ~40 % of a step, two `Plant.outputs()` dictionaries ~20 %, the row built from "
-            f"dictionaries ~15 %, fmpy's typed ctypes prototypes ~1 µs per call. Changes: raw `c_void_p` "
-            f"prototypes for the hot FMI calls; the recorded row read by fmi2GetReal straight into the result "
-            f"buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel); the controller's "
-            f"measurement read as just the outputs it declares (`Plant.reader`, 11 of 40); time, torques and "
-            f"diagnostics appended to a list and made one array at the end. Results are "
-            f"bit-identical (the test suite and a byte comparison of every scenario's recorded data).")
+            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile (py-spy, rough with DRTC) "
+            f"of the baseline: DRTC 43 % of a step (Command and diagnostics dict, helper calls), the FMI calls "
+            f"41 % (half of it ctypes' argument conversion and the Python wrappers around six calls), the loop "
+            f"11 %, converting the rows at the end 7 %. Changes: `ControllerBase.solve(t, values)` returns "
+            f"`(T1, T2, diagnostics tuple)` (no Command, no dict; DRTC's segment search and `traction_bounds` "
+            f"without helper calls); `Plant.values_reader` reads exactly the controller's inputs with two FMI "
+            f"calls into one preallocated buffer, unpacked by one `struct` call; `Plant.stepper` sets the "
+            f"torques, records the row and steps in one Python call through untyped ctypes calls on prebuilt "
+            f"ctypes arguments; each row appends two references to lists, completed per chunk with "
+            f"`numpy.fromiter` into a buffer whose structured view is the result (no copy). Results are "
+            f"bit-identical (pinned sha256 of runs in tests/test_master_options.py).")
         add("")
         add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after |")
         add("|---|---|---|---|---|---|")
@@ -668,12 +760,18 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
                      "measured": f"{worst:.2f} µs", "met": worst <= 5.0})
     d = r["controllers"]["drtc"]["median_us"]
     rows.append({"target": "DRTC ≤ 15 µs median per call (Python)", "measured": f"{d:.2f} µs", "met": d <= 15.0})
-    rtf = r["cosim"]["rough/drtc"]["real_time_factor"]
-    rows.append({"target": "co-simulation ≥ 50× real time at 1 kHz on rough (DRTC)", "measured": f"{rtf:.1f}×",
-                 "met": rtf >= 50.0})
+    rough = r["cosim"]["rough/drtc"]
+    rtf, us = rough["real_time_factor"], rough["per_step_us"]
+    rows.append({"target": "Python master ≤ 10 µs per step on rough with DRTC (≥ 100× real time)",
+                 "measured": f"{us:.1f} µs, {rtf:.1f}×", "met": us <= 10.0})
     ratio = r["master_vs_fmpy"]["ratio_ours_over_fmpy"]
     rows.append({"target": "our master's per-step cost ≤ fmpy.simulate_fmu's (constant inputs)",
                  "measured": f"{ratio:.2f}× fmpy's", "met": ratio <= 1.0})
+    mem = r["memory"]
+    if "streamed_growth_MiB" in mem:
+        g = mem["streamed_growth_MiB"]
+        rows.append({"target": "streamed results: peak RSS flat from 10 s to 1000 s (≤ 5 MiB growth)",
+                     "measured": f"{g:+.1f} MiB", "met": g <= 5.0})
     return rows
 
 
@@ -696,7 +794,8 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("cosim", lambda: cosim(frozen, repeat)),
             ("master_vs_fmpy", lambda: master_vs_fmpy(frozen, repeat)),
             ("scaling", lambda: scaling(frozen, repeat)),
-            ("memory", lambda: memory(frozen)),
+            ("memory", lambda: memory(frozen, work)),
+            ("native_loop", lambda: native_loop(frozen, repeat, work)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
