@@ -132,9 +132,8 @@ class RunResult:
         path = Path(path)
         try:
             with path.open("w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh)
-                w.writerow(self.names)
-                write_csv_rows(w, self.data.tolist())
+                csv.writer(fh).writerow(self.names)
+                write_csv_rows(fh, self.data.tolist())
         except OSError as exc:
             raise HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
         return path

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Protocol, Sequence, TextIO
 
 import numpy as np
 
 from .errors import HerError
 
 __all__ = ["ResultWriter", "CsvWriter", "ParquetWriter", "open_writer", "write_csv_rows"]
+
+_LINES = 256  # rows formatted per write: the text of a block stays small
 
 
 
@@ -32,9 +34,14 @@ class ResultWriter(Protocol):
         """Flush and close the file; idempotent."""
 
 
-def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
-    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf)."""
-    writer.writerows([[repr(v) for v in row] for row in rows])
+def write_csv_rows(fh: TextIO, rows: Sequence[Sequence[float]]) -> None:
+    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf).
+
+    The lines are what ``csv.writer(fh).writerow([repr(v) for v in row])`` writes (a float's repr needs
+    no quoting; ``\r\n`` ends a line), joined directly, a block of rows at a time.
+    """
+    for i in range(0, len(rows), _LINES):
+        fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i:i + _LINES]]))
 
 
 def _os_error(path: Path, exc: OSError) -> HerError:
@@ -56,14 +63,14 @@ class CsvWriter:
         self.path = Path(path)
         try:
             self._fh = self.path.open("w", newline="", encoding="utf-8")
-            self._csv = csv.writer(self._fh)
-            self._csv.writerow(columns)
+            csv.writer(self._fh).writerow(columns)
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
     def write(self, rows: np.ndarray) -> None:
         try:
-            write_csv_rows(self._csv, rows.tolist())
+            for i in range(0, len(rows), _LINES):  # tolist() of a block, not of the whole chunk
+                write_csv_rows(self._fh, rows[i:i + _LINES].tolist())
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
