@@ -708,7 +708,8 @@ class Plant(FMUInstance):
 
     def values_reader(self, names: Sequence[str]) -> Callable[[], Sequence[Any]]:
         """Like :meth:`reader`, but ``read()`` returns the values as a sequence in ``names`` order
-        (Boolean ones as the FMU's 0/1 ints): no dictionary, for a master's hot path.
+        (Boolean ones as the FMU's 0/1 ints): no dictionary, for a master's hot path. Valid while the
+        plant is open.
 
         Raises
         ------
@@ -755,7 +756,7 @@ class Plant(FMUInstance):
     def stepper(self) -> Callable[..., bool]:
         """A master's hot path: ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` does
         :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`: the same FMI
-        calls in the same order, from one Python call.
+        calls in the same order, from one Python call. Valid while the plant is open.
         """
         torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
         out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
