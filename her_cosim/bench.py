@@ -248,15 +248,17 @@ def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for sid, s in BUILTIN.items():
         for ctrl in ("drtc", "tvc"):
-            walls, steps = [], 0
+            walls, cpus, steps = [], [], 0
             for _ in range(repeat):
                 r = simulate(s, ctrl, fmu=fmu)
                 walls.append(r.wall_s)
+                cpus.append(r.cpu_s)
                 steps = r.steps
-            w = statistics.median(walls)
+            w, c = statistics.median(walls), statistics.median(cpus)
             out[f"{sid}/{ctrl}"] = {"steps": steps, "h_s": s.h, "wall_s": w, "steps_per_s": steps / w,
                                     "real_time_factor": steps * s.h / w, "per_step_us": w / steps * 1e6,
-                                    "walls_s": walls}
+                                    "cpu_per_step_us": c / steps * 1e6, "real_time_factor_cpu": steps * s.h / c,
+                                    "walls_s": walls, "cpus_s": cpus}
     return out
 
 
@@ -501,14 +503,15 @@ def paced(fmu: Path, t_end: float) -> dict[str, Any]:
 
 
 _BASE_CHILD = textwrap.dedent("""
-    import json, sys
+    import json, sys, time
     from her_cosim.scenarios import BUILTIN
     from her_cosim.simulate import simulate
     out = {}
     for sid in sys.argv[2].split(","):
         sid, ctrl = sid.split("/")
+        c0 = time.process_time()
         r = simulate(BUILTIN[sid], ctrl, fmu=sys.argv[1])
-        out[sid + "/" + ctrl] = {"steps": r.steps, "wall_s": r.wall_s}
+        out[sid + "/" + ctrl] = {"steps": r.steps, "wall_s": r.wall_s, "cpu_s": time.process_time() - c0}
     print(json.dumps(out))
 """)
 
@@ -528,6 +531,7 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
     env_base = {**os.environ, "PYTHONPATH": str(base), "HER_FMU": str(fmu)}
     env_now = {**os.environ, "PYTHONPATH": str(_ROOT), "HER_FMU": str(fmu)}
     samples: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
+    cpus: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
     steps: dict[str, int] = {}
     for _ in range(repeat):
         for label, env in (("before", env_base), ("after", env_now)):
@@ -535,11 +539,15 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
                                   text=True, check=True, env=env, cwd=str(work))
             for case, v in json.loads(proc.stdout).items():
                 samples[label].setdefault(case, []).append(v["wall_s"])
+                cpus[label].setdefault(case, []).append(v["cpu_s"])
                 steps[case] = v["steps"]
     rows = {}
     for case in samples["after"]:
         b, a = statistics.median(samples["before"][case]), statistics.median(samples["after"][case])
+        cb, ca = statistics.median(cpus["before"][case]), statistics.median(cpus["after"][case])
         rows[case] = {"steps": steps[case], "before_per_step_us": b / steps[case] * 1e6,
+                      "before_cpu_per_step_us": cb / steps[case] * 1e6, "after_cpu_per_step_us": ca / steps[case] * 1e6,
+                      "cpu_speedup": cb / ca,
                       "after_per_step_us": a / steps[case] * 1e6, "speedup": b / a,
                       "before_rtf": steps[case] * 1e-3 / b, "after_rtf": steps[case] * 1e-3 / a}
     return {"baseline_rev": rev, "cases": rows}
@@ -627,11 +635,16 @@ def render(r: dict[str, Any]) -> str:
     add(f"`simulate(scenario, controller)`, every step recorded, h = 1 ms; the master loop's wall time (`RunResult.wall_s`), "
         f"median of {r['repeat']} runs.")
     add("")
-    add("| scenario / controller | steps | wall s | steps/s | real-time factor | µs per step |")
-    add("|---|---|---|---|---|---|")
+    add("*CPU* is the process's CPU time in the loop (`RunResult.cpu_s`): on this shared machine the wall time "
+        "also holds the time spent waiting for a core.")
+    add("")
+    add("| scenario / controller | steps | wall s | steps/s | real-time factor | µs per step | CPU µs per step | "
+        "real-time factor (CPU) |")
+    add("|---|---|---|---|---|---|---|---|")
     for case, v in co.items():
         add(f"| {case} | {v['steps']:,} | {v['wall_s']:.3f} | {_fmt(v['steps_per_s'], 0)} | "
-            f"{v['real_time_factor']:.1f}× | {v['per_step_us']:.1f} |")
+            f"{v['real_time_factor']:.1f}× | {v['per_step_us']:.1f} | {v['cpu_per_step_us']:.1f} | "
+            f"{v['real_time_factor_cpu']:.1f}× |")
     add("")
     mv = r["master_vs_fmpy"]
     add("## Our master against fmpy.simulate_fmu (constant inputs)")
@@ -740,11 +753,16 @@ def render(r: dict[str, Any]) -> str:
             f"`numpy.fromiter` into a buffer whose structured view is the result (no copy). Results are "
             f"bit-identical (pinned sha256 of runs in tests/test_master_options.py).")
         add("")
-        add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after |")
-        add("|---|---|---|---|---|---|")
+        add("Wall: the master loop (`RunResult.wall_s`). CPU: the process's CPU time of the whole `simulate` call "
+            "(set-up and the end of the run included, so a little above the loop's), per step.")
+        add("")
+        add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after | CPU before µs/step | "
+            "CPU after µs/step | CPU speed-up |")
+        add("|---|---|---|---|---|---|---|---|---|")
         for case, v in ba["cases"].items():
             add(f"| {case} | {v['before_per_step_us']:.1f} | {v['after_per_step_us']:.1f} | {v['speedup']:.2f}× | "
-                f"{v['before_rtf']:.1f}× | {v['after_rtf']:.1f}× |")
+                f"{v['before_rtf']:.1f}× | {v['after_rtf']:.1f}× | {v['before_cpu_per_step_us']:.1f} | "
+                f"{v['after_cpu_per_step_us']:.1f} | {v['cpu_speedup']:.2f}× |")
     else:
         add(f"Not measured: {ba.get('error')}")
     add("")
@@ -762,8 +780,11 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
     rows.append({"target": "DRTC ≤ 15 µs median per call (Python)", "measured": f"{d:.2f} µs", "met": d <= 15.0})
     rough = r["cosim"]["rough/drtc"]
     rtf, us = rough["real_time_factor"], rough["per_step_us"]
-    rows.append({"target": "Python master ≤ 10 µs per step on rough with DRTC (≥ 100× real time)",
+    rows.append({"target": "Python master ≤ 10 µs per step on rough with DRTC (≥ 100× real time), wall",
                  "measured": f"{us:.1f} µs, {rtf:.1f}×", "met": us <= 10.0})
+    cpu = rough["cpu_per_step_us"]
+    rows.append({"target": "Python master ≤ 10 µs per step on rough with DRTC, CPU time of the loop",
+                 "measured": f"{cpu:.1f} µs, {rough['real_time_factor_cpu']:.1f}×", "met": cpu <= 10.0})
     ratio = r["master_vs_fmpy"]["ratio_ours_over_fmpy"]
     rows.append({"target": "our master's per-step cost ≤ fmpy.simulate_fmu's (constant inputs)",
                  "measured": f"{ratio:.2f}× fmpy's", "met": ratio <= 1.0})

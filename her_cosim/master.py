@@ -110,6 +110,9 @@ class RunResult:
         Communication steps completed.
     wall_s : float
         Wall-clock duration of the run loop (s).
+    cpu_s : float
+        CPU time of this process during the run loop (s): on a shared machine, the wall time also holds
+        the time spent waiting for a core.
     meta : dict
         Free-form run information (scenario id, controller, h, Vd).
     """
@@ -118,6 +121,7 @@ class RunResult:
     end_reason: str
     steps: int = 0
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -345,6 +349,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     every_progress = max(1, int(round(0.1 / h)))
     to_call = to_record = 0  # steps until the next controller call / recorded row
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     if pacer is not None:
         pacer.start(h)
     k = 0
@@ -399,6 +404,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             if progress is not None and k % every_progress == 0:
                 progress(t + h)
         wall = time.perf_counter() - wall0
+        cpu = time.process_time() - cpu0
         if pacer is not None:
             pacer.stop()
         flush()
@@ -410,7 +416,7 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         data = buf[:row].view(rec)[:, 0]
     else:
         data = last.view(rec)[:, 0] if last is not None else np.zeros(0, dtype=rec)
-    return RunResult(data=data, end_reason=reason, steps=k, wall_s=wall, meta=dict(meta or {}))
+    return RunResult(data=data, end_reason=reason, steps=k, wall_s=wall, cpu_s=cpu, meta=dict(meta or {}))
 
 
 class _Adapter:
