@@ -9,7 +9,8 @@ Sections: the plant's step cost from C++ (``fmu/bench/bench_plant.cpp``: the phy
 fmi2DoStep) and through fmpy; DRTC and TVC per call; the whole co-simulation per scenario; our master
 against ``fmpy.simulate_fmu`` with constant inputs; scaling with simulated time and terrain length; the
 memory peak of a 100 s run; where a master step's time goes; a paced (``--realtime``) run; before/after
-the hot-path optimisation (the Python packages of ``--baseline`` timed in a subprocess on the same FMU).
+the hot-path optimisation (the Python packages of ``--baseline`` timed in a subprocess on the same FMU); the
+native bench loop her-hil beside the Python master (:mod:`her_cosim.native.bench`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from typing import Any, Callable
 
 from controllers.base import Command, ControllerBase
 
-from .errors import HerError
+from .native import bench as native_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
@@ -404,39 +405,6 @@ def memory(fmu: Path, work: Path) -> dict[str, Any]:
             "streamed_growth_MiB": streamed[-1]["peak_rss_MiB"] - streamed[0]["peak_rss_MiB"]}
 
 
-def native_loop(fmu: Path, repeat: int, work: Path) -> dict[str, Any]:
-    """Per-step cost of the native bench loop (``build/hil/her-hil``: HER.so and HERControl.so through the
-    FMI C API, no output file) against our master with the Python DRTC on ``rough`` (every step recorded),
-    interleaved, same FMU; wall time of each loop and CPU time of the whole process."""
-    from .native.hil import hil_path, write_bundle
-    from .scenarios import BUILTIN
-    from .simulate import simulate
-
-    try:
-        exe = hil_path()
-    except HerError as exc:
-        return {"error": str(exc).splitlines()[0]}
-    s = BUILTIN["rough"]
-    env = {**os.environ, "HER_FMU": str(fmu)}
-    (work / "hil").mkdir(exist_ok=True)
-    cfg = write_bundle(work / "hil" / "rough.cfg", s, "drtc-native")
-    samples: dict[str, list[float]] = {"ours": [], "native": [], "native_cpu": []}
-    steps = 0
-    for _ in range(repeat):
-        r = simulate(s, "drtc", fmu=fmu)
-        samples["ours"].append(r.wall_s / r.steps)
-        proc = subprocess.run([str(exe), str(cfg)], capture_output=True, text=True, check=True, env=env)
-        rep = json.loads(proc.stdout)
-        steps = int(rep["steps"])
-        samples["native"].append(float(rep["wall_s"]) / steps)
-        samples["native_cpu"].append(float(rep["cpu_s"]) / steps)
-    ours, nat = statistics.median(samples["ours"]) * 1e6, statistics.median(samples["native"]) * 1e6
-    return {"scenario": "rough", "steps": steps, "ours_per_step_us": ours, "native_per_step_us": nat,
-            "native_cpu_per_step_us": statistics.median(samples["native_cpu"]) * 1e6,
-            "ratio_ours_over_native": ours / nat,
-            "samples_us": {k: [v * 1e6 for v in vs] for k, vs in samples.items()}}
-
-
 # --------------------------------------------------------------------------------------------------
 # Where a master step goes; pacing; before/after
 
@@ -697,24 +665,6 @@ def render(r: dict[str, Any]) -> str:
         f"{mem['streamed_growth_MiB']:.1f} MiB above the 10 s run: flat in the run length. A streamed step costs "
         f"more in the loop: each row is formatted as text (`repr` of 60 floats) while the run goes.")
     add("")
-    nl = r.get("native_loop", {})
-    add("## Our master against the native bench loop")
-    add("")
-    if "ours_per_step_us" in nl:
-        add(f"`rough`, {nl['steps']:,} steps of 1 ms: our master with the Python DRTC (every step recorded) and "
-            f"`build/hil/her-hil` (HER.so and HERControl.so through the FMI 2.0 C API, the C++ DRTC, no output "
-            f"file), interleaved, medians of {r['repeat']}. Wall time of each loop; her-hil's CPU time too (on a "
-            f"loaded machine the wall time of a short loop includes waiting for a core).")
-        add("")
-        add("| loop | µs per step |")
-        add("|---|---|")
-        add(f"| `her_cosim.master.run`, Python DRTC | {nl['ours_per_step_us']:.2f} |")
-        add(f"| her-hil, C++ DRTC (wall) | {nl['native_per_step_us']:.2f} |")
-        add(f"| her-hil, C++ DRTC (CPU) | {nl['native_cpu_per_step_us']:.2f} |")
-        add(f"| **ratio ours / native (wall)** | **{nl['ratio_ours_over_native']:.2f}** |")
-    else:
-        add(f"Not measured: {nl.get('error', 'skipped')}")
-    add("")
     bd = r["breakdown"]
     add("## Where a master step goes now (rough, DRTC)")
     add("")
@@ -766,6 +716,7 @@ def render(r: dict[str, Any]) -> str:
     else:
         add(f"Not measured: {ba.get('error')}")
     add("")
+    L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
     return "\n".join(L)
 
 
@@ -816,9 +767,9 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("master_vs_fmpy", lambda: master_vs_fmpy(frozen, repeat)),
             ("scaling", lambda: scaling(frozen, repeat)),
             ("memory", lambda: memory(frozen, work)),
-            ("native_loop", lambda: native_loop(frozen, repeat, work)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
+            ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
         ]
         for name, fn in steps:
@@ -826,7 +777,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
     r["machine"]["load_avg_end"] = os.getloadavg()
-    r["targets"] = targets(r)
+    r["targets"] = targets(r) + native_bench.targets(r["native_loop"])
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r
