@@ -30,8 +30,8 @@ import ctypes
 import math
 import operator
 import time
-from itertools import chain
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence
 
@@ -42,8 +42,17 @@ from controllers.base import ControllerBase
 from .errors import HerError
 from .recording import ResultWriter, open_writer, write_csv_rows
 
-__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX", "COUPLINGS", "controller_steps",
-           "check_delay", "check_coupling"]
+__all__ = [
+    "Controller",
+    "RunResult",
+    "run",
+    "INPUT_COLUMNS",
+    "CTRL_PREFIX",
+    "COUPLINGS",
+    "controller_steps",
+    "check_delay",
+    "check_coupling",
+]
 
 #: Columns recording the torques the controller commanded (N.m).
 INPUT_COLUMNS = ("T1", "T2")
@@ -62,7 +71,12 @@ def check_coupling(coupling: Any) -> str:
 
 def check_delay(delay: Any) -> int:
     """``delay`` (master steps) as an int >= 0, else a :class:`HerError`."""
-    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay < 0 or delay != int(delay):
+    if (
+        isinstance(delay, bool)
+        or not isinstance(delay, (int, float))
+        or delay < 0
+        or delay != int(delay)
+    ):
         raise HerError(f"delay must be a whole number of master steps >= 0, not {delay!r}")
     return int(delay)
 
@@ -82,7 +96,9 @@ def controller_steps(controller_period: float | None, h: float) -> int:
         raise HerError(f"controller_period must be a positive number of seconds, not {p!r}")
     n = round(p / h)
     if n < 1 or abs(n * h - p) > 1e-9 * p:
-        raise HerError(f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s")
+        raise HerError(
+            f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s"
+        )
     return int(n)
 
 
@@ -139,7 +155,9 @@ class RunResult:
                 csv.writer(fh).writerow(self.names)
                 write_csv_rows(fh, self.data.tolist())
         except OSError as exc:
-            raise HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
+            raise HerError(
+                f"cannot write results to {str(path)!r}: {exc.strerror or exc}"
+            ) from None
         return path
 
     @classmethod
@@ -150,7 +168,9 @@ class RunResult:
             with path.open(newline="", encoding="utf-8") as fh:
                 rows = list(csv.reader(fh))
         except OSError as exc:
-            raise HerError(f"cannot read results from {str(path)!r}: {exc.strerror or exc}") from None
+            raise HerError(
+                f"cannot read results from {str(path)!r}: {exc.strerror or exc}"
+            ) from None
         if not rows or rows[0][:1] != ["time"]:
             raise HerError(f"{str(path)!r} is not a her-cosim result (first column must be 'time')")
         dtype = [(n, "f8") for n in rows[0]]
@@ -163,7 +183,9 @@ class RunResult:
         try:
             import pyarrow.parquet as pq
         except ImportError:
-            raise HerError("reading Parquet results needs pyarrow: pip install 'her-cosim[parquet]'") from None
+            raise HerError(
+                "reading Parquet results needs pyarrow: pip install 'her-cosim[parquet]'"
+            ) from None
         try:
             table = pq.read_table(str(path))
         except (OSError, ValueError) as exc:
@@ -187,11 +209,23 @@ def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...
     return operator.itemgetter(*names)
 
 
-def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, output_every: int = 1,
-        progress: Callable[[float], None] | None = None, meta: dict[str, Any] | None = None,
-        pacer: Any = None, coupling: str = "gauss-seidel", controller_period: float | None = None,
-        delay: int = 0, diagnostics: bool = True, out: str | Path | None = None, keep: bool = True,
-        chunk_rows: int = 4096) -> RunResult:
+def run(
+    plant: Any,
+    controller: Controller,
+    t_end: float,
+    h: float = 1e-3,
+    output_every: int = 1,
+    progress: Callable[[float], None] | None = None,
+    meta: dict[str, Any] | None = None,
+    pacer: Any = None,
+    coupling: str = "gauss-seidel",
+    controller_period: float | None = None,
+    delay: int = 0,
+    diagnostics: bool = True,
+    out: str | Path | None = None,
+    keep: bool = True,
+    chunk_rows: int = 4096,
+) -> RunResult:
     """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
 
     Parameters
@@ -263,7 +297,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     # row straight into buf and the Boolean ones into flags; time, torques and diagnostics go to tail as one
     # tuple per row, copied into buf's columns when a chunk is complete. Other plants go through an adapter.
     kind = type(plant)
-    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(kind, "output_counts")
+    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(
+        kind, "output_counts"
+    )
     n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
     buf = np.empty((cap, len(columns)))  # every cell of a row is written before the row is used
     flags = np.zeros((cap, n_bool), dtype=np.intc)
@@ -276,12 +312,19 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     # reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing or
     # non-numeric one ended the run with a traceback and lost the results).
     wanted = getattr(controller, "inputs", None)
-    partial = [math.nan, math.nan]  # torques of a command whose diagnostics were bad (kept in its row)
+    partial = [
+        math.nan,
+        math.nan,
+    ]  # torques of a command whose diagnostics were bad (kept in its row)
     if fast and wanted and type(controller).__call__ is ControllerBase.__call__:
         measure = plant.values_reader(wanted)
         compute = controller.solve
     else:
-        measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
+        measure = (
+            plant.reader(wanted)
+            if wanted and callable(getattr(plant, "reader", None))
+            else plant.outputs
+        )
         get_diag = _getter(all_diag)
 
         def compute(t: float, meas: dict[str, float]) -> tuple[float, float, tuple[float, ...]]:
@@ -310,11 +353,12 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             head = np.fromiter(chain.from_iterable(heads), dtype=float, count=3 * n).reshape(n, 3)
             block[:, 0] = head[:, 0]
             if n_bool:
-                block[:, 1 + n_real:1 + n_real + n_bool] = flags[start:row] != 0
-            block[:, 1 + n_real + n_bool:3 + n_real + n_bool] = head[:, 1:]
+                block[:, 1 + n_real : 1 + n_real + n_bool] = flags[start:row] != 0
+            block[:, 1 + n_real + n_bool : 3 + n_real + n_bool] = head[:, 1:]
             if n_diag:
-                block[:, 3 + n_real + n_bool:] = np.fromiter(chain.from_iterable(diags), dtype=float,
-                                                             count=n_diag * n).reshape(n, n_diag)
+                block[:, 3 + n_real + n_bool :] = np.fromiter(
+                    chain.from_iterable(diags), dtype=float, count=n_diag * n
+                ).reshape(n, n_diag)
             if writer is not None:
                 writer.write(block)
             heads.clear()
@@ -366,12 +410,16 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
                 stop = None
                 try:
                     T1, T2, diag = compute(t, measure())
-                except Exception as exc:  # a user controller may raise anything: stop and keep the results
+                except (
+                    Exception
+                ) as exc:  # a user controller may raise anything: stop and keep the results
                     T1, T2 = partial
                     stop = f"controller_error: {type(exc).__name__}: {exc}"
                 else:
                     if not (isfinite(T1) and isfinite(T2)):
-                        stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+                        stop = (
+                            f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+                        )
                 if stop is not None:
                     put(t, plant.outputs(), T1, T2)
                     reason = stop
@@ -416,7 +464,9 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         data = buf[:row].view(rec)[:, 0]
     else:
         data = last.view(rec)[:, 0] if last is not None else np.zeros(0, dtype=rec)
-    return RunResult(data=data, end_reason=reason, steps=k, wall_s=wall, cpu_s=cpu, meta=dict(meta or {}))
+    return RunResult(
+        data=data, end_reason=reason, steps=k, wall_s=wall, cpu_s=cpu, meta=dict(meta or {})
+    )
 
 
 class _Adapter:
@@ -428,7 +478,9 @@ class _Adapter:
         self.row = ctypes.c_double * n_out
         self.names = plant.output_names
 
-    def advance(self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
+    def advance(
+        self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0
+    ) -> bool:
         p = self.plant
         p.set_torques(T1, T2)
         if real_address:

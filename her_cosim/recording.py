@@ -21,7 +21,6 @@ __all__ = ["ResultWriter", "CsvWriter", "ParquetWriter", "open_writer", "write_c
 _LINES = 256  # rows formatted per write: the text of a block stays small
 
 
-
 class ResultWriter(Protocol):
     """What the master streams recorded rows to."""
 
@@ -41,7 +40,7 @@ def write_csv_rows(fh: TextIO, rows: Sequence[Sequence[float]]) -> None:
     no quoting; ``\r\n`` ends a line), joined directly, a block of rows at a time.
     """
     for i in range(0, len(rows), _LINES):
-        fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i:i + _LINES]]))
+        fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i : i + _LINES]]))
 
 
 def _os_error(path: Path, exc: OSError) -> HerError:
@@ -70,7 +69,7 @@ class CsvWriter:
     def write(self, rows: np.ndarray) -> None:
         try:
             for i in range(0, len(rows), _LINES):  # tolist() of a block, not of the whole chunk
-                write_csv_rows(self._fh, rows[i:i + _LINES].tolist())
+                write_csv_rows(self._fh, rows[i : i + _LINES].tolist())
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
@@ -98,7 +97,9 @@ class ParquetWriter:
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise HerError("Parquet results need pyarrow: pip install 'her-cosim[parquet]'") from None
+            raise HerError(
+                "Parquet results need pyarrow: pip install 'her-cosim[parquet]'"
+            ) from None
         self.path = Path(path)
         self._pa = pa
         self._columns = list(columns)
@@ -110,7 +111,9 @@ class ParquetWriter:
         self._closed = False
 
     def write(self, rows: np.ndarray) -> None:
-        arrays = [self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))]
+        arrays = [
+            self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))
+        ]
         try:
             self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
         except OSError as exc:

@@ -42,7 +42,9 @@ def _replayed(res, name: str, Vd: float) -> np.ndarray:
     the final state without a command, is left out)."""
     ctrl = make_controller(name, Vd)
     data = res.data[:-1]
-    return np.array([ctrl(float(row["time"]), {n: float(row[n]) for n in ctrl.inputs}).T1 for row in data])
+    return np.array(
+        [ctrl(float(row["time"]), {n: float(row[n]) for n in ctrl.inputs}).T1 for row in data]
+    )
 
 
 @pytest.mark.parametrize("key", sorted(PINNED))
@@ -55,7 +57,9 @@ def test_default_run_is_bit_identical_to_the_pinned_hash(her_fmu, key):
 
 def test_explicit_gauss_seidel_options_are_the_default(her_fmu):
     a = simulate(SHORT, "drtc")
-    b = simulate(SHORT.with_overrides(coupling="gauss-seidel", controller_period=SHORT.h, delay=0), "drtc")
+    b = simulate(
+        SHORT.with_overrides(coupling="gauss-seidel", controller_period=SHORT.h, delay=0), "drtc"
+    )
     assert _digest(a) == _digest(b)
 
 
@@ -93,7 +97,9 @@ def test_delay_shifts_the_commands_and_the_first_one_fills_the_line(her_fmu):
     assert np.all(T1[:d] == cmds[0])
     assert np.array_equal(T1[d:], cmds[:-d])
     # each row's diagnostics belong to the command applied in it: T1 = r F1 row by row
-    assert np.array_equal(res["T1"][:-1], make_controller("drtc", 0.5).model.r * res["ctrl.F1"][:-1])
+    assert np.array_equal(
+        res["T1"][:-1], make_controller("drtc", 0.5).model.r * res["ctrl.F1"][:-1]
+    )
 
 
 def test_controller_period_holds_the_command(her_fmu):
@@ -113,20 +119,25 @@ def test_controller_period_holds_the_command(her_fmu):
     m = make_controller("tvc", s.Vd).model
     alpha = float(res["alpha"][0])
     assert alpha == pytest.approx(math.atan(0.2), abs=0.01)
-    assert T1[0] == pytest.approx(m.r * 0.5 * m.m * (m.Kp * s.Vd + m.g * math.sin(alpha)), rel=1e-12)
+    assert T1[0] == pytest.approx(
+        m.r * 0.5 * m.m * (m.Kp * s.Vd + m.g * math.sin(alpha)), rel=1e-12
+    )
     assert np.all(T1[:n] == T1[0])
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"coupling": "seidel"}, "coupling must be one of gauss-seidel, jacobi"),
-    ({"delay": -1}, "delay must be a whole number"),
-    ({"delay": 1.5}, "delay must be a whole number"),
-    ({"delay": True}, "delay must be a whole number"),
-    ({"controller_period": 0.0025}, "not a multiple of the master step"),
-    ({"controller_period": 0.0}, "controller_period must be a positive"),
-    ({"controller_period": math.nan}, "controller_period must be a positive"),
-    ({"controller_period": "5ms"}, "controller_period must be a positive"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"coupling": "seidel"}, "coupling must be one of gauss-seidel, jacobi"),
+        ({"delay": -1}, "delay must be a whole number"),
+        ({"delay": 1.5}, "delay must be a whole number"),
+        ({"delay": True}, "delay must be a whole number"),
+        ({"controller_period": 0.0025}, "not a multiple of the master step"),
+        ({"controller_period": 0.0}, "controller_period must be a positive"),
+        ({"controller_period": math.nan}, "controller_period must be a positive"),
+        ({"controller_period": "5ms"}, "controller_period must be a positive"),
+    ],
+)
 def test_bad_master_options_are_one_clear_error(her_fmu, kw, match):
     with Plant(SHORT.fmu_parameters(), fmu=her_fmu) as plant:
         with pytest.raises(HerError, match=match):
@@ -137,11 +148,17 @@ def test_bad_master_options_are_one_clear_error(her_fmu, kw, match):
 
 def test_toml_options_equal_the_api(her_fmu, tmp_path):
     path = tmp_path / "opts.toml"
-    path.write_text('base = "rough"\nt_end = 0.3\ncoupling = "jacobi"\ncontroller_period = 0.003\ndelay = 2\n')
+    path.write_text(
+        'base = "rough"\nt_end = 0.3\ncoupling = "jacobi"\ncontroller_period = 0.003\ndelay = 2\n'
+    )
     s = load_toml(path)
     assert (s.coupling, s.controller_period, s.delay) == ("jacobi", 0.003, 2)
-    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, coupling="jacobi", controller_period=0.003,
-                                                        delay=2), "drtc")
+    ref = simulate(
+        get_scenario("rough").with_overrides(
+            t_end=0.3, coupling="jacobi", controller_period=0.003, delay=2
+        ),
+        "drtc",
+    )
     assert _digest(simulate(s, "drtc")) == _digest(ref)
     path.write_text('base = "rough"\ncontroller_period = 0.0015\n')
     with pytest.raises(ScenarioError, match="opts.*not a multiple"):
@@ -150,9 +167,28 @@ def test_toml_options_equal_the_api(her_fmu, tmp_path):
 
 def test_cli_options(her_fmu, tmp_path, capsys):
     out = tmp_path / "j.csv"
-    assert main(["run", "rough", "--set", "t_end=0.3", "--coupling", "jacobi", "--delay", "1",
-                 "--controller-period", "0.002", "--out", str(out)]) == 0
-    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, delay=2, controller_period=0.002), "drtc")
+    assert (
+        main(
+            [
+                "run",
+                "rough",
+                "--set",
+                "t_end=0.3",
+                "--coupling",
+                "jacobi",
+                "--delay",
+                "1",
+                "--controller-period",
+                "0.002",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    ref = simulate(
+        get_scenario("rough").with_overrides(t_end=0.3, delay=2, controller_period=0.002), "drtc"
+    )
     ref.to_csv(tmp_path / "ref.csv")
     assert out.read_bytes() == (tmp_path / "ref.csv").read_bytes()
     capsys.readouterr()
@@ -174,12 +210,16 @@ class _Proxy:
         return self.inner(t, meas)
 
 
-@pytest.mark.parametrize("opts", [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}])
+@pytest.mark.parametrize(
+    "opts", [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}]
+)
 def test_generic_path_equals_the_hot_path(her_fmu, opts):
     """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give the
     bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
     s = SHORT.with_overrides(**opts)
     ref = simulate(s, "drtc")
     with Plant(s.fmu_parameters(), fmu=her_fmu) as plant:
-        res = run(_Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h, **s.master_options)
+        res = run(
+            _Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h, **s.master_options
+        )
     assert res.data.tobytes() == ref.data.tobytes()

@@ -29,8 +29,14 @@ def test_streamed_csv_equals_the_in_memory_csv_byte_for_byte(her_fmu, tmp_path, 
     ref = simulate(ROUGH, "drtc")
     ref.to_csv(tmp_path / "ref.csv")
     with Plant(ROUGH.fmu_parameters(), fmu=her_fmu) as plant:
-        res = run(plant, make_controller("drtc", ROUGH.Vd), ROUGH.t_end, ROUGH.h, out=tmp_path / "s.csv",
-                  chunk_rows=chunk)
+        res = run(
+            plant,
+            make_controller("drtc", ROUGH.Vd),
+            ROUGH.t_end,
+            ROUGH.h,
+            out=tmp_path / "s.csv",
+            chunk_rows=chunk,
+        )
     assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
     assert _sha(res.data) == _sha(ref.data)  # streaming leaves the in-memory result as it was
 
@@ -78,6 +84,7 @@ def test_parquet_holds_the_same_values(her_fmu, tmp_path):
 def test_memory_is_flat_in_the_run_length_without_keep(her_fmu):
     """Peak Python allocations of a 0.5 s and a 2 s run: flat with keep=False (one chunk of rows), about
     4x with the rows kept (so the measure sees rows)."""
+
     def peak(t_end: float, keep: bool) -> int:
         with Plant(ROUGH.fmu_parameters(), fmu=her_fmu) as plant:
             ctrl = make_controller("drtc", ROUGH.Vd)
