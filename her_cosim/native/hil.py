@@ -307,12 +307,12 @@ def hil_result(
 ) -> HilResult:
     """A :class:`HilResult` from her-hil's JSON ``report`` and its ``out_npy`` ``table``."""
     names = report["columns"]
-    data = (
-        np.rec.fromarrays(table.T, names=names)
-        if len(table)
-        else np.zeros(0, [(n, "f8") for n in names])
-    )
-    res = RunResult(data=np.asarray(data), end_reason=report["end_reason"])
+    dtype = [(n, table.dtype) for n in names]
+    if len(table):  # the rows as records, without a copy (the .npy is C-ordered rows x columns)
+        data = np.ascontiguousarray(table).view(dtype).reshape(len(table))
+    else:
+        data = np.zeros(0, dtype)
+    res = RunResult(data=data, end_reason=report["end_reason"])
     res.steps = int(report["steps"])
     res.wall_s = float(report["wall_s"])
     res.meta = {
