@@ -29,10 +29,11 @@ import textwrap
 import time
 import zipfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from controllers.base import Command, ControllerBase
 
+from .errors import HerError
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
 
@@ -751,10 +752,20 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
 
 def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_000, py_steps: int = 100_000,
             baseline: str | None = BASELINE_REV, paced_s: float = 5.0, log: Callable[[str], None] = print,
-            sweep_terrains: int = 20) -> dict:
-    """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the results."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+            sweep_terrains: int = 20, only: Sequence[str] | None = None) -> dict:
+    """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the results.
+
+    ``only``: run just these sections (e.g. ``["sweep"]``) and keep the others from the existing
+    ``results.json``; each section's figures come from one run (ratios within a section).
+    """
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
+    if not only:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        try:
+            r = json.loads((out_dir / "results.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise HerError(f"cannot update {out_dir / 'results.json'}: {exc}") from None
     with tempfile.TemporaryDirectory(prefix="her-bench-") as tmp:
         work = Path(tmp)
         frozen = work / "HER.fmu"  # a copy: parallel rebuilds of build/fmu/HER.fmu cannot change it mid-run
@@ -776,11 +787,18 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("sweep", lambda: sweep_bench.sweep_section(frozen, work, sweep_terrains)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
         ]
+        unknown = set(only or ()) - {name for name, _ in steps}
+        if unknown:
+            raise HerError(f"unknown bench section(s) {', '.join(sorted(unknown))} "
+                           f"(known: {', '.join(name for name, _ in steps)})")
         for name, fn in steps:
+            if only and name not in only:
+                continue
             t0 = time.perf_counter()
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
-    r["machine"]["load_avg_end"] = os.getloadavg()
+    if not only:
+        r["machine"]["load_avg_end"] = os.getloadavg()
     r["targets"] = targets(r) + native_bench.targets(r["native_loop"]) + sweep_bench.targets(r["sweep"])
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))

@@ -14,8 +14,10 @@ def _cmd(args: argparse.Namespace) -> int:
     from ..fmu import fmu_path
 
     fmu = args.fmu or fmu_path()
+    if args.sweep_terrains < 1:
+        raise ValueError(f"--sweep-terrains must be >= 1, not {args.sweep_terrains}")
     r = run_all(args.out, fmu, args.repeat, args.native_steps, args.py_steps, args.baseline or None,
-                args.paced_s)
+                args.paced_s, sweep_terrains=args.sweep_terrains, only=args.only)
     for row in r["targets"]:
         print(f"{'met ' if row['met'] else 'MISS'}  {row['target']}: {row['measured']}")
     print(f"wrote {args.out / 'README.md'} and {args.out / 'results.json'}")
@@ -42,4 +44,10 @@ def register(subparsers: Any) -> None:
                    help="git revision for before/after ('' to skip; default %(default)s)")
     p.add_argument("--paced-s", type=float, default=5.0,
                    help="simulated (= wall) seconds of the paced run (default %(default)s)")
+    p.add_argument("--sweep-terrains", type=int, default=20,
+                   help="terrains of the reduced study (1) in the sweep section (x 3 speeds x 2 laws; "
+                        "default %(default)s)")
+    p.add_argument("--only", action="append", metavar="SECTION",
+                   help="run just this section (repeatable, e.g. sweep) and keep the others from "
+                        "OUT/results.json")
     p.set_defaults(func=_cmd)

@@ -258,7 +258,7 @@ def targets(n: dict[str, Any]) -> list[dict[str, Any]]:
             "target": "native loop ≥ 5× faster per step than the Python master (rough, DRTC, same "
             "run, CPU time)",
             "measured": f"{v['ratio_python_over_native']:.1f}× (wall time "
-            "{v['ratio_python_over_native_wall']:.1f}×)",
+            f"{v['ratio_python_over_native_wall']:.1f}×)",
             "met": v["ratio_python_over_native"] >= 5.0,
         },
     ]

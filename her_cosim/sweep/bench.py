@@ -7,6 +7,7 @@ the native ones (her-hil), one worker each, in the same run.
 
 from __future__ import annotations
 
+import os
 import re
 import resource
 import time
@@ -58,7 +59,9 @@ def sweep_section(fmu: Path, work: Path, terrains: int = 20) -> dict[str, Any]:
     from .run import run_sweep
     from .spec import load_spec
 
-    out: dict[str, Any] = {"terrains": terrains, "spec": str(STUDY.relative_to(_ROOT))}
+    out: dict[str, Any] = {"terrains": terrains, "spec": str(STUDY.relative_to(_ROOT)),
+                           "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                           "load_avg_start": os.getloadavg()}
     rows: dict[str, list[dict[str, Any]]] = {}
     for kind in ("python", "native"):
         spec = load_spec(text=reduced_spec_text(terrains, kind == "native"))
@@ -69,6 +72,7 @@ def sweep_section(fmu: Path, work: Path, terrains: int = 20) -> dict[str, Any]:
         rows[kind] = res.rows
         out[kind] = {"runs": res.ran, "errors": res.errors, "wall_s": wall, "runs_per_s": res.ran / wall,
                      "cpu_s": cpu, "runs_per_cpu_s": res.ran / cpu if cpu > 0 else None}
+    out["load_avg_end"] = os.getloadavg()
     py, nat = out["python"], out["native"]
     out["ratio_wall"] = nat["runs_per_s"] / py["runs_per_s"]
     out["ratio_cpu"] = (nat["runs_per_cpu_s"] / py["runs_per_cpu_s"]
@@ -118,7 +122,8 @@ def render(s: dict[str, Any]) -> list[str]:
           f"({py['runs']} runs), run by `her-cosim sweep` with one worker process, first with `drtc`/`tvc` "
           f"(our master in Python), then with `drtc-native`/`tvc-native` (the C++ laws on her-hil in batch "
           f"mode: one her-hil process per worker, FMUs extracted once). CPU time is the worker's and "
-          f"her-hil's (RUSAGE_CHILDREN).", "",
+          f"her-hil's (RUSAGE_CHILDREN). Measured {s['when']}, load average {s['load_avg_start'][0]:.1f} "
+          f"at the start and {s['load_avg_end'][0]:.1f} at the end (2 cores).", "",
           "| controllers | runs | wall (s) | runs/s per core (wall) | CPU (s) | runs per CPU-s |",
           "|---|---|---|---|---|---|"]
     for kind, label in (("python", "drtc, tvc (Python)"), ("native", "drtc-native, tvc-native (her-hil)")):
@@ -131,7 +136,12 @@ def render(s: dict[str, Any]) -> list[str]:
           f"second. The {s['points']} points agree: the success/stall/flip/contact flags are "
           f"{'identical' if s['equal_flags'] else 'NOT identical'}, the largest relative difference of a "
           f"metric is {s['max_rel_diff']:.3g}"
-          + (f", and {', '.join(s['other_differences'])} differ" if s["other_differences"] else "") + ".", ""]
+          + (f", and {', '.join(s['other_differences'])} differ" if s["other_differences"] else "") + ".",
+          "",
+          "What bounds the ratio: a native run still pays for its loop (the plant's step, which is most of "
+          "her-hil's per-step time: *Native bench loop*), and both kinds pay the same per-run costs (the "
+          "plant's instantiation and initial equilibrium, the terrain table, the metrics in Python, the "
+          "worker's start), so the sweep ratio stays below the per-step ratio of the two loops.", ""]
     return L
 
 
