@@ -6,8 +6,8 @@ torques, ``doStep(t_k, h)``: the torques applied over ``[t_k, t_k+1)`` are ``u_k
 
 Options (:func:`run`):
 
-* ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its command
-  is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
+* ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its
+  command is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
 * ``delay = N`` (master steps): the command reaches the plant ``N h`` later.
 * ``coupling = "jacobi"``: every unit steps from the values at ``t_k``. The plant's input at ``t_k``
   is the controller's output at ``t_k``, i.e. the command computed from ``y`` at the previous
@@ -103,7 +103,7 @@ def controller_steps(controller_period: float | None, h: float) -> int:
 
 
 class Controller(Protocol):
-    """What the master calls: ``ctrl(t, meas) -> Command`` with ``.T1``, ``.T2`` (N.m) and ``.diag``."""
+    """What the master calls: ``ctrl(t, meas) -> Command`` (``.T1``, ``.T2`` in N.m, ``.diag``)."""
 
     diag_names: tuple[str, ...]
 
@@ -117,18 +117,20 @@ class RunResult:
     Attributes
     ----------
     data : numpy.ndarray
-        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1) evaluated with
-        that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and the controller diagnostics
-        ``ctrl.*``. The last row is the final state (no command: NaN torques).
+        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1)
+        evaluated with that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and
+        the controller diagnostics ``ctrl.*``. The last row is the final state (no command: NaN
+        torques).
     end_reason : str
-        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error: ..."``.
+        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or
+        ``"controller_error: ..."``.
     steps : int
         Communication steps completed.
     wall_s : float
         Wall-clock duration of the run loop (s).
     cpu_s : float
-        CPU time of this process during the run loop (s): on a shared machine, the wall time also holds
-        the time spent waiting for a core.
+        CPU time of this process during the run loop (s): on a shared machine, the wall time
+        also holds the time spent waiting for a core.
     meta : dict
         Free-form run information (scenario id, controller, h, Vd).
     """
@@ -200,7 +202,7 @@ class RunResult:
 
 
 def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
-    """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for one name)."""
+    """``d -> (d[n] for n in names)`` as a tuple, fast (itemgetter: a bare value for one name)."""
     if not names:
         return lambda d: ()
     if len(names) == 1:
@@ -226,7 +228,7 @@ def run(
     keep: bool = True,
     chunk_rows: int = 4096,
 ) -> RunResult:
-    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
+    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` to ``t_end``.
 
     Parameters
     ----------
@@ -248,23 +250,25 @@ def run(
     meta : dict, optional
         Stored in the result.
     pacer : her_cosim.realtime.Pacer, optional
-        Paces the loop to the wall clock: ``pacer.start(h)`` before the first step, ``pacer.wait(k)`` at the
-        start of step k (before the outputs are read), ``pacer.stop()`` after the last.
+        Paces the loop to the wall clock: ``pacer.start(h)`` before the first step,
+        ``pacer.wait(k)`` at the start of step k (before the outputs are read), ``pacer.stop()``
+        after the last.
     coupling : {"gauss-seidel", "jacobi"}
         Gauss-Seidel: the command from ``y(t_k)`` is applied from ``t_k``. Jacobi: every unit steps
         from the values at ``t_k``, so it is applied from ``t_k+1`` (module docstring).
     controller_period : float, optional
-        Controller period (s), a multiple of ``h``; the command is held between calls. Default ``h``.
+        Controller period (s), a multiple of ``h``; the command is held between calls (default h).
     delay : int
         Actuation delay in master steps (``delay h`` s); the first command fills the delay line.
     diagnostics : bool
         Record the controller's diagnostics (``ctrl.*`` columns).
     out : path, optional
-        Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes: Parquet
-        for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of :meth:`RunResult.to_csv`).
+        Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes:
+        Parquet for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of
+        :meth:`RunResult.to_csv`).
     keep : bool
-        Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever the
-        run length, and ``data`` holds only the last recorded row (the rows are in ``out``).
+        Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever
+        the run length, and ``data`` holds only the last recorded row (the rows are in ``out``).
     chunk_rows : int
         Rows per chunk written to ``out`` (and held in memory when ``keep`` is False).
 
@@ -293,9 +297,10 @@ def run(
     n_rows = n_steps // output_every + 2
     cap = n_rows if keep else min(n_rows, chunk_rows)
 
-    # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a recorded
-    # row straight into buf and the Boolean ones into flags; time, torques and diagnostics go to tail as one
-    # tuple per row, copied into buf's columns when a chunk is complete. Other plants go through an adapter.
+    # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a
+    # recorded row straight into buf and the Boolean ones into flags; time, torques and diagnostics
+    # go to heads and diags, copied into buf's columns when a chunk is complete. Other plants go
+    # through an adapter.
     kind = type(plant)
     fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(
         kind, "output_counts"
@@ -308,9 +313,9 @@ def run(
     bool_names = out_names[n_real:]
     advance = plant.stepper() if fast else _Adapter(plant, n_real).advance
 
-    # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's value
-    # reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing or
-    # non-numeric one ended the run with a traceback and lost the results).
+    # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's
+    # value reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing
+    # or non-numeric one ended the run with a traceback and lost the results).
     wanted = getattr(controller, "inputs", None)
     partial = [
         math.nan,
@@ -334,8 +339,8 @@ def run(
             return T1, T2, tuple(map(float, get_diag(cmd.diag)))
 
     writer: ResultWriter | None = open_writer(out, columns) if out is not None else None
-    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's own tuple,
-    # no copy); a list append is the cheapest per-step record
+    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's
+    # own tuple, no copy); a list append is the cheapest per-step record
     heads: list[tuple[float, float, float]] = []
     diags: list[tuple[float, ...]] = []
     head_append, diag_append = heads.append, diags.append
@@ -345,7 +350,7 @@ def run(
     last: np.ndarray | None = None
 
     def flush() -> None:
-        """Complete the rows [start, row) from heads, diags and flags, write them, free them unless kept."""
+        """Complete rows [start, row) from heads, diags and flags; write; free them unless kept."""
         nonlocal row, start, flush_at, last
         n = row - start
         if n:
@@ -435,7 +440,8 @@ def run(
             if to_record:
                 ok = advance(uT1, uT2, h)
             else:
-                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
+                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with
+                # T1, T2.
                 ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
                 head_append((t, uT1, uT2))
                 diag_append(udiag)
@@ -471,7 +477,8 @@ def run(
 
 class _Adapter:
     """The plant hot-path interface (:meth:`her_cosim.plant.Plant.stepper`) over any object with
-    ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the address."""
+    ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the
+    address."""
 
     def __init__(self, plant: Any, n_out: int) -> None:
         self.plant = plant

@@ -1,9 +1,9 @@
-"""Result files written in chunks while a run goes: CSV (full precision, as :meth:`RunResult.to_csv`) and
-Parquet (through pyarrow, the ``parquet`` extra).
+"""Result files written in chunks while a run goes: CSV (full precision, as
+:meth:`RunResult.to_csv`) and Parquet (through pyarrow, the ``parquet`` extra).
 
-A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The CSV
-text of a row depends only on its values, so a run streamed in chunks gives the same bytes as the same
-rows written at the end.
+A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The
+CSV text of a row depends only on its values, so a run streamed in chunks gives the same bytes as
+the same rows written at the end.
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ class ResultWriter(Protocol):
 def write_csv_rows(fh: TextIO, rows: Sequence[Sequence[float]]) -> None:
     """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf).
 
-    The lines are what ``csv.writer(fh).writerow([repr(v) for v in row])`` writes (a float's repr needs
-    no quoting; ``\r\n`` ends a line), joined directly, a block of rows at a time.
+    The lines are what ``csv.writer(fh).writerow([repr(v) for v in row])`` writes (a float's
+    repr needs no quoting; ``\r\n`` ends a line), joined directly, a block of rows at a time.
     """
     for i in range(0, len(rows), _LINES):
         fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i : i + _LINES]]))
@@ -126,7 +126,7 @@ class ParquetWriter:
 
 
 def open_writer(path: str | Path, columns: Sequence[str]) -> ResultWriter:
-    """A :class:`CsvWriter` or :class:`ParquetWriter` by the file's suffix (``.parquet``; anything else CSV)."""
+    """A :class:`CsvWriter`, or a :class:`ParquetWriter` for a ``.parquet`` suffix."""
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         return ParquetWriter(path, columns)

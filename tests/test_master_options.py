@@ -1,4 +1,4 @@
-"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate) and actuation delay.
+"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate), actuation delay.
 
 The applied torques follow ``u_k = z_max(k - d, 0)``, ``z_k`` the last controller command (the
 controller is called every n-th step), ``d = delay + (1 if jacobi)`` (her_cosim.master's docstring).
@@ -22,8 +22,9 @@ from her_cosim.plant import Plant
 from her_cosim.scenarios import get_scenario, load_toml
 from her_cosim.simulate import make_controller, simulate
 
-#: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master options and
-#: the speed work). A change here means a run's results changed: this must never happen silently.
+#: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master
+#: options and the speed work). A change here means a run's results changed: this must never happen
+#: silently.
 PINNED = {
     ("rough", "drtc", 1): "8437da853fc3d96f0261602ccca33e3ab64ed0c9405338bc309d12a3dd22f9a0",
     ("rough", "tvc", 1): "912103578fbc7505ad432749aee78a78bb5b804ca99ecac6794f07fa800d8f2a",
@@ -38,8 +39,8 @@ def _digest(res) -> str:
 
 
 def _replayed(res, name: str, Vd: float) -> np.ndarray:
-    """The torque T1 a fresh controller commands from each recorded row's measurements (the last row,
-    the final state without a command, is left out)."""
+    """The torque T1 a fresh controller commands from each recorded row's measurements (the last
+    row, the final state without a command, is left out)."""
     ctrl = make_controller(name, Vd)
     data = res.data[:-1]
     return np.array(
@@ -77,7 +78,7 @@ def test_jacobi_is_gauss_seidel_with_one_step_of_delay(her_fmu, controller):
     cmds = _replayed(jac, controller, SHORT.Vd)
     T1 = jac["T1"][:-1]
     assert T1[0] == cmds[0] and np.array_equal(T1[1:], cmds[:-1])
-    # the delay is felt: the loop differs from Gauss-Seidel (a sample of delay at Kp = 10/s is not nothing)
+    # the delay is felt: the loop differs from Gauss-Seidel (one sample of delay is felt)
     gs = simulate(SHORT, controller)
     assert np.max(np.abs(jac["V_L"] - gs["V_L"])) > 1e-6
 
@@ -114,8 +115,8 @@ def test_controller_period_holds_the_command(her_fmu):
     assert np.array_equal(T1, cmds[(k // n) * n])
     changes = np.nonzero(np.diff(T1))[0] + 1
     assert len(changes) > 50 and np.all(changes % n == 0)
-    # at rest on the slope (alpha about atan 0.2) TVC commands r m/2 (Kp Vd + g sin alpha): the first block
-    # holds it
+    # at rest on the slope (alpha about atan 0.2) TVC commands r m/2 (Kp Vd + g sin alpha): the
+    # first block holds it
     m = make_controller("tvc", s.Vd).model
     alpha = float(res["alpha"][0])
     assert alpha == pytest.approx(math.atan(0.2), abs=0.01)
@@ -198,7 +199,7 @@ def test_cli_options(her_fmu, tmp_path, capsys):
 
 
 class _Proxy:
-    """Any object: forwards attributes, so the master takes its generic path (outputs dict, Command)."""
+    """Any object: forwards attributes, so the master takes its generic path (dicts, Command)."""
 
     def __init__(self, inner):
         self.inner = inner
@@ -214,8 +215,8 @@ class _Proxy:
     "opts", [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}]
 )
 def test_generic_path_equals_the_hot_path(her_fmu, opts):
-    """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give the
-    bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
+    """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give
+    the bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
     s = SHORT.with_overrides(**opts)
     ref = simulate(s, "drtc")
     with Plant(s.fmu_parameters(), fmu=her_fmu) as plant:

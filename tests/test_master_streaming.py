@@ -1,5 +1,6 @@
-"""Results streamed to disk in chunks while the run goes (``run(..., out=..., keep=...)``, ``run --out``):
-the same bytes as the in-memory result written at the end, and memory that does not grow with the run."""
+"""Results streamed to disk in chunks while the run goes (``run(..., out=..., keep=...)``,
+``run --out``): the same bytes as the in-memory result written at the end, and memory that does not
+grow with the run."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ def test_streamed_csv_equals_the_in_memory_csv_byte_for_byte(her_fmu, tmp_path, 
 
 
 def test_unkept_run_streams_the_same_rows_and_keeps_only_the_last(her_fmu, tmp_path):
-    """keep=False, a run that ends early (the end of a short terrain) with every 7th point recorded."""
+    """keep=False, a run that ends early (end of a short terrain), every 7th point recorded."""
     s = get_scenario("flat").with_overrides(plant={"terrain.x_max": 1.5}, t_end=5.0)
     ref = simulate(s, "tvc", output_every=7)
     assert ref.end_reason == "end_of_terrain"
@@ -82,8 +83,8 @@ def test_parquet_holds_the_same_values(her_fmu, tmp_path):
 
 
 def test_memory_is_flat_in_the_run_length_without_keep(her_fmu):
-    """Peak Python allocations of a 0.5 s and a 2 s run: flat with keep=False (one chunk of rows), about
-    4x with the rows kept (so the measure sees rows)."""
+    """Peak Python allocations of a 0.5 s and a 2 s run: flat with keep=False (one chunk of rows),
+    about 4x with the rows kept (so the measure sees rows)."""
 
     def peak(t_end: float, keep: bool) -> int:
         with Plant(ROUGH.fmu_parameters(), fmu=her_fmu) as plant:
