@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import io
 import json
+import subprocess
+import sys
 import zipfile
 
 import numpy as np
@@ -244,6 +246,17 @@ def test_a_controller_fmu_from_another_controllers_version_is_one_line(ssps, tmp
         assert main(["cosim", str(bad), "--engine", name]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "built from another version of controllers/" in err, err
+    # Our master in its own process (``run FILE.ssp``) is refused before fmi2Instantiate too; run in
+    # a child so that a regression (the segfault) fails this test instead of killing the session.
+    child = subprocess.run(
+        [sys.executable, "-m", "her_cosim", "run", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert child.returncode == 2, (child.returncode, child.stderr)
+    assert child.stderr.count("\n") == 1, child.stderr
+    assert "built from another version of controllers/" in child.stderr, child.stderr
 
 
 def test_missing_ssp_file_is_one_line(tmp_path, capsys):

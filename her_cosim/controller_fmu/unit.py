@@ -3,8 +3,10 @@ protocol: ``unit(t, meas) -> Command`` with ``inputs`` and ``diag_names``, drive
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,9 +23,54 @@ from fmpy.fmi2 import (
 from controllers.base import Command
 
 from ..errors import FMUError
-from .slave import DIAG_PREFIX
+from .slave import CONFIG_FILE, DIAG_PREFIX, controllers_digest
 
 __all__ = ["ControllerFMU"]
+
+
+def check_bundled_controllers(fmu: str | Path) -> None:
+    """Refuse a pythonfmu controller FMU whose bundled ``controllers`` package is not the one this
+    process has imported.
+
+    Such an FMU refuses to instantiate in this process (its slave would run the imported package),
+    and pythonfmu 0.7 then crashes the host; checking first turns that into one line. FMUs that are
+    not ours (no ``resources/her_controller.json``: HERControl.fmu, another tool's) pass.
+
+    Parameters
+    ----------
+    fmu : path
+        The controller FMU (a zip file) or its extracted folder.
+
+    Raises
+    ------
+    FMUError
+        If the FMU's configuration is unreadable or its ``controllers_sha256`` differs from the
+        digest of the imported ``controllers`` package.
+    """
+    fmu = Path(fmu)
+    try:
+        if fmu.is_dir():
+            path = fmu / "resources" / CONFIG_FILE
+            raw = path.read_bytes() if path.exists() else None
+        else:
+            with zipfile.ZipFile(fmu) as z:
+                raw = (
+                    z.read(f"resources/{CONFIG_FILE}")
+                    if f"resources/{CONFIG_FILE}" in z.namelist()
+                    else None
+                )
+        if raw is None:
+            return
+        cfg = json.loads(raw)
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise FMUError(f"{fmu}: cannot read the controller FMU's configuration: {exc}") from None
+    import controllers
+
+    if cfg.get("controllers_sha256") != controllers_digest(Path(controllers.__file__).parent):
+        raise FMUError(
+            f"{fmu}: built from another version of controllers/ than the one this her-cosim runs; "
+            f"build it again (her-cosim export-fmu, or export-ssp for an SSP)"
+        )
 
 
 class ControllerFMU:
@@ -74,6 +121,11 @@ class ControllerFMU:
         except Exception as exc:  # a broken zip or XML
             self.close()
             raise FMUError(f"cannot load the controller FMU {self.fmu}: {exc}") from None
+        try:
+            check_bundled_controllers(self._dir)
+        except FMUError:
+            self.close()
+            raise
         if md.coSimulation is None:
             self.close()
             raise FMUError(f"{self.fmu} does not implement FMI 2.0 co-simulation")

@@ -137,28 +137,17 @@ class System:
 
 
 def _check_controllers_package(fmu: Path, ssp: Path) -> None:
-    """A controller FMU from :mod:`her_cosim.controller_fmu` runs the ``controllers`` package our
-    process has imported, and refuses to instantiate when that is not the version bundled in it; the
-    refused instantiation crashed pythonfmu hosts. Refuse such an SSP here, with one line."""
-    import json
-    import zipfile
-
-    from ..controller_fmu.slave import CONFIG_FILE, controllers_digest
+    """Refuse an SSP whose controller FMU bundles another version of ``controllers/`` (its
+    instantiation would crash pythonfmu hosts): :func:`check_bundled_controllers`, as one line."""
+    from ..controller_fmu.unit import check_bundled_controllers
+    from ..errors import FMUError
 
     try:
-        with zipfile.ZipFile(fmu) as z:
-            cfg = json.loads(z.read(f"resources/{CONFIG_FILE}"))
-    except KeyError:  # not one of ours (HERControl.fmu, another tool's controller)
-        return
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise EngineError(f"{ssp}: cannot read the controller FMU's configuration: {exc}") from None
-    import controllers
-
-    if cfg.get("controllers_sha256") != controllers_digest(Path(controllers.__file__).parent):
+        check_bundled_controllers(fmu)
+    except FMUError as exc:
         raise EngineError(
-            f"{ssp}: its controller FMU was built from another version of controllers/ than the "
-            f"one this her-cosim runs; export the SSP again (her-cosim export-ssp)"
-        )
+            f"{ssp}: controller FMU {exc}; export the SSP again (her-cosim export-ssp)"
+        ) from None
 
 
 def load_system(ssp: str | Path, workdir: str | Path) -> System:
