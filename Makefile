@@ -57,9 +57,10 @@ bench: fmu venv
 	$(VENV)/bin/her-cosim bench --out reports/performance
 
 # The built-in robustness studies: tables in build/studies/NAME (resumed if interrupted), summary in reports/studies.
+# --native: the C++ laws on her-hil (the same table as drtc/tvc, tests/test_sweep_native.py), about 2x faster.
 STUDIES := rough_terrains mu_mismatch
 studies: fmu venv
-	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --workers $(JOBS) --out build/studies/$$s || exit 1; done
+	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --native --workers $(JOBS) --out build/studies/$$s || exit 1; done
 	$(VENV)/bin/her-cosim sweep-report $(addprefix build/studies/,$(STUDIES)) --out reports/studies
 
 # System packages, only those missing; apt-get update only when a first install attempt fails.

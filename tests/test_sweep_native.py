@@ -11,7 +11,7 @@ from her_cosim import cli
 from her_cosim.errors import HerError, ScenarioError
 from her_cosim.native.batch import HilBatch
 from her_cosim.scenarios import BUILTIN
-from her_cosim.sweep import COLUMNS, load_spec, read_rows, run_sweep
+from her_cosim.sweep import COLUMNS, load_spec, on_native, read_rows, run_sweep
 from her_cosim.sweep.bench import compare_rows, reduced_spec_text
 
 #: 2 terrains x 2 true frictions x 2 speeds x 2 laws = 16 short runs with model error. mu_true 0.15
@@ -113,6 +113,16 @@ def test_reduced_study_spec_keeps_the_study_but_the_seeds():
     py, nat = (load_spec(text=reduced_spec_text(3, n)) for n in (False, True))
     assert py.n_runs == nat.n_runs == 3 * 3 * 2
     assert nat.controllers == ("drtc-native", "tvc-native") and py.controllers == ("drtc", "tvc")
+
+
+def test_on_native_maps_the_laws_and_refuses_noise():
+    spec = load_spec(text='controllers = ["drtc", "tvc"]\n[axes]\nVd = [0.5, 1.0]\n')
+    nat = on_native(spec)
+    assert nat.controllers == ("drtc-native", "tvc-native") and nat.dimensions == spec.dimensions
+    noisy = load_spec(text='controllers = ["tvc"]\n[axes]\nnoise_xi = 0.001\n')
+    with pytest.raises(ScenarioError, match="tvc-native run on the native loop her-hil, which has no "
+                                            "measurement noise: axis noise_xi"):
+        on_native(noisy)
 
 
 BAD = {

@@ -12,9 +12,11 @@ __all__ = ["register"]
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ..sweep import load_spec, run_sweep
+    from ..sweep import load_spec, on_native, run_sweep
 
     spec = load_spec(args.spec)
+    if args.native:
+        spec = on_native(spec)
     if args.workers is not None and args.workers < 1:
         raise HerError(f"--workers must be >= 1, not {args.workers}")
     res = run_sweep(spec, out=args.out, workers=args.workers, scheduler=args.scheduler,
@@ -48,6 +50,9 @@ def register(subparsers: Any) -> None:
                    help="dask.distributed scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: build/sweeps/NAME)")
+    p.add_argument("--native", action="store_true",
+                   help="run drtc/tvc as drtc-native/tvc-native: the C++ laws on the native loop "
+                        "her-hil (same results, no Python per step; no noise axes)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
     p = subparsers.add_parser("sweep-report", help="summarise finished sweeps: REPORT_DIR/README.md "

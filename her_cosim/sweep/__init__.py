@@ -17,9 +17,9 @@ from .plan import (
 )
 from .report import write_report, write_studies_report
 from .run import SweepResult, run_sweep
-from .spec import AXES, COLUMNS, DEFAULT_OUT, MAX_RUNS, SweepSpec, load_spec
+from .spec import AXES, COLUMNS, DEFAULT_OUT, MAX_RUNS, SweepSpec, load_spec, on_native
 from .storage import read_rows
 
 __all__ = ["AXES", "SweepSpec", "RunTask", "SweepResult", "load_spec", "plan", "run_task",
-           "run_sweep", "read_rows", "write_report", "write_studies_report", "COLUMNS",
+           "run_sweep", "on_native", "read_rows", "write_report", "write_studies_report", "COLUMNS",
            "ideal_distance", "DEFAULT_OUT", "MAX_RUNS", "REACH_FRACTION", "STALL_FRACTION"]

@@ -198,6 +198,31 @@ def _check_value(where: str, name: str, v: Any) -> Any:
     return v if name in _INT_AXES else float(v)
 
 
+def _check_native(where: str, controllers: Any, dimensions: Any) -> None:
+    native = [c for c in controllers if c not in CONTROLLERS]
+    noisy = [a for a in NATIVE_REFUSED if any(v.get(a, 0) for d in dimensions for v in d)]
+    if native and noisy:
+        raise ScenarioError(f"{where}: {', '.join(native)} run on the native loop her-hil, which has no "
+                            f"measurement noise: axis {', '.join(noisy)} needs the Python controllers "
+                            f"({', '.join(CONTROLLERS)})")
+
+
+def on_native(spec: SweepSpec) -> SweepSpec:
+    """``spec`` with ``drtc``/``tvc`` replaced by ``drtc-native``/``tvc-native`` (the same laws in
+    C++ on her-hil: the same table, faster).
+
+    Raises
+    ------
+    ScenarioError
+        The spec has a measurement-noise axis, which the native loop cannot express.
+    """
+    from dataclasses import replace
+
+    controllers = tuple(c if c not in CONTROLLERS else f"{c}-native" for c in spec.controllers)
+    _check_native(str(spec.path or spec.name), controllers, spec.dimensions)
+    return replace(spec, controllers=controllers)
+
+
 def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepSpec:
     """Read and check a sweep spec from a TOML file (or from ``text``, with relative paths from cwd).
 
@@ -307,12 +332,7 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
         dimensions.append(tuple({k: draws[k][i] for k in draws} for i in range(samples)))
     elif samples:
         raise ScenarioError(f"{where}: samples = {samples} but there is no [random] table")
-    native = [c for c in controllers if c not in CONTROLLERS]
-    noisy = [a for a in NATIVE_REFUSED if any(v.get(a, 0) for d in dimensions for v in d)]
-    if native and noisy:
-        raise ScenarioError(f"{where}: {', '.join(native)} run on the native loop her-hil, which has no "
-                            f"measurement noise: axis {', '.join(noisy)} needs the Python controllers "
-                            f"({', '.join(CONTROLLERS)})")
+    _check_native(where, controllers, dimensions)
     if "patch_mu" in seen and patch is None:
         raise ScenarioError(f"{where}: axis patch_mu needs patch = [x_start, x_end]")
     # Sort the dimensions by their first axis so that the enumeration does not depend on the file's order.
