@@ -24,27 +24,38 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from hypothesis.stateful import initialize, rule
 
 from her_cosim.plant import Plant
 
+from fuzz_common import (
+    DISCARD,
+    ERR,
+    ERROR,
+    FATAL_STATE,
+    INIT,
+    OK,
+    SPECIAL,
+    TERM,
+    ContractMachine,
+    Handle,
+    n_examples,
+    run_campaign,
+    tame,
+    variables,
+    vrs_strategy,
+)
 from robustness_log import record
 
-N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "40"))
-N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))
-
-OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
+N_EXAMPLES = n_examples(40)
 
 # FMI 2.0 Co-Simulation states (standard, section 4.2.4); the FMU never enters StepInProgress/Canceled.
-INST, INIT, STEP_OK, STEP_FAILED, TERM, ERR, FATAL_STATE = (
-    "Instantiated", "InitializationMode", "StepComplete", "StepFailed", "Terminated", "Error", "Fatal")
+INST, STEP_OK, STEP_FAILED = "Instantiated", "StepComplete", "StepFailed"
 ALL = {INST, INIT, STEP_OK, STEP_FAILED, TERM, ERR}
 LEGAL = {
     "setup": {INST},
@@ -61,19 +72,6 @@ LEGAL = {
     "output_derivatives": {STEP_OK, STEP_FAILED, TERM, ERR},
     "input_derivatives": {INST, INIT, STEP_OK},
 }
-
-SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, -1e308, 5e-324]
-#: Parameters whose small positive values make a step or the terrain build arbitrarily slow (not a fault).
-SLOW_FLOOR = {"solver.max_step": 1e-4, "terrain.dx": 1e-3}
-
-_md_cache: dict = {}
-
-
-def _variables(fmu):
-    if fmu not in _md_cache:
-        with Plant(fmu=fmu, instance_name="probe") as p:
-            _md_cache[fmu] = p.model_description.modelVariables
-    return _md_cache[fmu]
 
 
 class Model:
@@ -92,28 +90,22 @@ class Model:
         self.phase, self.time, self.stop, self.ready = snap
 
 
-class Handle:
-    """An FMU state pointer the fuzzer holds; ``live`` False once freed (kept to abuse it later)."""
-
-    def __init__(self, ptr: int, snap: tuple, owner: int) -> None:
-        self.ptr, self.snap, self.owner, self.live = ptr, snap, owner, True
-
-
 def make_machine(fmu, reference: np.ndarray, stats: Counter):
-    variables = _variables(fmu)
-    by_type = {t: [v for v in variables if v.type == t] for t in ("Real", "Integer", "Boolean", "String")}
-    n_vars = len(variables)
-    vr_info = {v.valueReference: v for v in variables}
-    outputs_real = [v.valueReference for v in variables if v.causality == "output" and v.type == "Real"]
-    t_vr = [v.valueReference for v in variables if v.name in ("T1", "T2")]
+    variables_ = variables(fmu)
+    vr_info = {v.valueReference: v for v in variables_}
+    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type == "Real"]
+    t_vr = [v.valueReference for v in variables_ if v.name in ("T1", "T2")]
+
+    stats_ = stats
 
     def vrs_of(typ):
-        valid = st.sampled_from([v.valueReference for v in by_type[typ]])
-        anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(0, n_vars - 1)
-        return st.lists(st.one_of(valid, valid, anything), min_size=0, max_size=4)
+        return vrs_strategy(variables_, typ)
 
-    class FMIMachine(RuleBasedStateMachine):
+    class FMIMachine(ContractMachine):
         """Two HER instances and a pool of FMU state handles, driven at random."""
+
+        LEGAL = LEGAL
+        stats = stats_
 
         @initialize()
         def start(self) -> None:
@@ -125,37 +117,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.blobs: list[tuple[bytes, tuple]] = []
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)  # a 1-byte buffer that is not a state
 
-        # ---- the contract -------------------------------------------------------------------------
-
-        def call(self, i: int, fname: str, *args, legal: str | None = None, expect=None):
-            """Call fname on instance i and check the contract; ``expect``: a set of allowed statuses
-            when the call is legal (None: any legal status)."""
-            p, m = self.plants[i], self.models[i]
-            n0 = p.log_count
-            status = self.f[fname](p.component, *args)
-            stats["calls"] += 1
-            new = p.messages_since(n0)
-            assert status in (OK, WARNING, DISCARD, ERROR), f"{fname} returned status {status}"
-            stats[f"status {status}"] += 1
-            if status in (DISCARD, ERROR):
-                assert new, f"{fname} returned {status} without logging a reason"
-            if legal is not None and m.phase not in LEGAL[legal]:
-                assert status == ERROR and any("illegal call" in s for s in new), \
-                    f"{fname} in {m.phase}: expected fmi2Error 'illegal call', got {status} {new}"
-                stats["illegal calls refused"] += 1
-            elif expect is not None:
-                assert status in expect, f"{fname} in {m.phase}: expected {expect}, got {status}: {new}"
-            if status == ERROR:
-                m.phase = ERR
-            return status
-
         def _new_handle(self, ptr: int, snap: tuple, owner: int) -> None:
             # The allocator may hand a freed state's address to a new state: that old pointer is live again.
             self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
             self.handles.append(Handle(ptr, snap, owner))
-
-        def legal(self, i: int, key: str) -> bool:
-            return self.models[i].phase in LEGAL[key]
 
         # ---- lifecycle ----------------------------------------------------------------------------
 
@@ -170,20 +135,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 m.time, m.stop = start, (stop if stop_defined else None)
 
         @rule(i=st.integers(0, 1))
-        def enter(self, i):
-            if self.call(i, "fmi2EnterInitializationMode", legal="enter", expect={OK}) == OK:
-                self.models[i].phase = INIT
-
-        @rule(i=st.integers(0, 1))
         def exit(self, i):
             # OK, or Error when the parameters set are invalid (the plant's message is logged).
             if self.call(i, "fmi2ExitInitializationMode", legal="exit", expect={OK, ERROR}) == OK:
                 self.models[i].phase, self.models[i].ready = STEP_OK, True
-
-        @rule(i=st.integers(0, 1))
-        def terminate(self, i):
-            if self.call(i, "fmi2Terminate", legal="terminate", expect={OK}) == OK:
-                self.models[i].phase = TERM
 
         @rule(i=st.integers(0, 1))
         def reset(self, i):
@@ -240,11 +195,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                               st.sampled_from([float(v.start) * 0.5, float(v.start) * 2.0]
                                               if v is not None and v.start not in (None, "") and v.type == "Real"
                                               else [1.0]))
-                if v is not None and v.name in SLOW_FLOOR and 0.0 < x < SLOW_FLOOR[v.name]:
-                    x = SLOW_FLOOR[v.name]
-                if v is not None and v.name == "r" and 0.0 < x and math.isfinite(x) and x > 5.0 and x < 1e300:
-                    x = 5.0  # a legal but huge wheel makes the terrain build O(N r/dx): slow, not a fault
-                values.append(x)
+                values.append(tame(v, x))
             good = self._settable(i, vrs, "Real") and all(math.isfinite(x) for x in values)
             s = self.call(i, "fmi2SetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
                           (ctypes.c_double * len(vrs))(*values), legal="set", expect={OK} if good else {ERROR})
@@ -463,11 +414,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         # ---- checks -------------------------------------------------------------------------------
 
-        @invariant()
-        def never_fatal(self):
-            for m in getattr(self, "models", []):
-                assert m.phase != FATAL_STATE
-
         def teardown(self):
             for i in range(len(getattr(self, "plants", []))):
                 self.reset_then_well_formed_run(i)
@@ -496,14 +442,7 @@ def reference(her_fmu):
 
 def test_fmi_call_sequences_keep_the_contract(her_fmu, reference):
     stats: Counter = Counter()
-    machine = make_machine(her_fmu, reference, stats)
-    machine.TestCase.settings = settings(max_examples=N_EXAMPLES, stateful_step_count=N_STEPS, deadline=None,
-                                         suppress_health_check=list(HealthCheck), database=None)
-    try:
-        machine.TestCase().runTest()
-    finally:
-        print(f"fuzz: {stats['sequences']} sequences, {stats['calls']} calls; " +
-              ", ".join(f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")))
+    run_campaign(make_machine(her_fmu, reference, stats), N_EXAMPLES, stats, "fuzz")
     record("FMI call sequences (fuzz)", stats["sequences"], "contract held: no crash, legal status, "
            "illegal calls fmi2Error + reason, recovery after reset bit-identical", calls=stats["calls"],
            illegal=stats["illegal calls refused"], errors=stats["status 3"], discards=stats["status 2"],

@@ -25,25 +25,37 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 from collections import Counter
 
 import numpy as np
 from fmpy.fmi2 import fmi2EventInfo
-from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from hypothesis.stateful import initialize, rule
 
-from her_cosim.linearize import STATES, ModelExchangePlant
+from her_cosim.model_exchange import STATES, ModelExchangePlant
 
+from fuzz_common import (
+    DISCARD,
+    ERR,
+    ERROR,
+    INIT,
+    OK,
+    SPECIAL,
+    TERM,
+    ContractMachine,
+    Handle,
+    n_examples,
+    run_campaign,
+    tame,
+    variables,
+    vrs_strategy,
+)
 from robustness_log import record
-from test_robustness_fuzz import DISCARD, ERROR, N_STEPS, OK, SLOW_FLOOR, SPECIAL, WARNING, Handle, _variables
 
-N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "30"))
+N_EXAMPLES = n_examples(30)
 
 # FMI 2.0 Model Exchange states (standard, section 3.2.3).
-INST, INIT, EVENT, CT, TERM, ERR, FATAL_STATE = (
-    "Instantiated", "InitializationMode", "EventMode", "ContinuousTimeMode", "Terminated", "Error", "Fatal")
+INST, EVENT, CT = "Instantiated", "EventMode", "ContinuousTimeMode"
 ALL = {INST, INIT, EVENT, CT, TERM, ERR}
 RUNNING = {EVENT, CT}
 LEGAL = {
@@ -95,20 +107,18 @@ class Model:
 
 
 def make_machine(fmu, reference: np.ndarray, stats: Counter):
-    variables = _variables(fmu)
-    by_type = {t: [v for v in variables if v.type == t] for t in ("Real", "Integer", "Boolean", "String")}
-    n_vars = len(variables)
-    vr_info = {v.valueReference: v for v in variables}
-    by_name = {v.name: v.valueReference for v in variables}
+    variables_ = variables(fmu)
+    n_vars = len(variables_)
+    vr_info = {v.valueReference: v for v in variables_}
+    by_name = {v.name: v.valueReference for v in variables_}
     state_vr = [by_name[s] for s in STATES]
     der_vr = [by_name[f"der({s})"] for s in STATES]
     t_vr = [by_name["T1"], by_name["T2"]]
-    outputs_real = [v.valueReference for v in variables if v.causality == "output" and v.type == "Real"]
+    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type == "Real"]
+    stats_ = stats
 
     def vrs_of(typ):
-        valid = st.sampled_from([v.valueReference for v in by_type[typ]])
-        anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(0, n_vars - 1)
-        return st.lists(st.one_of(valid, valid, anything), min_size=0, max_size=4)
+        return vrs_strategy(variables_, typ)
 
     unknown_vr = st.sampled_from(der_vr + outputs_real) | st.sampled_from([n_vars, 2**32 - 1, t_vr[0], 0]) \
         | st.integers(0, n_vars - 1)
@@ -116,8 +126,11 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         | st.integers(0, n_vars - 1)
     value = st.sampled_from(SPECIAL) | st.floats(-10.0, 10.0)
 
-    class MEMachine(RuleBasedStateMachine):
+    class MEMachine(ContractMachine):
         """Two HER Model Exchange instances and a pool of FMU state handles, driven at random."""
+
+        LEGAL = LEGAL
+        stats = stats_
 
         @initialize()
         def start(self) -> None:
@@ -134,33 +147,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.handles: list[Handle] = []
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)
 
-        # ---- the contract -------------------------------------------------------------------------
-
-        def call(self, i: int, fname: str, *args, legal: str | None = None, expect=None):
-            """Call fname on instance i and check the contract; ``expect``: the statuses allowed when the
-            call is legal (None: any legal status)."""
-            p, m = self.plants[i], self.models[i]
-            n0 = p.log_count
-            status = self.f[fname](p.component, *args)
-            stats["calls"] += 1
-            new = p.messages_since(n0)
-            assert status in (OK, WARNING, DISCARD, ERROR), f"{fname} returned status {status}"
-            stats[f"status {status}"] += 1
-            if status in (DISCARD, ERROR):
-                assert new, f"{fname} returned {status} without logging a reason"
-            if legal is not None and m.phase not in LEGAL[legal]:
-                assert status == ERROR and any("illegal call" in s for s in new), \
-                    f"{fname} in {m.phase}: expected fmi2Error 'illegal call', got {status} {new}"
-                stats["illegal calls refused"] += 1
-            elif expect is not None:
-                assert status in expect, f"{fname} in {m.phase}: expected {expect}, got {status}: {new}"
-            if status == ERROR:
-                m.phase = ERR
-            return status
-
-        def legal(self, i: int, key: str) -> bool:
-            return self.models[i].phase in LEGAL[key]
-
         @staticmethod
         def array(n: int):
             """A buffer for an array of n doubles (6 when n is absurd: the FMU must refuse before writing)."""
@@ -174,20 +160,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                       expect={OK} if math.isfinite(start) else {ERROR})
 
         @rule(i=st.integers(0, 1))
-        def enter(self, i):
-            if self.call(i, "fmi2EnterInitializationMode", legal="enter", expect={OK}) == OK:
-                self.models[i].phase = INIT
-
-        @rule(i=st.integers(0, 1))
         def exit(self, i):
             # OK, or Error when the parameters set are invalid (the plant's message is logged).
             if self.call(i, "fmi2ExitInitializationMode", legal="exit", expect={OK, ERROR}) == OK:
                 self.models[i].phase, self.models[i].ready = EVENT, True
-
-        @rule(i=st.integers(0, 1))
-        def terminate(self, i):
-            if self.call(i, "fmi2Terminate", legal="terminate", expect={OK}) == OK:
-                self.models[i].phase = TERM
 
         @rule(i=st.integers(0, 1))
         def reset(self, i):
@@ -330,11 +306,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             for vr in vrs:
                 v = vr_info.get(vr)
                 x = data.draw(value | st.floats(-100.0, 100.0))
-                if v is not None and v.name in SLOW_FLOOR and 0.0 < x < SLOW_FLOOR[v.name]:
-                    x = SLOW_FLOOR[v.name]
-                if v is not None and v.name == "r" and 5.0 < x < 1e300:
-                    x = 5.0  # a legal but huge wheel makes the terrain build slow, not a fault
-                values.append(x)
+                values.append(tame(v, x))
             settable = all(vr in vr_info and vr_info[vr].type == "Real" and (
                 vr_info[vr].causality == "input" or
                 (vr_info[vr].causality == "parameter" and m.phase in (INST, INIT))) for vr in vrs)
@@ -452,11 +424,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             np.testing.assert_array_equal(rows, reference)
             stats["recoveries after reset"] += 1
 
-        @invariant()
-        def never_fatal(self):
-            for m in getattr(self, "models", []):
-                assert m.phase != FATAL_STATE
-
         def teardown(self):
             for i in range(len(getattr(self, "plants", []))):
                 self.reset_then_well_formed_run(i)
@@ -500,14 +467,7 @@ def test_model_exchange_call_sequences_keep_the_contract(her_fmu):
     reference = fresh_reference(her_fmu)
     assert np.all(np.isfinite(reference)) and np.any(reference != 0.0)
     stats: Counter = Counter()
-    machine = make_machine(her_fmu, reference, stats)
-    machine.TestCase.settings = settings(max_examples=N_EXAMPLES, stateful_step_count=N_STEPS, deadline=None,
-                                         suppress_health_check=list(HealthCheck), database=None)
-    try:
-        machine.TestCase().runTest()
-    finally:
-        print(f"fuzz ME: {stats['sequences']} sequences, {stats['calls']} calls; " +
-              ", ".join(f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")))
+    run_campaign(make_machine(her_fmu, reference, stats), N_EXAMPLES, stats, "fuzz ME")
     record("FMI Model Exchange call sequences (fuzz)", stats["sequences"], "contract held: no crash, legal "
            "status, illegal calls fmi2Error + reason, recovery after reset bit-identical", calls=stats["calls"],
            illegal=stats["illegal calls refused"], errors=stats["status 3"], discards=stats["status 2"],
