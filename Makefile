@@ -46,7 +46,10 @@ test: fmu venv controller-fmus
 	ctest --test-dir build/cmake --output-on-failure
 	$(PY) -m pytest -q
 
-# Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
+lint: venv
+	$(VENV)/bin/ruff check .
+
+# Benchmarks: writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv
 	$(VENV)/bin/her-cosim bench --out reports/performance
 
@@ -84,7 +87,7 @@ fmu: deps
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
-# ---- robustness: sanitizers, valgrind, fuzzing (issue 7) --------------------------------------------
+# ---- robustness: sanitizers, valgrind, fuzzing --------------------------------------------------------
 .PHONY: check-native asan fuzz robustness-report
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from .errors import FMUBuildError, FMUError, HerError
 
-__all__ = ["HerError", "FMUError", "FMUBuildError", "fmu_path", "Plant", "rough_profile", "write_table"]
+__all__ = ["HerError", "FMUError", "FMUBuildError", "fmu_path", "Plant", "rough_profile",
+           "write_table"]
 __version__ = "0.1.0"
 
 

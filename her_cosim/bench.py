@@ -1,15 +1,16 @@
 """Benchmarks: ``make bench`` = ``her-cosim bench --out reports/performance``.
 
-Writes ``README.md`` (the report meant to be read) and ``results.json`` (every number) into ``--out``.
-Everything is measured here, side by side in one run, on one frozen copy of the FMU; every figure is the
-median over ``--repeat`` runs (the machine is shared: other processes disturb single runs). Speed is
-measured only here, never asserted in tests.
+Writes ``README.md`` (the report meant to be read) and ``results.json`` (every number) into
+``--out``. Everything is measured here, side by side in one run, on one frozen copy of the FMU;
+every figure is the median over ``--repeat`` runs (the machine is shared: other processes disturb
+single runs). Speed is measured only here, never asserted in tests.
 
-Sections: the plant's step cost from C++ (``fmu/bench/bench_plant.cpp``: the physics and the FMU binary's
-fmi2DoStep) and through fmpy; DRTC and TVC per call; the whole co-simulation per scenario; our master
-against ``fmpy.simulate_fmu`` with constant inputs; scaling with simulated time and terrain length; the
-memory peak of a 100 s run; where a master step's time goes; a paced (``--realtime``) run; before/after
-the hot-path optimisation (the Python packages of ``--baseline`` timed in a subprocess on the same FMU).
+Sections: the plant's step cost from C++ (``fmu/bench/bench_plant.cpp``: the physics and the FMU
+binary's fmi2DoStep) and through fmpy; DRTC and TVC per call; the whole co-simulation per scenario;
+our master against ``fmpy.simulate_fmu`` with constant inputs; scaling with simulated time and
+terrain length; the memory peak of a 100 s run; where a master step's time goes; a paced
+(``--realtime``) run; before/after the hot-path optimisation (the Python packages of ``--baseline``
+timed in a subprocess on the same FMU).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ from typing import Any, Callable
 __all__ = ["run_all", "BASELINE_REV"]
 
 _ROOT = Path(__file__).resolve().parent.parent
-#: The commit before the hot-path optimisation (plain fmpy prototypes, dict-built rows, unfused DRTC).
+#: The commit before the hot-path optimisation (plain fmpy prototypes, dict-built rows, unfused
+#: DRTC).
 BASELINE_REV = "589cd34"
 _NS = 1e-9
 
@@ -54,7 +56,8 @@ def _per_call_ns(fn: Callable[[], Any], n: int) -> list[float]:
 
 
 def _stats_us(ns: list[float]) -> dict[str, float]:
-    return {"n": len(ns), "median_us": _q(ns, 0.5) / 1e3, "p99_us": _q(ns, 0.99) / 1e3, "max_us": max(ns) / 1e3}
+    return {"n": len(ns), "median_us": _q(ns, 0.5) / 1e3, "p99_us": _q(ns, 0.99) / 1e3,
+            "max_us": max(ns) / 1e3}
 
 
 def _machine() -> dict[str, Any]:
@@ -69,8 +72,10 @@ def _machine() -> dict[str, Any]:
     import fmpy
     import numpy
 
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "fmpy": fmpy.__version__,
-            "numpy": numpy.__version__, "os": platform.platform(), "load_avg_start": os.getloadavg(),
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "fmpy": fmpy.__version__,
+            "numpy": numpy.__version__, "os": platform.platform(),
+            "load_avg_start": os.getloadavg(),
             "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds")}
 
 
@@ -79,19 +84,23 @@ def _machine() -> dict[str, Any]:
 
 
 def native(fmu_dir: Path, build_dir: Path, steps: int, repeat: int) -> dict[str, Any]:
-    """Build and run fmu/bench/bench_plant ``repeat`` times; per kind and layer, the median of each statistic."""
+    """Build and run fmu/bench/bench_plant ``repeat`` times; per kind and layer, the median of each
+    statistic."""
     cmake = shutil.which("cmake")
     if cmake is None:
         return {"error": "cmake not found"}
-    subprocess.run([cmake, "-S", str(_ROOT / "fmu" / "bench"), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release"],
+    subprocess.run([cmake, "-S", str(_ROOT / "fmu" / "bench"), "-B", str(build_dir),
+                    "-DCMAKE_BUILD_TYPE=Release"],
                    check=True, stdout=subprocess.DEVNULL)
     subprocess.run([cmake, "--build", str(build_dir), "-j2"], check=True, stdout=subprocess.DEVNULL)
     exe = build_dir / "bench_plant"
     binary = next((fmu_dir / "binaries").glob("*/HER.*"))
     runs = []
     for _ in range(repeat):
-        out = subprocess.run([str(exe), "--fmu-binary", str(binary), "--resources", str(fmu_dir / "resources"),
-                              "--steps", str(steps)], check=True, capture_output=True, text=True).stdout
+        out = subprocess.run([str(exe), "--fmu-binary", str(binary), "--resources",
+                              str(fmu_dir / "resources"),
+                              "--steps", str(steps)], check=True, capture_output=True,
+                             text=True).stdout
         runs.append(json.loads(out)["kinds"])
     result: dict[str, Any] = {}
     for kind in runs[0]:
@@ -115,7 +124,8 @@ def _tvc_torque(V_L: float, alpha: float) -> float:
 
 
 def python_steps(fmu: Path, steps: int) -> dict[str, Any]:
-    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and through our Plant.step, per terrain kind."""
+    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and through our Plant.step, per terrain
+    kind."""
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -129,7 +139,8 @@ def python_steps(fmu: Path, steps: int) -> dict[str, Any]:
             unzip = _unpacked_dir(ref)
         md = read_model_description(str(unzip), validate=False)
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip),
+                          modelIdentifier=md.coSimulation.modelIdentifier,
                           instanceName="bench")
         slave.instantiate()
         slave.setupExperiment(startTime=0.0)
@@ -198,7 +209,8 @@ def _unpacked_dir(plant: Any) -> Path:
 
 
 def controllers(fmu: Path, passes: int) -> dict[str, Any]:
-    """DRTC and TVC per call on the measurements of a rough run (every step's outputs, replayed ``passes`` times)."""
+    """DRTC and TVC per call on the measurements of a rough run (every step's outputs, replayed
+    ``passes`` times)."""
     from .master import run
     from .plant import Plant
     from .scenarios import BUILTIN
@@ -236,7 +248,8 @@ def controllers(fmu: Path, passes: int) -> dict[str, Any]:
 
 
 def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
-    """Steps/s and real-time factor per scenario and controller (h of the scenario, 1 ms for built-ins)."""
+    """Steps/s and real-time factor per scenario and controller (h of the scenario, 1 ms for
+    built-ins)."""
     from .scenarios import BUILTIN
     from .simulate import simulate
 
@@ -249,8 +262,10 @@ def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
                 walls.append(r.wall_s)
                 steps = r.steps
             w = statistics.median(walls)
-            out[f"{sid}/{ctrl}"] = {"steps": steps, "h_s": s.h, "wall_s": w, "steps_per_s": steps / w,
-                                    "real_time_factor": steps * s.h / w, "per_step_us": w / steps * 1e6,
+            out[f"{sid}/{ctrl}"] = {"steps": steps, "h_s": s.h, "wall_s": w, "steps_per_s": steps
+                                    / w,
+                                    "real_time_factor": steps * s.h / w, "per_step_us": w / steps
+                                    * 1e6,
                                     "walls_s": walls}
     return out
 
@@ -269,9 +284,11 @@ class _Constant:
         return self._cmd
 
 
-def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float = 10.0, T: float = 0.0) -> dict[str, Any]:
-    """Per-step cost of our master (constant torques) and of fmpy.simulate_fmu (same constant inputs, same FMU,
-    same terrain, h = output interval = 1 ms), each from the difference of a short and a long run, so that
+def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float = 10.0,
+                   T: float = 0.0) -> dict[str, Any]:
+    """Per-step cost of our master (constant torques) and of fmpy.simulate_fmu (same constant
+    inputs, same FMU, same terrain, h = output interval = 1 ms), each from the difference of a short
+    and a long run, so that
     instantiation and initialisation cancel out."""
     import fmpy
 
@@ -292,7 +309,8 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
 
     def theirs(t_end: float) -> float:
         t0 = time.perf_counter()
-        res = fmpy.simulate_fmu(str(unzip), validate=False, stop_time=t_end, step_size=1e-3, output_interval=1e-3,
+        res = fmpy.simulate_fmu(str(unzip), validate=False, stop_time=t_end, step_size=1e-3,
+                                output_interval=1e-3,
                                 fmi_type="CoSimulation", model_description=md,
                                 start_values={**params, "T1": T, "T2": T})
         assert len(res) == int(round(t_end / 1e-3)) + 1, len(res)
@@ -305,10 +323,13 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
             samples[name].append((long_ - short) / ((t_long - t_short) / 1e-3))
     ours_us = statistics.median(samples["ours"]) * 1e6
     fmpy_us = statistics.median(samples["fmpy"]) * 1e6
-    return {"terrain": "table rough_seed6.csv", "T1=T2": T, "t_short_s": t_short, "t_long_s": t_long,
-            "ours_per_step_us": ours_us, "fmpy_per_step_us": fmpy_us, "ratio_ours_over_fmpy": ours_us / fmpy_us,
+    return {"terrain": "table rough_seed6.csv", "T1=T2": T, "t_short_s": t_short,
+            "t_long_s": t_long,
+            "ours_per_step_us": ours_us, "fmpy_per_step_us": fmpy_us,
+            "ratio_ours_over_fmpy": ours_us / fmpy_us,
             "samples_us": {k: [v * 1e6 for v in vs] for k, vs in samples.items()},
-            "note": "both record every step; ours reads the outputs twice per step (before the controller and "
+            "note": "both record every step; ours reads the outputs twice per step (before the "
+                    "controller and "
                     "after the torques are set), fmpy once"}
 
 
@@ -317,7 +338,8 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
 
 
 def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
-    """Wall time against simulated time (flat, 1/10/100 s) and against terrain length (flat, 4 s, 10 m..10 km)."""
+    """Wall time against simulated time (flat, 1/10/100 s) and against terrain length (flat, 4 s, 10
+    m..10 km)."""
     from .scenarios import BUILTIN, Terrain
     from .simulate import simulate
 
@@ -330,7 +352,8 @@ def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
     l_rows = []
     for length in (10.0, 100.0, 1000.0, 10000.0):
         s = flat.with_overrides(t_end=4.0, Vd=0.5,
-                                terrain=Terrain(kind="slope", slope=0.2, x_min=-2.0, x_max=length - 2.0))
+                                terrain=Terrain(kind="slope", slope=0.2, x_min=-2.0, x_max=length
+                                                - 2.0))
         walls, totals = [], []
         for _ in range(repeat):
             t0 = time.perf_counter()
@@ -339,7 +362,8 @@ def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
             walls.append(r.wall_s)
             assert r.end_reason == "t_end", r.end_reason
         w = statistics.median(walls)
-        l_rows.append({"length_m": length, "samples": int(round(length / 0.005)) + 1, "loop_wall_s": w,
+        l_rows.append({"length_m": length, "samples": int(round(length / 0.005)) + 1,
+                       "loop_wall_s": w,
                        "per_step_us": w / r.steps * 1e6, "setup_s": statistics.median(totals) - w})
     return {"simulated_time": t_rows, "terrain_length": l_rows}
 
@@ -354,24 +378,28 @@ _MEM_CHILD = textwrap.dedent("""
             if line.startswith(key + ":"):
                 return int(line.split()[1]) / 1024
     t_end = float(sys.argv[1])
-    simulate(BUILTIN["flat"].with_overrides(t_end=0.01), fmu=sys.argv[2])  # imports, FMU extraction, first load
+    # imports, FMU extraction, first load
+    simulate(BUILTIN["flat"].with_overrides(t_end=0.01), fmu=sys.argv[2])
     before = status("VmRSS")
     try:
         Path("/proc/self/clear_refs").write_text("5")  # reset the peak (VmHWM) to the current RSS
     except OSError:
         pass
     r = simulate(BUILTIN["flat"].with_overrides(t_end=t_end), fmu=sys.argv[2])
-    print(json.dumps({"t_end_s": t_end, "steps": r.steps, "rows": len(r.data), "data_MiB": r.data.nbytes / 2**20,
-                      "rss_before_MiB": before, "peak_rss_MiB": status("VmHWM")}))
+    print(json.dumps({"t_end_s": t_end, "steps": r.steps, "rows": len(r.data),
+                      "data_MiB": r.data.nbytes / 2**20, "rss_before_MiB": before,
+                      "peak_rss_MiB": status("VmHWM")}))
 """)
 
 
 def memory(fmu: Path) -> dict[str, Any]:
-    """Peak RSS during a run of flat for 1 s and for 100 s (DRTC, every step recorded), in a fresh process
+    """Peak RSS during a run of flat for 1 s and for 100 s (DRTC, every step recorded), in a fresh
+    process
     (Linux /proc: the peak is reset after a warm-up run, so it is the run's own)."""
     out = []
     for t_end in (1.0, 100.0):
-        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu)], capture_output=True,
+        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu)],
+                              capture_output=True,
                               text=True, check=True, cwd=_ROOT)
         out.append(json.loads(proc.stdout))
     return {"runs": out, "growth_MiB": out[1]["peak_rss_MiB"] - out[0]["peak_rss_MiB"]}
@@ -382,7 +410,8 @@ def memory(fmu: Path) -> dict[str, Any]:
 
 
 def breakdown(fmu: Path, n: int) -> dict[str, Any]:
-    """Median cost of each part of a master step on rough with DRTC (each part timed alone, n calls)."""
+    """Median cost of each part of a master step on rough with DRTC (each part timed alone, n
+    calls)."""
     import numpy as np
 
     from .plant import Plant
@@ -406,9 +435,10 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
             "reader(DRTC.inputs) -> dict (controller input)": measure,
             "DRTC call": lambda: ctrl(0.0, meas),
             "set_torques": lambda: p.set_torques(cmd.T1, cmd.T2),
-            "outputs_into (record row)": lambda: p.outputs_into(buf.ctypes.data + 8, flags.ctypes.data),
-            "time, torques, diagnostics into the row": lambda: tail.append((0.0, cmd.T1, cmd.T2,
-                                                                           *map(float, get(cmd.diag)))),
+            "outputs_into (record row)":
+                lambda: p.outputs_into(buf.ctypes.data + 8, flags.ctypes.data),
+            "time, torques, diagnostics into the row":
+                lambda: tail.append((0.0, cmd.T1, cmd.T2, *map(float, get(cmd.diag)))),
         }
         out = {name: _q(_per_call_ns(fn, n), 0.5) / 1e3 for name, fn in parts.items()}
         start = p.get_state()
@@ -433,7 +463,8 @@ def paced(fmu: Path, t_end: float) -> dict[str, Any]:
 
     pacer = Pacer()
     r = simulate(BUILTIN["rough"].with_overrides(t_end=t_end), fmu=fmu, pacer=pacer)
-    return {"scenario": "rough", "controller": "drtc", "end_reason": r.end_reason, **pacer.report().as_dict()}
+    return {"scenario": "rough", "controller": "drtc", "end_reason": r.end_reason,
+            **pacer.report().as_dict()}
 
 
 _BASE_CHILD = textwrap.dedent("""
@@ -450,12 +481,14 @@ _BASE_CHILD = textwrap.dedent("""
 
 
 def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]:
-    """Co-simulation wall time of the packages at ``rev`` and of the current ones, each in a fresh subprocess
+    """Co-simulation wall time of the packages at ``rev`` and of the current ones, each in a fresh
+    subprocess
     (interleaved ``repeat`` times), on the same FMU."""
     base = work / "baseline"
     base.mkdir(exist_ok=True)
     try:
-        archive = subprocess.run(["git", "-C", str(_ROOT), "archive", rev, "her_cosim", "controllers"],
+        archive = subprocess.run(["git", "-C", str(_ROOT), "archive", rev, "her_cosim",
+                                  "controllers"],
                                  check=True, capture_output=True).stdout
     except (OSError, subprocess.CalledProcessError) as exc:
         return {"error": f"cannot read revision {rev}: {exc}"}
@@ -467,7 +500,8 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
     steps: dict[str, int] = {}
     for _ in range(repeat):
         for label, env in (("before", env_base), ("after", env_now)):
-            proc = subprocess.run([sys.executable, "-c", _BASE_CHILD, str(fmu), cases], capture_output=True,
+            proc = subprocess.run([sys.executable, "-c", _BASE_CHILD, str(fmu), cases],
+                                  capture_output=True,
                                   text=True, check=True, env=env, cwd=str(work))
             for case, v in json.loads(proc.stdout).items():
                 samples[label].setdefault(case, []).append(v["wall_s"])
@@ -493,16 +527,20 @@ def render(r: dict[str, Any]) -> str:
     m = r["machine"]
     L: list[str] = []
     add = L.append
-    add("# Performance report (issue 6)")
+    add("# Performance report")
     add("")
     add(f"Generated by `make bench` (`her-cosim bench --out reports/performance`) on {m['date']}; "
         f"every number is in `results.json` beside this file.")
     add("")
-    add(f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, fmpy {m['fmpy']}, "
+    add(f"Machine: {m['cpu']}, {m['cores']} cores, {m['os']}; Python {m['python']}, fmpy "
+        f"{m['fmpy']}, "
         f"numpy {m['numpy']}. Load average {m['load_avg_start'][0]:.2f} at the start, "
-        f"{m['load_avg_end'][0]:.2f} at the end: this machine is shared with other builds and tests, which "
-        f"disturb single timings, so each figure is the median of {r['repeat']} repeated runs (native: of the "
-        f"per-run medians/percentiles) and ratios come from runs interleaved in this one invocation. Maxima are "
+        f"{m['load_avg_end'][0]:.2f} at the end: this machine is shared with other builds and "
+        "tests, which "
+        f"disturb single timings, so each figure is the median of {r['repeat']} repeated runs "
+        "(native: of the "
+        "per-run medians/percentiles) and ratios come from runs interleaved in this one "
+        "invocation. Maxima are "
         f"dominated by preemption and are upper bounds, not WCETs of the code.")
     add("")
     add("## Targets")
@@ -517,38 +555,50 @@ def render(r: dict[str, Any]) -> str:
     add("")
     nat = r["native"]
     if "kinds" in nat:
-        add(f"From C++ (`fmu/bench/bench_plant.cpp`, {nat['steps']:,} steps per kind and layer, median over "
-            f"{nat['repeat']} runs; the robot follows TVC's law at 0.3 m/s, the start state is restored at the end of "
-            f"a terrain). *physics*: `her::Plant::step` compiled from `fmu/src/plant`; *fmi2DoStep*: the FMU's "
-            f"shipped `HER.so` through `dlopen`; *exchange*: fmi2SetReal(T1, T2) + fmi2DoStep + fmi2GetReal "
-            f"of all Real outputs (the outputs are computed lazily, on the first get after a step). µs:")
+        add(f"From C++ (`fmu/bench/bench_plant.cpp`, {nat['steps']:,} steps per kind and layer, "
+            "median over "
+            f"{nat['repeat']} runs; the robot follows TVC's law at 0.3 m/s, the start state is "
+            "restored at the end of "
+            "a terrain). *physics*: `her::Plant::step` compiled from `fmu/src/plant`; "
+            "*fmi2DoStep*: the FMU's "
+            "shipped `HER.so` through `dlopen`; *exchange*: fmi2SetReal(T1, T2) + fmi2DoStep + "
+            "fmi2GetReal "
+            "of all Real outputs (the outputs are computed lazily, on the first get after a "
+            "step). µs:")
         add("")
-        add("| kind | physics median | p99 | p99.9 | max | fmi2DoStep median | p99 | p99.9 | max | exchange median | p99 |")
+        add("| kind | physics median | p99 | p99.9 | max | fmi2DoStep median | p99 | p99.9 | max | "
+            "exchange median | p99 |")
         add("|---|---|---|---|---|---|---|---|---|---|---|")
         for kind, v in nat["kinds"].items():
             ph, fs, ex = v["physics_step"], v["fmi2DoStep"], v["fmi2_exchange"]
-            add(f"| {kind} | {ph['median_ns']/1e3:.2f} | {ph['p99_ns']/1e3:.2f} | {ph['p999_ns']/1e3:.2f} | "
+            add(f"| {kind} | {ph['median_ns']/1e3:.2f} | {ph['p99_ns']/1e3:.2f} | "
+                f"{ph['p999_ns']/1e3:.2f} | "
                 f"{ph['max_ns']/1e3:.0f} | {fs['median_ns']/1e3:.2f} | {fs['p99_ns']/1e3:.2f} | "
-                f"{fs['p999_ns']/1e3:.2f} | {fs['max_ns']/1e3:.0f} | {ex['median_ns']/1e3:.2f} | {ex['p99_ns']/1e3:.2f} |")
+                f"{fs['p999_ns']/1e3:.2f} | {fs['max_ns']/1e3:.0f} | {ex['median_ns']/1e3:.2f} | "
+                f"{ex['p99_ns']/1e3:.2f} |")
     else:
         add(f"Native benchmark not run: {nat.get('error')}")
     add("")
     py = r["python_steps"]
-    add(f"Through Python ({py['steps']:,} steps per kind, one run): fmi2DoStep called through fmpy's ctypes prototype "
-        f"(`FMU2Slave.fmi2DoStep`) and through our `Plant.step` (raw `c_void_p` prototype, time bookkeeping). µs:")
+    add(f"Through Python ({py['steps']:,} steps per kind, one run): fmi2DoStep called through "
+        "fmpy's ctypes prototype "
+        "(`FMU2Slave.fmi2DoStep`) and through our `Plant.step` (raw `c_void_p` prototype, time "
+        "bookkeeping). µs:")
     add("")
     add("| kind | fmpy median | p99 | max | Plant.step median | p99 | max |")
     add("|---|---|---|---|---|---|---|")
     for kind, v in py["kinds"].items():
         a, b = v["fmpy_doStep"], v["plant_step"]
-        add(f"| {kind} | {a['median_us']:.2f} | {a['p99_us']:.2f} | {a['max_us']:.0f} | {b['median_us']:.2f} | "
+        add(f"| {kind} | {a['median_us']:.2f} | {a['p99_us']:.2f} | {a['max_us']:.0f} | "
+            f"{b['median_us']:.2f} | "
             f"{b['p99_us']:.2f} | {b['max_us']:.0f} |")
     add("")
     c = r["controllers"]
     co = r["cosim"]
     add("## Controllers per call (Python)")
     add("")
-    add(f"Replaying the {c['calls_per_pass']:,} measurements of a `rough` run {c['passes']} times; the share is the "
+    add(f"Replaying the {c['calls_per_pass']:,} measurements of a `rough` run {c['passes']} times; "
+        "the share is the "
         f"median call over the median master step of `rough` with that controller.")
     add("")
     add("| controller | median µs | p99 µs | max µs | share of a master step |")
@@ -556,11 +606,13 @@ def render(r: dict[str, Any]) -> str:
     for name in ("drtc", "tvc"):
         v = c[name]
         share = v["median_us"] / co[f"rough/{name}"]["per_step_us"]
-        add(f"| {name.upper()} | {v['median_us']:.2f} | {v['p99_us']:.2f} | {v['max_us']:.0f} | {share:.0%} |")
+        add(f"| {name.upper()} | {v['median_us']:.2f} | {v['p99_us']:.2f} | {v['max_us']:.0f} | "
+            f"{share:.0%} |")
     add("")
     add("## Whole co-simulation, per scenario")
     add("")
-    add(f"`simulate(scenario, controller)`, every step recorded, h = 1 ms; the master loop's wall time (`RunResult.wall_s`), "
+    add("`simulate(scenario, controller)`, every step recorded, h = 1 ms; the master loop's wall "
+        "time (`RunResult.wall_s`), "
         f"median of {r['repeat']} runs.")
     add("")
     add("| scenario / controller | steps | wall s | steps/s | real-time factor | µs per step |")
@@ -572,8 +624,10 @@ def render(r: dict[str, Any]) -> str:
     mv = r["master_vs_fmpy"]
     add("## Our master against fmpy.simulate_fmu (constant inputs)")
     add("")
-    add(f"Same FMU, rough terrain table, T1 = T2 = {mv['T1=T2']:g} N·m, h = output interval = 1 ms, every step "
-        f"recorded. Per-step cost = (wall({mv['t_long_s']:g} s) - wall({mv['t_short_s']:g} s)) / steps, so "
+    add(f"Same FMU, rough terrain table, T1 = T2 = {mv['T1=T2']:g} N·m, h = output interval = 1 "
+        "ms, every step "
+        f"recorded. Per-step cost = (wall({mv['t_long_s']:g} s) - wall({mv['t_short_s']:g} s)) / "
+        "steps, so "
         f"instantiation cancels; medians of {r['repeat']} interleaved pairs. {mv['note']}.")
     add("")
     add("| loop | µs per step |")
@@ -592,13 +646,16 @@ def render(r: dict[str, Any]) -> str:
     for v in sc["simulated_time"]:
         add(f"| {v['t_end_s']:g} | {v['wall_s']:.3f} | {v['per_step_us']:.1f} |")
     add("")
-    add("Terrain length (`flat` with x_max - x_min from 10 m to 10 km, dx = 5 mm, 4 s at 0.5 m/s; the loop must be "
-        "flat in the length; the set-up, which samples the terrain and builds the centers curve, grows with it):")
+    add("Terrain length (`flat` with x_max - x_min from 10 m to 10 km, dx = 5 mm, 4 s at 0.5 m/s; "
+        "the loop must be "
+        "flat in the length; the set-up, which samples the terrain and builds the centers curve, "
+        "grows with it):")
     add("")
     add("| length m | samples | loop wall s | µs per step | set-up s (instantiate + initialise) |")
     add("|---|---|---|---|---|")
     for v in sc["terrain_length"]:
-        add(f"| {v['length_m']:g} | {v['samples']:,} | {v['loop_wall_s']:.3f} | {v['per_step_us']:.1f} | "
+        add(f"| {v['length_m']:g} | {v['samples']:,} | {v['loop_wall_s']:.3f} | "
+            f"{v['per_step_us']:.1f} | "
             f"{v['setup_s']:.3f} |")
     add("")
     mem = r["memory"]
@@ -607,16 +664,20 @@ def render(r: dict[str, Any]) -> str:
     add("| t_end s | rows | result MiB | RSS before the run MiB | peak RSS during the run MiB |")
     add("|---|---|---|---|---|")
     for v in mem["runs"]:
-        add(f"| {v['t_end_s']:g} | {v['rows']:,} | {v['data_MiB']:.1f} | {v['rss_before_MiB']:.1f} | "
+        add(f"| {v['t_end_s']:g} | {v['rows']:,} | {v['data_MiB']:.1f} | {v['rss_before_MiB']:.1f} "
+            "| "
             f"{v['peak_rss_MiB']:.1f} |")
     add("")
-    add(f"The 100 s run's peak is {mem['growth_MiB']:.1f} MiB above the 1 s run's: the record buffer "
-        f"(time, every output, 2 torques, 18 diagnostics per step, float64) and its copy into the structured result.")
+    add(f"The 100 s run's peak is {mem['growth_MiB']:.1f} MiB above the 1 s run's: the record "
+        "buffer "
+        "(time, every output, 2 torques, 18 diagnostics per step, float64) and its copy into the "
+        "structured result.")
     add("")
     bd = r["breakdown"]
     add("## Where a master step goes now (rough, DRTC)")
     add("")
-    add("Each part timed alone (median µs); the sum is close to the measured per-step cost above, the rest is "
+    add("Each part timed alone (median µs); the sum is close to the measured per-step cost above, "
+        "the rest is "
         "the loop itself (time, checks, bookkeeping).")
     add("")
     add("| part | median µs |")
@@ -628,30 +689,43 @@ def render(r: dict[str, Any]) -> str:
     pa = r["paced"]
     add("## Paced run (`her-cosim run rough --realtime`)")
     add("")
-    add(f"`rough`, DRTC, {pa['sim_s']:g} s at h = {pa['h_s']*1e3:g} ms paced to the wall clock (sleep, then spin the "
-        f"last 300 µs): step-start jitter p50 {pa['jitter_p50_us']:.1f} µs, p99 {pa['jitter_p99_us']:.1f} µs, "
-        f"max {pa['jitter_max_us']:.1f} µs; {pa['overruns']} overruns in {pa['steps']:,} steps; work per step p99 "
+    add(f"`rough`, DRTC, {pa['sim_s']:g} s at h = {pa['h_s']*1e3:g} ms paced to the wall clock "
+        "(sleep, then spin the "
+        f"last 300 µs): step-start jitter p50 {pa['jitter_p50_us']:.1f} µs, p99 "
+        f"{pa['jitter_p99_us']:.1f} µs, "
+        f"max {pa['jitter_max_us']:.1f} µs; {pa['overruns']} overruns in {pa['steps']:,} steps; "
+        "work per step p99 "
         f"{pa['work_p99_us']:.1f} µs, max {pa['work_max_us']:.1f} µs; achieved real-time factor "
-        f"{pa['real_time_factor']:.4f}. A general-purpose kernel shared with other jobs: see docs/hil.md.")
+        f"{pa['real_time_factor']:.4f}. A general-purpose kernel shared with other jobs: see "
+        "docs/hil.md.")
     add("")
     ba = r["before_after"]
     add("## Before / after the hot-path optimisation")
     add("")
     if "cases" in ba:
-        add(f"`her_cosim` and `controllers` at {ba['baseline_rev']} (before) and now (after), each in a fresh "
-            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile (pyinstrument) of the "
-            f"baseline showed DRTC ~40 % of a step, two `Plant.outputs()` dictionaries ~20 %, the row built from "
-            f"dictionaries ~15 %, fmpy's typed ctypes prototypes ~1 µs per call. Changes: raw `c_void_p` "
-            f"prototypes for the hot FMI calls; the recorded row read by fmi2GetReal straight into the result "
-            f"buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel); the controller's "
-            f"measurement read as just the outputs it declares (`Plant.reader`, 11 of 40); time, torques and "
+        add(f"`her_cosim` and `controllers` at {ba['baseline_rev']} (before) and now (after), each "
+            "in a fresh "
+            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile "
+            "(pyinstrument) of the "
+            "baseline showed DRTC ~40 % of a step, two `Plant.outputs()` dictionaries ~20 %, the "
+            "row built from "
+            "dictionaries ~15 %, fmpy's typed ctypes prototypes ~1 µs per call. Changes: raw "
+            "`c_void_p` "
+            "prototypes for the hot FMI calls; the recorded row read by fmi2GetReal straight into "
+            "the result "
+            "buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel); the "
+            "controller's "
+            "measurement read as just the outputs it declares (`Plant.reader`, 11 of 40); time, "
+            "torques and "
             f"diagnostics appended to a list and made one array at the end. Results are "
-            f"bit-identical (the test suite and a byte comparison of every scenario's recorded data).")
+            "bit-identical (the test suite and a byte comparison of every scenario's recorded "
+            "data).")
         add("")
         add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after |")
         add("|---|---|---|---|---|---|")
         for case, v in ba["cases"].items():
-            add(f"| {case} | {v['before_per_step_us']:.1f} | {v['after_per_step_us']:.1f} | {v['speedup']:.2f}× | "
+            add(f"| {case} | {v['before_per_step_us']:.1f} | {v['after_per_step_us']:.1f} | "
+                f"{v['speedup']:.2f}× | "
                 f"{v['before_rtf']:.1f}× | {v['after_rtf']:.1f}× |")
     else:
         add(f"Not measured: {ba.get('error')}")
@@ -667,9 +741,11 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
         rows.append({"target": "plant fmi2DoStep ≤ 5 µs median at 1 ms (C++, worst kind)",
                      "measured": f"{worst:.2f} µs", "met": worst <= 5.0})
     d = r["controllers"]["drtc"]["median_us"]
-    rows.append({"target": "DRTC ≤ 15 µs median per call (Python)", "measured": f"{d:.2f} µs", "met": d <= 15.0})
+    rows.append({"target": "DRTC ≤ 15 µs median per call (Python)", "measured": f"{d:.2f} µs",
+                 "met": d <= 15.0})
     rtf = r["cosim"]["rough/drtc"]["real_time_factor"]
-    rows.append({"target": "co-simulation ≥ 50× real time at 1 kHz on rough (DRTC)", "measured": f"{rtf:.1f}×",
+    rows.append({"target": "co-simulation ≥ 50× real time at 1 kHz on rough (DRTC)",
+                 "measured": f"{rtf:.1f}×",
                  "met": rtf >= 50.0})
     ratio = r["master_vs_fmpy"]["ratio_ours_over_fmpy"]
     rows.append({"target": "our master's per-step cost ≤ fmpy.simulate_fmu's (constant inputs)",
@@ -677,14 +753,18 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_000, py_steps: int = 100_000,
-            baseline: str | None = BASELINE_REV, paced_s: float = 5.0, log: Callable[[str], None] = print) -> dict:
-    """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the results."""
+def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_000,
+            py_steps: int = 100_000,
+            baseline: str | None = BASELINE_REV, paced_s: float = 5.0,
+            log: Callable[[str], None] = print) -> dict:
+    """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the
+    results."""
     out_dir.mkdir(parents=True, exist_ok=True)
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
     with tempfile.TemporaryDirectory(prefix="her-bench-") as tmp:
         work = Path(tmp)
-        frozen = work / "HER.fmu"  # a copy: parallel rebuilds of build/fmu/HER.fmu cannot change it mid-run
+        # a copy: parallel rebuilds of build/fmu/HER.fmu cannot change it mid-run
+        frozen = work / "HER.fmu"
         shutil.copyfile(fmu, frozen)
         unz = work / "fmu"
         with zipfile.ZipFile(frozen) as z:
@@ -699,7 +779,8 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("memory", lambda: memory(frozen)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
-            ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline else {"error": "skipped"}),
+            ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline
+             else {"error": "skipped"}),
         ]
         for name, fn in steps:
             t0 = time.perf_counter()

@@ -2,13 +2,13 @@
 
 Each :class:`Claim` holds the paper's words and value (typed from the paper); its check computes our
 value, a verdict (``reproduced``, ``partly`` or ``not``) and the reason from the run quantities
-(:func:`run_quantities`: the metrics of :func:`her_cosim.metrics.metrics` plus a few more) and from the
-robot's parameters (:func:`steep_argument`). Nothing on our side of the table is typed.
+(:func:`run_quantities`: the metrics of :func:`her_cosim.metrics.metrics` plus a few more) and from
+the robot's parameters (:func:`steep_argument`). Nothing on our side of the table is typed.
 
 ``results`` below is ``{case: {controller: quantities}}`` with the cases of the paper report:
-``flat``, ``sine``, ``steep``, ``rough``, ``rough_fast`` (the built-in scenarios), ``steep_rest`` (the
-steep terrain from rest in its valley) and ``flat_hr`` (the flat slope with the motor reaction torque,
-lever h + r).
+``flat``, ``sine``, ``steep``, ``rough``, ``rough_fast`` (the built-in scenarios), ``steep_rest``
+(the steep terrain from rest in its valley) and ``flat_hr`` (the flat slope with the motor reaction
+torque, lever h + r).
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ import numpy as np
 
 from .metrics import desired_ratio
 
-__all__ = ["Claim", "ClaimRow", "CLAIMS", "VERDICTS", "evaluate", "run_quantities", "steep_argument",
+__all__ = ["Claim", "ClaimRow", "CLAIMS", "VERDICTS", "evaluate", "run_quantities",
+           "steep_argument",
            "P_TOL", "RATIO_TOL", "MOTOR_OFF_N", "MOTOR_OFF_MIN_S"]
 
 #: The three verdicts.
@@ -68,7 +69,7 @@ class ClaimRow:
         return dict(self.__dict__)
 
 
-# ---------------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Quantities from a run
 
 
@@ -102,12 +103,12 @@ def run_quantities(d: np.ndarray, Vd: float, params: Mapping[str, float]) -> dic
     Returns
     -------
     dict
-        ``t99`` (s, first V_L >= 0.99 Vd), ``t_P_peak`` (s), ``frac_ratio_above_mu`` (share of command rows
-        with a desired ratio above µ), ``F_cmd_max`` (N, largest commanded |T_i|/r), ``motor_off_events``
-        (intervals >= MOTOR_OFF_MIN_S with exactly one motor below MOTOR_OFF_N while both wheels touch),
-        ``x_max`` (m), ``t_stall`` (s, from when |V_L| < 0.1 Vd until the end; None if it moves at the end)
-        and the state at the last command: ``alpha_end``, ``gamma1_end``, ``gamma2_end`` (deg),
-        ``F1_cmd_end``, ``F2_cmd_end`` (N).
+        ``t99`` (s, first V_L >= 0.99 Vd), ``t_P_peak`` (s), ``frac_ratio_above_mu`` (share of
+        command rows with a desired ratio above µ), ``F_cmd_max`` (N, largest commanded |T_i|/r),
+        ``motor_off_events`` (intervals >= MOTOR_OFF_MIN_S with exactly one motor below MOTOR_OFF_N
+        while both wheels touch), ``x_max`` (m), ``t_stall`` (s, from when |V_L| < 0.1 Vd until the
+        end; None if it moves at the end) and the state at the last command: ``alpha_end``,
+        ``gamma1_end``, ``gamma2_end`` (deg), ``F1_cmd_end``, ``F2_cmd_end`` (N).
     """
     t = d["time"]
     V = d["V_L"]
@@ -145,14 +146,16 @@ def run_quantities(d: np.ndarray, Vd: float, params: Mapping[str, float]) -> dic
 
 
 def _unload(d: np.ndarray, g: float, window: float = 0.02) -> dict[str, Any]:
-    """Where a wheel first stops pressing on the ground (no contact, or N <= 0), and the crest argument.
+    """Where a wheel first stops pressing on the ground (no contact, or N <= 0), and the crest
+    argument.
 
-    The wheel centre runs along the centres curve; its curvature kappa = d(gamma)/ds over the ``window`` (s)
-    before the unload. Over a crest (kappa < 0) a chassis in free fall follows it only while
-    V_i^2 |kappa| <= g cos(gamma): ``V_ballistic`` = sqrt(g cos(gamma) / |kappa|) is the speed above which
-    no traction split can keep the wheel down.
+    The wheel centre runs along the centres curve; its curvature kappa = d(gamma)/ds over the
+    ``window`` (s) before the unload. Over a crest (kappa < 0) a chassis in free fall follows it
+    only while V_i^2 |kappa| <= g cos(gamma): ``V_ballistic`` = sqrt(g cos(gamma) / |kappa|) is the
+    speed above which no traction split can keep the wheel down.
     """
-    out: dict[str, Any] = {"unload_t": None, "unload_wheel": None, "unload_x": None, "unload_V": None,
+    out: dict[str, Any] = {"unload_t": None, "unload_wheel": None, "unload_x": None,
+                           "unload_V": None,
                            "unload_R": None, "unload_V_ballistic": None}
     t = d["time"]
     for i in (1, 2):
@@ -164,7 +167,8 @@ def _unload(d: np.ndarray, g: float, window: float = 0.02) -> dict[str, Any]:
             k0 = int(np.searchsorted(t, t[k] - window))
             if k - 1 > k0:
                 gam = d[f"wheel{i}.gamma"]
-                ds = float(np.sum(np.hypot(np.diff(d[f"wheel{i}.x"][k0:k]), np.diff(d[f"wheel{i}.y"][k0:k]))))
+                ds = float(np.sum(np.hypot(np.diff(d[f"wheel{i}.x"][k0:k]),
+                                           np.diff(d[f"wheel{i}.y"][k0:k]))))
                 kappa = float(gam[k - 1] - gam[k0]) / ds if ds > 0 else 0.0
                 out["unload_V"] = abs(float(d[f"wheel{i}.V"][k - 1]))
                 out["unload_R"] = 1.0 / kappa if kappa != 0 else None
@@ -173,17 +177,19 @@ def _unload(d: np.ndarray, g: float, window: float = 0.02) -> dict[str, Any]:
     return out
 
 
-def steep_argument(params: Mapping[str, float], amplitude: float = 2.0, k: float = 0.4) -> dict[str, float]:
+def steep_argument(params: Mapping[str, float], amplitude: float = 2.0,
+                   k: float = 0.4) -> dict[str, float]:
     """Why nothing flips on ``y = A sin(k x)`` with the robot's parameters (all from ``params``).
 
     Returns
     -------
     dict
-        ``slope_max`` (A k), ``theta_max_deg``; ``mu_lift_h`` and ``mu_lift_hr``, the friction coefficient
-        that traction needs to lift the front wheel (µ·lever > L, lever h or h + r); ``climb_force`` (N,
-        m g sin θ_max) against ``sat_force`` (N, 2 Fsat); ``theta_friction_deg`` (atan µ, steepest slope
-        friction can climb at constant speed), ``theta_sat_deg`` (asin(2 Fsat / m g), the same for the
-        motors); ``theta_tip_deg`` (atan(L1 / (h1 + r)), the slope on which the robot at rest tips over).
+        ``slope_max`` (A k), ``theta_max_deg``; ``mu_lift_h`` and ``mu_lift_hr``, the friction
+        coefficient that traction needs to lift the front wheel (µ·lever > L, lever h or h + r);
+        ``climb_force`` (N, m g sin θ_max) against ``sat_force`` (N, 2 Fsat); ``theta_friction_deg``
+        (atan µ, steepest slope friction can climb at constant speed), ``theta_sat_deg`` (asin(2
+        Fsat / m g), the same for the motors); ``theta_tip_deg`` (atan(L1 / (h1 + r)), the slope on
+        which the robot at rest tips over).
     """
     m, g, mu = params["m"], params["g"], params["mu"]
     L, h, r = min(params["L1"], params["L2"]), max(params["h1"], params["h2"]), params["r"]
@@ -204,7 +210,7 @@ def steep_argument(params: Mapping[str, float], amplitude: float = 2.0, k: float
     }
 
 
-# ---------------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Checks: each returns (ours, verdict, reason)
 
 
@@ -244,8 +250,11 @@ def _flat_tvc_ratio(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     if abs(h - 0.64) <= RATIO_TOL and h > mu:
         return ours, "reproduced", f"within {RATIO_TOL} of 0.64 and above µ"
     if h > mu:
-        between = "; the paper's value lies between our two lever variants" if min(h, hr) < 0.64 < max(h, hr) else ""
-        return ours, "partly", f"exceeds µ = {mu:g} as the paper says, but {h:.3f} vs 0.64 ({h / 0.64 - 1:+.0%}){between}"
+        between = ("; the paper's value lies between our two lever variants" if min(h, hr) < 0.64
+                   < max(h, hr) else "")
+        return (ours, "partly",
+                f"exceeds µ = {mu:g} as the paper says, but {h:.3f} vs 0.64 "
+                f"({h / 0.64 - 1:+.0%}){between}")
     return ours, "not", f"stays at or below µ = {mu:g}"
 
 
@@ -259,7 +268,8 @@ def _flat_drtc_ratio(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]
 
 def _flat_N(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     d, v = R["flat"]["drtc"], R["flat"]["tvc"]
-    ours = (f"DRTC N1 {d['N1_ss']:.0f} N, N2 {d['N2_ss']:.0f} N; TVC {v['N1_ss']:.0f} N, {v['N2_ss']:.0f} N")
+    ours = (f"DRTC N1 {d['N1_ss']:.0f} N, N2 {d['N2_ss']:.0f} N; TVC {v['N1_ss']:.0f} N, "
+            f"{v['N2_ss']:.0f} N")
     order = d["N1_ss"] > d["N2_ss"] and v["N1_ss"] > v["N2_ss"]
     same = all(abs(d[k] / v[k] - 1) <= P_TOL for k in ("N1_ss", "N2_ss"))
     if order and same:
@@ -277,8 +287,10 @@ def _sine_converge(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
 
 
 def _stall_text(q: Mapping[str, Any]) -> str:
-    return (f"TVC stops from t ≈ {q['t_stall']:.1f} s at x = {q['x_end']:.2f} m: it compensates gravity for "
-            f"α = {q['alpha_end']:.1f}° but the contact angles are {q['gamma1_end']:.1f}°/{q['gamma2_end']:.1f}°, "
+    return (f"TVC stops from t ≈ {q['t_stall']:.1f} s at x = {q['x_end']:.2f} m: it compensates "
+            "gravity for "
+            f"α = {q['alpha_end']:.1f}° but the contact angles are "
+            f"{q['gamma1_end']:.1f}°/{q['gamma2_end']:.1f}°, "
             f"so F1 = F2 = {q['F1_cmd_end']:.0f} N holds it at rest")
 
 
@@ -293,7 +305,8 @@ def _sine_recover(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
         if v["t_stall"] is not None:
             reason += "; " + _stall_text(v)
         return ours, "reproduced", reason
-    return ours, ("partly" if drtc_ok or tvc_lost else "not"), "DRTC does not recover" if not drtc_ok else "TVC recovers"
+    return (ours, ("partly" if drtc_ok or tvc_lost else "not"), "DRTC does not recover"
+            if not drtc_ok else "TVC recovers")
 
 
 def _sine_drtc_power(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
@@ -301,7 +314,9 @@ def _sine_drtc_power(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]
     ours = f"DRTC peak {d['P_peak']:.0f} W at t = {d['t_P_peak']:.2f} s"
     if d["P_peak"] < 1000.0:
         return ours, "reproduced", "DRTC's power stays below 1000 W"
-    return ours, "not", "above 1000 W on our sine (y = 0.35 sin(2πx/3), our choice: the paper's Fig. 10b is not given)"
+    return (ours, "not",
+            "above 1000 W on our sine (y = 0.35 sin(2πx/3), our choice: the paper's Fig. 10b is "
+            "not given)")
 
 
 def _sine_tvc_power(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
@@ -338,7 +353,8 @@ def _sine_Nmin(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
         return ours, "reproduced", "DRTC's minimum normal force is higher"
     why = "DRTC's minimum is lower"
     if v["t_stall"] is not None:
-        why += (f": TVC stops at t ≈ {v['t_stall']:.1f} s (x = {v['x_end']:.2f} m) and never meets the crests "
+        why += (f": TVC stops at t ≈ {v['t_stall']:.1f} s (x = {v['x_end']:.2f} m) and never meets "
+                "the crests "
                 f"DRTC drives over at speed")
     return ours, "not", why
 
@@ -348,15 +364,18 @@ def _steep_flip(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     v, vr = R["steep"]["tvc"], R["steep_rest"]["tvc"]
     loss = v["t_first_contact_loss"]
     ours = (f"run-up: TVC contact loss {_g(loss, '.2f', ' s')}, flipped {_g(v['flipped'])}; "
-            f"from rest: loss {_g(vr['t_first_contact_loss'], '.2f', ' s')}, flipped {_g(vr['flipped'])}")
+            f"from rest: loss {_g(vr['t_first_contact_loss'], '.2f', ' s')}, flipped "
+            f"{_g(vr['flipped'])}")
     if v["flipped"] and loss is not None:
         return ours, "reproduced", "TVC loses front contact and flips"
     parts = []
     if a["mu"] < a["mu_lift_hr"]:
-        parts.append(f"traction lifts the front only when µ·lever > L: needs µ > {a['mu_lift_h']:.2f} (lever h) "
+        parts.append("traction lifts the front only when µ·lever > L: needs µ > "
+                     f"{a['mu_lift_h']:.2f} (lever h) "
                      f"or > {a['mu_lift_hr']:.2f} (h + r), the plant has µ = {a['mu']:g}")
     if a["sat_force"] < a["climb_force"]:
-        parts.append(f"2 Fsat = {a['sat_force']:.0f} N < m g sin {a['theta_max_deg']:.1f}° = {a['climb_force']:.0f} N, "
+        parts.append(f"2 Fsat = {a['sat_force']:.0f} N < m g sin {a['theta_max_deg']:.1f}° = "
+                     f"{a['climb_force']:.0f} N, "
                      f"so neither controller can climb the steepest part from rest")
     if a["theta_max_deg"] < a["theta_tip_deg"]:
         parts.append(f"and it does not tip at rest below {a['theta_tip_deg']:.1f}°")
@@ -370,25 +389,33 @@ def _steep_quasi_static(R: Results, P: Mapping[str, float]) -> tuple[str, str, s
             f"steepest slope {a['theta_max_deg']:.1f}°")
     if a["theta_max_deg"] > a["theta_tip_deg"]:
         return ours, "reproduced", "the steepest slope exceeds the tip-over angle"
-    return ours, "not", (f"the steepest slope is {a['theta_tip_deg'] - a['theta_max_deg']:.1f}° short of tipping; "
+    return ours, "not", (f"the steepest slope is {a['theta_tip_deg'] - a['theta_max_deg']:.1f}° "
+                         "short of tipping; "
                          f"a quasi-static climb stops first: friction holds only up to atan µ = "
-                         f"{a['theta_friction_deg']:.1f}°, the motors up to {a['theta_sat_deg']:.1f}°")
+                         f"{a['theta_friction_deg']:.1f}°, the motors up to "
+                         f"{a['theta_sat_deg']:.1f}°")
 
 
 def _steep_drtc(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     a = steep_argument(P)
     d, dr, v = R["steep"]["drtc"], R["steep_rest"]["drtc"], R["steep"]["tvc"]
-    run_up_ok = d["t_first_contact_loss"] is None and not d["flipped"] and d["end_reason"] in ("t_end", "end_of_terrain")
+    run_up_ok = (d["t_first_contact_loss"] is None and not d["flipped"]
+                 and d["end_reason"] in ("t_end", "end_of_terrain"))
     rest_ok = dr["t_first_contact_loss"] is None and dr["x_max"] > 0.0
-    ours = (f"run-up at 4 m/s: DRTC contact loss {_g(d['t_first_contact_loss'], '.2f', ' s')}, x_end "
-            f"{d['x_end']:.1f} m (TVC too: loss {_g(v['t_first_contact_loss'], '.2f', ' s')}, x_end {v['x_end']:.1f} m); "
+    ours = (f"run-up at 4 m/s: DRTC contact loss {_g(d['t_first_contact_loss'], '.2f', ' s')}, "
+            "x_end "
+            f"{d['x_end']:.1f} m (TVC too: loss {_g(v['t_first_contact_loss'], '.2f', ' s')}, "
+            f"x_end {v['x_end']:.1f} m); "
             f"from rest: x_max {dr['x_max']:.2f} m")
     if run_up_ok and rest_ok:
         return ours, "reproduced", "DRTC passes from rest and with a run-up"
     if run_up_ok:
-        return ours, "partly", (f"only with our run-up: from rest in the valley DRTC stops at x = {dr['x_max']:.2f} m "
-                                f"(the steepest point is x = 0): slopes above atan µ = {a['theta_friction_deg']:.1f}° "
-                                f"cannot be climbed without slip; with the run-up TVC passes as well")
+        return ours, "partly", ("only with our run-up: from rest in the valley DRTC stops at x = "
+                                f"{dr['x_max']:.2f} m "
+                                "(the steepest point is x = 0): slopes above atan µ = "
+                                f"{a['theta_friction_deg']:.1f}° "
+                                "cannot be climbed without slip; with the run-up TVC passes as "
+                                "well")
     return ours, "not", "DRTC does not pass without contact loss"
 
 
@@ -434,7 +461,8 @@ def _rough_ratio(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     if drtc_ok:
         why = f"DRTC ≤ µ = {mu:g}, but TVC stays below µ too"
         if v["t_stall"] is not None:
-            why += f" (it stops at t ≈ {v['t_stall']:.1f} s, x = {v['x_end']:.2f} m, on the first bumps)"
+            why += (f" (it stops at t ≈ {v['t_stall']:.1f} s, x = {v['x_end']:.2f} m, on the first "
+                    "bumps)")
         return ours, "partly", why
     return ours, "not", f"DRTC exceeds µ = {mu:g}"
 
@@ -453,7 +481,8 @@ def _rough_off(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     ours = f"{n} intervals ≥ {MOTOR_OFF_MIN_S * 1000:.0f} ms with one motor below {MOTOR_OFF_N:g} N"
     if n >= 2:
         return ours, "reproduced", "DRTC switches one motor off at several moments"
-    return ours, ("partly" if n == 1 else "not"), "one motor off at most once" if n == 1 else "never"
+    return (ours, ("partly" if n == 1 else "not"), "one motor off at most once" if n == 1
+            else "never")
 
 
 def _rough_N2(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
@@ -464,25 +493,31 @@ def _rough_N2(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     if order and near:
         return ours, "reproduced", "DRTC's N2,min is higher and both within 25 % of the paper's"
     if order:
-        return ours, "partly", "DRTC's N2,min is higher, values differ from the paper's by more than 25 %"
+        return (ours, "partly",
+                "DRTC's N2,min is higher, values differ from the paper's by more than 25 %")
     return ours, "not", "DRTC's N2,min is not higher"
 
 
 def _rough_fast(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
     d, v = R["rough_fast"]["drtc"], R["rough_fast"]["tvc"]
-    ours = (f"first contact loss: DRTC {_g(d['t_first_contact_loss'], '.2f', ' s')} (min N1 {d['N1_min']:.0f} N, "
+    ours = (f"first contact loss: DRTC {_g(d['t_first_contact_loss'], '.2f', ' s')} (min N1 "
+            f"{d['N1_min']:.0f} N, "
             f"N2 {d['N2_min']:.0f} N), TVC {_g(v['t_first_contact_loss'], '.2f', ' s')}")
     tvc_lost, drtc_kept = v["t_first_contact_loss"] is not None, d["t_first_contact_loss"] is None
     if tvc_lost and drtc_kept:
         return ours, "reproduced", "TVC loses contact, DRTC keeps all normal forces positive"
     if tvc_lost:
-        why = f"TVC loses contact as the paper says, but DRTC also does, at {d['t_first_contact_loss']:.2f} s"
+        why = ("TVC loses contact as the paper says, but DRTC also does, at "
+               f"{d['t_first_contact_loss']:.2f} s")
         vb = d["unload_V_ballistic"]
         if vb is not None:
             wheel = "rear" if d["unload_wheel"] == 1 else "front"
-            why += (f": its {wheel} wheel unloads at x = {d['unload_x']:.2f} m (t = {d['unload_t']:.2f} s) moving at "
-                    f"{d['unload_V']:.2f} m/s over a crest of radius {-d['unload_R']:.2f} m (centres curve)")
-            why += (f", above the ballistic limit sqrt(g R cos γ) = {vb:.2f} m/s: no traction split keeps it down"
+            why += (f": its {wheel} wheel unloads at x = {d['unload_x']:.2f} m (t = "
+                    f"{d['unload_t']:.2f} s) moving at "
+                    f"{d['unload_V']:.2f} m/s over a crest of radius {-d['unload_R']:.2f} m "
+                    "(centres curve)")
+            why += (f", above the ballistic limit sqrt(g R cos γ) = {vb:.2f} m/s: no traction "
+                    "split keeps it down"
                     if d["unload_V"] > vb else f", below the ballistic limit {vb:.2f} m/s")
         return ours, "partly", why
     return ours, ("partly" if drtc_kept else "not"), "TVC keeps contact"
@@ -491,33 +526,49 @@ def _rough_fast(R: Results, P: Mapping[str, float]) -> tuple[str, str, str]:
 CLAIMS: tuple[Claim, ...] = (
     Claim("flat-speed", "flat", "11", "both reach Vd = 1 m/s in about 2 s", "≈ 2 s", _flat_t),
     Claim("flat-power", "flat", "11", "steady power ≈ 231 W, DRTC ≈ TVC", "231 W", _flat_P),
-    Claim("flat-tvc-ratio", "flat", "12", "TVC's desired |F2|/N2 peaks above µ at the start", "0.64", _flat_tvc_ratio),
-    Claim("flat-drtc-ratio", "flat", "12", "DRTC keeps |F_i|/N_i ≤ µ = 0.5", "≤ 0.5", _flat_drtc_ratio),
-    Claim("flat-normal", "flat", "14", "N1 > N2 at steady state (slope); DRTC and TVC give the same normal forces",
+    Claim("flat-tvc-ratio", "flat", "12", "TVC's desired |F2|/N2 peaks above µ at the start",
+          "0.64", _flat_tvc_ratio),
+    Claim("flat-drtc-ratio", "flat", "12", "DRTC keeps |F_i|/N_i ≤ µ = 0.5", "≤ 0.5",
+          _flat_drtc_ratio),
+    Claim("flat-normal", "flat", "14",
+          "N1 > N2 at steady state (slope); DRTC and TVC give the same normal forces",
           "N1 > N2", _flat_N),
     Claim("sine-speed", "sine", "15", "both reach Vd in about 2 s", "≈ 2 s", _sine_converge),
     Claim("sine-recover", "sine", "15", "after ~3 s µ is not enough; DRTC recovers, TVC does not",
           "DRTC recovers", _sine_recover),
-    Claim("sine-drtc-power", "sine", "15", "DRTC keeps the power below 1000 W", "< 1000 W", _sine_drtc_power),
+    Claim("sine-drtc-power", "sine", "15", "DRTC keeps the power below 1000 W", "< 1000 W",
+          _sine_drtc_power),
     Claim("sine-tvc-power", "sine", "15", "TVC's power peaks at 2200 W", "2200 W", _sine_tvc_power),
-    Claim("sine-tvc-ratio", "sine", "16", "TVC's desired ratios exceed µ during most of its run", "> µ mostly",
+    Claim("sine-tvc-ratio", "sine", "16", "TVC's desired ratios exceed µ during most of its run",
+          "> µ mostly",
           _sine_tvc_ratio),
-    Claim("sine-normal", "sine", "18", "DRTC's minimum normal forces are higher than TVC's", "DRTC higher", _sine_Nmin),
-    Claim("steep-quasi-static", "steep", "10c", "at its steepest point the robot would flip over climbing "
+    Claim("sine-normal", "sine", "18", "DRTC's minimum normal forces are higher than TVC's",
+          "DRTC higher", _sine_Nmin),
+    Claim("steep-quasi-static", "steep", "10c",
+          "at its steepest point the robot would flip over climbing "
           "quasi-statically", "flips", _steep_quasi_static),
-    Claim("steep-tvc-flip", "steep", "19", "TVC loses front contact at ~1.3 s and flips over", "flip at ~1.3 s",
+    Claim("steep-tvc-flip", "steep", "19", "TVC loses front contact at ~1.3 s and flips over",
+          "flip at ~1.3 s",
           _steep_flip),
-    Claim("steep-drtc", "steep", "20", "DRTC traverses the steep terrain without contact loss", "no contact loss",
+    Claim("steep-drtc", "steep", "20", "DRTC traverses the steep terrain without contact loss",
+          "no contact loss",
           _steep_drtc),
-    Claim("rough-drtc-speed", "rough", "21", "DRTC converges to 0.5 m/s in about 1 s, very small oscillations",
+    Claim("rough-drtc-speed", "rough", "21",
+          "DRTC converges to 0.5 m/s in about 1 s, very small oscillations",
           "≈ 1 s", _rough_drtc),
     Claim("rough-tvc-speed", "rough", "21", "TVC cannot control the speed", "fails", _rough_tvc),
-    Claim("rough-power", "rough", "21", "TVC spends about the same average power as DRTC", "≈ equal", _rough_power),
-    Claim("rough-ratio", "rough", "22", "DRTC keeps |F_i|/N_i ≤ µ; TVC exceeds µ", "DRTC ≤ 0.5 < TVC", _rough_ratio),
-    Claim("rough-fsat", "rough", "23", "DRTC's traction forces never exceed Fsat = 320 N", "≤ 320 N", _rough_fsat),
-    Claim("rough-motor-off", "rough", "23", "DRTC switches one motor off at several moments", "several", _rough_off),
-    Claim("rough-n2min", "rough", "23", "N2,min: DRTC much larger than TVC", "360 N vs 180 N", _rough_N2),
-    Claim("rough-fast-contact", "rough_fast", "—", "at 2 m/s TVC loses contact, DRTC keeps all normal forces positive",
+    Claim("rough-power", "rough", "21", "TVC spends about the same average power as DRTC",
+          "≈ equal", _rough_power),
+    Claim("rough-ratio", "rough", "22", "DRTC keeps |F_i|/N_i ≤ µ; TVC exceeds µ",
+          "DRTC ≤ 0.5 < TVC", _rough_ratio),
+    Claim("rough-fsat", "rough", "23", "DRTC's traction forces never exceed Fsat = 320 N",
+          "≤ 320 N", _rough_fsat),
+    Claim("rough-motor-off", "rough", "23", "DRTC switches one motor off at several moments",
+          "several", _rough_off),
+    Claim("rough-n2min", "rough", "23", "N2,min: DRTC much larger than TVC", "360 N vs 180 N",
+          _rough_N2),
+    Claim("rough-fast-contact", "rough_fast", "—",
+          "at 2 m/s TVC loses contact, DRTC keeps all normal forces positive",
           "TVC loses, DRTC keeps", _rough_fast),
 )
 

@@ -1,7 +1,9 @@
-"""The report's figures (matplotlib, Agg): the paper's Figs. 10-23 for one scenario, DRTC beside TVC.
+"""The report's figures (matplotlib, Agg): the paper's Figs. 10-23 for one scenario, DRTC beside
+TVC.
 
-Every function takes the recorded runs by controller name (``{"drtc": data, "tvc": data}``, structured
-arrays as in :class:`her_cosim.master.RunResult`), writes one PNG and returns its path. Colours are the
+Every function takes the recorded runs by controller name (``{"drtc": data, "tvc": data}``,
+structured arrays as in :class:`her_cosim.master.RunResult`), writes one PNG and returns its path.
+Colours are the
 same in every figure: rear wheel (1) blue, front wheel (2) orange; limits (µ, ±Fsat) dashed black.
 """
 
@@ -22,14 +24,16 @@ from .metrics import desired_ratio  # noqa: E402
 from .scenarios import Terrain  # noqa: E402
 from .terrain import ROUGH_TABLE, read_table  # noqa: E402
 
-__all__ = ["terrain_profile", "robot_figure", "speed_power_figure", "ratio_figure", "traction_figure",
+__all__ = ["terrain_profile", "robot_figure", "speed_power_figure", "ratio_figure",
+           "traction_figure",
            "normal_figure", "lever_figure", "scenario_figures", "FIGURE_KINDS", "DPI"]
 
 #: Resolution of every PNG (dots per inch).
 DPI = 100
 #: Wheel colours: rear (1), front (2).
 C1, C2 = "tab:blue", "tab:orange"
-#: Figure kinds of :func:`scenario_figures`, in page order, with the paper's figure numbers they mirror.
+#: Figure kinds of :func:`scenario_figures`, in page order, with the paper's figure numbers they
+#: mirror.
 FIGURE_KINDS = {
     "robot": ("terrain and robot at a few instants", "Fig. 10"),
     "speed_power": ("longitudinal speed V_L and power", "Figs. 11, 15, 19, 21"),
@@ -41,8 +45,10 @@ _LABEL = {"drtc": "DRTC", "tvc": "TVC"}
 _PNG_META = {"Software": None}  # no version string: the same runs give the same bytes
 
 
-def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float, dx: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """The terrain height ``y(x)`` (m) on ``[x_lo, x_hi]``, sampled every ``dx`` (tables: their own samples)."""
+def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float,
+                    dx: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """The terrain height ``y(x)`` (m) on ``[x_lo, x_hi]``, sampled every ``dx`` (tables: their own
+    samples)."""
     if terrain.kind == "table":
         path = Path(terrain.file)
         if not path.is_absolute():
@@ -65,7 +71,8 @@ def _cmd_rows(d: np.ndarray) -> np.ndarray:
 def _legend_below(fig, ax, ncol: int = 6) -> None:
     """One legend for the whole figure, below the panels (the panels' curves stay uncovered)."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(ncol, len(labels)), fontsize=8, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(ncol, len(labels)), fontsize=8,
+               frameon=False)
 
 
 def _save(fig, path: Path) -> Path:
@@ -75,9 +82,11 @@ def _save(fig, path: Path) -> Path:
 
 
 def _columns(runs: Mapping[str, np.ndarray], title: str, rows: int = 1, height: float = 3.6):
-    """A figure with one column per controller (shared axes); returns (fig, axes[row][col], names)."""
+    """A figure with one column per controller (shared axes); returns (fig, axes[row][col],
+    names)."""
     names = list(runs)
-    fig, axes = plt.subplots(rows, len(names), figsize=(5.6 * len(names), height * rows + 0.6), sharex="col",
+    fig, axes = plt.subplots(rows, len(names), figsize=(5.6 * len(names), height * rows + 0.6),
+                             sharex="col",
                              sharey="row", squeeze=False, layout="constrained")
     fig.suptitle(title)
     for j, name in enumerate(names):
@@ -86,9 +95,11 @@ def _columns(runs: Mapping[str, np.ndarray], title: str, rows: int = 1, height: 
     return fig, axes, names
 
 
-def robot_figure(runs: Mapping[str, np.ndarray], terrain: Terrain, params: Mapping[str, float], path: Path,
+def robot_figure(runs: Mapping[str, np.ndarray], terrain: Terrain, params: Mapping[str, float],
+                 path: Path,
                  title: str, n_snap: int = 6) -> Path:
-    """Terrain with the robot at up to ``n_snap`` instants (chassis line, suspension lines, wheels of radius r).
+    """Terrain with the robot at up to ``n_snap`` instants (chassis line, suspension lines, wheels
+    of radius r).
 
     One row per controller. ``params`` needs ``r``, ``L1``, ``L2`` (m).
     """
@@ -99,10 +110,12 @@ def robot_figure(runs: Mapping[str, np.ndarray], terrain: Terrain, params: Mappi
     width = 11.2
     y_lo = float(np.min(ty)) - 0.2
     y_hi = max(max(float(np.max(d["y"])) for d in runs.values()) + 0.5, float(np.max(ty)) + 0.3)
-    # The panel keeps the true aspect ratio; its height follows from the spans (bounded for readability).
+    # The panel keeps the true aspect ratio; its height follows from the spans (bounded for
+    # readability).
     panel_h = float(np.clip(width * (y_hi - y_lo) / (x_hi - x_lo), 1.4, 3.4))
     names = list(runs)
-    fig, axes = plt.subplots(len(names), 1, figsize=(width, panel_h * len(names) + 1.0), squeeze=False,
+    fig, axes = plt.subplots(len(names), 1, figsize=(width, panel_h * len(names) + 1.0),
+                             squeeze=False,
                              layout="constrained")
     fig.suptitle(title)
     cmap = plt.get_cmap("viridis")
@@ -112,18 +125,20 @@ def robot_figure(runs: Mapping[str, np.ndarray], terrain: Terrain, params: Mappi
         ax.plot(tx, ty, color="#6b5a35", lw=1.0, label="terrain")
         ax.plot(d["x"], d["y"], color="0.55", lw=0.8, ls=":", label="CM path")
         t = d["time"]
-        # Instants equally spaced along the distance travelled, at least 3/4 of a robot length apart,
-        # so that snapshots overlap only where the robot stands still.
+        # Instants equally spaced along the distance travelled, at least 3/4 of a robot length
+        # apart, so that snapshots overlap only where the robot stands still.
         travel = np.concatenate(([0.0], np.cumsum(np.hypot(np.diff(d["x"]), np.diff(d["y"])))))
         n = int(np.clip(travel[-1] // (0.75 * (L1 + L2 + 2 * r)) + 1, 2, n_snap))
-        idx = np.unique(np.searchsorted(travel, np.linspace(0.0, travel[-1], n)).clip(0, len(t) - 1))
+        idx = np.unique(np.searchsorted(travel,
+                                        np.linspace(0.0, travel[-1], n)).clip(0, len(t) - 1))
         for k, i in enumerate(idx):
             col = cmap(0.9 * k / max(len(idx) - 1, 1))
             xc, yc, a = float(d["x"][i]), float(d["y"][i]), float(d["alpha"][i])
             tvec = np.array([math.cos(a), math.sin(a)])
             rear = np.array([xc, yc]) - L1 * tvec
             front = np.array([xc, yc]) + L2 * tvec
-            ax.plot([rear[0], front[0]], [rear[1], front[1]], color=col, lw=3, solid_capstyle="round",
+            ax.plot([rear[0], front[0]], [rear[1], front[1]], color=col, lw=3,
+                    solid_capstyle="round",
                     label=f"t = {t[i]:.2f} s")
             for top, w in ((rear, 1), (front, 2)):
                 wc = (float(d[f"wheel{w}.x"][i]), float(d[f"wheel{w}.y"][i]))
@@ -146,7 +161,8 @@ def _end_text(d: np.ndarray) -> str:
         flags.append("flipped")
     if float(d["end_of_terrain"][-1]) > 0.5:
         flags.append("end of terrain")
-    return f"t = {float(d['time'][-1]):.2f} s, x = {float(d['x'][-1]):.2f} m" + (", " + ", ".join(flags) if flags else "")
+    tail = ", " + ", ".join(flags) if flags else ""
+    return f"t = {float(d['time'][-1]):.2f} s, x = {float(d['x'][-1]):.2f} m" + tail
 
 
 def speed_power_figure(runs: Mapping[str, np.ndarray], Vd: float, path: Path, title: str) -> Path:
@@ -169,7 +185,8 @@ def speed_power_figure(runs: Mapping[str, np.ndarray], Vd: float, path: Path, ti
 
 
 def ratio_figure(runs: Mapping[str, np.ndarray], mu: float, path: Path, title: str) -> Path:
-    """Desired ratios |F_cmd,i|/N_i with the µ line; the axis is clipped at 3 µ (the peak is then noted)."""
+    """Desired ratios |F_cmd,i|/N_i with the µ line; the axis is clipped at 3 µ (the peak is then
+    noted)."""
     fig, axes, names = _columns(runs, title)
     peak = max((float(np.nanmax(np.fmax(desired_ratio_arr(d, 1), desired_ratio_arr(d, 2))))
                 for d in runs.values() if np.any(np.isfinite(desired_ratio_arr(d, 1)))), default=mu)
@@ -183,7 +200,8 @@ def ratio_figure(runs: Mapping[str, np.ndarray], mu: float, path: Path, title: s
         ax.axhline(mu, color="k", ls="--", lw=1, label=f"µ = {mu:g}")
         own = np.fmax(r1, r2)
         if np.any(np.isfinite(own)) and float(np.nanmax(own)) > top:
-            ax.text(0.5, 0.97, f"off scale: peak {float(np.nanmax(own)):.3g}", transform=ax.transAxes,
+            ax.text(0.5, 0.97, f"off scale: peak {float(np.nanmax(own)):.3g}",
+                    transform=ax.transAxes,
                     ha="center", va="top", fontsize=8, color="tab:red")
         ax.set_ylim(0, top)
         ax.grid(alpha=0.3)
@@ -193,11 +211,13 @@ def ratio_figure(runs: Mapping[str, np.ndarray], mu: float, path: Path, title: s
 
 
 def desired_ratio_arr(d: np.ndarray, i: int) -> np.ndarray:
-    """:func:`her_cosim.metrics.desired_ratio` on a bare structured array (it only indexes by name)."""
+    """:func:`her_cosim.metrics.desired_ratio` on a bare structured array (it only indexes by
+    name)."""
     return desired_ratio(d, i)  # type: ignore[arg-type]
 
 
-def traction_figure(runs: Mapping[str, np.ndarray], params: Mapping[str, float], path: Path, title: str) -> Path:
+def traction_figure(runs: Mapping[str, np.ndarray], params: Mapping[str, float], path: Path,
+                    title: str) -> Path:
     """Commanded traction T_i/r (solid) and transmitted F_i (dotted) with ±Fsat."""
     fig, axes, names = _columns(runs, title)
     r = params["r"]
@@ -211,7 +231,8 @@ def traction_figure(runs: Mapping[str, np.ndarray], params: Mapping[str, float],
         ax.plot(t, d["wheel1.F"][ok], color=C1, lw=0.8, ls=":", label="F1 transmitted")
         ax.plot(t, d["wheel2.F"][ok], color=C2, lw=0.8, ls=":", label="F2 transmitted")
         for s in (1, -1):
-            ax.axhline(s * params["Fsat1"], color="k", ls="--", lw=1, label="±Fsat" if s > 0 else None)
+            ax.axhline(s * params["Fsat1"], color="k", ls="--", lw=1, label="±Fsat" if s > 0
+                       else None)
             if params["Fsat2"] != params["Fsat1"]:
                 ax.axhline(s * params["Fsat2"], color="0.4", ls="--", lw=1)
         ax.grid(alpha=0.3)
@@ -235,7 +256,8 @@ def normal_figure(runs: Mapping[str, np.ndarray], path: Path, title: str) -> Pat
     return _save(fig, path)
 
 
-def lever_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], mu: float, path: Path, title: str) -> Path:
+def lever_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], mu: float, path: Path,
+                 title: str) -> Path:
     """TVC's desired |F2|/N2 over the first seconds of the flat slope for each lever-arm variant.
 
     ``series`` maps a label to ``(t, ratio)``.
@@ -253,9 +275,11 @@ def lever_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], mu: float,
     return _save(fig, path)
 
 
-def scenario_figures(runs: Mapping[str, np.ndarray], terrain: Terrain, Vd: float, params: Mapping[str, float],
+def scenario_figures(runs: Mapping[str, np.ndarray], terrain: Terrain, Vd: float,
+                     params: Mapping[str, float],
                      out: Path, prefix: str, label: str) -> list[str]:
-    """All :data:`FIGURE_KINDS` of one scenario as ``<out>/<prefix>_<kind>.png``; returns the file names."""
+    """All :data:`FIGURE_KINDS` of one scenario as ``<out>/<prefix>_<kind>.png``; returns the file
+    names."""
     out.mkdir(parents=True, exist_ok=True)
     made = []
     for kind, (what, _fig) in FIGURE_KINDS.items():

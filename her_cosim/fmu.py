@@ -59,13 +59,15 @@ def is_stale(fmu_file: Path | None = None) -> bool:
 def _run(cmd: list[str], log: list[str]) -> None:
     log.append("$ " + " ".join(cmd))
     try:
-        proc = subprocess.run(cmd, cwd=_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        proc = subprocess.run(cmd, cwd=_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
     except OSError as exc:
         raise FMUBuildError(f"cannot run {cmd[0]}: {exc}") from None
     log.extend(proc.stdout.splitlines())
     if proc.returncode != 0:
         tail = "\n".join(log[-_TAIL_LINES:])
-        raise FMUBuildError(f"building the FMU failed: '{' '.join(cmd)}' exited with {proc.returncode}", tail)
+        raise FMUBuildError(f"building the FMU failed: '{' '.join(cmd)}' exited with "
+                            f"{proc.returncode}", tail)
 
 
 def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
@@ -91,7 +93,8 @@ def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
     """
     cmake = shutil.which("cmake")
     if cmake is None:
-        raise FMUBuildError("cmake not found on PATH (Debian: apt-get install -y cmake g++ libeigen3-dev, "
+        raise FMUBuildError("cmake not found on PATH (Debian: apt-get install -y cmake g++ "
+                            "libeigen3-dev, "
                             "or run 'make fmu')")
     if not (FMU_SOURCE_DIR / "CMakeLists.txt").is_file():
         raise FMUBuildError(f"no FMU sources: {FMU_SOURCE_DIR / 'CMakeLists.txt'} is missing")
@@ -101,11 +104,13 @@ def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
     log: list[str] = []
     with open(_ROOT / "build" / ".fmu-build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time across processes
-        _run([cmake, "-S", str(FMU_SOURCE_DIR), "-B", str(build_dir), f"-DCMAKE_BUILD_TYPE={build_type}",
+        _run([cmake, "-S", str(FMU_SOURCE_DIR), "-B", str(build_dir),
+              f"-DCMAKE_BUILD_TYPE={build_type}",
               f"-DHER_FMU_DIR={target.parent}"], log)
         _run([cmake, "--build", str(build_dir), f"-j{jobs}"], log)
     if not target.is_file():
-        raise FMUBuildError(f"the build finished but {target} does not exist", "\n".join(log[-_TAIL_LINES:]))
+        raise FMUBuildError(f"the build finished but {target} does not exist",
+                            "\n".join(log[-_TAIL_LINES:]))
     if is_stale(target):  # the build did not need to relink: mark the FMU as up to date
         os.utime(target)
     return target

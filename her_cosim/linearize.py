@@ -8,14 +8,15 @@ inputs (``T1``, ``T2``) and outputs.
 Operating points:
 
 * :func:`rest_point` -- at rest in static equilibrium at ``x0`` (held by ``F_hold``);
-* :func:`trim_slope` -- steady motion at ``Vd`` on a constant slope with a controller in the loop (the
+* :func:`trim_slope` -- steady motion at ``Vd`` on a constant slope with a controller in the loop
+(the
   terrain is translation-invariant there, so the trim is exact);
 * :func:`frozen_points` -- the state and torques at given times of a co-simulated scenario run.
 
 :func:`along_terrain` removes the position ``x`` along the terrain (change of coordinates
-``y -> y - s x`` with the local slope ``s``): on a slope ``x`` is then an exactly decoupled integrator; at a
-frozen point of an uneven terrain its coupling (the terrain shape under the wheels) is dropped, as in any
-frozen-time analysis.
+``y -> y - s x`` with the local slope ``s``): on a slope ``x`` is then an exactly decoupled
+integrator; at a frozen point of an uneven terrain its coupling (the terrain shape under the wheels)
+is dropped, as in any frozen-time analysis.
 """
 
 from __future__ import annotations
@@ -32,11 +33,14 @@ from .errors import FMUError, HerError
 from .fmu import fmu_path
 from .model_exchange import INPUTS, STATES, ModelExchangePlant
 
-if TYPE_CHECKING:  # python-control imports matplotlib: only the functions that build systems load it
+# python-control imports matplotlib: only the functions that build systems load it
+if TYPE_CHECKING:
     import control
 
-__all__ = ["STATES", "INPUTS", "DEFAULT_OUTPUTS", "ModelExchangePlant", "OperatingPoint", "rest_point",
-           "trim_slope", "frozen_points", "linearize", "label", "along_terrain", "simulate_me", "LinearizeError"]
+__all__ = ["STATES", "INPUTS", "DEFAULT_OUTPUTS", "ModelExchangePlant", "OperatingPoint",
+           "rest_point",
+           "trim_slope", "frozen_points", "linearize", "label", "along_terrain", "simulate_me",
+           "LinearizeError"]
 
 #: Outputs of :func:`linearize` unless others are asked for.
 DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi", "wheel2.xi",
@@ -44,7 +48,8 @@ DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi",
 
 
 class LinearizeError(HerError):
-    """An operating point that cannot be found or linearised (trim did not converge, bad signal name)."""
+    """An operating point that cannot be found or linearised (trim did not converge, bad signal
+    name)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -65,8 +70,8 @@ class OperatingPoint:
     label : str
         Short description for tables.
     slope : float
-        Local terrain slope dy/dx used by :func:`along_terrain` (on a constant slope, the slope itself;
-        at a frozen point the chord through the two wheel centres).
+        Local terrain slope dy/dx used by :func:`along_terrain` (on a constant slope, the slope
+        itself; at a frozen point the chord through the two wheel centres).
     Vd : float
         Desired speed of the loop there (m/s).
     time : float | None
@@ -74,7 +79,8 @@ class OperatingPoint:
     meas : Mapping[str, float]
         The FMU outputs there (what a controller reads).
     residual : float
-        Norm of the accelerations (der(vx), der(vy), der(omega)) there: ~0 for a trim, not for a frozen point.
+        Norm of the accelerations (der(vx), der(vy), der(omega)) there: ~0 for a trim, not for a
+        frozen point.
     """
 
     q: tuple[float, ...]
@@ -88,7 +94,8 @@ class OperatingPoint:
     residual: float = 0.0
 
 
-def rest_point(params: Mapping[str, Any] | None = None, fmu: Path | str | None = None) -> OperatingPoint:
+def rest_point(params: Mapping[str, Any] | None = None, fmu: Path | str
+               | None = None) -> OperatingPoint:
     """At rest in static equilibrium at ``x0``, held by equal torques ``F_hold r``."""
     params = dict(params or {})
     with ModelExchangePlant(params, fmu) as me:
@@ -97,7 +104,8 @@ def rest_point(params: Mapping[str, Any] | None = None, fmu: Path | str | None =
         me.set_point(me.q0, u)
         meas = me.outputs()
         res = float(np.linalg.norm(me.derivatives()[3:]))
-        slope = float(params.get("terrain.slope", 0.0)) if int(params.get("terrain.kind", 1)) == 1 else _chord(meas)
+        slope = (float(params.get("terrain.slope", 0.0)) if int(params.get("terrain.kind", 1)) == 1
+                 else _chord(meas))
         return OperatingPoint(tuple(me.q0), u, params, "at rest", slope, 0.0, 0.0, meas, res)
 
 
@@ -112,10 +120,11 @@ def trim_slope(slope: float, Vd: float, controller: Callable[[float, Mapping[str
     """Steady motion at about ``Vd`` along a constant slope with ``controller`` in the loop.
 
     Unknowns: the height ``y``, the pitch ``alpha`` and the speed ``V`` along the slope, with
-    ``vx = V cos(theta)``, ``vy = V sin(theta)``, ``omega = 0`` and the torques ``ctrl(0, outputs)``; the
-    equations are der(vx) = der(vy) = der(omega) = 0 (Newton with finite differences of the FMU's
-    derivatives). A proportional loop settles where its command balances the slope, so ``V`` may differ
-    from ``Vd`` by the steady-state error (TVC); DRTC's model is exact on a slope, so there V = Vd.
+    ``vx = V cos(theta)``, ``vy = V sin(theta)``, ``omega = 0`` and the torques ``ctrl(0,
+    outputs)``; the equations are der(vx) = der(vy) = der(omega) = 0 (Newton with finite differences
+    of the FMU's derivatives). A proportional loop settles where its command balances the slope, so
+    ``V`` may differ from ``Vd`` by the steady-state error (TVC); DRTC's model is exact on a slope,
+    so there V = Vd.
 
     Parameters
     ----------
@@ -174,7 +183,8 @@ def trim_slope(slope: float, Vd: float, controller: Callable[[float, Mapping[str
                                  f"(residual {np.linalg.norm(r):.3g} m/s2)")
         q, u, meas = point(z)
         meas = me.outputs()
-        return OperatingPoint(tuple(q), u, params, f"trim, slope {slope:g}, V = {z[2]:.6g} m/s", float(slope),
+        return OperatingPoint(tuple(q), u, params, f"trim, slope {slope:g}, V = {z[2]:.6g} m/s",
+                              float(slope),
                               float(Vd), None, meas, float(np.linalg.norm(r)))
 
 
@@ -199,19 +209,22 @@ def frozen_points(result: Any, times: Sequence[float], params: Mapping[str, Any]
             me.set_point(q, u)
             meas = me.outputs()
             res = float(np.linalg.norm(me.derivatives()[3:]))
-            points.append(OperatingPoint(q, u, dict(params), f"t = {t[k]:.3g} s", _chord(meas), float(Vd),
+            points.append(OperatingPoint(q, u, dict(params), f"t = {t[k]:.3g} s", _chord(meas),
+                                         float(Vd),
                                          float(t[k]), meas, res))
     return points
 
 
-def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, fmu: Path | str | None = None,
+def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, fmu: Path | str
+              | None = None,
               me: ModelExchangePlant | None = None, name: str = "her") -> control.StateSpace:
     """Continuous-time linear model at ``point`` from the FMU's directional derivatives.
 
     Returns
     -------
     control.StateSpace
-        States :data:`STATES`, inputs ``T1``, ``T2`` (N.m), outputs ``outputs`` (SI; labels through :func:`label`),
+        States :data:`STATES`, inputs ``T1``, ``T2`` (N.m), outputs ``outputs`` (SI; labels through
+        :func:`label`),
         deviations from the point.
     """
     own = me is None
@@ -234,15 +247,17 @@ def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, f
 
 
 def label(name: str) -> str:
-    """python-control signal label of an FMU variable name ('.' is not allowed there: ``wheel1.N -> wheel1_N``)."""
+    """python-control signal label of an FMU variable name ('.' is not allowed there: ``wheel1.N ->
+    wheel1_N``)."""
     return name.replace(".", "_")
 
 
 def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
     """Drop the position x along the terrain: states (y - s x, alpha, vx, vy, omega).
 
-    With ``e = y - s x`` the state map is ``q = T z``; the column of ``A`` along ``(1, s, 0, 0, 0, 0)`` (how the
-    model depends on sliding along the local slope ``s``) is exactly zero on a constant slope and is dropped.
+    With ``e = y - s x`` the state map is ``q = T z``; the column of ``A`` along ``(1, s, 0, 0, 0,
+    0)`` (how the model depends on sliding along the local slope ``s``) is exactly zero on a
+    constant slope and is dropped.
     """
     A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
     Tinv = np.eye(6)          # q = Tinv z, z = (x, e, alpha, vx, vy, omega)
@@ -254,7 +269,8 @@ def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
     import control
 
     return control.ss(Az[np.ix_(keep, keep)], Bz[keep, :], Cz[:, keep], D, states=names,
-                      inputs=list(sys.input_labels), outputs=list(sys.output_labels), name=sys.name + "_rel")
+                      inputs=list(sys.input_labels), outputs=list(sys.output_labels), name=sys.name
+                      + "_rel")
 
 
 def simulate_me(params: Mapping[str, Any], time: np.ndarray, T1: np.ndarray, T2: np.ndarray,
@@ -274,8 +290,10 @@ def simulate_me(params: Mapping[str, Any], time: np.ndarray, T1: np.ndarray, T2:
     sig = np.array(rows, dtype=[("time", "f8"), ("T1", "f8"), ("T2", "f8")])
     h = float(np.min(np.diff(time))) if len(time) > 1 else t_end
     try:
-        return fmpy.simulate_fmu(str(fmu_file), fmi_type="ModelExchange", solver="CVode", start_values=dict(params),
-                                 input=sig, output=list(outputs), stop_time=t_end, output_interval=h,
+        return fmpy.simulate_fmu(str(fmu_file), fmi_type="ModelExchange", solver="CVode",
+                                 start_values=dict(params),
+                                 input=sig, output=list(outputs), stop_time=t_end,
+                                 output_interval=h,
                                  relative_tolerance=rtol)
     except Exception as exc:
         raise FMUError(f"Model Exchange run failed: {exc}", "simulate_fmu") from None

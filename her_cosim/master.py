@@ -30,8 +30,8 @@ import ctypes
 import math
 import operator
 import time
-from itertools import chain
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence
 

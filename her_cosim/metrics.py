@@ -1,7 +1,7 @@
 """Scalar metrics of a run (the ``her-cosim run --json`` object).
 
-Ratios are the paper's "desired" ratios: the commanded traction after saturation over the plant's normal
-force, ``|F_cmd,i| / N_i``, taken where wheel i touches the ground with ``N_i > 0``.
+Ratios are the paper's "desired" ratios: the commanded traction after saturation over the plant's
+normal force, ``|F_cmd,i| / N_i``, taken where wheel i touches the ground with ``N_i > 0``.
 """
 
 from __future__ import annotations
@@ -15,13 +15,16 @@ from .master import RunResult
 
 __all__ = ["metrics", "METRIC_KEYS", "desired_ratio"]
 
-METRIC_KEYS = ("t95", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ratio_max", "ratio2_max_1s",
-               "N1_min", "N2_min", "N1_ss", "N2_ss", "slip_fraction", "t_first_contact_loss", "flipped",
+METRIC_KEYS = ("t95", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ratio_max",
+               "ratio2_max_1s",
+               "N1_min", "N2_min", "N1_ss", "N2_ss", "slip_fraction", "t_first_contact_loss",
+               "flipped",
                "end_reason", "x_end", "t_end", "steps", "wall_s")
 
 
 def desired_ratio(res: RunResult, i: int) -> np.ndarray:
-    """``|F_cmd,i| / N_i`` per recorded row; NaN where the wheel is off the ground or ``N_i <= 0``."""
+    """``|F_cmd,i| / N_i`` per recorded row; NaN where the wheel is off the ground or ``N_i <=
+    0``."""
     F = np.abs(res[f"wheel{i}.F_cmd"])
     N = res[f"wheel{i}.N"]
     ok = (res[f"wheel{i}.contact"] > 0.5) & (N > 0)
@@ -39,7 +42,8 @@ def _f(v: Any) -> float | None:
 
 
 def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
-    """Metrics of a run at desired speed ``Vd`` (m/s); steady-state quantities over the last ``window`` s.
+    """Metrics of a run at desired speed ``Vd`` (m/s); steady-state quantities over the last
+    ``window`` s.
 
     Returns
     -------
@@ -47,7 +51,8 @@ def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
         Keys :data:`METRIC_KEYS`; times in s, speeds in m/s, powers in W, energy in J, forces in N.
     """
     t = res["time"]
-    # The final row may be the FMU's termination row (no command): use rows with a command for averages.
+    # The final row may be the FMU's termination row (no command): use rows with a command for
+    # averages.
     has_cmd = np.isfinite(res["T1"])
     t_last = float(t[-1]) if len(t) else 0.0
     V = res["V_L"]

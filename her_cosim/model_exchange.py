@@ -2,7 +2,7 @@
 
 The continuous states are ``x, y, alpha, vx, vy, omega`` (the plant's ``HerState.q``);
 ``fmi2GetDirectionalDerivative`` gives the Jacobians (the FMU computes them by central differences
-of its own model, see fmu/README.md). Built on :class:`her_cosim.plant.FMUInstance`.
+of its own model, see fmu/README.md). Built on :class:`her_cosim.instance.FMUInstance`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from fmpy.fmi2 import FMU2Model, fmi2Discard, fmi2EventInfo
 
 from .errors import FMUError, HerError
-from .plant import FMUInstance
+from .instance import FMUInstance
 
 __all__ = ["ModelExchangePlant", "STATES", "INPUTS", "SignalError"]
 
@@ -53,8 +53,8 @@ class ModelExchangePlant(FMUInstance):
     Notes
     -----
     ``set_point(q, u)`` sets the six states and the two torques; ``derivatives()``, ``outputs()``
-    and ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the FMU's
-    outputs and derivatives are a pure function of (states, inputs).
+    and ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the
+    FMU's outputs and derivatives are a pure function of (states, inputs).
     """
 
     interface = "modelExchange"
@@ -198,7 +198,8 @@ class ModelExchangePlant(FMUInstance):
         seed = (ctypes.c_double * 1)(1.0)
         col = (ctypes.c_double * max(1, nu))()
         for j, k in enumerate(kvr):
-            self._call("fmi2GetDirectionalDerivative", uvr, nu, (ctypes.c_uint * 1)(k), 1, seed, col)
+            self._call("fmi2GetDirectionalDerivative", uvr, nu, (ctypes.c_uint * 1)(k), 1, seed,
+                       col)
             out[:, j] = col[:nu]
         return out
 

@@ -1,8 +1,9 @@
-"""Measurement noise between the plant and a controller: a wrapper, so the controllers stay noise-free.
+"""Measurement noise between the plant and a controller: a wrapper, so the controllers stay
+noise-free.
 
-:class:`NoisyMeasurements` adds seeded Gaussian noise to the contact angles ``wheelI.gamma`` (rad) and the
-suspension deflections ``wheelI.xi`` (m) before the wrapped controller sees them; every other output passes
-unchanged, and the master still records the true outputs.
+:class:`NoisyMeasurements` adds seeded Gaussian noise to the contact angles ``wheelI.gamma`` (rad)
+and the suspension deflections ``wheelI.xi`` (m) before the wrapped controller sees them; every
+other output passes unchanged, and the master still records the true outputs.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ NOISY_SIGNALS = ("wheel1.gamma", "wheel1.xi", "wheel2.gamma", "wheel2.xi")
 
 
 class NoisyMeasurements:
-    """``ctrl(t, meas)`` with ``N(0, sigma_gamma^2)`` added to each γ_i and ``N(0, sigma_xi^2)`` to each ξ_i.
+    """``ctrl(t, meas)`` with ``N(0, sigma_gamma^2)`` added to each γ_i and ``N(0, sigma_xi^2)`` to
+    each ξ_i.
 
     Parameters
     ----------
@@ -35,7 +37,8 @@ class NoisyMeasurements:
 
     def __init__(self, controller: Any, sigma_gamma: float, sigma_xi: float, seed: int) -> None:
         if not (sigma_gamma >= 0 and sigma_xi >= 0):
-            raise ValueError(f"noise standard deviations must be >= 0 (sigma_gamma={sigma_gamma}, sigma_xi={sigma_xi})")
+            raise ValueError(f"noise standard deviations must be >= 0 (sigma_gamma={sigma_gamma}, "
+                             f"sigma_xi={sigma_xi})")
         self.controller = controller
         self.diag_names = tuple(getattr(controller, "diag_names", ()))
         self._scale = np.array([sigma_gamma, sigma_xi, sigma_gamma, sigma_xi], dtype=np.float64)

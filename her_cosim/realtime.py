@@ -1,14 +1,16 @@
-"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``): HIL rehearsal on a PC.
+"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``): HIL rehearsal on a
+PC.
 
-Step k is due at wall time ``start + k h``. :meth:`Pacer.wait` sleeps until shortly before that, then spins
-on ``time.perf_counter_ns`` to the due time, and records how late the step actually started (the step-start
-jitter). A step that arrives after its due time is an *overrun*: the previous step's work (read outputs,
-controller, set inputs, doStep) plus its own start delay took longer than h. The schedule is kept after an
-overrun (the next steps start at once until the loop is back on the grid), so the communication points
-stay on ``t_k = k h`` in simulated time and the achieved real-time factor shows what was lost.
+Step k is due at wall time ``start + k h``. :meth:`Pacer.wait` sleeps until shortly before that,
+then spins on ``time.perf_counter_ns`` to the due time, and records how late the step actually
+started (the step-start jitter). A step that arrives after its due time is an *overrun*: the
+previous step's work (read outputs, controller, set inputs, doStep) plus its own start delay took
+longer than h. The schedule is kept after an overrun (the next steps start at once until the loop is
+back on the grid), so the communication points stay on ``t_k = k h`` in simulated time and the
+achieved real-time factor shows what was lost.
 
-This is soft real time on a general-purpose OS: the figures tell how far a PC is from a real-time target,
-not what the target will do (docs/hil.md).
+This is soft real time on a general-purpose OS: the figures tell how far a PC is from a real-time
+target, not what the target will do (docs/hil.md).
 """
 
 from __future__ import annotations
@@ -66,7 +68,8 @@ class PacingReport:
     def summary(self) -> str:
         """One line for the CLI."""
         return (f"realtime: h = {self.h_s * 1e3:g} ms, {self.steps} steps, step-start jitter p50 "
-                f"{self.jitter_p50_us:.1f} us, p99 {self.jitter_p99_us:.1f} us, max {self.jitter_max_us:.1f} us; "
+                f"{self.jitter_p50_us:.1f} us, p99 {self.jitter_p99_us:.1f} us, max "
+                f"{self.jitter_max_us:.1f} us; "
                 f"overruns {self.overruns}; work per step p99 {self.work_p99_us:.1f} us, max "
                 f"{self.work_max_us:.1f} us; achieved real-time factor {self.real_time_factor:.4f}")
 
@@ -74,17 +77,19 @@ class PacingReport:
 def _quantile(sorted_values: list[int], q: float) -> float:
     if not sorted_values:
         return math.nan
-    return float(sorted_values[min(len(sorted_values) - 1, int(round(q * (len(sorted_values) - 1))))])
+    return float(sorted_values[min(len(sorted_values) - 1,
+                                   int(round(q * (len(sorted_values) - 1))))])
 
 
 class Pacer:
-    """Paces :func:`her_cosim.master.run` to the wall clock (pass it as ``run(..., pacer=Pacer())``).
+    """Paces :func:`her_cosim.master.run` to the wall clock (pass it as ``run(...,
+    pacer=Pacer())``).
 
     Parameters
     ----------
     spin_s : float
-        Busy-wait the last ``spin_s`` seconds before each due time instead of sleeping (the OS wakes a
-        sleeping thread up to a few hundred microseconds late). 0 sleeps only.
+        Busy-wait the last ``spin_s`` seconds before each due time instead of sleeping (the OS wakes
+        a sleeping thread up to a few hundred microseconds late). 0 sleeps only.
     clock : callable
         Monotonic clock in integer nanoseconds (tests pass a fake one).
     sleep : callable
@@ -153,6 +158,7 @@ class Pacer:
             steps=steps, h_s=self._h_s,
             jitter_p50_us=_quantile(late, 0.5) / 1e3, jitter_p99_us=_quantile(late, 0.99) / 1e3,
             jitter_max_us=(late[-1] / 1e3 if late else math.nan), overruns=self._overruns,
-            work_max_us=(work[-1] / 1e3 if work else math.nan), work_p99_us=_quantile(work, 0.99) / 1e3,
+            work_max_us=(work[-1] / 1e3 if work else math.nan), work_p99_us=_quantile(work, 0.99)
+            / 1e3,
             wall_s=wall, sim_s=sim, real_time_factor=sim / wall if steps > 1 else math.nan,
         )  # fmt: skip

@@ -1,13 +1,14 @@
 """The paper-reproduction report: ``her-cosim report [--out DIR] [TOML]``.
 
-Runs every paper scenario with DRTC and TVC (plus two extra cases: the steep terrain from rest and the flat
-slope with the motor reaction torque), in parallel processes, then writes ``index.html`` and ``README.md``
-with PNG figures (:mod:`her_cosim.figures`), the claims table (:mod:`her_cosim.claims`), the steep-terrain
-argument and the lever-arm comparison. With a TOML scenario it writes the same figures and metrics for that
-scenario alone.
+Runs every paper scenario with DRTC and TVC (plus two extra cases: the steep terrain from rest and
+the flat slope with the motor reaction torque), in parallel processes, then writes ``index.html``
+and ``README.md`` with PNG figures (:mod:`her_cosim.figures`), the claims table
+(:mod:`her_cosim.claims`), the steep-terrain argument and the lever-arm comparison. With a TOML
+scenario it writes the same figures and metrics for that scenario alone.
 
-Everything in ``index.html``, ``README.md``, ``metrics.json`` and ``claims.json`` is a function of the runs,
-which are deterministic: two builds give the same bytes. Wall-clock times go to ``timings.json`` only.
+Everything in ``index.html``, ``README.md``, ``metrics.json`` and ``claims.json`` is a function of
+the runs, which are deterministic: two builds give the same bytes. Wall-clock times go to
+``timings.json`` only.
 """
 
 from __future__ import annotations
@@ -34,19 +35,29 @@ __all__ = ["Case", "CaseResult", "Report", "paper_cases", "user_cases", "plant_p
 
 #: Default output folder of the paper report.
 DEFAULT_OUT = Path("reports/paper")
-#: Metrics shown per scenario (wall time and step count excluded: the tables must not change between builds).
-TABLE_KEYS = ("t95", "t99", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ratio_max", "ratio2_max_1s",
-              "frac_ratio_above_mu", "N1_min", "N2_min", "N1_ss", "N2_ss", "slip_fraction", "t_first_contact_loss",
+#: Metrics shown per scenario (wall time and step count excluded: the tables must not change between
+#: builds).
+TABLE_KEYS = ("t95", "t99", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ratio_max",
+              "ratio2_max_1s",
+              "frac_ratio_above_mu", "N1_min", "N2_min", "N1_ss", "N2_ss", "slip_fraction",
+              "t_first_contact_loss",
               "flipped", "end_reason", "x_end", "x_max", "t_end")
-_UNITS = {"t95": "s", "t99": "s", "V_end": "m/s", "V_rms_err": "m/s", "P_ss": "W", "P_peak": "W", "P_mean": "W",
-          "E": "J", "N1_min": "N", "N2_min": "N", "N1_ss": "N", "N2_ss": "N", "t_first_contact_loss": "s",
+_UNITS = {"t95": "s", "t99": "s", "V_end": "m/s", "V_rms_err": "m/s", "P_ss": "W", "P_peak": "W",
+          "P_mean": "W",
+          "E": "J", "N1_min": "N", "N2_min": "N", "N1_ss": "N", "N2_ss": "N",
+          "t_first_contact_loss": "s",
           "x_end": "m", "x_max": "m", "t_end": "s"}
-_KEY_TEXT = {"t95": "95 % of Vd at", "t99": "99 % of Vd at", "V_end": "final speed", "V_rms_err": "rms speed error after 2 s",
-             "P_ss": "power, last 2 s", "P_peak": "peak power", "P_mean": "mean power", "E": "energy",
+_KEY_TEXT = {"t95": "95 % of Vd at", "t99": "99 % of Vd at", "V_end": "final speed",
+             "V_rms_err": "rms speed error after 2 s",
+             "P_ss": "power, last 2 s", "P_peak": "peak power", "P_mean": "mean power",
+             "E": "energy",
              "ratio_max": "max desired |F|/N", "ratio2_max_1s": "max desired |F2|/N2, first 1 s",
-             "frac_ratio_above_mu": "share of time desired |F|/N > µ", "N1_min": "min N1", "N2_min": "min N2",
-             "N1_ss": "N1, last 2 s", "N2_ss": "N2, last 2 s", "slip_fraction": "share of time slipping",
-             "t_first_contact_loss": "first contact loss", "flipped": "flipped", "end_reason": "end reason",
+             "frac_ratio_above_mu": "share of time desired |F|/N > µ", "N1_min": "min N1",
+             "N2_min": "min N2",
+             "N1_ss": "N1, last 2 s", "N2_ss": "N2, last 2 s",
+             "slip_fraction": "share of time slipping",
+             "t_first_contact_loss": "first contact loss", "flipped": "flipped",
+             "end_reason": "end reason",
              "x_end": "final x", "x_max": "max x", "t_end": "final time"}
 #: The paper's figures that each of our figures mirrors, by scenario and figure kind.
 PAPER_FIGS = {
@@ -95,7 +106,8 @@ class Report:
 
 
 def plant_params(scenario: Scenario | None = None) -> dict[str, float]:
-    """The plant's physical parameters (the defaults of the FMU and the controller model, which agree),
+    """The plant's physical parameters (the defaults of the FMU and the controller model, which
+    agree),
     with the scenario's ``plant`` overrides."""
     base = dataclasses.asdict(RobotModel())
     p = {k: float(base[k]) for k in _PARAM_NAMES}
@@ -112,7 +124,8 @@ def paper_cases() -> list[Case]:
     steep = BUILTIN["steep"]
     valley = -math.pi / 2 / (2 * math.pi / steep.terrain.wavelength)
     cases.append(Case("steep_rest", steep.with_overrides(
-        id="steep_rest", description=f"y = 2 sin(0.4 x) from rest in the valley (x0 = {valley:.3f} m) at 1 m/s",
+        id="steep_rest",
+        description=f"y = 2 sin(0.4 x) from rest in the valley (x0 = {valley:.3f} m) at 1 m/s",
         x0=valley, Vd=1.0, t_end=10.0)))
     cases.append(Case("flat_hr", BUILTIN["flat"].with_overrides(
         id="flat_hr", description="the flat slope with the motor reaction torque (lever h + r)",
@@ -153,11 +166,13 @@ def run_case(case: Case, out: Path, fmu: Path | None = None) -> CaseResult:
     if case.figures:
         from .figures import scenario_figures
 
-        figs = scenario_figures(runs, sc.terrain, sc.Vd, params, out, sc.id, f"{sc.id} ({sc.description})")
+        figs = scenario_figures(runs, sc.terrain, sc.Vd, params, out, sc.id,
+                                f"{sc.id} ({sc.description})")
     return CaseResult(case.key, quantities, figs, series, wall)
 
 
-def _run_all(cases: list[Case], out: Path, fmu: Path, jobs: int, progress: bool) -> dict[str, CaseResult]:
+def _run_all(cases: list[Case], out: Path, fmu: Path, jobs: int,
+             progress: bool) -> dict[str, CaseResult]:
     from tqdm import tqdm
 
     done: dict[str, CaseResult] = {}
@@ -169,7 +184,8 @@ def _run_all(cases: list[Case], out: Path, fmu: Path, jobs: int, progress: bool)
                 bar.set_postfix_str(c.key)
                 bar.update()
         else:
-            ctx = multiprocessing.get_context("spawn")  # no fork of a process that holds FMU handles or threads
+            # no fork of a process that holds FMU handles or threads
+            ctx = multiprocessing.get_context("spawn")
             with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
                 futs = {pool.submit(run_case, c, out, fmu): c.key for c in cases}
                 for fut in cf.as_completed(futs):
@@ -182,7 +198,7 @@ def _run_all(cases: list[Case], out: Path, fmu: Path, jobs: int, progress: bool)
     return {c.key: done[c.key] for c in cases}  # case order, whatever the completion order
 
 
-# ---------------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Formatting
 
 
@@ -199,48 +215,65 @@ def _metric_rows(q: Mapping[str, Mapping[str, Any]]) -> list[list[str]]:
     return rows
 
 
-def _steep_lines(a: Mapping[str, float], R: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list[str]:
+def _steep_lines(a: Mapping[str, float],
+                 R: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list[str]:
     rest = R.get("steep_rest", {})
     lines = [
-        f"Steepest slope of y = 2 sin(0.4 x): dy/dx = {a['slope_max']:.2f}, θ_max = {a['theta_max_deg']:.1f}°.",
-        f"Front lift-off by traction needs µ·lever > L: µ > L/h = {a['mu_lift_h']:.2f} (lever h, the default) or "
+        f"Steepest slope of y = 2 sin(0.4 x): dy/dx = {a['slope_max']:.2f}, θ_max = "
+        f"{a['theta_max_deg']:.1f}°.",
+        f"Front lift-off by traction needs µ·lever > L: µ > L/h = {a['mu_lift_h']:.2f} (lever h, "
+        "the default) or "
         f"µ > L/(h + r) = {a['mu_lift_hr']:.2f} (lever h + r); the plant has µ = {a['mu']:g}.",
-        f"Climbing force m g sin θ_max = {a['climb_force']:.0f} N > 2 Fsat = {a['sat_force']:.0f} N: the motors can "
-        f"hold the robot only up to {a['theta_sat_deg']:.1f}°, friction only up to atan µ = {a['theta_friction_deg']:.1f}°.",
-        f"At rest the robot tips over only beyond atan(L1/(h1 + r)) = {a['theta_tip_deg']:.1f}° > {a['theta_max_deg']:.1f}°: "
+        f"Climbing force m g sin θ_max = {a['climb_force']:.0f} N > 2 Fsat = {a['sat_force']:.0f} "
+        "N: the motors can "
+        f"hold the robot only up to {a['theta_sat_deg']:.1f}°, friction only up to atan µ = "
+        f"{a['theta_friction_deg']:.1f}°.",
+        f"At rest the robot tips over only beyond atan(L1/(h1 + r)) = {a['theta_tip_deg']:.1f}° > "
+        f"{a['theta_max_deg']:.1f}°: "
         f"no quasi-static flip either.",
     ]
     for c, q in rest.items():
-        lines.append(f"Check, from rest in the valley at 1 m/s, {c.upper()}: max x = {q['x_max']:.2f} m (the steepest point "
-                     f"is x = 0), final x = {q['x_end']:.2f} m, final speed {q['V_end']:.2f} m/s, contact loss "
-                     f"{fmt_metric(q['t_first_contact_loss'])}, flipped {fmt_metric(q['flipped'])}, slipping "
+        lines.append(f"Check, from rest in the valley at 1 m/s, {c.upper()}: max x = "
+                     f"{q['x_max']:.2f} m (the steepest point "
+                     f"is x = 0), final x = {q['x_end']:.2f} m, final speed {q['V_end']:.2f} m/s, "
+                     "contact loss "
+                     f"{fmt_metric(q['t_first_contact_loss'])}, flipped "
+                     f"{fmt_metric(q['flipped'])}, slipping "
                      f"{fmt_metric(q['slip_fraction'], True)} of the time.")
     return lines
 
 
-def _lever_rows(R: Mapping[str, Mapping[str, Mapping[str, Any]]], params: Mapping[str, float]) -> list[list[str]]:
+def _lever_rows(R: Mapping[str, Mapping[str, Mapping[str, Any]]],
+                params: Mapping[str, float]) -> list[list[str]]:
     h, r = params["h1"], params["r"]
     return [
         ["lever h (default, the paper's)", f"{h:.3f}", f"{R['flat']['tvc']['ratio2_max_1s']:.3f}",
          f"{R['flat']['drtc']['ratio_max']:.3f}", "0.64"],
-        ["lever h + r (motor_reaction_torque = true)", f"{h + r:.3f}", f"{R['flat_hr']['tvc']['ratio2_max_1s']:.3f}",
+        ["lever h + r (motor_reaction_torque = true)", f"{h + r:.3f}",
+         f"{R['flat_hr']['tvc']['ratio2_max_1s']:.3f}",
          f"{R['flat_hr']['drtc']['ratio_max']:.3f}", "—"],
     ]
 
 
-_CSS = """body{font-family:system-ui,sans-serif;max-width:1180px;margin:1em auto;padding:0 1em;color:#222}
-table{border-collapse:collapse;margin:.6em 0;font-size:.9em}th,td{border:1px solid #bbb;padding:.25em .5em;
-vertical-align:top}th{background:#eee}td.num{text-align:right;font-variant-numeric:tabular-nums}
-.reproduced{background:#d8f0d8}.partly{background:#f7ecc4}.not{background:#f4d0d0}
-img{max-width:100%;border:1px solid #ddd;margin:.3em 0}figure{margin:.8em 0}figcaption{font-size:.9em;color:#444}
-code{background:#f3f3f3;padding:0 .2em}"""
+_CSS = ("body{font-family:system-ui,sans-serif;max-width:1180px;margin:1em auto;padding:0 1em;"
+        "color:#222}\n"
+        "table{border-collapse:collapse;margin:.6em 0;font-size:.9em}"
+        "th,td{border:1px solid #bbb;padding:.25em .5em;\n"
+        "vertical-align:top}th{background:#eee}"
+        "td.num{text-align:right;font-variant-numeric:tabular-nums}\n"
+        ".reproduced{background:#d8f0d8}.partly{background:#f7ecc4}"
+        ".not{background:#f4d0d0}\n"
+        "img{max-width:100%;border:1px solid #ddd;margin:.3em 0}figure{margin:.8em 0}"
+        "figcaption{font-size:.9em;color:#444}\n"
+        "code{background:#f3f3f3;padding:0 .2em}")
 
 
 class _Doc:
     """Writes the same content as HTML and as Markdown."""
 
     def __init__(self, title: str) -> None:
-        self.h = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
+        self.h = ["<!DOCTYPE html>\n<html lang=\"en\"><head><meta "
+                  f"charset=\"utf-8\"><title>{html.escape(title)}</title>"
                   f"<style>{_CSS}</style></head><body>", f"<h1>{html.escape(title)}</h1>"]
         self.m = [f"# {title}", ""]
 
@@ -261,7 +294,8 @@ class _Doc:
         self.h.append(f"<pre><code>{html.escape(text)}</code></pre>")
         self.m += ["```sh", text, "```", ""]
 
-    def table(self, head: list[str], rows: list[list[str]], classes: list[str | None] | None = None) -> None:
+    def table(self, head: list[str], rows: list[list[str]], classes: list[str | None]
+              | None = None) -> None:
         self.h.append(html_table(head, rows, classes))
         self.m += [md_table(head, rows), ""]
 
@@ -283,12 +317,17 @@ def _scenario_section(doc: _Doc, case: Case, res: CaseResult) -> None:
     sc = case.scenario
     doc.heading(f"{sc.id}: {sc.description}", 2, anchor=sc.id)
     t = sc.terrain
-    terrain = {"slope": f"y = {t.slope:g} x", "sine": f"y = {t.slope:g} x + {t.amplitude:g} sin(2π x / {t.wavelength:g}"
+    terrain = {"slope": f"y = {t.slope:g} x",
+               "sine": f"y = {t.slope:g} x + {t.amplitude:g} sin(2π x / {t.wavelength:g}"
                f" + {t.phase:g})", "table": f"table {Path(t.file).name}"}.get(t.kind, t.kind)
-    over = ", ".join(f"{k} = {v}" for k, v in {**sc.plant, **{f"control.{k}": v for k, v in sc.control.items()}}.items())
-    doc.para(f"Terrain {terrain}; start at rest at x0 = {sc.x0:g} m; Vd = {sc.Vd:g} m/s; t_end = {sc.t_end:g} s; "
+    over = ", ".join(f"{k} = {v}" for k,
+                     v in {**sc.plant,
+                           **{f"control.{k}": v for k, v in sc.control.items()}}.items())
+    doc.para(f"Terrain {terrain}; start at rest at x0 = {sc.x0:g} m; Vd = {sc.Vd:g} m/s; t_end = "
+             f"{sc.t_end:g} s; "
              f"master step h = {sc.h:g} s" + (f"; overrides: {over}" if over else "") + ".")
-    doc.table(["quantity", "key", *(c.upper() for c in res.quantities)], _metric_rows(res.quantities))
+    doc.table(["quantity", "key", *(c.upper() for c in res.quantities)],
+              _metric_rows(res.quantities))
     paper = PAPER_FIGS.get(sc.id, {})
     for name in res.figures:
         kind = name[len(sc.id) + 1:-len(".png")]
@@ -304,14 +343,17 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def build_report(out: str | Path | None = None, scenario: str | Path | Scenario | None = None, jobs: int = 2,
+def build_report(out: str | Path | None = None, scenario: str | Path | Scenario | None = None,
+                 jobs: int = 2,
                  progress: bool = True, fmu: Path | None = None) -> Report:
-    """Run the cases and write ``index.html``, ``README.md``, ``metrics.json``, ``claims.json`` and the PNGs.
+    """Run the cases and write ``index.html``, ``README.md``, ``metrics.json``, ``claims.json`` and
+    the PNGs.
 
     Parameters
     ----------
     out : str or Path, optional
-        Output folder; default ``reports/paper`` for the paper report, ``reports/<id>`` for a user scenario.
+        Output folder; default ``reports/paper`` for the paper report, ``reports/<id>`` for a user
+        scenario.
     scenario : str, Path or Scenario, optional
         A user scenario (TOML file, built-in id or :class:`Scenario`); default: the paper report.
     jobs : int
@@ -319,7 +361,8 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     progress : bool
         Show a tqdm progress bar on stderr.
     fmu : Path, optional
-        The plant FMU (default: :func:`her_cosim.fmu.fmu_path`, resolved once here, not in the workers).
+        The plant FMU (default: :func:`her_cosim.fmu.fmu_path`, resolved once here, not in the
+        workers).
 
     Returns
     -------
@@ -330,7 +373,8 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     t0 = time.perf_counter()
     user = scenario is not None
     sc = (scenario if isinstance(scenario, Scenario) else get_scenario(scenario)) if user else None
-    out = Path(out) if out is not None else (Path("reports") / sc.id if sc is not None else DEFAULT_OUT)
+    out = Path(out) if out is not None else (Path("reports") / sc.id if sc is not None
+                                             else DEFAULT_OUT)
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("*.png"):
         old.unlink()
@@ -340,21 +384,28 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     results = {k: r.quantities for k, r in done.items()}
     params = plant_params(sc)
 
-    title = f"her-cosim report: {sc.id}" if sc is not None else "her-cosim: reproducing the paper's simulation results"
+    title = (f"her-cosim report: {sc.id}" if sc is not None
+             else "her-cosim: reproducing the paper's simulation results")
     doc = _Doc(title)
     claims: list[ClaimRow] = []
     figures: list[str] = []
-    cmd = "her-cosim report" + ("" if sc is None else f" {scenario if isinstance(scenario, (str, Path)) else sc.id}")
-    doc.para(f"Generated by `{cmd}` from co-simulations of the plant FMU (fixed-step master, h = 1 ms, "
-             f"controller at 1 kHz) with DRTC and TVC. Every number below is computed from those runs.")
+    cmd = "her-cosim report" + ("" if sc is None
+                                else f" {scenario if isinstance(scenario, (str, Path)) else sc.id}")
+    doc.para(f"Generated by `{cmd}` from co-simulations of the plant FMU (fixed-step master, h = 1 "
+             "ms, "
+             "controller at 1 kHz) with DRTC and TVC. Every number below is computed from those "
+             "runs.")
     doc.table(["parameter", *_PARAM_NAMES], [["value", *(f"{params[k]:g}" for k in _PARAM_NAMES)]])
     if sc is None:
         claims = evaluate(results, params)
         counts = {v: sum(r.verdict == v for r in claims) for v in VERDICTS}
         doc.heading("Claims of the paper", 2, anchor="claims")
-        doc.para(f"{len(claims)} claims: {counts['reproduced']} reproduced, {counts['partly']} partly, "
-                 f"{counts['not']} not. The paper's column is the paper's; ours and the verdict are computed.")
-        doc.table(["#", "scenario", "paper fig.", "claim (paper)", "paper", "ours", "verdict", "reason"],
+        doc.para(f"{len(claims)} claims: {counts['reproduced']} reproduced, {counts['partly']} "
+                 "partly, "
+                 f"{counts['not']} not. The paper's column is the paper's; ours and the verdict "
+                 "are computed.")
+        doc.table(["#", "scenario", "paper fig.", "claim (paper)", "paper", "ours", "verdict",
+                   "reason"],
                   [[str(i + 1), r.scenario, r.figure, r.claim, r.paper, r.ours, r.verdict, r.reason]
                    for i, r in enumerate(claims)], [r.verdict for r in claims])
         doc.heading("The steep terrain: why nothing flips", 2, anchor="steep-argument")
@@ -364,21 +415,30 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
         for kind in ("robot", "speed_power", "normal"):
             name = f"steep_rest_{kind}.png"
             if name in done["steep_rest"].figures:
-                doc.figure(name, f"steep terrain from rest in the valley at 1 m/s: {FIGURE_KINDS[kind][0]}, DRTC and TVC.")
+                doc.figure(name,
+                           "steep terrain from rest in the valley at 1 m/s: "
+                           f"{FIGURE_KINDS[kind][0]}, DRTC and TVC.")
         doc.heading("Lever arm of the traction force", 2, anchor="lever")
-        doc.para("The paper's TVC peak |F2|/N2 = 0.64 on the slope lies between the two ways of passing the traction "
-                 "to the chassis: at the wheel centre with no motor reaction torque (lever h, our default), or with "
-                 "the reaction torque r F_i of the exact massless-wheel free body (lever h + r, the FMU parameter "
+        doc.para("The paper's TVC peak |F2|/N2 = 0.64 on the slope lies between the two ways of "
+                 "passing the traction "
+                 "to the chassis: at the wheel centre with no motor reaction torque (lever h, our "
+                 "default), or with "
+                 "the reaction torque r F_i of the exact massless-wheel free body (lever h + r, "
+                 "the FMU parameter "
                  "motor_reaction_torque = true).")
         doc.table(["variant", "lever [m]", "TVC max |F2|/N2, first 1 s", "DRTC max |F|/N", "paper"],
                   _lever_rows(results, params))
         from .figures import lever_figure
 
-        series = {"lever h": done["flat"].series["tvc"], "lever h + r": done["flat_hr"].series["tvc"]}
-        lever_figure({k: tuple(map(_np_array, v)) for k, v in series.items()}, params["mu"], out / "lever_arm.png",
+        series = {"lever h": done["flat"].series["tvc"],
+                  "lever h + r": done["flat_hr"].series["tvc"]}
+        lever_figure({k: tuple(map(_np_array, v)) for k, v in series.items()}, params["mu"], out
+                     / "lever_arm.png",
                      "flat slope, TVC: desired |F2|/N2 by lever-arm variant")
         figures.append("lever_arm.png")
-        doc.figure("lever_arm.png", "TVC's desired |F2|/N2 on the flat slope, lever h vs h + r (cf. the paper's Fig. 12).")
+        doc.figure("lever_arm.png",
+                   "TVC's desired |F2|/N2 on the flat slope, lever h vs h + r (cf. the paper's "
+                   "Fig. 12).")
     for case in cases:
         res = done[case.key]
         figures += res.figures
@@ -388,9 +448,11 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     index = _write(out / "index.html", doc.html())
     readme = _write(out / "README.md", doc.markdown())
     _write(out / "metrics.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
-    _write(out / "claims.json", json.dumps([r.as_dict() for r in claims], indent=1, ensure_ascii=False) + "\n")
+    _write(out / "claims.json",
+           json.dumps([r.as_dict() for r in claims], indent=1, ensure_ascii=False) + "\n")
     wall = time.perf_counter() - t0
-    _write(out / "timings.json", json.dumps({"total_s": wall, "runs_s": {k: r.wall_s for k, r in done.items()}},
+    _write(out / "timings.json",
+           json.dumps({"total_s": wall, "runs_s": {k: r.wall_s for k, r in done.items()}},
                                             indent=1, sort_keys=True) + "\n")
     return Report(out, index, readme, [out / f for f in figures], results, claims, wall)
 

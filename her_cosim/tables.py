@@ -106,7 +106,8 @@ def fmt_sig(v: Any, digits: int = 3, unit: str = "", missing: str = "-",
 
 
 def fmt_metric(v: Any, percent: bool = False) -> str:
-    """A run metric for the paper report: three decimals, none from 100 up, 2 significant below 0.01.
+    """A run metric for the paper report: three decimals, none from 100 up, 2 significant below
+    0.01.
 
     Parameters
     ----------

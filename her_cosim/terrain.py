@@ -11,8 +11,8 @@ with ``rng = numpy.random.default_rng(6)`` drawn in this order::
     a = 0.2 (l / 6) rng.uniform(0.5, 1, 12)
 
 ``her-cosim terrain`` regenerates ``fmu/resources/rough_seed6.csv``, which ships inside the FMU.
-Transcendental functions are evaluated with :mod:`math` (the C library), not numpy's SIMD loops, so the
-table is the same bytes on every machine.
+Transcendental functions are evaluated with :mod:`math` (the C library), not numpy's SIMD loops, so
+the table is the same bytes on every machine.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["rough_coefficients", "rough_profile", "friction_patches", "write_table", "read_table", "read_friction",
+__all__ = ["rough_coefficients", "rough_profile", "friction_patches", "write_table", "read_table",
+           "read_friction",
            "ROUGH_TABLE"]
 
 #: Where the rough terrain table ships (inside the FMU's resources folder).
@@ -31,7 +32,8 @@ ROUGH_TABLE = Path(__file__).resolve().parent.parent / "fmu" / "resources" / "ro
 _N_MODES = 12
 
 
-def rough_coefficients(seed: int = 6, amplitude: float = 0.2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def rough_coefficients(seed: int = 6,
+                       amplitude: float = 0.2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wavelengths, phases and amplitudes of the rough terrain's 12 sines.
 
     Parameters
@@ -75,7 +77,8 @@ def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_
         Abscissae and heights (m).
     """
     if not dx > 0 or not x_max > x_min:
-        raise ValueError(f"rough_profile: need dx > 0 and x_max > x_min (dx={dx}, x_min={x_min}, x_max={x_max})")
+        raise ValueError(f"rough_profile: need dx > 0 and x_max > x_min (dx={dx}, x_min={x_min}, "
+                         f"x_max={x_max})")
     n = int(round((x_max - x_min) / dx)) + 1
     x = x_min + np.arange(n, dtype=np.float64) * dx
     wavelength, phase, amp = rough_coefficients(seed, amplitude)
@@ -86,8 +89,10 @@ def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_
     return x, y
 
 
-def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float, float]] | tuple = ()) -> np.ndarray:
-    """A friction column: ``mu`` everywhere except on patches ``(x_start, x_end, mu_patch)`` (m, m, 1).
+def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float, float]]
+                     | tuple = ()) -> np.ndarray:
+    """A friction column: ``mu`` everywhere except on patches ``(x_start, x_end, mu_patch)`` (m, m,
+    1).
 
     Parameters
     ----------
@@ -96,7 +101,8 @@ def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float,
     mu : float
         Friction coefficient outside the patches (> 0).
     patches : sequence of (float, float, float)
-        Slippery (or grippy) stretches ``x_start <= x < x_end`` with their coefficient; later ones win.
+        Slippery (or grippy) stretches ``x_start <= x < x_end`` with their coefficient; later ones
+        win.
 
     Returns
     -------
@@ -111,8 +117,10 @@ def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float,
     return out
 
 
-def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray | None = None) -> Path:
-    """Write a terrain table: header ``x,y`` (``x,y,mu`` with friction) then one ``%.17g`` row per sample.
+def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray
+                | None = None) -> Path:
+    """Write a terrain table: header ``x,y`` (``x,y,mu`` with friction) then one ``%.17g`` row per
+    sample.
 
     Parameters
     ----------
@@ -122,8 +130,8 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray |
     x, y : numpy.ndarray
         Abscissae (m, constant spacing) and heights (m), same length.
     mu : numpy.ndarray, optional
-        True friction coefficient per sample (finite, > 0); the FMU interpolates it at the contact point
-        and uses it instead of its scalar ``mu`` parameter.
+        True friction coefficient per sample (finite, > 0); the FMU interpolates it at the contact
+        point and uses it instead of its scalar ``mu`` parameter.
 
     Returns
     -------
@@ -133,7 +141,8 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray |
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(f"write_table: x and y must be 1-D of equal length (got {x.shape} and {y.shape})")
+        raise ValueError(f"write_table: x and y must be 1-D of equal length (got {x.shape} and "
+                         f"{y.shape})")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if mu is None:
@@ -141,10 +150,12 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray |
     else:
         mu = np.asarray(mu, dtype=np.float64)
         if mu.shape != x.shape:
-            raise ValueError(f"write_table: mu must have the shape of x (got {mu.shape} and {x.shape})")
+            raise ValueError(f"write_table: mu must have the shape of x (got {mu.shape} and "
+                             f"{x.shape})")
         if not np.all(np.isfinite(mu) & (mu > 0)):
             raise ValueError("write_table: every mu must be finite and > 0")
-        lines = ["x,y,mu"] + ["%.17g,%.17g,%.17g" % row for row in zip(x.tolist(), y.tolist(), mu.tolist())]
+        lines = ["x,y,mu"] + ["%.17g,%.17g,%.17g" % row
+                              for row in zip(x.tolist(), y.tolist(), mu.tolist())]
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(("\n".join(lines) + "\n").encode("ascii"))
     os.replace(tmp, path)
@@ -152,7 +163,8 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray |
 
 
 def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a terrain table written by :func:`write_table` (header line, then ``x,y`` or ``x,y,mu``)."""
+    """Read a terrain table written by :func:`write_table` (header line, then ``x,y`` or
+    ``x,y,mu``)."""
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 0].copy(), data[:, 1].copy()
 

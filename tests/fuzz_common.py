@@ -21,7 +21,8 @@ OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 INIT, TERM, ERR, FATAL_STATE = "InitializationMode", "Terminated", "Error", "Fatal"
 
 SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, -1e308, 5e-324]
-#: Parameters whose small positive values make a step or the terrain build arbitrarily slow (not a fault).
+#: Parameters whose small positive values make a step or the terrain build arbitrarily slow (not a
+#: fault).
 SLOW_FLOOR = {"solver.max_step": 1e-4, "terrain.dx": 1e-3}
 
 
@@ -31,8 +32,10 @@ def n_examples(default: int) -> int:
 
 
 def tame(v, x: float) -> float:
-    """A drawn Real value ``x`` for variable ``v``, kept out of the legal-but-slow range (a tiny solver
-    step or terrain spacing, a wheel radius > 5 m: the terrain build is O(N r/dx)): slow, not a fault."""
+    """A drawn Real value ``x`` for variable ``v``, kept out of the legal-but-slow range (a tiny
+    solver
+    step or terrain spacing, a wheel radius > 5 m: the terrain build is O(N r/dx)): slow, not a
+    fault."""
     if v is not None and v.name in SLOW_FLOOR and 0.0 < x < SLOW_FLOOR[v.name]:
         return SLOW_FLOOR[v.name]
     if v is not None and v.name == "r" and 5.0 < x < 1e300:
@@ -59,7 +62,8 @@ def variables(fmu):
 
 
 def vrs_strategy(variables_, typ: str):
-    """Lists of up to 4 value references: mostly valid ones of ``typ``, some of another type or none."""
+    """Lists of up to 4 value references: mostly valid ones of ``typ``, some of another type or
+    none."""
     n_vars = len(variables_)
     valid = st.sampled_from([v.valueReference for v in variables_ if v.type == typ])
     anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(0, n_vars - 1)
@@ -67,15 +71,17 @@ def vrs_strategy(variables_, typ: str):
 
 
 class ContractMachine(RuleBasedStateMachine):
-    """Base of both fuzzers' state machines: ``self.plants`` (two instances), ``self.models`` (what each
-    should be doing, with a ``phase``), ``self.f`` (the FMI functions). Subclasses set :attr:`LEGAL`
+    """Base of both fuzzers' state machines: ``self.plants`` (two instances), ``self.models`` (what
+    each should be doing, with a ``phase``), ``self.f`` (the FMI functions). Subclasses set
+    :attr:`LEGAL`
     (call kind -> phases where it is legal) and :attr:`stats`."""
 
     LEGAL: dict[str, set[str]] = {}
     stats: Counter = Counter()
 
     def call(self, i: int, fname: str, *args, legal: str | None = None, expect=None):
-        """Call fname on instance i and check the contract; ``expect``: the statuses allowed when the
+        """Call fname on instance i and check the contract; ``expect``: the statuses allowed when
+        the
         call is legal (None: any legal status)."""
         p, m = self.plants[i], self.models[i]
         n0 = p.log_count
@@ -123,4 +129,5 @@ def run_campaign(machine, n: int, stats: Counter, label: str) -> None:
         machine.TestCase().runTest()
     finally:
         print(f"{label}: {stats['sequences']} sequences, {stats['calls']} calls; " +
-              ", ".join(f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")))
+              ", ".join(f"{k}: {v}" for k, v in sorted(stats.items())
+                        if k not in ("sequences", "calls")))

@@ -8,11 +8,11 @@ import subprocess
 import sys
 
 import fmpy
-from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
-from conftest import H, H2, drive
+from conftest import H2, H, drive
 
 M, R, G = 120.0, 0.3, 9.8
 

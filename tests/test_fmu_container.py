@@ -6,9 +6,9 @@ from __future__ import annotations
 import shutil
 
 import fmpy
-from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
 from conftest import H2
 

@@ -1,4 +1,4 @@
-"""Pacer bookkeeping with a fake clock (issue 6): jitter, overruns, real-time factor. No timing is asserted."""
+"""Pacer bookkeeping with a fake clock: jitter, overruns, real-time factor. No timing is asserted."""
 
 from __future__ import annotations
 

@@ -8,10 +8,10 @@ uses a 1 s scenario.
 from __future__ import annotations
 
 import copy
-from html import escape as html_escape
 import json
 import math
 import re
+from html import escape as html_escape
 from pathlib import Path
 
 import pytest

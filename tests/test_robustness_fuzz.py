@@ -1,23 +1,25 @@
 """API fuzzer: random FMI 2.0 call sequences against HER.so through fmpy's ctypes functions.
 
 A hypothesis state machine drives two instances with calls in and out of order, random value
-references (valid, of the wrong type, out of range), NaN/±Inf/huge/negative values, zero, negative and
-non-finite steps, communication points off the FMU time, FMU states that are live, freed, foreign or of
-the other instance, serialized states intact, truncated or corrupted, status queries of every kind and
-null pointers. It keeps its own model of the FMI 2.0 Co-Simulation state table (written from the
-standard, not from the glue) and checks the contract after every call:
+references (valid, of the wrong type, out of range), NaN/±Inf/huge/negative values, zero, negative
+and non-finite steps, communication points off the FMU time, FMU states that are live, freed,
+foreign or of the other instance, serialized states intact, truncated or corrupted, status queries
+of every kind and null pointers. It keeps its own model of the FMI 2.0 Co-Simulation state table
+(written from the standard, not from the glue) and checks the contract after every call:
 
-- the call returns a legal status (OK, Warning, Discard, Error; never Fatal or Pending, never a crash);
+- the call returns a legal status (OK, Warning, Discard, Error; never Fatal or Pending, never a
+crash);
 - a call that is illegal in the current state returns fmi2Error and logs "illegal call";
 - every Discard or Error comes with a message through the logger;
 - a well-formed call with valid arguments returns fmi2OK (a step: OK or Discard), every Real read is
   finite;
-- after fmi2Reset, a well-formed sequence (setup, init, 20 steps) gives outputs bit-identical to a fresh
+- after fmi2Reset, a well-formed sequence (setup, init, 20 steps) gives outputs bit-identical to a
+fresh
   instance's.
 
-``HER_FUZZ_EXAMPLES`` (sequences, default 40) and ``HER_FUZZ_STEPS`` (calls per sequence, default 40) size
-the campaign: ``make test`` runs the default, ``make fuzz`` a long one (with the ASan FMU in
-``make check-native``). The counts go to the robustness report (tests/robustness_log.py).
+``HER_FUZZ_EXAMPLES`` (sequences, default 40) and ``HER_FUZZ_STEPS`` (calls per sequence, default
+40) size the campaign: ``make test`` runs the default, ``make fuzz`` a long one (with the ASan FMU
+in ``make check-native``). The counts go to the robustness report (tests/robustness_log.py).
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ from robustness_log import record
 
 N_EXAMPLES = n_examples(40)
 
-# FMI 2.0 Co-Simulation states (standard, section 4.2.4); the FMU never enters StepInProgress/Canceled.
+# FMI 2.0 Co-Simulation states (standard, section 4.2.4); the FMU never enters
+# StepInProgress/Canceled.
 INST, STEP_OK, STEP_FAILED = "Instantiated", "StepComplete", "StepFailed"
 ALL = {INST, INIT, STEP_OK, STEP_FAILED, TERM, ERR}
 LEGAL = {
@@ -93,7 +96,8 @@ class Model:
 def make_machine(fmu, reference: np.ndarray, stats: Counter):
     variables_ = variables(fmu)
     vr_info = {v.valueReference: v for v in variables_}
-    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type == "Real"]
+    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type
+                    == "Real"]
     t_vr = [v.valueReference for v in variables_ if v.name in ("T1", "T2")]
 
     stats_ = stats
@@ -118,18 +122,23 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)  # a 1-byte buffer that is not a state
 
         def _new_handle(self, ptr: int, snap: tuple, owner: int) -> None:
-            # The allocator may hand a freed state's address to a new state: that old pointer is live again.
+            # The allocator may hand a freed state's address to a new state: that old pointer is
+            # live again.
             self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
             self.handles.append(Handle(ptr, snap, owner))
 
-        # ---- lifecycle ----------------------------------------------------------------------------
+        # ---- lifecycle
+        # ----------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1), start=st.sampled_from([0.0, 0.0, 1.5, -2.0, math.nan, math.inf]),
-              stop_defined=st.booleans(), stop=st.sampled_from([10.0, 1e9, 0.0, -1.0, math.nan, math.inf]))
+              stop_defined=st.booleans(),
+              stop=st.sampled_from([10.0, 1e9, 0.0, -1.0, math.nan, math.inf]))
         def setup(self, i, start, stop_defined, stop):
             m = self.models[i]
-            good = math.isfinite(start) and (not stop_defined or (math.isfinite(stop) and stop >= start))
-            s = self.call(i, "fmi2SetupExperiment", 0, 0.0, start, int(stop_defined), stop, legal="setup",
+            good = math.isfinite(start) and (not stop_defined
+                                             or (math.isfinite(stop) and stop >= start))
+            s = self.call(i, "fmi2SetupExperiment", 0, 0.0, start, int(stop_defined), stop,
+                          legal="setup",
                           expect={OK} if good else {ERROR})
             if s == OK:
                 m.time, m.stop = start, (stop if stop_defined else None)
@@ -148,7 +157,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1))
         def reset_then_well_formed_run(self, i):
-            """After fmi2Reset from any state, the usual sequence works and matches a fresh instance."""
+            """After fmi2Reset from any state, the usual sequence works and matches a fresh
+            instance."""
             m = self.models[i]
             self.call(i, "fmi2Reset", legal="reset", expect={OK})
             assert self.call(i, "fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0) == OK
@@ -168,7 +178,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             np.testing.assert_array_equal(np.array(rows), reference)
             stats["recoveries after reset"] += 1
 
-        # ---- variables ----------------------------------------------------------------------------
+        # ---- variables
+        # ----------------------------------------------------------------------------
 
         def _settable(self, i, vrs, typ) -> bool:
             m = self.models[i]
@@ -193,20 +204,24 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 v = vr_info.get(vr)
                 x = data.draw(st.sampled_from(SPECIAL) | st.floats(-1e4, 1e4) |
                               st.sampled_from([float(v.start) * 0.5, float(v.start) * 2.0]
-                                              if v is not None and v.start not in (None, "") and v.type == "Real"
+                                              if v is not None and v.start not in (None, "")
+                                              and v.type == "Real"
                                               else [1.0]))
                 values.append(tame(v, x))
             good = self._settable(i, vrs, "Real") and all(math.isfinite(x) for x in values)
             s = self.call(i, "fmi2SetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_double * len(vrs))(*values), legal="set", expect={OK} if good else {ERROR})
+                          (ctypes.c_double * len(vrs))(*values), legal="set", expect={OK} if good
+                          else {ERROR})
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Integer"), data=st.data())
         def set_integer(self, i, vrs, data):
-            values = [data.draw(st.sampled_from([-2**31, -1, 0, 1, 2, 3, 4, 2**31 - 1])) for _ in vrs]
+            values = [data.draw(st.sampled_from([-2**31, -1, 0, 1, 2, 3, 4, 2**31 - 1]))
+                      for _ in vrs]
             good = self._settable(i, vrs, "Integer") and all(1 <= x <= 3 for x in values)
             s = self.call(i, "fmi2SetInteger", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_int * len(vrs))(*values), legal="set", expect={OK} if good else {ERROR})
+                          (ctypes.c_int * len(vrs))(*values), legal="set", expect={OK} if good
+                          else {ERROR})
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Boolean"), data=st.data())
@@ -214,43 +229,53 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             values = [data.draw(st.sampled_from([0, 1, 2, -1])) for _ in vrs]
             good = self._settable(i, vrs, "Boolean")
             s = self.call(i, "fmi2SetBoolean", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_int * len(vrs))(*values), legal="set", expect={OK} if good else {ERROR})
+                          (ctypes.c_int * len(vrs))(*values), legal="set", expect={OK} if good
+                          else {ERROR})
             self._after_set(i, vrs, s)
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("String"), data=st.data())
         def set_string(self, i, vrs, data):
-            values = [data.draw(st.sampled_from([None, b"", b"nope.csv", b"rough_seed6.csv", b"../../etc/passwd",
-                                                 b"x" * 5000, b"%s%n%d.csv", "t\u00e9rrain.csv".encode()]))
+            values = [data.draw(st.sampled_from([None, b"", b"nope.csv", b"rough_seed6.csv",
+                                                 b"../../etc/passwd",
+                                                 b"x" * 5000, b"%s%n%d.csv",
+                                                 "t\u00e9rrain.csv".encode()]))
                       for _ in vrs]
             good = self._settable(i, vrs, "String") and all(x is not None for x in values)
             s = self.call(i, "fmi2SetString", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_char_p * len(vrs))(*values), legal="set", expect={OK} if good else {ERROR})
+                          (ctypes.c_char_p * len(vrs))(*values), legal="set", expect={OK} if good
+                          else {ERROR})
             self._after_set(i, vrs, s)
 
-        @rule(i=st.integers(0, 1), typ=st.sampled_from(["Real", "Integer", "Boolean", "String"]), data=st.data())
+        @rule(i=st.integers(0, 1), typ=st.sampled_from(["Real", "Integer", "Boolean", "String"]),
+              data=st.data())
         def get(self, i, typ, data):
             vrs = data.draw(vrs_of(typ))
             m = self.models[i]
-            fname, ctype = {"Real": ("fmi2GetReal", ctypes.c_double), "Integer": ("fmi2GetInteger", ctypes.c_int),
+            fname, ctype = {"Real": ("fmi2GetReal", ctypes.c_double),
+                            "Integer": ("fmi2GetInteger", ctypes.c_int),
                             "Boolean": ("fmi2GetBoolean", ctypes.c_int),
                             "String": ("fmi2GetString", ctypes.c_char_p)}[typ]
             valid = all(vr in vr_info and vr_info[vr].type == typ for vr in vrs)
-            needs_plant = any(vr in vr_info and vr_info[vr].causality in ("output", "calculatedParameter")
+            needs_plant = any(vr in vr_info
+                              and vr_info[vr].causality in ("output", "calculatedParameter")
                               for vr in vrs)
             if not valid:
                 expect = {ERROR}
             elif needs_plant and not m.ready:
-                expect = {OK, ERROR} if m.phase == INIT else {ERROR}  # init mode initialises the plant
+                # init mode initialises the plant
+                expect = {OK, ERROR} if m.phase == INIT else {ERROR}
             else:
                 expect = {OK}
             out = (ctype * max(len(vrs), 1))()
-            s = self.call(i, fname, (ctypes.c_uint * len(vrs))(*vrs), len(vrs), out, legal="get", expect=expect)
+            s = self.call(i, fname, (ctypes.c_uint * len(vrs))(*vrs), len(vrs), out, legal="get",
+                          expect=expect)
             if s == OK:
                 if needs_plant:
                     m.ready = True
                 if typ == "Real":
                     vals = out[:len(vrs)]
-                    assert all(math.isfinite(x) for x in vals), f"non-finite Real read: {dict(zip(vrs, vals))}"
+                    assert all(math.isfinite(x) for x in vals), \
+                        f"non-finite Real read: {dict(zip(vrs, vals))}"
 
         @rule(i=st.integers(0, 1), which=st.sampled_from(["vr", "value"]))
         def null_arrays(self, i, which):
@@ -261,20 +286,25 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             if self.models[i].phase != FATAL_STATE:
                 self.call(i, "fmi2SetReal", *args, legal="set", expect={ERROR})
 
-        # ---- stepping -----------------------------------------------------------------------------
+        # ---- stepping
+        # -----------------------------------------------------------------------------
 
-        @rule(i=st.integers(0, 1), off=st.sampled_from([0.0, 0.0, 0.0, 1e-13, 1e-3, -1e-3, math.nan]),
-              h=st.sampled_from([1e-3, 2.0**-10, 0.01, 0.05, 1e-300, 0.0, -1e-3, math.nan, math.inf, -math.inf]),
+        @rule(i=st.integers(0, 1),
+              off=st.sampled_from([0.0, 0.0, 0.0, 1e-13, 1e-3, -1e-3, math.nan]),
+              h=st.sampled_from([1e-3, 2.0**-10, 0.01, 0.05, 1e-300, 0.0, -1e-3, math.nan, math.inf,
+                                 -math.inf]),
               T=st.sampled_from([None, (0.0, 0.0), (60.0, 60.0), (-200.0, 300.0), (1e6, -1e6)]))
         def step(self, i, off, h, T):
             m = self.models[i]
             if T is not None and self.legal(i, "set"):
-                self.call(i, "fmi2SetReal", (ctypes.c_uint * 2)(*t_vr), 2, (ctypes.c_double * 2)(*T), expect={OK})
+                self.call(i, "fmi2SetReal", (ctypes.c_uint * 2)(*t_vr), 2,
+                          (ctypes.c_double * 2)(*T), expect={OK})
             t = m.time + off
             tol = 1e-9 * max(1.0, abs(m.time))
             good = (math.isfinite(h) and h > 0 and abs(t - m.time) <= tol and
                     (m.stop is None or t + h <= m.stop + 1e-9 * max(1.0, abs(m.stop))))
-            s = self.call(i, "fmi2DoStep", t, h, 1, legal="step", expect={OK, DISCARD} if good else {ERROR})
+            s = self.call(i, "fmi2DoStep", t, h, 1, legal="step", expect={OK, DISCARD} if good
+                          else {ERROR})
             if s == OK:
                 m.time = t + h
             elif s == DISCARD:
@@ -283,7 +313,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1), kind=st.sampled_from([0, 1, 2, 3, 99, -1]),
               fn=st.sampled_from(["fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-                                  "fmi2GetBooleanStatus", "fmi2GetStringStatus"]), null=st.booleans())
+                                  "fmi2GetBooleanStatus", "fmi2GetStringStatus"]),
+              null=st.booleans())
         def status(self, i, kind, fn, null):
             ctype = {"fmi2GetStatus": ctypes.c_int, "fmi2GetRealStatus": ctypes.c_double,
                      "fmi2GetIntegerStatus": ctypes.c_int, "fmi2GetBooleanStatus": ctypes.c_int,
@@ -291,9 +322,11 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             value = ctype()
             supported = (fn, kind) in (("fmi2GetRealStatus", 2), ("fmi2GetBooleanStatus", 3))
             expect = {ERROR} if null else ({OK} if supported else {DISCARD})
-            self.call(i, fn, kind, None if null else ctypes.byref(value), legal="status", expect=expect)
+            self.call(i, fn, kind, None if null else ctypes.byref(value), legal="status",
+                      expect=expect)
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi2CancelStep", "fmi2GetDirectionalDerivative",
+        @rule(i=st.integers(0, 1),
+              fn=st.sampled_from(["fmi2CancelStep", "fmi2GetDirectionalDerivative",
                                                         "fmi2SetRealInputDerivatives",
                                                         "fmi2GetRealOutputDerivatives"]))
         def unsupported(self, i, fn):
@@ -306,10 +339,12 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.call(i, fn, *args, expect={ERROR})
 
         @rule(i=st.integers(0, 1), on=st.booleans(),
-              cats=st.lists(st.sampled_from([b"logEvents", b"logStatusWarning", b"bogus", None]), max_size=3))
+              cats=st.lists(st.sampled_from([b"logEvents", b"logStatusWarning", b"bogus", None]),
+                            max_size=3))
         def debug_logging(self, i, on, cats):
             good = all(c in (b"logEvents", b"logStatusWarning") for c in cats)
-            self.call(i, "fmi2SetDebugLogging", int(on), len(cats), (ctypes.c_char_p * max(len(cats), 1))(*cats),
+            self.call(i, "fmi2SetDebugLogging", int(on), len(cats),
+                      (ctypes.c_char_p * max(len(cats), 1))(*cats),
                       legal="log", expect={OK} if good else {ERROR})
 
         @rule(fn=st.sampled_from(["fmi2DoStep", "fmi2Reset", "fmi2GetFMUstate", "fmi2Terminate"]))
@@ -319,7 +354,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             assert self.f[fn](None, *args) == ERROR
             stats["calls"] += 1
 
-        # ---- FMU states ---------------------------------------------------------------------------
+        # ---- FMU states
+        # ---------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1), reuse=st.booleans())
         def get_state(self, i, reuse):
@@ -342,7 +378,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         @rule(i=st.integers(0, 1), data=st.data())
         def set_state(self, i, data):
             kind, h = self._pick(data)
-            ptr = {"foreign": ctypes.addressof(self.foreign), "null": None}.get(kind, h.ptr if h else None)
+            ptr = {"foreign": ctypes.addressof(self.foreign),
+                   "null": None}.get(kind, h.ptr if h else None)
             good = kind == "handle" and h.live
             s = self.call(i, "fmi2SetFMUstate", ctypes.c_void_p(ptr), legal="state",
                           expect={OK} if good else {ERROR})
@@ -356,7 +393,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             ptr = ctypes.c_void_p({"foreign": ctypes.addressof(self.foreign), "null": None}.get(
                 kind, h.ptr if h else None))
             good = kind == "null" or (kind == "handle" and h.live)
-            s = self.call(i, "fmi2FreeFMUstate", ctypes.byref(ptr), legal="state", expect={OK} if good else {ERROR})
+            s = self.call(i, "fmi2FreeFMUstate", ctypes.byref(ptr), legal="state", expect={OK}
+                          if good else {ERROR})
             if s == OK and kind == "handle":
                 h.live = False
                 assert not ptr.value
@@ -401,7 +439,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             ptr = ctypes.c_void_p(into.ptr if into else None)
             buf = ctypes.create_string_buffer(blob, max(len(blob), 1))
             good = how == "intact"
-            s = self.call(i, "fmi2DeSerializeFMUstate", buf, len(blob), ctypes.byref(ptr), legal="state",
+            s = self.call(i, "fmi2DeSerializeFMUstate", buf, len(blob), ctypes.byref(ptr),
+                          legal="state",
                           expect={OK} if good else {ERROR})
             if s == OK:
                 if into is not None:
@@ -412,7 +451,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             else:
                 stats["corrupted states refused"] += 1 if not good else 0
 
-        # ---- checks -------------------------------------------------------------------------------
+        # ---- checks
+        # -------------------------------------------------------------------------------
 
         def teardown(self):
             for i in range(len(getattr(self, "plants", []))):
@@ -421,7 +461,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 if h.live:  # free half of them, leave the rest to fmi2FreeInstance
                     if k % 2:
                         ptr = ctypes.c_void_p(h.ptr)
-                        assert self.f["fmi2FreeFMUstate"](self.plants[0].component, ctypes.byref(ptr)) == OK
+                        assert self.f["fmi2FreeFMUstate"](self.plants[0].component,
+                                                          ctypes.byref(ptr)) == OK
             for p in getattr(self, "plants", []):
                 p.close()
 
@@ -443,8 +484,11 @@ def reference(her_fmu):
 def test_fmi_call_sequences_keep_the_contract(her_fmu, reference):
     stats: Counter = Counter()
     run_campaign(make_machine(her_fmu, reference, stats), N_EXAMPLES, stats, "fuzz")
-    record("FMI call sequences (fuzz)", stats["sequences"], "contract held: no crash, legal status, "
-           "illegal calls fmi2Error + reason, recovery after reset bit-identical", calls=stats["calls"],
-           illegal=stats["illegal calls refused"], errors=stats["status 3"], discards=stats["status 2"],
+    record("FMI call sequences (fuzz)", stats["sequences"],
+           "contract held: no crash, legal status, "
+           "illegal calls fmi2Error + reason, recovery after reset bit-identical",
+           calls=stats["calls"],
+           illegal=stats["illegal calls refused"], errors=stats["status 3"],
+           discards=stats["status 2"],
            recoveries=stats["recoveries after reset"], corrupted=stats["corrupted states refused"])
     assert stats["sequences"] >= min(N_EXAMPLES, 10)

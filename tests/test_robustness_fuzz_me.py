@@ -1,21 +1,25 @@
-"""API fuzzer of the Model Exchange face: random FMI 2.0 ME call sequences against HER.so through fmpy's ctypes
-functions (the companion of tests/test_robustness_fuzz.py, which fuzzes the Co-Simulation face).
+"""API fuzzer of the Model Exchange face: random FMI 2.0 ME call sequences against HER.so through
+fmpy's ctypes functions (the companion of tests/test_robustness_fuzz.py, which fuzzes the
+Co-Simulation face).
 
-A hypothesis state machine drives two ME instances with calls in and out of order: the lifecycle (setup,
-initialization, event mode, continuous-time mode, terminate, reset), fmi2SetTime, fmi2SetContinuousStates,
-fmi2GetDerivatives, fmi2GetEventIndicators, fmi2GetContinuousStates, fmi2GetNominalsOfContinuousStates,
-fmi2CompletedIntegratorStep, fmi2NewDiscreteStates, fmi2GetDirectionalDerivative, fmi2Get/SetReal,
-fmi2Set/GetFMUstate and Co-Simulation-only calls; with random value references, NaN/±Inf/huge values, wrong
-array sizes (nx != 6, ni != 0) and null pointers. Its model of the FMI 2.0 Model Exchange state table
-(section 3.2.3) gives the legal calls; the contract checked after every call is the CS fuzzer's:
+A hypothesis state machine drives two ME instances with calls in and out of order: the lifecycle
+(setup, initialization, event mode, continuous-time mode, terminate, reset), fmi2SetTime,
+fmi2SetContinuousStates, fmi2GetDerivatives, fmi2GetEventIndicators, fmi2GetContinuousStates,
+fmi2GetNominalsOfContinuousStates, fmi2CompletedIntegratorStep, fmi2NewDiscreteStates,
+fmi2GetDirectionalDerivative, fmi2Get/SetReal, fmi2Set/GetFMUstate and Co-Simulation-only calls;
+with random value references, NaN/±Inf/huge values, wrong array sizes (nx != 6, ni != 0) and null
+pointers. Its model of the FMI 2.0 Model Exchange state table (section 3.2.3) gives the legal calls;
+the contract checked after every call is the CS fuzzer's:
 
-- the call returns a legal status (OK, Warning, Discard, Error; never Fatal or Pending, never a crash);
+- the call returns a legal status (OK, Warning, Discard, Error; never Fatal or Pending, never a
+crash);
 - a call that is illegal in the current state returns fmi2Error and logs "illegal call";
 - every Discard or Error comes with a message through the logger;
 - a well-formed call with valid arguments returns fmi2OK (evaluations of the model: OK or Discard);
-- after fmi2Reset, a well-formed sequence (setup, init, event mode, continuous-time mode, 20 explicit Euler
-  steps through fmi2SetTime/fmi2GetDerivatives/fmi2SetContinuousStates/fmi2CompletedIntegratorStep) gives
-  derivatives bit-identical to a fresh instance's.
+- after fmi2Reset, a well-formed sequence (setup, init, event mode, continuous-time mode, 20
+explicit Euler
+  steps through fmi2SetTime/fmi2GetDerivatives/fmi2SetContinuousStates/fmi2CompletedIntegratorStep)
+  gives derivatives bit-identical to a fresh instance's.
 
 ``HER_FUZZ_EXAMPLES`` / ``HER_FUZZ_STEPS`` size the campaign as for the CS fuzzer (``make test``: 30
 sequences of 40 calls).
@@ -86,7 +90,8 @@ SIZES = [6, 6, 6, 0, 1, 5, 7, 12, 2**32 + 6, 2**63, 2**64 - 1]
 H = 2.0**-10
 CS_ONLY = {"fmi2DoStep": [ctypes.c_double, ctypes.c_double, ctypes.c_int],
            "fmi2GetRealStatus": [ctypes.c_int, ctypes.c_void_p], "fmi2CancelStep": [],
-           "fmi2GetRealOutputDerivatives": [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_void_p]}
+           "fmi2GetRealOutputDerivatives": [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p,
+                                            ctypes.c_void_p]}
 N_REF = 20
 T_REF = (30.0, 30.0)
 
@@ -114,16 +119,17 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
     state_vr = [by_name[s] for s in STATES]
     der_vr = [by_name[f"der({s})"] for s in STATES]
     t_vr = [by_name["T1"], by_name["T2"]]
-    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type == "Real"]
+    outputs_real = [v.valueReference for v in variables_ if v.causality == "output" and v.type
+                    == "Real"]
     stats_ = stats
 
     def vrs_of(typ):
         return vrs_strategy(variables_, typ)
 
-    unknown_vr = st.sampled_from(der_vr + outputs_real) | st.sampled_from([n_vars, 2**32 - 1, t_vr[0], 0]) \
-        | st.integers(0, n_vars - 1)
-    known_vr = st.sampled_from(state_vr + t_vr) | st.sampled_from([n_vars, 2**32 - 1, der_vr[0], 0]) \
-        | st.integers(0, n_vars - 1)
+    unknown_vr = (st.sampled_from(der_vr + outputs_real)
+                  | st.sampled_from([n_vars, 2**32 - 1, t_vr[0], 0]) | st.integers(0, n_vars - 1))
+    known_vr = (st.sampled_from(state_vr + t_vr)
+                | st.sampled_from([n_vars, 2**32 - 1, der_vr[0], 0]) | st.integers(0, n_vars - 1))
     value = st.sampled_from(SPECIAL) | st.floats(-10.0, 10.0)
 
     class MEMachine(ContractMachine):
@@ -135,7 +141,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         @initialize()
         def start(self) -> None:
             stats["sequences"] += 1
-            self.plants = [ModelExchangePlant(fmu=fmu, instance_name=f"fuzz-me{i}") for i in range(2)]
+            self.plants = [ModelExchangePlant(fmu=fmu, instance_name=f"fuzz-me{i}")
+                           for i in range(2)]
             self.f = dict(self.plants[0].functions)
             dll = self.plants[0].fmu.dll
             for fname, argtypes in CS_ONLY.items():  # not loaded by fmpy's FMU2Model
@@ -149,10 +156,12 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @staticmethod
         def array(n: int):
-            """A buffer for an array of n doubles (6 when n is absurd: the FMU must refuse before writing)."""
+            """A buffer for an array of n doubles (6 when n is absurd: the FMU must refuse before
+            writing)."""
             return (ctypes.c_double * (max(n, 6) if n <= 64 else 6))()
 
-        # ---- lifecycle ----------------------------------------------------------------------------
+        # ---- lifecycle
+        # ----------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1), start=st.sampled_from([0.0, 0.0, 1.5, math.nan, math.inf]))
         def setup(self, i, start):
@@ -179,7 +188,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         @rule(i=st.integers(0, 1), null=st.booleans())
         def new_discrete_states(self, i, null):
             info = fmi2EventInfo()
-            s = self.call(i, "fmi2NewDiscreteStates", None if null else ctypes.byref(info), legal="new_discrete",
+            s = self.call(i, "fmi2NewDiscreteStates", None if null else ctypes.byref(info),
+                          legal="new_discrete",
                           expect={ERROR} if null else {OK})
             if s == OK:
                 assert not info.newDiscreteStatesNeeded and not info.nextEventTimeDefined
@@ -202,9 +212,11 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1), t=st.sampled_from([0.0, 1e-3, 1.0, -1.0, 1e308]) | value)
         def set_time(self, i, t):
-            self.call(i, "fmi2SetTime", t, legal="set_time", expect={OK} if math.isfinite(t) else {ERROR})
+            self.call(i, "fmi2SetTime", t, legal="set_time", expect={OK} if math.isfinite(t)
+                      else {ERROR})
 
-        # ---- continuous states and derivatives ------------------------------------------------------
+        # ---- continuous states and derivatives
+        # ------------------------------------------------------
 
         @rule(i=st.integers(0, 1), nx=st.sampled_from(SIZES), null=st.booleans(), data=st.data())
         def set_continuous_states(self, i, nx, null, data):
@@ -218,7 +230,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             buf = self.array(nx)
             buf[:6] = list(x)
             good = nx == 6 and not null and bool(np.all(np.isfinite(x)))
-            s = self.call(i, "fmi2SetContinuousStates", None if null else buf, nx, legal="set_states",
+            s = self.call(i, "fmi2SetContinuousStates", None if null else buf, nx,
+                          legal="set_states",
                           expect={OK} if good else {ERROR})
             if s == OK and kind != "near":
                 self.models[i].wild = True
@@ -229,7 +242,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             good = nx == 6 and not null
             expect = {OK} if good else {ERROR}
             if good and needs_plant and not m.ready:
-                expect = {OK, ERROR} if m.phase == INIT else {ERROR}  # init mode initialises the plant
+                # init mode initialises the plant
+                expect = {OK, ERROR} if m.phase == INIT else {ERROR}
             s = self.call(i, fname, None if null else buf, nx, legal=key, expect=expect)
             if s == OK and needs_plant:
                 m.ready = True
@@ -246,16 +260,20 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             m = self.models[i]
             buf = self.array(nx)
             good = nx == 6 and not null
-            # The model's value (OK) or fmi2Discard (a wheel outside the terrain, non-finite); no plant: Error.
+            # The model's value (OK) or fmi2Discard (a wheel outside the terrain, non-finite); no
+            # plant: Error.
             expect = ({OK, DISCARD} if m.ready else {ERROR}) if good else {ERROR}
-            s = self.call(i, "fmi2GetDerivatives", None if null else buf, nx, legal="derivatives", expect=expect)
+            s = self.call(i, "fmi2GetDerivatives", None if null else buf, nx, legal="derivatives",
+                          expect=expect)
             if s == OK:
-                assert all(math.isfinite(v) for v in buf[:6]), f"fmi2OK with non-finite derivatives {buf[:6]}"
+                assert all(math.isfinite(v) for v in buf[:6]), \
+                    f"fmi2OK with non-finite derivatives {buf[:6]}"
                 stats["derivatives evaluated"] += 1
 
         @rule(i=st.integers(0, 1), nx=st.sampled_from(SIZES), null=st.booleans())
         def get_nominals(self, i, nx, null):
-            s, x = self._read_states(i, "fmi2GetNominalsOfContinuousStates", "nominals", nx, null, False)
+            s, x = self._read_states(i, "fmi2GetNominalsOfContinuousStates", "nominals", nx, null,
+                                     False)
             if s == OK:
                 assert x == [1.0] * 6
 
@@ -265,8 +283,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.call(i, "fmi2GetEventIndicators", None if null else buf, ni, legal="indicators",
                       expect={OK} if ni == 0 else {ERROR})
 
-        @rule(i=st.integers(0, 1), unknowns=st.lists(unknown_vr, max_size=4), knowns=st.lists(known_vr, max_size=4),
-              null=st.sampled_from([None, None, "unknown", "dvUnknown", "known", "dvKnown"]), data=st.data())
+        @rule(i=st.integers(0, 1), unknowns=st.lists(unknown_vr, max_size=4),
+              knowns=st.lists(known_vr, max_size=4),
+              null=st.sampled_from([None, None, "unknown", "dvUnknown", "known", "dvKnown"]),
+              data=st.data())
         def directional_derivative(self, i, unknowns, knowns, null, data):
             m = self.models[i]
             dv = [data.draw(value | st.just(1.0)) for _ in knowns]
@@ -278,7 +298,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 arrays[null] = None
             ok_unknown = all(vr in vr_info and vr_info[vr].type == "Real" and
                              (vr_info[vr].causality == "output" or vr in der_vr) for vr in unknowns)
-            ok_known = all(vr in state_vr + t_vr for vr in knowns) and all(math.isfinite(x) for x in dv)
+            ok_known = (all(vr in state_vr + t_vr for vr in knowns)
+                        and all(math.isfinite(x) for x in dv))
             if not unknowns:
                 expect = {OK}
             elif null in ("unknown", "dvUnknown") or (knowns and null in ("known", "dvKnown")):
@@ -289,15 +310,18 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 expect = {OK, ERROR} if m.phase == INIT else {ERROR}
             else:
                 expect = {OK, DISCARD}
-            s = self.call(i, "fmi2GetDirectionalDerivative", arrays["unknown"], len(unknowns), arrays["known"],
-                          len(knowns), arrays["dvKnown"], arrays["dvUnknown"], legal="directional", expect=expect)
+            s = self.call(i, "fmi2GetDirectionalDerivative", arrays["unknown"], len(unknowns),
+                          arrays["known"],
+                          len(knowns), arrays["dvKnown"], arrays["dvUnknown"], legal="directional",
+                          expect=expect)
             if s == OK and unknowns:
                 if m.phase == INIT:
                     m.ready = True
                 assert all(math.isfinite(x) for x in arrays["dvUnknown"][:len(unknowns)])
                 stats["directional derivatives"] += 1
 
-        # ---- variables ----------------------------------------------------------------------------
+        # ---- variables
+        # ----------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Real"), data=st.data())
         def set_real(self, i, vrs, data):
@@ -312,7 +336,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 (vr_info[vr].causality == "parameter" and m.phase in (INST, INIT))) for vr in vrs)
             good = settable and all(math.isfinite(x) for x in values)
             s = self.call(i, "fmi2SetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_double * len(vrs))(*values), legal="set_real", expect={OK} if good else {ERROR})
+                          (ctypes.c_double * len(vrs))(*values), legal="set_real", expect={OK}
+                          if good else {ERROR})
             if s == OK:
                 if any(vr_info[vr].causality == "parameter" for vr in vrs):
                     m.ready = False
@@ -323,10 +348,12 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def set_integer(self, i, vrs, data):
             m = self.models[i]
             values = [data.draw(st.sampled_from([-2**31, 0, 1, 2, 3, 4])) for _ in vrs]
-            good = all(vr in vr_info and vr_info[vr].type == "Integer" and vr_info[vr].causality == "parameter"
-                       for vr in vrs) and m.phase in (INST, INIT) and all(1 <= x <= 3 for x in values)
+            ints = all(vr in vr_info and vr_info[vr].type == "Integer"
+                       and vr_info[vr].causality == "parameter" for vr in vrs)
+            good = ints and m.phase in (INST, INIT) and all(1 <= x <= 3 for x in values)
             s = self.call(i, "fmi2SetInteger", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
-                          (ctypes.c_int * len(vrs))(*values), legal="set_other", expect={OK} if good else {ERROR})
+                          (ctypes.c_int * len(vrs))(*values), legal="set_other", expect={OK} if good
+                          else {ERROR})
             if s == OK and vrs:
                 m.ready = False
 
@@ -334,7 +361,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def get_real(self, i, vrs):
             m = self.models[i]
             valid = all(vr in vr_info and vr_info[vr].type == "Real" for vr in vrs)
-            needs_plant = any(vr in vr_info and (vr_info[vr].causality in ("output", "calculatedParameter")
+            needs_plant = any(vr in vr_info
+                              and (vr_info[vr].causality in ("output", "calculatedParameter")
                                                  or vr in der_vr) for vr in vrs)
             if not valid:
                 expect = {ERROR}
@@ -343,37 +371,45 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             else:
                 expect = {OK, DISCARD}
             out = (ctypes.c_double * max(len(vrs), 1))()
-            s = self.call(i, "fmi2GetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs), out, legal="get",
+            s = self.call(i, "fmi2GetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs), out,
+                          legal="get",
                           expect=expect)
             if s == OK:
                 if needs_plant:
                     m.ready = True
                 if not m.wild:
                     vals = out[:len(vrs)]
-                    assert all(math.isfinite(x) for x in vals), f"non-finite Real read: {dict(zip(vrs, vals))}"
+                    assert all(math.isfinite(x) for x in vals), \
+                        f"non-finite Real read: {dict(zip(vrs, vals))}"
 
-        @rule(i=st.integers(0, 1), fn=st.sampled_from(["fmi2DoStep", "fmi2GetRealStatus", "fmi2CancelStep",
+        @rule(i=st.integers(0, 1),
+              fn=st.sampled_from(["fmi2DoStep", "fmi2GetRealStatus", "fmi2CancelStep",
                                                         "fmi2GetRealOutputDerivatives"]))
         def cosimulation_only(self, i, fn):
             """A Co-Simulation function on a Model Exchange instance is refused."""
             vr = (ctypes.c_uint * 1)(t_vr[0])
             order = (ctypes.c_int * 1)(1)
             val = (ctypes.c_double * 1)(1.0)
-            args = {"fmi2DoStep": (0.0, H, 1), "fmi2GetRealStatus": (2, ctypes.byref(ctypes.c_double())),
+            args = {"fmi2DoStep": (0.0, H, 1),
+                    "fmi2GetRealStatus": (2, ctypes.byref(ctypes.c_double())),
                     "fmi2CancelStep": (), "fmi2GetRealOutputDerivatives": (vr, 1, order, val)}[fn]
             self.call(i, fn, *args, expect={ERROR})
 
-        @rule(fn=st.sampled_from(["fmi2GetDerivatives", "fmi2SetContinuousStates", "fmi2EnterEventMode",
+        @rule(fn=st.sampled_from(["fmi2GetDerivatives", "fmi2SetContinuousStates",
+                                  "fmi2EnterEventMode",
                                   "fmi2CompletedIntegratorStep", "fmi2SetTime"]))
         def null_component(self, fn):
             x = self.array(6)
             a, b = ctypes.c_int(), ctypes.c_int()
-            args = {"fmi2GetDerivatives": (x, 6), "fmi2SetContinuousStates": (x, 6), "fmi2EnterEventMode": (),
-                    "fmi2CompletedIntegratorStep": (1, ctypes.byref(a), ctypes.byref(b)), "fmi2SetTime": (0.0,)}[fn]
+            args = {"fmi2GetDerivatives": (x, 6), "fmi2SetContinuousStates": (x, 6),
+                    "fmi2EnterEventMode": (),
+                    "fmi2CompletedIntegratorStep": (1, ctypes.byref(a), ctypes.byref(b)),
+                    "fmi2SetTime": (0.0,)}[fn]
             assert self.f[fn](None, *args) == ERROR
             stats["calls"] += 1
 
-        # ---- FMU states ---------------------------------------------------------------------------
+        # ---- FMU states
+        # ---------------------------------------------------------------------------
 
         @rule(i=st.integers(0, 1))
         def get_state(self, i):
@@ -386,7 +422,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def set_state(self, i, data):
             choices = [("handle", h) for h in self.handles] + [("foreign", None), ("null", None)]
             kind, h = data.draw(st.sampled_from(choices))
-            ptr = {"foreign": ctypes.addressof(self.foreign), "null": None}.get(kind, h.ptr if h else None)
+            ptr = {"foreign": ctypes.addressof(self.foreign),
+                   "null": None}.get(kind, h.ptr if h else None)
             good = kind == "handle" and h.live
             if self.call(i, "fmi2SetFMUstate", ctypes.c_void_p(ptr), legal="state",
                          expect={OK} if good else {ERROR}) == OK:
@@ -400,13 +437,16 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                 return
             h = data.draw(st.sampled_from(live))
             ptr = ctypes.c_void_p(h.ptr)
-            if self.call(i, "fmi2FreeFMUstate", ctypes.byref(ptr), legal="state", expect={OK}) == OK:
+            if self.call(i, "fmi2FreeFMUstate", ctypes.byref(ptr), legal="state",
+                         expect={OK}) == OK:
                 h.live = False
 
-        # ---- recovery -----------------------------------------------------------------------------
+        # ---- recovery
+        # -----------------------------------------------------------------------------
 
         def well_formed_run(self, i) -> np.ndarray:
-            """Setup, init, event mode, continuous-time mode, N_REF explicit Euler steps; the derivatives."""
+            """Setup, init, event mode, continuous-time mode, N_REF explicit Euler steps; the
+            derivatives."""
             assert self.call(i, "fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0) == OK
             assert self.call(i, "fmi2EnterInitializationMode") == OK
             assert self.call(i, "fmi2ExitInitializationMode") == OK
@@ -416,7 +456,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1))
         def reset_then_well_formed_run(self, i):
-            """After fmi2Reset from any state, the usual sequence works and matches a fresh instance."""
+            """After fmi2Reset from any state, the usual sequence works and matches a fresh
+            instance."""
             self.call(i, "fmi2Reset", legal="reset", expect={OK})
             rows = self.well_formed_run(i)
             m = self.models[i]
@@ -434,7 +475,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
 
 def euler(call) -> np.ndarray:
-    """T1 = T2 = 30 N.m, then N_REF explicit Euler steps of H from the initial states; the derivatives."""
+    """T1 = T2 = 30 N.m, then N_REF explicit Euler steps of H from the initial states; the
+    derivatives."""
     vr_t = (ctypes.c_uint * 2)(*_T_VR)
     assert call("fmi2SetReal", vr_t, 2, (ctypes.c_double * 2)(*T_REF)) == OK
     x, dx = (ctypes.c_double * 6)(), (ctypes.c_double * 6)()
@@ -468,16 +510,20 @@ def test_model_exchange_call_sequences_keep_the_contract(her_fmu):
     assert np.all(np.isfinite(reference)) and np.any(reference != 0.0)
     stats: Counter = Counter()
     run_campaign(make_machine(her_fmu, reference, stats), N_EXAMPLES, stats, "fuzz ME")
-    record("FMI Model Exchange call sequences (fuzz)", stats["sequences"], "contract held: no crash, legal "
-           "status, illegal calls fmi2Error + reason, recovery after reset bit-identical", calls=stats["calls"],
-           illegal=stats["illegal calls refused"], errors=stats["status 3"], discards=stats["status 2"],
+    record("FMI Model Exchange call sequences (fuzz)", stats["sequences"],
+           "contract held: no crash, legal "
+           "status, illegal calls fmi2Error + reason, recovery after reset bit-identical",
+           calls=stats["calls"],
+           illegal=stats["illegal calls refused"], errors=stats["status 3"],
+           discards=stats["status 2"],
            recoveries=stats["recoveries after reset"])
     assert stats["sequences"] >= min(N_EXAMPLES, 10)
 
 
 def test_get_derivatives_in_error_state_needs_an_initialized_plant(her_fmu):
-    """Regression (found by this fuzzer): fmi2GetDerivatives is legal in the Error state, which an instance
-    reaches before its plant was ever initialized; it evaluated the uninitialized plant (after fmi2Reset:
+    """Regression (found by this fuzzer): fmi2GetDerivatives is legal in the Error state, which an
+    instance reaches before its plant was ever initialized; it evaluated the uninitialized plant
+    (after fmi2Reset:
     fmi2OK with the previous parameters' plant) instead of refusing like fmi2GetContinuousStates."""
     with ModelExchangePlant(fmu=her_fmu, instance_name="regression-me") as me:
         f, c = me.functions, me.component

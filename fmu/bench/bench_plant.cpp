@@ -1,4 +1,4 @@
-// Native step-cost benchmark of the HER plant (issue 6): no Python anywhere.
+// Native step-cost benchmark of the HER plant: no Python anywhere.
 //
 // For each terrain kind (slope, sine, table) it drives the plant with a small speed controller written here
 // (TVC's law, Vd = 0.3 m/s) and times every 1 ms communication step twice over:

@@ -345,7 +345,7 @@ void test_free_instance_frees_its_states() {
 }
 
 // fmi2SetReal + fmi2DoStep + fmi2GetReal (all Real outputs) allocate nothing, on every terrain kind (slope,
-// sine, table), with changing torques (issue 6: HIL needs a doStep free of heap allocation).
+// sine, table), with changing torques (HIL needs a doStep free of heap allocation).
 void test_step_does_not_allocate() {
     const std::string dir = std::string(TEST_TMP_DIR) + "/alloc";
     std::string cmd = "mkdir -p '" + dir + "'";

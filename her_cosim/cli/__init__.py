@@ -19,7 +19,8 @@ from .runs import compare
 __all__ = ["main", "drive", "compare", "MODULES"]
 
 #: The subcommand modules (``her_cosim.cli.<name>``), each with ``register(subparsers) -> None``.
-MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "cosim_export", "hil"]
+MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "cosim_export",
+           "hil"]
 
 
 class _Parser(argparse.ArgumentParser):

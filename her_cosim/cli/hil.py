@@ -14,7 +14,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     from ..native import run_hil, write_bundle
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
-    from .runs import _check_writable
+    from .runs import check_writable
 
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     if args.write_config is not None:
@@ -23,23 +23,30 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         print(f"wrote {cfg} and {cfg.name}.fmus/ (run: build/hil/her-hil {cfg})")
         return 0
     if args.out is not None:
-        _check_writable(args.out)
-    r = run_hil(scenario, args.controller, realtime=args.realtime, out=args.out, spin_us=args.spin_us)
+        check_writable(args.out)
+    r = run_hil(scenario, args.controller, realtime=args.realtime, out=args.out,
+                spin_us=args.spin_us)
     d = r.as_dict()
     if args.json:
         print(json.dumps(d))
         return 0
     m, t = r.metrics, r.report["timing"]
-    print(f"{scenario.id} / {args.controller} on her-hil: {m['end_reason']} at t = {m['t_end']:.3f} s, "
+    print(f"{scenario.id} / {args.controller} on her-hil: {m['end_reason']} at t = "
+          f"{m['t_end']:.3f} s, "
           f"x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, P_ss = {m['P_ss']}, "
           f"N2_min = {m['N2_min']:.1f} N")
-    line = (f"{m['steps']} steps of {t['h_s'] * 1e3:g} ms: execution p50 {t['exec_p50_us']:.2f} us, "
-            f"p99 {t['exec_p99_us']:.2f} us, p99.9 {t['exec_p999_us']:.2f} us, max {t['exec_max_us']:.1f} us")
+    line = (f"{m['steps']} steps of {t['h_s'] * 1e3:g} ms: execution p50 {t['exec_p50_us']:.2f} "
+            "us, "
+            f"p99 {t['exec_p99_us']:.2f} us, p99.9 {t['exec_p999_us']:.2f} us, max "
+            f"{t['exec_max_us']:.1f} us")
     if t["paced"]:
-        line += (f"; step-start jitter p50 {t['jitter_p50_us']:.1f} us, p99 {t['jitter_p99_us']:.1f} us, "
-                 f"p99.9 {t['jitter_p999_us']:.1f} us, max {t['jitter_max_us']:.1f} us; overruns {t['overruns']}")
+        line += (f"; step-start jitter p50 {t['jitter_p50_us']:.1f} us, p99 "
+                 f"{t['jitter_p99_us']:.1f} us, "
+                 f"p99.9 {t['jitter_p999_us']:.1f} us, max {t['jitter_max_us']:.1f} us; overruns "
+                 f"{t['overruns']}")
     print(line)
-    print(f"real-time factor {d['real_time_factor']:.1f} (wall), {r.report['real_time_factor_cpu']:.1f} (CPU time)")
+    print(f"real-time factor {d['real_time_factor']:.1f} (wall), "
+          f"{r.report['real_time_factor_cpu']:.1f} (CPU time)")
     if args.out is not None:
         print(f"wrote {args.out}")
     return 0
@@ -49,22 +56,28 @@ def register(subparsers: Any) -> None:
     """Add ``hil`` to the CLI's subparsers."""
     from ..native import NATIVE_CONTROLLERS
 
-    p = subparsers.add_parser("hil", help="run a scenario on the native bench loop her-hil (C++ plant and "
-                                          "controller FMUs through the FMI 2.0 C API, no Python per step)")
+    p = subparsers.add_parser("hil",
+                              help="run a scenario on the native bench loop her-hil (C++ plant and "
+                                          "controller FMUs through the FMI 2.0 C API, no Python "
+                                          "per step)")
     p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
     p.add_argument("--controller", choices=tuple(NATIVE_CONTROLLERS), default="drtc-native",
                    help="the law of HERControl.fmu (default %(default)s)")
     p.add_argument("--realtime", action="store_true",
-                   help="pace every step start to the wall clock (clock_nanosleep on CLOCK_MONOTONIC, "
+                   help="pace every step start to the wall clock (clock_nanosleep on "
+                        "CLOCK_MONOTONIC, "
                         "mlockall and SCHED_FIFO where permitted)")
     p.add_argument("--spin-us", type=float, default=0.0, metavar="US",
-                   help="with --realtime: spin the last US microseconds before each step instead of sleeping")
+                   help="with --realtime: spin the last US microseconds before each step instead "
+                        "of sleeping")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: run's metrics, real_time_factor, timing, rt")
     p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override: Vd, t_end, h, x0, plant.NAME, control.NAME (as for run); repeatable")
+                   help="override: Vd, t_end, h, x0, plant.NAME, control.NAME (as for run); "
+                        "repeatable")
     p.add_argument("--write-config", type=Path, default=None, metavar="FILE",
-                   help="do not run: write her-hil's configuration FILE and the extracted FMUs beside it "
+                   help="do not run: write her-hil's configuration FILE and the extracted FMUs "
+                        "beside it "
                         "(FILE.fmus/), a bundle her-hil runs on its own")
     p.set_defaults(func=_cmd_hil)

@@ -24,12 +24,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``report`` to the CLI's subparsers."""
-    p = subparsers.add_parser("report", help="run the paper's scenarios (or a TOML scenario) and write "
-                                             "an HTML/Markdown report with figures and the claims table")
+    p = subparsers.add_parser("report",
+                              help="run the paper's scenarios (or a TOML scenario) and write "
+                                             "an HTML/Markdown report with figures and the claims "
+                                             "table")
     p.add_argument("scenario", nargs="?", default=None, metavar="TOML",
                    help="a user scenario file (default: the paper's scenarios and claims)")
     p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: reports/paper, or reports/<id> for a TOML scenario)")
+                   help="output folder (default: reports/paper, or reports/<id> for a TOML "
+                        "scenario)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_report)

@@ -9,7 +9,7 @@ from typing import Any, TextIO
 
 from ..errors import HerError
 
-__all__ = ["register", "compare"]
+__all__ = ["register", "compare", "check_writable"]
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -41,7 +41,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if options:
         scenario = scenario.with_overrides(**options)
     if args.out is not None:  # fail before the run, not after it
-        _check_writable(args.out)
+        check_writable(args.out)
     pacer = None
     if args.realtime:
         from ..realtime import Pacer
@@ -74,7 +74,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any) -> int:
-    """The summary of a run whose rows were not kept in memory (``--no-keep``): its end, from the last
+    """The summary of a run whose rows were not kept in memory (``--no-keep``): its end, from the
+    last
     row; the metrics need every row, so they are computed from the file afterwards, not here."""
     import json
 
@@ -97,7 +98,19 @@ def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any
     return 0
 
 
-def _check_writable(path: Path) -> None:
+def check_writable(path: Path) -> None:
+    """Fail before a run, not after it, when ``path`` cannot be written.
+
+    Parameters
+    ----------
+    path : Path
+        The output file (created empty when missing).
+
+    Raises
+    ------
+    HerError
+        Its folder does not exist or the file cannot be opened for writing.
+    """
     parent = path.resolve().parent
     if not parent.is_dir():
         raise HerError(f"cannot write {str(path)!r}: folder {str(parent)!r} does not exist")
@@ -127,7 +140,8 @@ def compare(out: TextIO | None = None) -> list[dict]:
     from ..simulate import simulate
 
     out = out or sys.stdout
-    cols = [("t95", "t95 [s]", "8.3f"), ("V_end", "V_end", "6.3f"), ("V_rms_err", "Vrms_err", "8.3f"),
+    cols = [("t95", "t95 [s]", "8.3f"), ("V_end", "V_end", "6.3f"),
+            ("V_rms_err", "Vrms_err", "8.3f"),
             ("P_mean", "P_mean [W]", "10.1f"), ("P_peak", "P_peak [W]", "10.1f"),
             ("ratio_max", "ratio_max", "9.3f"), ("N1_min", "N1_min [N]", "10.1f"),
             ("N2_min", "N2_min [N]", "10.1f"), ("slip_fraction", "slip", "5.3f"),
@@ -162,20 +176,25 @@ def register(subparsers: Any) -> None:
     """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers."""
     from ..scenarios import RUNNABLE_CONTROLLERS
 
-    p = subparsers.add_parser("demo", help="every built-in scenario with DRTC and TVC: a comparison table")
+    p = subparsers.add_parser("demo",
+                              help="every built-in scenario with DRTC and TVC: a comparison table")
     p.set_defaults(func=_cmd_demo)
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
-    p.add_argument("scenario", help="built-in id (see 'list'), a TOML file or an SSP archive (.ssp)")
+    p.add_argument("scenario",
+                   help="built-in id (see 'list'), a TOML file or an SSP archive (.ssp)")
     p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
-                   help="controller (default: the scenario's, drtc for built-ins); drtc-native and tvc-native "
+                   help="controller (default: the scenario's, drtc for built-ins); drtc-native and "
+                        "tvc-native "
                         "are the C++ laws of fmu/control through HERControl.fmu")
     p.add_argument("--out", type=Path, default=None,
-                   help="stream every recorded signal to this file as the run goes: CSV, or Parquet "
+                   help="stream every recorded signal to this file as the run goes: CSV, or "
+                        "Parquet "
                         "for a .parquet name (needs pyarrow)")
     p.add_argument("--no-keep", action="store_true",
-                   help="do not keep the rows in memory (flat memory for long runs, with --out): prints "
+                   help="do not keep the rows in memory (flat memory for long runs, with --out): "
+                        "prints "
                         "the end of the run, not the metrics")
     p.add_argument("--diag", action=argparse.BooleanOptionalAction, default=True,
                    help="record the controller diagnostics (ctrl.* columns; default: yes)")

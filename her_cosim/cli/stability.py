@@ -46,10 +46,14 @@ def register(subparsers: Any) -> None:
     """Add ``stability`` to the CLI's subparsers."""
     from ..stability import DEFAULT_H
 
-    p = subparsers.add_parser("stability", help="margins and largest stable Kp of the sampled speed loops",
-                              description="Linearize the FMU (Model Exchange) and both controllers, "
-                                          "close the sampled loop (ZOH at h, optional delay) and report "
-                                          "margins, the largest stable Kp per h, Bode/Nyquist/root-locus "
+    p = subparsers.add_parser("stability",
+                              help="margins and largest stable Kp of the sampled speed loops",
+                              description="Linearize the FMU (Model Exchange) and both "
+                                          "controllers, "
+                                          "close the sampled loop (ZOH at h, optional delay) and "
+                                          "report "
+                                          "margins, the largest stable Kp per h, "
+                                          "Bode/Nyquist/root-locus "
                                           "figures.")
     p.add_argument("scenario", nargs="*", metavar="SCENARIO|TOML",
                    help="built-in scenario ids or TOML files (default: flat rough)")

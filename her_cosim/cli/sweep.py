@@ -37,20 +37,24 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``sweep`` and ``sweep-report`` to the CLI's subparsers."""
-    p = subparsers.add_parser("sweep", help="run a parameter sweep / Monte Carlo study from a TOML spec",
+    p = subparsers.add_parser("sweep",
+                              help="run a parameter sweep / Monte Carlo study from a TOML spec",
                               description="Run every combination of a sweep spec's axes for each "
-                                          "controller; resumes an interrupted sweep in the same --out "
+                                          "controller; resumes an interrupted sweep in the same "
+                                          "--out "
                                           "folder.")
     p.add_argument("spec", type=Path, help="sweep spec (TOML; see docs/sweeps.md)")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: CPU count)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask.distributed scheduler address (tcp://host:8786) instead of local processes")
+                   help="dask.distributed scheduler address (tcp://host:8786) instead of local "
+                        "processes")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: build/sweeps/NAME)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
-    p = subparsers.add_parser("sweep-report", help="summarise finished sweeps: REPORT_DIR/README.md "
+    p = subparsers.add_parser("sweep-report",
+                              help="summarise finished sweeps: REPORT_DIR/README.md "
                                                    "and figures from sweep output folders")
     p.add_argument("dirs", nargs="+", type=Path, metavar="DIR", help="sweep output folders")
     p.add_argument("--out", type=Path, required=True, metavar="REPORT_DIR", help="report folder")

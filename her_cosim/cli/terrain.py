@@ -25,10 +25,13 @@ def register(subparsers: Any) -> None:
 
     p = subparsers.add_parser("terrain", help="regenerate the rough terrain table "
                                               "(fmu/resources/rough_seed6.csv)")
-    p.add_argument("--out", type=Path, default=ROUGH_TABLE, help="output CSV (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=ROUGH_TABLE,
+                   help="output CSV (default: %(default)s)")
     p.add_argument("--seed", type=int, default=6, help="random seed (default %(default)s)")
-    p.add_argument("--amplitude", type=float, default=0.2, help="amplitude, m (default %(default)s)")
+    p.add_argument("--amplitude", type=float, default=0.2,
+                   help="amplitude, m (default %(default)s)")
     p.add_argument("--x-min", type=float, default=-5.0, help="first x, m (default %(default)s)")
     p.add_argument("--x-max", type=float, default=40.0, help="last x, m (default %(default)s)")
-    p.add_argument("--dx", type=float, default=0.005, help="sample spacing, m (default %(default)s)")
+    p.add_argument("--dx", type=float, default=0.005,
+                   help="sample spacing, m (default %(default)s)")
     p.set_defaults(func=_cmd)

@@ -24,10 +24,9 @@ import fmpy
 from controllers.params import RobotModel
 
 from ..errors import FMUBuildError, HerError
-from ..fmu import build_fmu, default_fmu_file, fmu_path, is_stale
+from ..fmu import build_fmu, default_fmu_file, fmu_path, is_stale, unpack
 from ..master import RunResult
 from ..metrics import metrics
-from ..fmu import unpack
 from ..scenarios import Scenario
 from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, control_fmu_path
 

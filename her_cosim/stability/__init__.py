@@ -1,9 +1,9 @@
 """Stability and gain analysis of the sampled speed loops (TVC, DRTC) with python-control.
 
 The plant is the FMU's own linearization (:mod:`her_cosim.linearize`); each controller is linearized
-numerically by calling its code at the operating point. :mod:`.loops` builds one sampled loop and its
-margins, :mod:`.analysis` runs a scenario's analysis (:func:`analyze`), :mod:`.report` writes the
-tables, figures and ``index.html``. The public names of all three are importable from here.
+numerically by calling its code at the operating point. :mod:`.loops` builds one sampled loop and
+its margins, :mod:`.analysis` runs a scenario's analysis (:func:`analyze`), :mod:`.report` writes
+the tables, figures and ``index.html``. The public names of all three are importable from here.
 """
 
 from __future__ import annotations

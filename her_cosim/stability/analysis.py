@@ -61,7 +61,8 @@ _CASES = {0.0: "segment of S in D", 1.0: "vertex of D (S misses D)", 2.0: "front
 
 @dataclass
 class KpLimit:
-    """What sets the largest stable Kp of one point: the closed loop just below and just above the limit.
+    """What sets the largest stable Kp of one point: the closed loop just below and just above the
+    limit.
 
     Attributes
     ----------
@@ -79,17 +80,17 @@ class KpLimit:
     state : str
         The state with the largest eigenvector component of ``z`` (SI units).
     dTdV_below, dTdV_above : float
-        max_i |dT_i/dV_L| of the controller's linearisation at ``kp`` and at ``kp_above`` (N.m s/m): 0 means
-        the speed loop is open (the torques do not depend on the speed).
+        max_i |dT_i/dV_L| of the controller's linearisation at ``kp`` and at ``kp_above`` (N.m s/m):
+        0 means the speed loop is open (the torques do not depend on the speed).
     case_below, case_above : str
         DRTC's case at the two gains (module ``controllers.drtc``; "" for a controller without one).
     kp_vertex : float
-        DRTC above the limit on a vertex of D: the Kp at which ``Kp (Vd - V_L)`` equals the vertex's predicted
-        a_L (the demanded acceleration leaves the admissible range), else nan.
+        DRTC above the limit on a vertex of D: the Kp at which ``Kp (Vd - V_L)`` equals the vertex's
+        predicted a_L (the demanded acceleration leaves the admissible range), else nan.
     jump : bool
-        The controller's linearisation switches between the two gains (its chosen case changes or its
-        Jacobian ``Ky`` changes by more than 5 %, for a 0.2 % change of Kp): the loop changes structure, the
-        limit is not a sampled-loop pole moving out continuously.
+        The controller's linearisation switches between the two gains (its chosen case changes or
+        its Jacobian ``Ky`` changes by more than 5 %, for a 0.2 % change of Kp): the loop changes
+        structure, the limit is not a sampled-loop pole moving out continuously.
     plant_mode : complex
         The least stable eigenvalue of the continuous plant alone (torques frozen), 1/s.
     """
@@ -124,32 +125,40 @@ class KpLimit:
         if math.isnan(self.kp):
             return f"{self.label} is unstable at every Kp of the grid"
         if not math.isfinite(self.kp):
-            txt = (f"no limit up to 50/h = {self.kp_above:.4g} 1/s at {self.label} (spectral radius "
+            txt = (f"no limit up to 50/h = {self.kp_above:.4g} 1/s at {self.label} (spectral "
+                   "radius "
                    f"{abs(self.z):.6g} there")
             if self.case_above:
                 txt += f"; DRTC on a {self.case_above}"
             if self.dTdV_above == 0.0:
-                txt += (", dT/dV_L = 0: the speed loop is open, and the plant's least stable mode with the torques "
+                txt += (", dT/dV_L = 0: the speed loop is open, and the plant's least stable mode "
+                        "with the torques "
                         f"frozen, s = {self.plant_mode.real:.3g} 1/s, is stable")
             return txt + ")"
         f = f"{self.freq:.3g} Hz" if self.freq > 0 else "real"
-        txt = (f"Kp = {self.kp:.4g} 1/s set by {self.label}: above it the eigenvalue z = {self.z.real:.7g}"
+        txt = (f"Kp = {self.kp:.4g} 1/s set by {self.label}: above it the eigenvalue z = "
+               f"{self.z.real:.7g}"
                f"{self.z.imag:+.3g}j (s = {self.s.real:.4g}{self.s.imag:+.4g}j 1/s, {f}, damping "
                f"{self.damping:.3g}, dominant state {self.state}) leaves the unit circle")
         if self.jump:
-            txt += (f" (spectral radius {self.radius_below:.4g} at the limit): the controller's linearisation "
-                    f"switches (max |dT/dV_L| {self.dTdV_below:.4g} -> {self.dTdV_above:.4g} N.m s/m")
+            txt += (f" (spectral radius {self.radius_below:.4g} at the limit): the controller's "
+                    "linearisation "
+                    f"switches (max |dT/dV_L| {self.dTdV_below:.4g} -> {self.dTdV_above:.4g} N.m "
+                    "s/m")
             if self.case_below != self.case_above:
                 txt += f"; DRTC's chosen point: {self.case_below} -> {self.case_above}"
             txt += ")"
             if self.dTdV_above == 0.0:
-                txt += (", the speed loop opens and the plant's own drift mode (torques frozen: s = "
+                txt += (", the speed loop opens and the plant's own drift mode (torques frozen: s "
+                        "= "
                         f"{self.plant_mode.real:.3g} 1/s) is left")
             if math.isfinite(self.kp_vertex):
-                txt += (f"; Kp (Vd - V_L) reaches the vertex's predicted a_L at Kp = {self.kp_vertex:.4g} 1/s, "
+                txt += ("; Kp (Vd - V_L) reaches the vertex's predicted a_L at Kp = "
+                        f"{self.kp_vertex:.4g} 1/s, "
                         "independent of h and of the delay")
         else:
-            txt += f" continuously (a sampled-loop pole; radius {self.radius_below:.6g} at the limit)"
+            txt += (f" continuously (a sampled-loop pole; radius {self.radius_below:.6g} at the "
+                    "limit)")
         return txt
 
 
@@ -160,7 +169,8 @@ def _state_names(model: "PointModel", lp: SampledLoop) -> list[str]:
     return names
 
 
-def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int, rtol: float = 2e-3) -> KpLimit:
+def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int,
+             rtol: float = 2e-3) -> KpLimit:
     """Examine the closed loop of ``model`` at its largest stable Kp ``kp`` and just above it."""
     from ..simulate import make_controller
 
@@ -180,7 +190,8 @@ def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int, r
     g_hi = controller_gains(model.controller, k_hi, p.meas, p.Vd, model.overrides)
 
     def dtdv(g: ControllerGains) -> float:
-        return float(np.max(np.abs(g.Ky[:, g.inputs.index("V_L")]))) if "V_L" in g.inputs else math.nan
+        return (float(np.max(np.abs(g.Ky[:, g.inputs.index("V_L")]))) if "V_L" in g.inputs
+                else math.nan)
 
     def diag(k: float) -> dict[str, float]:
         ctrl = make_controller(model.controller, p.Vd, {**dict(model.overrides), "Kp": float(k)})
@@ -198,22 +209,27 @@ def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int, r
                 or np.linalg.norm(g_hi.Ky - g_lo.Ky) > 0.05 * max(np.linalg.norm(g_lo.Ky), 1e-300))
     wp = np.linalg.eigvals(np.asarray(model.plant.A, dtype=float))
     pm = complex(wp[int(np.argmax(wp.real))]) if wp.size else 0j
-    return KpLimit(index, p.label, float(kp), float(k_hi), below.spectral_radius, z, s, abs(s.imag) / (2 * math.pi),
-                   -s.real / abs(s) if abs(s) > 0 else 0.0, state, dtdv(g_lo), dtdv(g_hi), case_lo, case_hi, kv,
+    return KpLimit(index, p.label, float(kp), float(k_hi), below.spectral_radius, z, s, abs(s.imag)
+                   / (2 * math.pi),
+                   -s.real / abs(s) if abs(s) > 0 else 0.0, state, dtdv(g_lo), dtdv(g_hi), case_lo,
+                   case_hi, kv,
                    bool(switched and math.isfinite(kp)), pm)
 
 
 def operating_points(scenario: Scenario, controller: str, times: Sequence[float] | None = None,
                      fmu: Path | None = None) -> list[PointModel]:
-    """The points a scenario is analysed at: the trim for a constant slope, otherwise frozen points of a
-    co-simulated run with ``controller`` (at ``times``, default 7 points from 1 s to t_end - 1 s)."""
+    """The points a scenario is analysed at: the trim for a constant slope, otherwise frozen points
+    of a
+    co-simulated run with ``controller`` (at ``times``, default 7 points from 1 s to t_end - 1
+    s)."""
     from ..simulate import make_controller, simulate
 
     overrides = dict(scenario.control)
     t = scenario.terrain
     if t.kind == "slope" or (t.kind == "sine" and t.amplitude == 0.0):
         ctrl = make_controller(controller, scenario.Vd, overrides)
-        params = {k: v for k, v in scenario.fmu_parameters().items() if not k.startswith("terrain.")}
+        params = {k: v for k, v in scenario.fmu_parameters().items()
+                  if not k.startswith("terrain.")}
         pts = [trim_slope(t.slope, scenario.Vd, ctrl, params, fmu)]
     else:
         res = simulate(scenario, controller, fmu=fmu)
@@ -222,7 +238,8 @@ def operating_points(scenario: Scenario, controller: str, times: Sequence[float]
             times = np.linspace(min(1.0, 0.2 * t_last), max(t_last - 1.0, 0.8 * t_last), 7)
         pts = frozen_points(res, times, scenario.fmu_parameters(), scenario.Vd, fmu)
         if not pts:
-            raise StabilityError(f"scenario {scenario.id!r}: the run with {controller} gave no operating point")
+            raise StabilityError(f"scenario {scenario.id!r}: the run with {controller} gave no "
+                                 "operating point")
     models = []
     for p in pts:
         lin = along_terrain(linearize(p, fmu=fmu), p.slope)
@@ -232,7 +249,8 @@ def operating_points(scenario: Scenario, controller: str, times: Sequence[float]
 
 @dataclass
 class Analysis:
-    """Result of :func:`analyze`: per controller, the points, the margins rows and the largest stable Kp."""
+    """Result of :func:`analyze`: per controller, the points, the margins rows and the largest
+    stable Kp."""
 
     scenario: Scenario
     hs: tuple[float, ...]
@@ -251,18 +269,21 @@ class Analysis:
                 return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
             return v
 
-        out: dict[str, Any] = {"scenario": self.scenario.id, "h": list(self.hs), "kp": list(self.kps),
+        out: dict[str, Any] = {"scenario": self.scenario.id, "h": list(self.hs),
+                               "kp": list(self.kps),
                                "delay": list(self.delays), "controllers": {}}
         for c, models in self.models.items():
             out["controllers"][c] = {
                 "points": [{"label": m.point.label, "time": m.point.time, "q": list(m.point.q),
-                            "u": list(m.point.u), "slope": m.point.slope, "residual": m.point.residual}
+                            "u": list(m.point.u), "slope": m.point.slope,
+                            "residual": m.point.residual}
                            for m in models],
                 "margins": [{k: num(v) for k, v in r.items() if k not in ("controller",)}
                             for r in self.rows if r["controller"] == c],
                 "max_stable_kp": {f"{h:g}": {str(d): num(v) for d, v in by_d.items()}
                                   for h, by_d in self.max_kp[c].items()},
-                "max_stable_kp_points": {f"{h:g}": {str(d): [num(v) for v in vs] for d, vs in by_d.items()}
+                "max_stable_kp_points": {f"{h:g}": {str(d): [num(v) for v in vs] for d,
+                                                    vs in by_d.items()}
                                          for h, by_d in self.max_kp_points[c].items()},
                 "kp_limit": {f"{h:g}": {str(d): lim.to_json() for d, lim in by_d.items()}
                              for h, by_d in self.limits.get(c, {}).items()},
@@ -331,21 +352,26 @@ def analyze(scenario: Scenario, controllers: Sequence[str] = CONTROLLERS,
             an.max_kp[c][h] = {}
             an.max_kp_points[c][h] = {}
             for d in an.delays:
-                per_point = [max_stable_kp(lambda kp, m=m: m.loop(kp, h, d).stable, h) for m in models]
+                per_point = [max_stable_kp(lambda kp, m=m: m.loop(kp, h, d).stable, h)
+                             for m in models]
                 an.max_kp_points[c][h][d] = per_point
                 an.max_kp[c][h][d] = float(np.nanmin(per_point)) if per_point else math.nan
-                if per_point:  # the point that sets the limit (as nanmin: a point with no stable Kp is left out)
+                # the point that sets the limit (as nanmin: a point with no stable Kp is left out)
+                if per_point:
                     kk = [math.inf if math.isnan(k) else k for k in per_point]
                     i = int(np.argmin(kk))
-                    an.limits.setdefault(c, {}).setdefault(h, {})[d] = kp_limit(models[i], i, per_point[i], h, d)
+                    lim = kp_limit(models[i], i, per_point[i], h, d)
+                    an.limits.setdefault(c, {}).setdefault(h, {})[d] = lim
                     if h == an.hs[0]:
-                        an.point_limits.setdefault(c, {})[d] = [kp_limit(m, j, k, h, d)
-                                                                for j, (m, k) in enumerate(zip(models, per_point))]
+                        an.point_limits.setdefault(c, {})[d] = [
+                            kp_limit(m, j, k, h, d)
+                            for j, (m, k) in enumerate(zip(models, per_point))]
             for kp in an.kps:
                 for d in an.delays:
                     for i, m in enumerate(models):
                         lp = m.loop(kp, h, d)
-                        row: dict[str, Any] = {"controller": c, "point": i, "label": m.point.label, "h": h,
+                        row: dict[str, Any] = {"controller": c, "point": i, "label": m.point.label,
+                                               "h": h,
                                                "kp": kp, "delay": d, "stable": lp.stable,
                                                "spectral_radius": lp.spectral_radius}
                         zd = lp.dominant_speed_pole()

@@ -3,7 +3,8 @@
 :func:`controller_gains` linearizes a controller numerically at an operating point (central
 differences of ``ctrl(t, meas)``, so the analysis cannot drift from the code); :func:`sampled_loop`
 closes the loop the master runs (ZOH at h, optional delay); :func:`loop_margins` gives gain, phase,
-delay and disk margins and the sensitivity peak; :func:`max_stable_kp` bisects the largest stable gain.
+delay and disk margins and the sensitivity peak; :func:`max_stable_kp` bisects the largest stable
+gain.
 
 Discrete-time margin pitfalls handled by :func:`loop_margins` (and pinned by a textbook-loop test):
 python-control's ``stability_margins`` misses a phase crossover exactly at the Nyquist frequency and
@@ -61,12 +62,14 @@ class ControllerGains:
 
 
 def controller_gains(name: str, Kp: float, meas: Mapping[str, float], Vd: float,
-                     overrides: Mapping[str, Any] | None = None, rel_step: float = 1e-7) -> ControllerGains:
-    """Linearise controller ``name`` (``"drtc"``/``"tvc"``) with gain ``Kp`` by central differences of its
-    own ``__call__`` at the measurements ``meas`` and desired speed ``Vd``.
+                     overrides: Mapping[str, Any] | None = None,
+                     rel_step: float = 1e-7) -> ControllerGains:
+    """Linearise controller ``name`` (``"drtc"``/``"tvc"``) with gain ``Kp`` by central differences
+    of its own ``__call__`` at the measurements ``meas`` and desired speed ``Vd``.
 
-    The step is ``rel_step * max(1, |value|)``: small enough that DRTC's tie band (relative power 1e-6)
-    does not switch its candidate inside a difference. Boolean inputs (contact flags) are not perturbed.
+    The step is ``rel_step * max(1, |value|)``: small enough that DRTC's tie band (relative power
+    1e-6) does not switch its candidate inside a difference. Boolean inputs (contact flags) are not
+    perturbed.
     """
     from ..simulate import make_controller
 
@@ -113,8 +116,8 @@ class SampledLoop:
     D : dict
         Direct terms of those outputs from Vd.
     open_loops : dict
-        ``"V_L"``, ``"T1"``, ``"T2"`` -> discrete ``control.StateSpace`` return ratio L (negative-feedback
-        convention: the loop is ``1 + L``) with the loop broken there.
+        ``"V_L"``, ``"T1"``, ``"T2"`` -> discrete ``control.StateSpace`` return ratio L
+        (negative-feedback convention: the loop is ``1 + L``) with the loop broken there.
     h : float
         Sample time (s).
     delay : int
@@ -136,17 +139,21 @@ class SampledLoop:
         if not self._loops:
             Ae, Be, Ce, Cv, Ky, inputs = self._parts
             h = self.h
-            # Broken at the V_L measurement: the controller sees w instead of V_L, the loop returns V_L.
+            # Broken at the V_L measurement: the controller sees w instead of V_L, the loop returns
+            # V_L.
             if "V_L" in inputs:
                 j = inputs.index("V_L")
                 Ce_j = Ce.copy()
                 Ce_j[j, :] = 0.0
-                self._loops["V_L"] = control.ss(Ae + Be @ Ky @ Ce_j, Be @ Ky[:, [j]], -Cv.reshape(1, -1), 0.0, h)
-            # Broken at torque input i: the plant gets w on channel i, the loop returns the command u_i.
+                self._loops["V_L"] = control.ss(Ae + Be @ Ky @ Ce_j, Be @ Ky[:, [j]],
+                                                -Cv.reshape(1, -1), 0.0, h)
+            # Broken at torque input i: the plant gets w on channel i, the loop returns the command
+            # u_i.
             KC = Ky @ Ce
             for i, name in enumerate(("T1", "T2")):
                 other = 1 - i
-                self._loops[name] = control.ss(Ae + Be[:, [other]] @ KC[[other], :], Be[:, [i]], -KC[[i], :], 0.0, h)
+                self._loops[name] = control.ss(Ae + Be[:, [other]] @ KC[[other], :], Be[:, [i]],
+                                               -KC[[i], :], 0.0, h)
         return self._loops
 
     @property
@@ -163,7 +170,8 @@ class SampledLoop:
         return self.spectral_radius < 1.0 - 1e-12
 
     def dominant_speed_pole(self) -> complex:
-        """The closed-loop pole that carries most of the V_L response to a Vd step (largest residue weight)."""
+        """The closed-loop pole that carries most of the V_L response to a Vd step (largest residue
+        weight)."""
         w, V = np.linalg.eig(self.A)
         left = np.linalg.solve(V, self.B)           # modal inputs
         right = self.C["V_L"] @ V                    # modal outputs
@@ -171,7 +179,8 @@ class SampledLoop:
         return complex(w[int(np.argmax(weight))])
 
     def step(self, n: int, dv: float = 1.0) -> dict[str, np.ndarray]:
-        """Response to a Vd step of ``dv`` applied from sample 0 (state 0 there): ``V_L``, ``T1``, ``T2``."""
+        """Response to a Vd step of ``dv`` applied from sample 0 (state 0 there): ``V_L``, ``T1``,
+        ``T2``."""
         X = np.zeros(self.A.shape[0])
         out = {k: np.empty(n) for k in self.C}
         for k in range(n):
@@ -181,13 +190,15 @@ class SampledLoop:
         return out
 
 
-def sampled_loop(plant: control.StateSpace, gains: ControllerGains, h: float, delay: int = 0) -> SampledLoop:
+def sampled_loop(plant: control.StateSpace, gains: ControllerGains, h: float,
+                 delay: int = 0) -> SampledLoop:
     """Close the loop of a continuous plant model with a memoryless controller, sampled at ``h``.
 
     Parameters
     ----------
     plant : control.StateSpace
-        Continuous model with inputs T1, T2 and outputs that include every controller input (labels via
+        Continuous model with inputs T1, T2 and outputs that include every controller input (labels
+        via
         :func:`her_cosim.linearize.label`) and ``V_L``; or its ZOH discretisation with ``dt == h``.
     gains : ControllerGains
         The controller's linearisation.
@@ -210,7 +221,8 @@ def sampled_loop(plant: control.StateSpace, gains: ControllerGains, h: float, de
     Ad, Bd, Cd, Dd = (np.asarray(m, dtype=float) for m in (d.A, d.B, d.C, d.D))
     nx = Ad.shape[0]
     Cm, Dm = Cd[rows, :], Dd[rows, :]
-    with_prev = bool(np.any(Dm != 0.0) or Dd[v_row].any())  # outputs read before the new torques are set
+    # outputs read before the new torques are set
+    with_prev = bool(np.any(Dm != 0.0) or Dd[v_row].any())
     n = int(delay)
     # Extended plant: X = [x, z_1..z_n (delayed commands), p (applied torques of the last step)].
     nz = 2 * n
@@ -255,7 +267,8 @@ class Margins:
     Attributes
     ----------
     gm : float
-        Gain margin (ratio): the smallest factor > 1 that destabilises (inf when no phase crossover).
+        Gain margin (ratio): the smallest factor > 1 that destabilises (inf when no phase
+        crossover).
     gm_lower : float
         The largest factor < 1 that destabilises (0 when none: not conditionally stable).
     wpc : float
@@ -315,8 +328,10 @@ def frequency_response(L: control.StateSpace, w: np.ndarray) -> np.ndarray:
 
 def loop_margins(L: control.StateSpace, n_grid: int = 1500) -> Margins:
     """Margins of a discrete SISO loop ``L`` with python-control, guarded against its discrete-time
-    pitfalls (module docstring): python-control's crossovers are checked on the unit circle, crossings it
-    missed are found on a grid (ending exactly at pi/h) and refined, the Nyquist point is always examined."""
+    pitfalls (module docstring): python-control's crossovers are checked on the unit circle,
+    crossings it
+    missed are found on a grid (ending exactly at pi/h) and refined, the Nyquist point is always
+    examined."""
     h = float(L.dt)
     wN = math.pi / h
     grid = np.unique(np.concatenate([np.geomspace(wN * 1e-6, wN, n_grid), [wN]]))
@@ -361,7 +376,8 @@ def loop_margins(L: control.StateSpace, n_grid: int = 1500) -> Margins:
         if 0 < w <= wN and abs(mag1(w)) < 1e-6:
             gc.append(w)
     g = np.abs(Lw) - 1.0
-    for k in np.flatnonzero((np.sign(g[:-1]) * np.sign(g[1:]) < 0) & np.isfinite(g[:-1]) & np.isfinite(g[1:])):
+    for k in np.flatnonzero((np.sign(g[:-1]) * np.sign(g[1:]) < 0) & np.isfinite(g[:-1])
+                            & np.isfinite(g[1:])):
         try:
             gc.append(brentq(mag1, grid[k], grid[k + 1], xtol=1e-12 * grid[k + 1]))
         except ValueError:
@@ -395,17 +411,19 @@ def loop_margins(L: control.StateSpace, n_grid: int = 1500) -> Margins:
             dm = 0.0
     S = 1.0 / (1.0 + Lw)
     ms = float(np.max(np.abs(S[np.isfinite(S)]))) if np.any(np.isfinite(S)) else math.inf
-    # Balanced disk margin (skew 0), as control.disk_margins computes it for a SISO loop (the same formula on
-    # the same grid, vectorised: alpha = 1 / max |S - 1/2|; the test compares both).
+    # Balanced disk margin (skew 0), as control.disk_margins computes it for a SISO loop (the same
+    # formula on the same grid, vectorised: alpha = 1 / max |S - 1/2|; the test compares both).
     peak = float(np.max(np.abs(S[np.isfinite(S)] - 0.5))) if np.any(np.isfinite(S)) else math.inf
     disk = 1.0 / peak if peak > 0 else math.inf
     disk_gm = (1 + disk / 2) / (1 - disk / 2) if disk < 2 else math.inf
     disk_pm = math.degrees(2 * math.atan(disk / 2))
-    return Margins(float(gm), float(gm_lower), float(wpc), float(pm), float(wgc), float(dm), ms, float(disk),
+    return Margins(float(gm), float(gm_lower), float(wpc), float(pm), float(wgc), float(dm), ms,
+                   float(disk),
                    float(disk_gm), float(disk_pm))
 
 
-def max_stable_kp(stable: Callable[[float], bool], h: float, kp_min: float = 0.05, rtol: float = 1e-3) -> float:
+def max_stable_kp(stable: Callable[[float], bool], h: float, kp_min: float = 0.05,
+                  rtol: float = 1e-3) -> float:
     """The smallest Kp above which ``stable(Kp)`` first fails (log grid up to 50/h, then bisection).
 
     Returns inf when every Kp of the grid is stable and nan when none is.

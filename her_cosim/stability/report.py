@@ -25,14 +25,17 @@ def summary_rows(an: Analysis, h: float, kp: float) -> list[list[str]]:
     lines = []
     for c in an.models:
         for d in an.delays:
-            rows = [r for r in an.rows if r["controller"] == c and r["h"] == h and r["kp"] == kp and r["delay"] == d]
+            rows = [r for r in an.rows if r["controller"] == c and r["h"] == h and r["kp"] == kp
+                    and r["delay"] == d]
             if not rows:
                 continue
             def worst(key: str, fn=min) -> float:
-                vals = [r[key] for r in rows if isinstance(r.get(key), float) and not math.isnan(r[key])]
+                vals = [r[key] for r in rows if isinstance(r.get(key), float)
+                        and not math.isnan(r[key])]
                 return fn(vals) if vals else math.nan
             lines.append([c.upper(), str(d), "yes" if all(r["stable"] for r in rows) else "NO",
-                          _g(worst("V_L.gm")), _g(worst("V_L.pm"), "°"), _g(worst("V_L.dm") * 1e3, " ms"),
+                          _g(worst("V_L.gm")), _g(worst("V_L.pm"), "°"),
+                          _g(worst("V_L.dm") * 1e3, " ms"),
                           _g(worst("V_L.disk")), _g(worst("V_L.ms", max)),
                           _g(worst("T1.gm")), _g(worst("T1.pm"), "°"),
                           _g(worst("T2.gm")), _g(worst("T2.pm"), "°"),
@@ -40,7 +43,8 @@ def summary_rows(an: Analysis, h: float, kp: float) -> list[list[str]]:
     return lines
 
 
-SUMMARY_HEADER = ["controller", "delay", "stable", "GM V_L", "PM V_L", "DM V_L", "disk α V_L", "Ms V_L",
+SUMMARY_HEADER = ["controller", "delay", "stable", "GM V_L", "PM V_L", "DM V_L", "disk α V_L",
+                  "Ms V_L",
                   "GM T1", "PM T1", "GM T2", "PM T2", "max |z|"]
 
 
@@ -54,12 +58,14 @@ def kp_rows(an: Analysis) -> tuple[list[str], list[list[str]]]:
     return header2, lines
 
 
-LIMIT_HEADER = ["controller", "delay", "h", "largest stable Kp", "point", "z above", "s (1/s)", "dominant state",
+LIMIT_HEADER = ["controller", "delay", "h", "largest stable Kp", "point", "z above", "s (1/s)",
+                "dominant state",
                 "mechanism"]
 
 
 def limit_rows(an: Analysis) -> tuple[list[str], list[list[str]], list[str]]:
-    """Table of what sets each largest stable Kp, and generated sentences at the first h (the limiting point of
+    """Table of what sets each largest stable Kp, and generated sentences at the first h (the
+    limiting point of
     each controller and delay, then the points with no limit)."""
     rows, notes = [], []
     for c in an.models:
@@ -77,7 +83,8 @@ def limit_rows(an: Analysis) -> tuple[list[str], list[list[str]], list[str]]:
                 else:
                     mech = "pole"
                 rows.append([c.upper(), str(d), f"{h * 1e3:g} ms", _g(lim.kp, digits=4), lim.label,
-                             f"{lim.z.real:.7g}{lim.z.imag:+.3g}j", f"{lim.s.real:.3g}{lim.s.imag:+.4g}j",
+                             f"{lim.z.real:.7g}{lim.z.imag:+.3g}j",
+                             f"{lim.s.real:.3g}{lim.s.imag:+.4g}j",
                              lim.state, mech])
             h0 = an.hs[0]
             lim = an.limits.get(c, {}).get(h0, {}).get(d)
@@ -90,7 +97,8 @@ def limit_rows(an: Analysis) -> tuple[list[str], list[list[str]], list[str]]:
 
 
 def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> list[tuple[str, str]]:
-    """Bode and Nyquist of L at V_L (all controllers, first point, delay 0 and the largest delay) and the root
+    """Bode and Nyquist of L at V_L (all controllers, first point, delay 0 and the largest delay)
+    and the root
     locus in Kp at ``h_locus``; returns (file name, caption) pairs."""
     import matplotlib
 
@@ -103,7 +111,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     def critical(c: str) -> PointModel:
         """The point with the smallest largest-stable Kp at h_locus (the only one on a slope)."""
         models = an.models[c]
-        kk = [k if math.isfinite(k) else math.inf for k in an.max_kp_points[c][h_locus][an.delays[0]]]
+        kk = [k if math.isfinite(k) else math.inf
+              for k in an.max_kp_points[c][h_locus][an.delays[0]]]
         return models[int(np.argmin(kk))] if kk else models[0]
 
     colors = {"drtc": "tab:blue", "tvc": "tab:red"}
@@ -120,7 +129,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
             lw = 3.5 if c == "drtc" else 1.4
             ax1.semilogx(w, 20 * np.log10(np.abs(Lw)), ls, color=colors.get(c), lw=lw, alpha=0.8,
                          label=f"{c.upper()}, delay {d}")
-            ax2.semilogx(w, np.degrees(np.unwrap(np.angle(Lw))), ls, color=colors.get(c), lw=lw, alpha=0.8)
+            ax2.semilogx(w, np.degrees(np.unwrap(np.angle(Lw))), ls, color=colors.get(c), lw=lw,
+                         alpha=0.8)
     for ax in (ax1, ax2):
         ax.axvline(wN, color="k", lw=0.8, ls=":")
         ax.grid(True, which="both", alpha=0.3)
@@ -135,8 +145,10 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     name = f"bode_{sid}.png"
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
-    made.append((name, f"Bode plot of the speed-loop return ratio L at V_L ({sid}, h = {h * 1e3:g} ms, "
-                       f"Kp = {kp:g} 1/s; points: " + ", ".join(f"{c.upper()} {critical(c).point.label}"
+    made.append((name,
+                 f"Bode plot of the speed-loop return ratio L at V_L ({sid}, h = {h * 1e3:g} ms, "
+                       f"Kp = {kp:g} 1/s; points: "
+                 + ", ".join(f"{c.upper()} {critical(c).point.label}"
                                                                for c in an.models) + ")."))
 
     fig, ax = plt.subplots(figsize=(7, 6.5))
@@ -150,7 +162,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
                 L = critical(c).loop(kk, h_locus, d).open_loops["V_L"]
                 Lw = frequency_response(L, wL)
                 mk = "o" if d == 0 else "s"
-                line, = ax.plot(Lw.real, Lw.imag, ls, color=colors.get(c), lw=2.5 if c == "drtc" else 1.2,
+                line, = ax.plot(Lw.real, Lw.imag, ls, color=colors.get(c), lw=2.5 if c == "drtc"
+                                else 1.2,
                                 alpha=0.8, label=f"{c.upper()}, delay {d}, Kp = {kk:.3g}")
                 ax.plot(Lw.real, -Lw.imag, ls, color=colors.get(c), alpha=0.25)
                 ax.plot([Lw[-1].real], [Lw[-1].imag], mk, color=colors.get(c), ms=5)
@@ -170,8 +183,11 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     name = f"nyquist_{sid}.png"
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
-    made.append((name, f"Nyquist plot of L at V_L ({sid}, h = {h_locus * 1e3:g} ms) at the nominal Kp and at 0.8 "
-                       "times the largest stable Kp; light: negative frequencies, grey: unit circle."))
+    made.append((name,
+                 f"Nyquist plot of L at V_L ({sid}, h = {h_locus * 1e3:g} ms) at the nominal Kp "
+                 "and at 0.8 "
+                       "times the largest stable Kp; light: negative frequencies, grey: unit "
+                       "circle."))
 
     fig, axes = plt.subplots(1, len(an.models), figsize=(6 * len(an.models), 5.5), squeeze=False)
     for ax, (c, models) in zip(axes[0], an.models.items()):
@@ -183,7 +199,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
             pts = np.array([m.loop(float(k), h_locus, d).poles for k in kgrid])
             sc = None
             for j in range(pts.shape[1]):
-                sc = ax.scatter(pts[:, j].real, pts[:, j].imag, c=np.log10(kgrid), s=5 if d == 0 else 14,
+                sc = ax.scatter(pts[:, j].real, pts[:, j].imag, c=np.log10(kgrid), s=5 if d == 0
+                                else 14,
                                 cmap="viridis", marker="o" if d == 0 else "x", linewidths=0.8)
             if sc is not None and d == an.delays[0]:
                 cb = fig.colorbar(sc, ax=ax)
@@ -193,7 +210,8 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
         ax.set_xlim(-1.6, 1.3)
         ax.set_ylim(-1.3, 1.3)
         ax.grid(True, alpha=0.3)
-        ax.set_title(f"{c.upper()} ({m.point.label}): closed-loop poles vs Kp, h = {h_locus * 1e3:g} ms\n"
+        ax.set_title(f"{c.upper()} ({m.point.label}): closed-loop poles vs Kp, h = "
+                     f"{h_locus * 1e3:g} ms\n"
                      f"o: no extra delay, x: {max(an.delays)} sample(s) of delay")
         ax.set_xlabel("Re z")
         ax.set_ylabel("Im z")
@@ -201,8 +219,11 @@ def figures(an: Analysis, out: Path, h: float, kp: float, h_locus: float) -> lis
     name = f"rootlocus_{sid}.png"
     fig.savefig(out / name, dpi=110)
     plt.close(fig)
-    made.append((name, f"Root locus in Kp ({sid}, h = {h_locus * 1e3:g} ms, at the point of each controller with "
-                       "the smallest largest-stable Kp): the closed-loop poles from the numerical linearisation at "
+    made.append((name,
+                 f"Root locus in Kp ({sid}, h = {h_locus * 1e3:g} ms, at the point of each "
+                 "controller with "
+                       "the smallest largest-stable Kp): the closed-loop poles from the numerical "
+                       "linearisation at "
                        "each Kp; unit circle in black."))
     return made
 
@@ -211,12 +232,18 @@ def write_report(analyses: Sequence[Analysis], out: Path, command: str = "") -> 
     """Write ``out/index.html``, ``out/README.md``, ``out/stability.json`` and the figures."""
     out.mkdir(parents=True, exist_ok=True)
     md = ["# Stability of the sampled speed loops", "",
-          f"Generated by `{command or 'her-cosim stability'}` from the FMU's linearisation (Model Exchange, "
-          "directional derivatives) and each controller's numerical linearisation. Do not edit.", "",
-          "Loop: outputs read at t_k, torques held over [t_k, t_k + h) (ZOH), plus the extra samples of delay "
-          "given; margins of the return ratio L (1 + L) broken at V_L and at each torque input with the other "
-          "loops closed; GM as a ratio, DM the delay margin, disk α the balanced disk margin, Ms the "
-          "sensitivity peak, max |z| the closed-loop spectral radius. On uneven terrain the points are frozen "
+          f"Generated by `{command or 'her-cosim stability'}` from the FMU's linearisation (Model "
+          "Exchange, "
+          "directional derivatives) and each controller's numerical linearisation. Do not edit.",
+          "",
+          "Loop: outputs read at t_k, torques held over [t_k, t_k + h) (ZOH), plus the extra "
+          "samples of delay "
+          "given; margins of the return ratio L (1 + L) broken at V_L and at each torque input "
+          "with the other "
+          "loops closed; GM as a ratio, DM the delay margin, disk α the balanced disk margin, Ms "
+          "the "
+          "sensitivity peak, max |z| the closed-loop spectral radius. On uneven terrain the points "
+          "are frozen "
           "instants of a co-simulated run and each entry is the worst case over them.", ""]
     body = []
     for an in analyses:
@@ -237,33 +264,44 @@ def write_report(analyses: Sequence[Analysis], out: Path, command: str = "") -> 
             body.append(f"<p>Margins at h = {h0 * 1e3:g} ms, Kp = {kp:g} 1/s:</p>" +
                         html_table(SUMMARY_HEADER, summary_rows(an, h0, kp)))
         hdr, rows = kp_rows(an)
-        md += ["Largest stable Kp (1/s) by master step and extra delay (samples); theory for a pure sampled "
+        md += ["Largest stable Kp (1/s) by master step and extra delay (samples); theory for a "
+               "pure sampled "
                "integrator: 2/h without delay, 1/h with one sample:", "", md_table(hdr, rows), ""]
-        body.append("<p>Largest stable Kp (1/s) by master step and extra delay:</p>" + html_table(hdr, rows))
+        body.append("<p>Largest stable Kp (1/s) by master step and extra delay:</p>"
+                    + html_table(hdr, rows))
         lhdr, lrows, notes = limit_rows(an)
         if lrows:
-            intro = ("What sets each largest stable Kp: the point with the smallest limit and the closed-loop eigenvalue "
-                     "of largest modulus just above it (0.2 % higher Kp; s = ln(z)/h, dominant state = largest "
-                     "eigenvector component, SI units); 'switch' when the controller's own linearisation changes "
-                     "there (its chosen case, or its Jacobian by > 5 %), 'pole' when a sampled-loop pole moves out "
+            intro = ("What sets each largest stable Kp: the point with the smallest limit and the "
+                     "closed-loop eigenvalue "
+                     "of largest modulus just above it (0.2 % higher Kp; s = ln(z)/h, dominant "
+                     "state = largest "
+                     "eigenvector component, SI units); 'switch' when the controller's own "
+                     "linearisation changes "
+                     "there (its chosen case, or its Jacobian by > 5 %), 'pole' when a "
+                     "sampled-loop pole moves out "
                      "continuously:")
             md += [intro, "", md_table(lhdr, lrows), "", f"At h = {h0 * 1e3:g} ms:", ""]
             md += [f"- {n}" for n in notes] + [""]
-            body.append(f"<p>{intro}</p>" + html_table(lhdr, lrows) + f"<p>At h = {h0 * 1e3:g} ms:</p><ul>"
+            body.append(f"<p>{intro}</p>" + html_table(lhdr, lrows)
+                        + f"<p>At h = {h0 * 1e3:g} ms:</p><ul>"
                         + "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>")
         h_locus = 0.02 if 0.02 in an.hs else an.hs[-1]
         for name, cap in figures(an, out, h0, an.kps[0], h_locus):
             md += [f"![{cap}]({name})", "", f"*{cap}*", ""]
-            body.append(f'<figure><img src="{name}" alt="{cap}"><figcaption>{cap}</figcaption></figure>')
+            body.append(f'<figure><img src="{name}" '
+                        f'alt="{cap}"><figcaption>{cap}</figcaption></figure>')
     (out / "README.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     html_doc = ("<!doctype html><html><head><meta charset='utf-8'><title>HER stability</title>"
-                "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
-                "td,th{border:1px solid #aaa;padding:2px 6px;font-size:90%}img{max-width:100%}</style></head><body>"
+                "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+                "table{border-collapse:collapse}"
+                "td,th{border:1px solid #aaa;padding:2px 6px;font-size:90%}img{max-width:100%}"
+                "</style></head><body>"
                 "<h1>Stability of the sampled speed loops</h1>"
                 f"<p>Generated by <code>{command or 'her-cosim stability'}</code>. Do not edit.</p>"
                 + "".join(body) + "</body></html>\n")
     (out / "index.html").write_text(html_doc, encoding="utf-8")
-    (out / "stability.json").write_text(json.dumps({a.scenario.id: a.to_json() for a in analyses}, indent=1) + "\n",
+    (out / "stability.json").write_text(json.dumps({a.scenario.id: a.to_json() for a in analyses},
+                                                   indent=1) + "\n",
                                         encoding="utf-8")
     return out / "index.html"
 

@@ -1,4 +1,5 @@
-"""Parameter sweeps and Monte Carlo studies: many co-simulation runs on a ``concurrent.futures`` executor.
+"""Parameter sweeps and Monte Carlo studies: many co-simulation runs on a ``concurrent.futures``
+executor.
 
 The spec format is in ``docs/sweeps.md``. :mod:`.spec` parses a spec, :mod:`.plan` turns it into
 runs and runs one, :mod:`.storage` keeps the table and the log, :mod:`.run` drives a sweep and

@@ -66,9 +66,12 @@ def _defaults(base: Scenario) -> dict[str, Any]:
 
     nominal = RobotModel()
     return {
-        "terrain_seed": None, "terrain_amplitude": 0.2, "Vd": float(base.Vd), "t_end": float(base.t_end),
-        "h": float(base.h), "x0": float(base.x0), "mu_true": float(base.plant.get("mu", 0.5)), "patch_mu": None,
-        "mu_est": float(base.control.get("mu", nominal.mu)), "sf": float(base.control.get("sf", nominal.sf)),
+        "terrain_seed": None, "terrain_amplitude": 0.2, "Vd": float(base.Vd),
+        "t_end": float(base.t_end),
+        "h": float(base.h), "x0": float(base.x0), "mu_true": float(base.plant.get("mu", 0.5)),
+        "patch_mu": None,
+        "mu_est": float(base.control.get("mu", nominal.mu)),
+        "sf": float(base.control.get("sf", nominal.sf)),
         "Kp": float(base.control.get("Kp", nominal.Kp)), "mass_error": 0.0, "inertia_error": 0.0,
         "stiffness_error": 0.0, "noise_gamma": 0.0, "noise_xi": 0.0,
     }
@@ -82,13 +85,16 @@ def _run_key(spec: SweepSpec, controller: str, inputs: Mapping[str, Any]) -> str
 
 def _scenario_ident(s: Scenario) -> dict[str, Any]:
     t = s.terrain
-    terrain = {"kind": t.kind, "slope": t.slope, "amplitude": t.amplitude, "wavelength": t.wavelength,
+    terrain = {"kind": t.kind, "slope": t.slope, "amplitude": t.amplitude,
+               "wavelength": t.wavelength,
                "phase": t.phase, "file": Path(t.file).name, "x_min": t.x_min, "x_max": t.x_max}
     return {"id": s.id, "terrain": terrain, "plant": dict(s.plant), "control": dict(s.control)}
 
 
-def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None = None) -> list[RunTask]:
-    """Every run of ``spec``, in enumeration order (product of the dimensions, controllers innermost)."""
+def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path
+         | None = None) -> list[RunTask]:
+    """Every run of ``spec``, in enumeration order (product of the dimensions, controllers
+    innermost)."""
     defaults = _defaults(spec.base)
     tasks: list[RunTask] = []
     width = max(5, len(str(spec.n_runs - 1)))
@@ -96,12 +102,14 @@ def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None =
         inputs = dict(defaults)
         for assignment in combo:
             inputs.update(assignment)
-        if inputs["terrain_seed"] is None and "terrain_amplitude" not in {a for d in combo for a in d}:
+        names = {a for d in combo for a in d}
+        if inputs["terrain_seed"] is None and "terrain_amplitude" not in names:
             inputs["terrain_amplitude"] = None  # the base terrain: no amplitude to speak of
         elif inputs["terrain_seed"] is None:
             inputs["terrain_seed"] = 6  # an amplitude alone scales the paper's terrain
         for c in spec.controllers:
-            tasks.append(RunTask(run_id=f"{len(tasks):0{width}d}", key=_run_key(spec, c, inputs), controller=c,
+            tasks.append(RunTask(run_id=f"{len(tasks):0{width}d}", key=_run_key(spec, c, inputs),
+                                 controller=c,
                                  inputs=dict(inputs), base=spec.base, patch=spec.patch,
                                  terrain_dir=str(terrain_dir), fmu=str(fmu) if fmu else None))
     return tasks
@@ -123,7 +131,8 @@ def _terrain_xy(t: Terrain) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _terrain_for(task: RunTask) -> Terrain:
-    """The run's terrain: the base one, or a generated table (rough seed, friction patch) in terrain_dir."""
+    """The run's terrain: the base one, or a generated table (rough seed, friction patch) in
+    terrain_dir."""
     from ..terrain import friction_patches, rough_profile, write_table
 
     inp = task.inputs
@@ -157,15 +166,19 @@ def _scenario_for(task: RunTask) -> Scenario:
     m = float(base.plant.get("m", nominal.m))
     inertia = float(base.plant.get("I", nominal.I))
     stiffness = float(base.plant.get("K", nominal.K))
-    control = {"mu": inp["mu_est"], "sf": inp["sf"], "Kp": inp["Kp"], "m": m * (1.0 + inp["mass_error"]),
-               "I": inertia * (1.0 + inp["inertia_error"]), "K": stiffness * (1.0 + inp["stiffness_error"])}
-    return base.with_overrides(terrain=_terrain_for(task), Vd=inp["Vd"], t_end=inp["t_end"], h=inp["h"],
+    control = {"mu": inp["mu_est"], "sf": inp["sf"], "Kp": inp["Kp"], "m": m
+               * (1.0 + inp["mass_error"]),
+               "I": inertia * (1.0 + inp["inertia_error"]), "K": stiffness
+               * (1.0 + inp["stiffness_error"])}
+    return base.with_overrides(terrain=_terrain_for(task), Vd=inp["Vd"], t_end=inp["t_end"],
+                               h=inp["h"],
                                x0=inp["x0"], plant={"mu": inp["mu_true"]}, control=control,
                                controller=task.controller)
 
 
 def ideal_distance(Vd: float, t_end: float, Kp: float) -> float:
-    """Distance (m) covered from rest in ``t_end`` by a perfect speed loop ``dV/dt = Kp (Vd - V)``."""
+    """Distance (m) covered from rest in ``t_end`` by a perfect speed loop ``dV/dt = Kp (Vd -
+    V)``."""
     if Kp <= 0:
         return 0.0
     return Vd * (t_end - (1.0 - math.exp(-Kp * t_end)) / Kp)
@@ -192,9 +205,11 @@ def _derived(task: RunTask, res: Any, met: Mapping[str, Any]) -> dict[str, Any]:
         "success": bool(reached and not stalled),
         "reached_end": bool(reached),
         "stalled": bool(stalled),
-        "contact_lost": met["t_first_contact_loss"] is not None or (n_min is not None and n_min <= 0.0),
+        "contact_lost": met["t_first_contact_loss"] is not None
+        or (n_min is not None and n_min <= 0.0),
         "progress": progress,
-        "energy_per_m": (met["E"] / abs(progress)) if (met["E"] is not None and progress and abs(progress) > 0.1)
+        "energy_per_m": (met["E"] / abs(progress))
+        if (met["E"] is not None and progress and abs(progress) > 0.1)
         else None,
         "slip_time_fraction": met["slip_fraction"],
         "N_min": n_min,
@@ -216,14 +231,17 @@ def run_task(task: RunTask) -> dict[str, Any]:
 
     wall0 = time.perf_counter()
     row: dict[str, Any] = {c: None for c in COLUMNS}
-    row.update({"run_id": task.run_id, "key": task.key, "controller": task.controller, **task.inputs})
+    row.update({"run_id": task.run_id, "key": task.key, "controller": task.controller,
+                **task.inputs})
     try:
         scen = _scenario_for(task)
         ctrl = make_controller(task.controller, scen.Vd, scen.control)
         inp = task.inputs
         if inp["noise_gamma"] > 0 or inp["noise_xi"] > 0:
-            ctrl = NoisyMeasurements(ctrl, inp["noise_gamma"], inp["noise_xi"], seed=int(task.key, 16))
-        meta = {"scenario": scen.id, "controller": task.controller, "Vd": scen.Vd, "h": scen.h, "t_end": scen.t_end}
+            ctrl = NoisyMeasurements(ctrl, inp["noise_gamma"], inp["noise_xi"],
+                                     seed=int(task.key, 16))
+        meta = {"scenario": scen.id, "controller": task.controller, "Vd": scen.Vd, "h": scen.h,
+                "t_end": scen.t_end}
         with Plant(scen.fmu_parameters(), fmu=Path(task.fmu) if task.fmu else None,
                    instance_name=f"sweep-{task.run_id}") as plant:
             res = master_run(plant, ctrl, scen.t_end, scen.h, meta=meta)
@@ -232,7 +250,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
         row.update(_derived(task, res, met))
     except (HerError, ValueError, OSError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        row.update({"error": f"{type(exc).__name__}: {first}", "success": False, "reached_end": False,
+        row.update({"error": f"{type(exc).__name__}: {first}", "success": False,
+                    "reached_end": False,
                     "stalled": False, "flipped": False, "contact_lost": False})
     row["wall_s"] = time.perf_counter() - wall0
     return row

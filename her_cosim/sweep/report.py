@@ -39,20 +39,24 @@ def _rate(rows: Sequence[Mapping[str, Any]], key: str) -> float:
 
 
 def _varied(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """Axes with more than one value among the rows, without those that are a function of an earlier one."""
+    """Axes with more than one value among the rows, without those that are a function of an earlier
+    one."""
     out: list[str] = []
     for a in AXES:
         vals = {r[a] for r in rows}
         if len(vals) < 2:
             continue
-        tied = any(len({(r[b], r[a]) for r in rows}) == len({r[b] for r in rows}) == len(vals) for b in out)
+        tied = any(len({(r[b], r[a]) for r in rows}) == len({r[b] for r in rows}) == len(vals)
+                   for b in out)
         if not tied:
             out.append(a)
     return out
 
 
-def _summary_table(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], by: str | None) -> list[str]:
-    head = ["controller"] + ([by] if by else []) + ["runs", "success", "flipped", "stalled", "contact lost",
+def _summary_table(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], by: str
+                   | None) -> list[str]:
+    head = ["controller"] + ([by] if by else []) + ["runs", "success", "flipped", "stalled",
+                                                    "contact lost",
                                                    "E per m [J/m] (median)", "slip time (median)",
                                                    "N_min [N] (median)", "errors"]
     table: list[list[str]] = []
@@ -63,10 +67,13 @@ def _summary_table(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str]
             if not sel:
                 continue
             cells = [_CTRL_STYLE.get(c, (None, c))[1]] + ([_fmt(g)] if by else []) + [
-                str(len(sel)), f"{100 * _rate(sel, 'success'):.1f} %", f"{100 * _rate(sel, 'flipped'):.1f} %",
+                str(len(sel)), f"{100 * _rate(sel, 'success'):.1f} %",
+                f"{100 * _rate(sel, 'flipped'):.1f} %",
                 f"{100 * _rate(sel, 'stalled'):.1f} %", f"{100 * _rate(sel, 'contact_lost'):.1f} %",
-                _fmt(_median(r["energy_per_m"] for r in sel), 4), _fmt(_median(r["slip_time_fraction"] for r in sel)),
-                _fmt(_median(r["N_min"] for r in sel), 4), str(sum(1 for r in sel if r.get("error")))]
+                _fmt(_median(r["energy_per_m"] for r in sel), 4),
+                _fmt(_median(r["slip_time_fraction"] for r in sel)),
+                _fmt(_median(r["N_min"] for r in sel), 4),
+                str(sum(1 for r in sel if r.get("error")))]
             table.append(cells)
     return md_table(head, table).split("\n")
 
@@ -86,7 +93,8 @@ def _pivot(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], a: str
     for x in sorted({r[a] for r in rows}):
         cells = [_fmt(x)]
         for c, v in cols:
-            sel = [r for r in rows if r["controller"] == c and r[a] == x and (v is None or r[b] == v)]
+            sel = [r for r in rows if r["controller"] == c and r[a] == x
+                   and (v is None or r[b] == v)]
             cells.append(fmt(sel) if sel else "–")
         table.append(cells)
     return [f"{key}:", "", *md_table(head, table).split("\n"), ""]
@@ -124,9 +132,11 @@ def _plot_axis(path: Path, rows: Sequence[Mapping[str, Any]], axis: str, control
             if len(sub_vals) == 1:
                 ax2.fill_between(xs, q1, q3, color=color, alpha=0.15, linewidth=0)
     xl = f"{axis} [{unit}]" if unit else axis
-    ax1.set(xlabel=xl, ylabel="success rate [%]", ylim=(-3, 103), title="success rate\n(reached the end without stalling)")
+    ax1.set(xlabel=xl, ylabel="success rate [%]", ylim=(-3, 103),
+            title="success rate\n(reached the end without stalling)")
     ax2.set(xlabel=xl, ylabel="energy per metre [J/m]",
-            title="energy per metre, successful runs\n(median" + (", IQR band)" if not lines_by else ")"))
+            title="energy per metre, successful runs\n(median"
+            + (", IQR band)" if not lines_by else ")"))
     if any(r["energy_per_m"] for r in rows):
         ax2.set_yscale("log")
     for ax in (ax1, ax2):
@@ -136,15 +146,19 @@ def _plot_axis(path: Path, rows: Sequence[Mapping[str, Any]], axis: str, control
     plt.close(fig)
 
 
-def _plot_terrains(path: Path, rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], by: str | None) -> None:
-    """Distributions over terrains: ECDFs of energy per metre, least normal force, slip time, progress."""
+def _plot_terrains(path: Path, rows: Sequence[Mapping[str, Any]], controllers: Sequence[str],
+                   by: str | None) -> None:
+    """Distributions over terrains: ECDFs of energy per metre, least normal force, slip time,
+    progress."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("energy_per_m", "energy per metre [J/m]", True), ("N_min", "least normal force N_min [N]", False),
-              ("slip_time_fraction", "slip time fraction", False), ("progress", "distance covered [m]", False)]
+    panels = [("energy_per_m", "energy per metre [J/m]", True),
+              ("N_min", "least normal force N_min [N]", False),
+              ("slip_time_fraction", "slip time fraction", False),
+              ("progress", "distance covered [m]", False)]
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
     groups = sorted({r[by] for r in rows}) if by else [None]
     styles = ["-", "--", ":", "-."]
@@ -152,7 +166,8 @@ def _plot_terrains(path: Path, rows: Sequence[Mapping[str, Any]], controllers: S
         for c in controllers:
             color, name = _CTRL_STYLE.get(c, ("tab:gray", c))
             for j, g in enumerate(groups):
-                v = np.sort([float(r[key]) for r in rows if r["controller"] == c and (g is None or r[by] == g)
+                v = np.sort([float(r[key]) for r in rows if r["controller"] == c
+                             and (g is None or r[by] == g)
                              and r[key] is not None])
                 if not len(v):
                     continue
@@ -188,21 +203,26 @@ def _paired(rows: Sequence[Mapping[str, Any]]) -> list[str]:
               and p["tvc"]["energy_per_m"]]
     nmin = [p["drtc"]["N_min"] - p["tvc"]["N_min"] for p in pairs
             if p["drtc"]["N_min"] is not None and p["tvc"]["N_min"] is not None]
-    lines = [f"Paired comparison over the {len(pairs)} input points run with both controllers: both succeed at "
-             f"{both}, only DRTC at {only_d}, only TVC at {only_t}, neither at {len(pairs) - both - only_d - only_t}."]
+    lines = [f"Paired comparison over the {len(pairs)} input points run with both controllers: "
+             "both succeed at "
+             f"{both}, only DRTC at {only_d}, only TVC at {only_t}, neither at "
+             f"{len(pairs) - both - only_d - only_t}."]
     if ratios:
-        lines.append(f"Where both succeed, DRTC's energy per metre is {_fmt(float(np.median(ratios)))} × TVC's "
+        lines.append("Where both succeed, DRTC's energy per metre is "
+                     f"{_fmt(float(np.median(ratios)))} × TVC's "
                      f"(median of the ratios; quartiles {_fmt(float(np.percentile(ratios, 25)))}–"
                      f"{_fmt(float(np.percentile(ratios, 75)))}).")
     if nmin:
-        lines.append(f"DRTC's least normal force is higher than TVC's at {sum(1 for d in nmin if d > 0)} of "
+        lines.append("DRTC's least normal force is higher than TVC's at "
+                     f"{sum(1 for d in nmin if d > 0)} of "
                      f"{len(nmin)} points (median difference {_fmt(float(np.median(nmin)), 4)} N).")
     return lines
 
 
 def _study_body(out_fig: Path, prefix: str, rows: Sequence[Mapping[str, Any]], spec_name: str,
                 controllers: Sequence[str], fig_ref: str) -> list[str]:
-    """Markdown sections and figures of one sweep (figures written to ``out_fig`` as ``prefix*.png``)."""
+    """Markdown sections and figures of one sweep (figures written to ``out_fig`` as
+    ``prefix*.png``)."""
     varied = _varied(rows)
     line_axes = [a for a in varied if a != "terrain_seed"]
     first = line_axes[0] if line_axes else None
@@ -216,7 +236,8 @@ def _study_body(out_fig: Path, prefix: str, rows: Sequence[Mapping[str, Any]], s
                      lambda sel: f"{100 * _rate(sel, 'success'):.0f} %")
         md += _pivot(rows, controllers, a, b, "Slip time fraction (median)",
                      lambda sel: _fmt(_median(r["slip_time_fraction"] for r in sel), 2))
-        md += _pivot(rows, controllers, a, b, "Energy per metre of the successful runs (median, J/m)",
+        md += _pivot(rows, controllers, a, b,
+                     "Energy per metre of the successful runs (median, J/m)",
                      lambda sel: _fmt(_median(r["energy_per_m"] for r in sel if r["success"]), 3))
     paired = _paired(rows)
     if paired:
@@ -228,20 +249,25 @@ def _study_body(out_fig: Path, prefix: str, rows: Sequence[Mapping[str, Any]], s
         md += [f"![success rate and energy per metre against {a}]({fig_ref}{name})", ""]
     if "terrain_seed" in varied:
         name = f"{prefix}terrains.png"
-        _plot_terrains(out_fig / name, rows, controllers, first if first and len({r[first] for r in rows}) <= 4
+        _plot_terrains(out_fig / name, rows, controllers, first if first
+                       and len({r[first] for r in rows}) <= 4
                        else None)
         n_terr = len({r["terrain_seed"] for r in rows})
-        md += [f"Distributions over the {n_terr} terrains (empirical CDFs; energy per metre only for runs that "
-               f"covered more than 0.1 m):", "", f"![distributions over terrains]({fig_ref}{name})", ""]
+        md += [f"Distributions over the {n_terr} terrains (empirical CDFs; energy per metre only "
+               "for runs that "
+               f"covered more than 0.1 m):", "", f"![distributions over terrains]({fig_ref}{name})",
+               ""]
     errs = [r for r in rows if r.get("error")]
     if errs:
-        md += [f"{len(errs)} run(s) could not start; first: run {errs[0]['run_id']}: {errs[0]['error']}", ""]
+        md += [f"{len(errs)} run(s) could not start; first: run {errs[0]['run_id']}: "
+               f"{errs[0]['error']}", ""]
     return md
 
 
 _DEFINITIONS = [
     "Definitions: *success* = reached the end (not flipped, not stopped early, covered at least "
-    f"{REACH_FRACTION:g} × the distance of a perfect speed loop from rest, Vd (t_end − (1 − e^(−Kp t_end))/Kp)) "
+    f"{REACH_FRACTION:g} × the distance of a perfect speed loop from rest, Vd (t_end − (1 − e^(−Kp "
+    "t_end))/Kp)) "
     f"and did not stall (mean V_L over the last second ≥ {STALL_FRACTION:g} × Vd); "
     "*contact lost* = a wheel left the ground or carried no load (N_i ≤ 0) at some time; "
     "*E per m* = energy Σ|F_i V_ci| integrated, over the distance covered; "
@@ -260,10 +286,12 @@ def write_report(out: str | Path, rows: Sequence[Mapping[str, Any]], spec: Sweep
     if spec.description:
         md += [spec.description, ""]
     md += [f"Base scenario `{spec.base.id}` ({spec.base.description}); controllers "
-           f"{', '.join(c.upper() for c in spec.controllers)}; {len(rows)} runs. Table: `runs.csv` (one row per "
+           f"{', '.join(c.upper() for c in spec.controllers)}; {len(rows)} runs. Table: `runs.csv` "
+           "(one row per "
            "run); spec: `spec.toml`.", ""]
     if timing is not None and timing.ran:
-        md += [f"This invocation ran {timing.ran} runs in {timing.wall_s:.1f} s on {timing.executor} "
+        md += [f"This invocation ran {timing.ran} runs in {timing.wall_s:.1f} s on "
+               f"{timing.executor} "
                f"({timing.reused} reused from an earlier one).", ""]
     md += _DEFINITIONS + [""]
     md += _study_body(out, "fig_", rows, spec.name, spec.controllers, "")
@@ -272,7 +300,8 @@ def write_report(out: str | Path, rows: Sequence[Mapping[str, Any]], spec: Sweep
     return path
 
 
-def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path, intro: str = "") -> Path:
+def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path,
+                         intro: str = "") -> Path:
     """Summarise finished sweeps in one ``OUT/README.md`` with figures ``OUT/<name>_*.png``.
 
     The text depends only on the tables (no wall times), so the same tables give the same report.
@@ -283,8 +312,10 @@ def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path, intr
         old.unlink()
     md = ["# Robustness studies", ""]
     md += [intro or "Generated by `make studies` from `studies/*.toml` (the tables are in "
-           "`build/studies/NAME/runs.csv`, not committed); regenerate rather than edit. Each study crosses "
-           "its axes with both controllers; every run starts at rest in static equilibrium at x0 = 0 and is "
+           "`build/studies/NAME/runs.csv`, not committed); regenerate rather than edit. Each study "
+           "crosses "
+           "its axes with both controllers; every run starts at rest in static equilibrium at x0 = "
+           "0 and is "
            "co-simulated at h = 1 ms.", ""]
     md += _DEFINITIONS + [""]
     for d in map(Path, sweep_dirs):

@@ -55,29 +55,36 @@ class SweepResult:
         return sum(1 for r in self.rows if r.get("error"))
 
 
-def _make_executor(workers: int | None, scheduler: str | None, n_todo: int) -> tuple[cf.Executor, Any, str]:
+def _make_executor(workers: int | None, scheduler: str | None,
+                   n_todo: int) -> tuple[cf.Executor, Any, str]:
     if scheduler:
         try:
             from distributed import Client
         except ImportError:
-            raise HerError("--scheduler needs dask.distributed: pip install 'her-cosim[dask]'") from None
+            raise HerError(
+                "--scheduler needs dask.distributed: pip install 'her-cosim[dask]'") from None
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
-            raise HerError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
+            raise HerError(
+                f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
         n = len(client.scheduler_info().get("workers", {}))
-        return client.get_executor(pure=False), client, f"dask.distributed ({scheduler}, {n} workers)"
+        return (client.get_executor(pure=False), client,
+                f"dask.distributed ({scheduler}, {n} workers)")
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise HerError(f"--workers must be >= 1, not {workers}")
     n = max(1, min(n, n_todo))
-    ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads or an FMU
+    # no fork of a process that may hold threads or an FMU
+    ctx = multiprocessing.get_context("spawn")
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx), None, f"processes ({n} workers)"
 
 
-def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, workers: int | None = None,
+def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, workers: int
+              | None = None,
               scheduler: str | None = None, progress: bool = True, fmu: str | Path | None = None,
-              on_result: Callable[[dict[str, Any]], None] | None = None, report: bool = True) -> SweepResult:
+              on_result: Callable[[dict[str, Any]], None] | None = None,
+              report: bool = True) -> SweepResult:
     """Run (or resume) a sweep and write its table and report.
 
     Parameters
@@ -112,12 +119,14 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
     try:
         (out / "terrains").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise HerError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from None
+        raise HerError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from None
     fmu_file = Path(fmu) if fmu else fmu_path()
     tasks = plan(spec, terrain_dir=(out / "terrains").resolve(), fmu=fmu_file.resolve())
     log_path = out / "runs.jsonl"
     done = read_log(log_path)
-    # Rewrite the log without a line an interruption may have cut, so that appends start on a fresh line.
+    # Rewrite the log without a line an interruption may have cut, so that appends start on a fresh
+    # line.
     if log_path.exists():
         tmp = log_path.with_name(log_path.name + ".tmp")
         tmp.write_text("".join(json.dumps(r) + "\n" for r in done.values()), encoding="utf-8")
@@ -133,7 +142,8 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=len(tasks), initial=result.reused, desc=spec.name, unit="run", mininterval=0.5,
+            bar = tqdm(total=len(tasks), initial=result.reused, desc=spec.name, unit="run",
+                       mininterval=0.5,
                        file=sys.stderr, dynamic_ncols=True)
         try:
             with log_path.open("a", encoding="utf-8") as log:

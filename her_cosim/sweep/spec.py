@@ -63,10 +63,12 @@ _DERIVED = ("success", "reached_end", "stalled", "contact_lost", "progress", "en
             "slip_time_fraction", "N_min", "N_margin")
 
 
-_TOP_KEYS = {"name", "description", "base", "controllers", "seed", "samples", "patch", "axes", "random"}
+_TOP_KEYS = {"name", "description", "base", "controllers", "seed", "samples", "patch", "axes",
+             "random"}
 
 
-#: Metric keys renamed in the table where they would clash with an axis (``t_end``: when the run stopped).
+#: Metric keys renamed in the table where they would clash with an axis (``t_end``: when the run
+#: stopped).
 METRIC_RENAME = {"t_end": "t_stop"}
 
 
@@ -77,7 +79,8 @@ def metric_keys() -> tuple[str, ...]:
 
 
 #: Columns of ``runs.csv``.
-COLUMNS = ("run_id", "key", "controller", *AXES, *_DERIVED, *(METRIC_RENAME.get(k, k) for k in metric_keys()),
+COLUMNS = ("run_id", "key", "controller", *AXES, *_DERIVED,
+           *(METRIC_RENAME.get(k, k) for k in metric_keys()),
            "error")
 
 
@@ -124,7 +127,8 @@ def _draw(where: str, desc: Mapping[str, Any], rng: np.random.Generator, n: int)
     """``n`` draws from a distribution table (uniform / normal / integers / choice)."""
     kinds = [k for k in ("uniform", "normal", "integers", "choice") if k in desc]
     if len(kinds) != 1:
-        raise ScenarioError(f"{where}: a random axis needs exactly one of uniform, normal, integers, choice")
+        raise ScenarioError(f"{where}: a random axis needs exactly one of uniform, normal, "
+                            "integers, choice")
     kind = kinds[0]
     arg = desc[kind]
     if kind == "choice":
@@ -143,7 +147,8 @@ def _draw(where: str, desc: Mapping[str, Any], rng: np.random.Generator, n: int)
             raise ScenarioError(f"{where}: normal = [mean, std] needs std >= 0")
         return rng.normal(a, b, n).tolist()
     if not (float(a).is_integer() and float(b).is_integer() and b > a):
-        raise ScenarioError(f"{where}: integers = [low, high] needs integers with high > low (high excluded)")
+        raise ScenarioError(f"{where}: integers = [low, high] needs integers with high > low (high "
+                            "excluded)")
     return [int(v) for v in rng.integers(int(a), int(b), n)]
 
 
@@ -171,7 +176,8 @@ def _axis_values(where: str, name: str, value: Any, seed: int) -> list[Any]:
             arg = value["linspace"]
             if not (isinstance(arg, list) and len(arg) == 3 and _real(arg[0]) and _real(arg[1])
                     and isinstance(arg[2], int) and not isinstance(arg[2], bool) and arg[2] >= 1):
-                raise ScenarioError(f"{where}: linspace must be [start, stop, count] with count >= 1")
+                raise ScenarioError(f"{where}: linspace must be [start, stop, count] with count >= "
+                                    "1")
             return np.linspace(arg[0], arg[1], arg[2]).tolist()
         if "n" in value:
             n = value["n"]
@@ -179,8 +185,9 @@ def _axis_values(where: str, name: str, value: Any, seed: int) -> list[Any]:
                 raise ScenarioError(f"{where}: n must be an integer >= 1")
             rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
             return _draw(where, {k: v for k, v in value.items() if k != "n"}, rng, n)
-        raise ScenarioError(f"{where}: expected a value, a list, {{start, stop[, step]}}, {{linspace = [a, b, n]}} "
-                            f"or a random draw {{uniform|normal|integers|choice = ..., n = N}}, got {value!r}")
+        raise ScenarioError(
+            f"{where}: expected a value, a list, {{start, stop[, step]}}, {{linspace = [a, b, n]}} "
+            f"or a random draw {{uniform|normal|integers|choice = ..., n = N}}, got {value!r}")
     return [value]
 
 
@@ -194,7 +201,8 @@ def _check_value(where: str, name: str, v: Any) -> Any:
 
 
 def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepSpec:
-    """Read and check a sweep spec from a TOML file (or from ``text``, with relative paths from cwd).
+    """Read and check a sweep spec from a TOML file (or from ``text``, with relative paths from
+    cwd).
 
     Raises
     ------
@@ -222,14 +230,17 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
                             f"(allowed: {', '.join(sorted(_TOP_KEYS))})")
     folder = Path(path).parent if path is not None else Path.cwd()
     name = data.get("name", Path(path).stem if path is not None else "sweep")
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name.startswith("."):
-        raise ScenarioError(f"{where}: name must be a non-empty string usable as a folder name, got {name!r}")
+    bad_name = not isinstance(name, str) or not name or any(c in name for c in "/\\")
+    if bad_name or name.startswith("."):
+        raise ScenarioError(f"{where}: name must be a non-empty string usable as a folder name, "
+                            f"got {name!r}")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(f"{where}: description must be a string")
     base_name = data.get("base", "flat")
     if not isinstance(base_name, str):
-        raise ScenarioError(f"{where}: base must be a built-in scenario id ({', '.join(BUILTIN)}) or a .toml path")
+        raise ScenarioError(f"{where}: base must be a built-in scenario id ({', '.join(BUILTIN)}) "
+                            "or a .toml path")
     if base_name in BUILTIN:
         base = BUILTIN[base_name]
     else:
@@ -242,8 +253,10 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
     if isinstance(controllers, str):
         controllers = [controllers]
     if (not isinstance(controllers, list) or not controllers
-            or any(c not in CONTROLLERS for c in controllers) or len(set(controllers)) != len(controllers)):
-        raise ScenarioError(f"{where}: controllers must be a non-empty list of distinct names among "
+            or any(c not in CONTROLLERS for c in controllers) or len(set(controllers))
+        != len(controllers)):
+        raise ScenarioError(f"{where}: controllers must be a non-empty list of distinct names "
+                            "among "
                             f"{', '.join(CONTROLLERS)}, got {controllers!r}")
     seed = data.get("seed", 0)
     if not _int_ge0(seed):
@@ -255,7 +268,8 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
     if patch is not None:
         if not (isinstance(patch, list) and len(patch) == 2 and all(_real(v) for v in patch)
                 and patch[1] > patch[0]):
-            raise ScenarioError(f"{where}: patch must be [x_start, x_end] in m with x_end > x_start, got {patch!r}")
+            raise ScenarioError(f"{where}: patch must be [x_start, x_end] in m with x_end > "
+                                f"x_start, got {patch!r}")
         patch = (float(patch[0]), float(patch[1]))
 
     axes = data.get("axes", {})
@@ -268,7 +282,8 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
 
     def claim(axis: str, by: str) -> None:
         if axis not in AXIS_CHECKS:
-            raise ScenarioError(f"{where}: unknown axis {axis!r} in {by} (known: {', '.join(AXES)})")
+            raise ScenarioError(
+                f"{where}: unknown axis {axis!r} in {by} (known: {', '.join(AXES)})")
         if axis in seen:
             raise ScenarioError(f"{where}: axis {axis!r} is set twice ({seen[axis]} and {by})")
         seen[axis] = by
@@ -281,10 +296,12 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
                 raise ScenarioError(f"{loc}: every table of a group must set the same axes")
             for a in sorted(names, key=AXES.index if names <= set(AXES) else str):
                 claim(a, f"group {key!r}")
-            dimensions.append(tuple({a: _check_value(loc, a, v[a]) for a in AXES if a in v} for v in value))
+            dimensions.append(tuple({a: _check_value(loc, a, v[a]) for a in AXES if a in v}
+                                    for v in value))
             continue
         claim(key, "[axes]")
-        dimensions.append(tuple({key: _check_value(loc, key, v)} for v in _axis_values(loc, key, value, seed)))
+        dimensions.append(tuple({key: _check_value(loc, key, v)}
+                                for v in _axis_values(loc, key, value, seed)))
     if rand:
         if samples < 1:
             raise ScenarioError(f"{where}: [random] needs samples = N >= 1")
@@ -294,7 +311,8 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
             claim(key, "[random]")
             desc = rand[key]
             if not isinstance(desc, dict) or "n" in desc:
-                raise ScenarioError(f"{where}: [random] {key} must be a distribution table without n "
+                raise ScenarioError(f"{where}: [random] {key} must be a distribution table without "
+                                    "n "
                                     f"(uniform|normal|integers|choice = ...)")
             draws[key] = [_check_value(f"{where}: [random] {key}", key, v)
                           for v in _draw(f"{where}: [random] {key}", desc, rng, samples)]
@@ -303,11 +321,15 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
         raise ScenarioError(f"{where}: samples = {samples} but there is no [random] table")
     if "patch_mu" in seen and patch is None:
         raise ScenarioError(f"{where}: axis patch_mu needs patch = [x_start, x_end]")
-    # Sort the dimensions by their first axis so that the enumeration does not depend on the file's order.
+    # Sort the dimensions by their first axis so that the enumeration does not depend on the file's
+    # order.
     dimensions.sort(key=lambda d: min(AXES.index(a) for a in d[0]))
-    spec = SweepSpec(name=name, description=description, base=base, controllers=tuple(controllers), seed=seed,
-                     dimensions=tuple(dimensions), patch=patch, path=Path(path) if path is not None else None,
+    spec = SweepSpec(name=name, description=description, base=base, controllers=tuple(controllers),
+                     seed=seed,
+                     dimensions=tuple(dimensions), patch=patch, path=Path(path) if path is not None
+                     else None,
                      text=text)
     if spec.n_runs > MAX_RUNS:
-        raise ScenarioError(f"{where}: {spec.n_runs} runs is more than {MAX_RUNS}; check the ranges")
+        raise ScenarioError(
+            f"{where}: {spec.n_runs} runs is more than {MAX_RUNS}; check the ranges")
     return spec

@@ -1,4 +1,5 @@
-"""A sweep's files: ``runs.csv`` (the table) and ``runs.jsonl`` (finished runs, appended as they finish)."""
+"""A sweep's files: ``runs.csv`` (the table) and ``runs.jsonl`` (finished runs, appended as they
+finish)."""
 
 from __future__ import annotations
 
@@ -48,7 +49,8 @@ def _parse_cell(v: str) -> Any:
 
 
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a ``runs.csv`` table (empty cells as None, True/False as bool, numbers as int/float)."""
+    """Rows of a ``runs.csv`` table (empty cells as None, True/False as bool, numbers as
+    int/float)."""
     with Path(path).open(newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     out = [{k: _parse_cell(v) for k, v in r.items()} for r in rows]
