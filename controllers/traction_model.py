@@ -37,7 +37,7 @@ COS_MIN = 1e-3
 
 
 def lever(xi: float, h: float) -> float:
-    """Distance CM -> wheel centre along -n, d_i = h_i + xi_i (m).
+    """Distance CM -> wheel centre along -n, d_i = h_i + xi_i.
 
     Parameters
     ----------
@@ -45,12 +45,17 @@ def lever(xi: float, h: float) -> float:
         Suspension deflection, m (< 0 compression).
     h : float
         Unloaded distance CM -> wheel centre normal to the chassis, m.
+
+    Returns
+    -------
+    float
+        d_i (m).
     """
     return h + xi
 
 
 def suspension_force(xi: float, xi_dot: float, K: float, c: float, contact: bool) -> float:
-    """Suspension force on the chassis along +n, Fs_i = max(0, -K xi - c xi_dot) (N), (8).
+    """Suspension force on the chassis along +n, Fs_i = max(0, -K xi - c xi_dot), (8).
 
     Parameters
     ----------
@@ -60,6 +65,11 @@ def suspension_force(xi: float, xi_dot: float, K: float, c: float, contact: bool
         Stiffness (N/m) and damping (N s/m).
     contact : bool
         Wheel touches the terrain; without contact the force is 0.
+
+    Returns
+    -------
+    float
+        Fs_i (N), >= 0.
     """
     if not contact:
         return 0.0
@@ -94,9 +104,25 @@ def traction_interval(Fs: float, delta: float, mu: float, Fsat: float) -> tuple[
 
 
 def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float, Fsat: float) -> tuple[float, float]:
-    """Conditions a-f for a wheel that pushes (Fs > 0, cos(delta) > COS_MIN), from cos and sin of delta (N).
+    """Conditions a-f for a wheel that pushes (Fs > 0, cos(delta) > COS_MIN).
 
     The core of :func:`traction_interval`, for callers that already hold cos(delta) and sin(delta).
+
+    Parameters
+    ----------
+    Fs : float
+        Suspension force (N), > 0.
+    cos_d, sin_d : float
+        cos and sin of the contact angle delta_i.
+    mu : float
+        Friction coefficient.
+    Fsat : float
+        Motor saturation (N).
+
+    Returns
+    -------
+    lo, hi : float
+        The admissible traction interval (N).
     """
     # Each "if bound < hi: hi = bound" is min(hi, bound) (and max for lo), without the call.
     lo = -Fsat  # a
@@ -123,9 +149,19 @@ def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float, Fsat: floa
 
 
 def eta(delta: float, m: float) -> float:
-    """Gain eta_i = 1 / (m cos delta_i) of F_i in the longitudinal acceleration, (27)-(29) (1/kg).
+    """Gain eta_i = 1 / (m cos delta_i) of F_i in the longitudinal acceleration, (27)-(29).
 
-    Returns 0.0 for a singular contact (cos delta_i <= COS_MIN).
+    Parameters
+    ----------
+    delta : float
+        Contact angle delta_i (rad).
+    m : float
+        Mass (kg).
+
+    Returns
+    -------
+    float
+        eta_i (1/kg); 0.0 for a singular contact (cos delta_i <= COS_MIN).
     """
     cos_d = math.cos(delta)
     if cos_d <= COS_MIN:
@@ -136,9 +172,27 @@ def eta(delta: float, m: float) -> float:
 def drift_acceleration(
     Fs1: float, delta1: float, Fs2: float, delta2: float, alpha: float, m: float, g: float
 ) -> float:
-    """Longitudinal acceleration at zero traction, a0 = -(1/m) sum Fs_i tan delta_i - g sin alpha.
+    """Longitudinal acceleration at zero traction, (30).
 
-    (30), m/s^2 along t. A singular contact (cos delta_i <= COS_MIN) contributes no term.
+    a0 = -(1/m) sum Fs_i tan delta_i - g sin alpha.
+
+    A singular contact (cos delta_i <= COS_MIN) contributes no term.
+
+    Parameters
+    ----------
+    Fs1, Fs2 : float
+        Suspension forces (N).
+    delta1, delta2 : float
+        Contact angles (rad).
+    alpha : float
+        Pitch (rad).
+    m, g : float
+        Mass (kg) and gravity (m/s^2).
+
+    Returns
+    -------
+    float
+        a0 (m/s^2 along t).
     """
     total = 0.0
     cos_d = math.cos(delta1)
@@ -151,15 +205,43 @@ def drift_acceleration(
 
 
 def predicted_acceleration(F1: float, F2: float, eta1: float, eta2: float, a0: float) -> float:
-    """Longitudinal acceleration a_L = eta1 F1 + eta2 F2 + a0 predicted by (26) (m/s^2)."""
+    """Longitudinal acceleration a_L = eta1 F1 + eta2 F2 + a0 predicted by (26).
+
+    Parameters
+    ----------
+    F1, F2 : float
+        Tractions (N).
+    eta1, eta2 : float
+        Gains from :func:`eta` (1/kg).
+    a0 : float
+        Drift from :func:`drift_acceleration` (m/s^2).
+
+    Returns
+    -------
+    float
+        a_L (m/s^2).
+    """
     return eta1 * F1 + eta2 * F2 + a0
 
 
 def normal_force(F: float, Fs: float, delta: float) -> float:
-    """Normal contact force N_i = (Fs_i - F_i sin delta_i) / cos delta_i from (7) (N).
+    """Normal contact force N_i = (Fs_i - F_i sin delta_i) / cos delta_i from (7).
 
-    Returns nan for a singular contact (cos delta_i <= COS_MIN), where (7) does not apply.
     Without contact (Fs = F = 0) this gives 0.
+
+    Parameters
+    ----------
+    F : float
+        Traction (N).
+    Fs : float
+        Suspension force (N).
+    delta : float
+        Contact angle (rad).
+
+    Returns
+    -------
+    float
+        N_i (N); nan for a singular contact (cos delta_i <= COS_MIN), where (7) does not apply.
     """
     cos_d = math.cos(delta)
     if cos_d <= COS_MIN:
@@ -170,8 +252,18 @@ def normal_force(F: float, Fs: float, delta: float) -> float:
 def friction_ratio(F: float, N: float) -> float:
     """Desired friction ratio |F_i| / N_i (1), never inf.
 
-    Returns 0.0 when F == 0 (whatever N), |F| / N when N > 0, and nan when F != 0 and N <= 0
-    or N is nan (no normal force can carry that traction: the ratio is undefined).
+    Parameters
+    ----------
+    F : float
+        Traction (N).
+    N : float
+        Normal force (N).
+
+    Returns
+    -------
+    float
+        0.0 when F == 0 (whatever N), |F| / N when N > 0, and nan when F != 0 and N <= 0 or N is
+        nan (no normal force can carry that traction: the ratio is undefined).
     """
     if F == 0.0:
         return 0.0
@@ -208,8 +300,21 @@ def power_weight(Vd: float, omega: float, d: float, delta: float) -> float:
 def utilisation(F1: float, F2: float, lo1: float, hi1: float, lo2: float, hi2: float) -> float:
     """Friction utilisation max_i |F_i| / bound_i over the rectangle D (1).
 
-    bound_i is hi_i for F_i > 0 and -lo_i for F_i < 0; a zero force counts 0 (0/0 -> 0).
-    F is assumed to lie in D, so a nonzero force has a nonzero bound on its side.
+    bound_i is hi_i for F_i > 0 and -lo_i for F_i < 0; a zero force counts 0 (0/0 -> 0). F is
+    assumed to lie in D, so a nonzero force has a nonzero bound on its side. (The spelling follows
+    DRTC's ``tie_break="utilisation"``, a value of the controller FMUs' interface.)
+
+    Parameters
+    ----------
+    F1, F2 : float
+        Tractions (N).
+    lo1, hi1, lo2, hi2 : float
+        The bounds of D (N).
+
+    Returns
+    -------
+    float
+        The utilisation (1).
     """
     u1 = F1 / hi1 if F1 > 0.0 else (F1 / lo1 if F1 < 0.0 else 0.0)
     u2 = F2 / hi2 if F2 > 0.0 else (F2 / lo2 if F2 < 0.0 else 0.0)

@@ -1,16 +1,8 @@
 """Benchmarks: ``make bench`` = ``her-cosim bench --out reports/performance``.
 
-Writes ``README.md`` (the report meant to be read) and ``results.json`` (every number) into
-``--out``. Everything is measured here, side by side in one run, on one frozen copy of the FMU;
-every figure is the median over ``--repeat`` runs (the machine is shared: other processes disturb
-single runs). Speed is measured only here, never asserted in tests.
-
-Sections: the plant's step cost from C++ (``fmu/bench/bench_plant.cpp``: the physics and the FMU
-binary's fmi2DoStep) and through fmpy; DRTC and TVC per call; the whole co-simulation per scenario;
-our master against ``fmpy.simulate_fmu`` with constant inputs; scaling with simulated time and
-terrain length; the memory peak of a 100 s run; where a master step's time goes; a paced
-(``--realtime``) run; before/after the hot-path optimisation (the Python packages of ``--baseline``
-timed in a subprocess on the same FMU).
+:func:`run_all` measures every section side by side on one frozen FMU copy (medians over
+``--repeat`` runs) and writes ``README.md`` and ``results.json``. Speed is measured only here,
+never asserted in tests.
 """
 
 from __future__ import annotations
@@ -84,8 +76,24 @@ def _machine() -> dict[str, Any]:
 
 
 def native(fmu_dir: Path, build_dir: Path, steps: int, repeat: int) -> dict[str, Any]:
-    """Build and run fmu/bench/bench_plant ``repeat`` times; per kind and layer, the median of each
-    statistic."""
+    """Build and run fmu/bench/bench_plant ``repeat`` times; the median of each statistic.
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        The unpacked FMU (binary and resources).
+    build_dir : Path
+        The CMake build folder of fmu/bench.
+    steps : int
+        Steps per terrain kind and layer.
+    repeat : int
+        Repeats; the median is reported.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     cmake = shutil.which("cmake")
     if cmake is None:
         return {"error": "cmake not found"}
@@ -124,8 +132,20 @@ def _tvc_torque(V_L: float, alpha: float) -> float:
 
 
 def python_steps(fmu: Path, steps: int) -> dict[str, Any]:
-    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and through our Plant.step, per terrain
-    kind."""
+    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and our Plant.step, per terrain kind.
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    steps : int
+        Steps per kind.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -209,8 +229,20 @@ def _unpacked_dir(plant: Any) -> Path:
 
 
 def controllers(fmu: Path, passes: int) -> dict[str, Any]:
-    """DRTC and TVC per call on the measurements of a rough run (every step's outputs, replayed
-    ``passes`` times)."""
+    """DRTC and TVC per call on the measurements of a rough run, replayed ``passes`` times.
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    passes : int
+        Replays of the recorded measurements.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     from .master import run
     from .plant import Plant
     from .scenarios import BUILTIN
@@ -248,8 +280,20 @@ def controllers(fmu: Path, passes: int) -> dict[str, Any]:
 
 
 def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
-    """Steps/s and real-time factor per scenario and controller (h of the scenario, 1 ms for
-    built-ins)."""
+    """Steps/s and real-time factor per scenario and controller (the scenario's h, 1 ms built-in).
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    repeat : int
+        Repeats; the median is reported.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     from .scenarios import BUILTIN
     from .simulate import simulate
 
@@ -286,10 +330,27 @@ class _Constant:
 
 def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float = 10.0,
                    T: float = 0.0) -> dict[str, Any]:
-    """Per-step cost of our master (constant torques) and of fmpy.simulate_fmu (same constant
-    inputs, same FMU, same terrain, h = output interval = 1 ms), each from the difference of a short
-    and a long run, so that
-    instantiation and initialisation cancel out."""
+    """Per-step cost of our master and of fmpy.simulate_fmu with the same constant inputs.
+
+    Same FMU, same terrain, h = output interval = 1 ms; each cost from the difference of a short and
+    a long run (so that start-up cancels).
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    repeat : int
+        Repeats; the median is reported.
+    t_short, t_long : float
+        The two durations (s).
+    T : float
+        The constant torques T1 = T2 (N.m).
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     import fmpy
 
     from .master import run
@@ -338,8 +399,20 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
 
 
 def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
-    """Wall time against simulated time (flat, 1/10/100 s) and against terrain length (flat, 4 s, 10
-    m..10 km)."""
+    """Wall time against simulated time (flat, 1/10/100 s) and terrain length (4 s, 10 m..10 km).
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    repeat : int
+        Repeats; the median is reported.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     from .scenarios import BUILTIN, Terrain
     from .simulate import simulate
 
@@ -393,9 +466,22 @@ _MEM_CHILD = textwrap.dedent("""
 
 
 def memory(fmu: Path) -> dict[str, Any]:
-    """Peak RSS during a run of flat for 1 s and for 100 s (DRTC, every step recorded), in a fresh
-    process
-    (Linux /proc: the peak is reset after a warm-up run, so it is the run's own)."""
+    """Peak RSS of a run of flat for 1 s and for 100 s (DRTC, every step recorded).
+
+    In a fresh process each.
+
+    Linux /proc: the peak is reset after a warm-up run, so it is the run's own.
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     out = []
     for t_end in (1.0, 100.0):
         proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu)],
@@ -410,8 +496,20 @@ def memory(fmu: Path) -> dict[str, Any]:
 
 
 def breakdown(fmu: Path, n: int) -> dict[str, Any]:
-    """Median cost of each part of a master step on rough with DRTC (each part timed alone, n
-    calls)."""
+    """Median cost of each part of a master step on rough with DRTC (each part timed alone).
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    n : int
+        Calls per part.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     import numpy as np
 
     from .plant import Plant
@@ -456,7 +554,20 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
 
 
 def paced(fmu: Path, t_end: float) -> dict[str, Any]:
-    """A paced run of rough with DRTC: step-start jitter, overruns, achieved real-time factor."""
+    """A paced run of rough with DRTC: step-start jitter, overruns, achieved real-time factor.
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    t_end : float
+        Simulated (= wall) seconds.
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     from .realtime import Pacer
     from .scenarios import BUILTIN
     from .simulate import simulate
@@ -481,9 +592,26 @@ _BASE_CHILD = textwrap.dedent("""
 
 
 def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]:
-    """Co-simulation wall time of the packages at ``rev`` and of the current ones, each in a fresh
-    subprocess
-    (interleaved ``repeat`` times), on the same FMU."""
+    """Co-simulation wall time of the packages at ``rev`` and of the current ones.
+
+    Each in a fresh subprocess (interleaved ``repeat`` times), on the same FMU.
+
+    Parameters
+    ----------
+    fmu : Path
+        The frozen FMU copy every measurement uses.
+    repeat : int
+        Repeats; the median is reported.
+    rev : str
+        The git revision of the baseline.
+    work : Path
+        A scratch folder (the baseline's packages are extracted there).
+
+    Returns
+    -------
+    dict
+        The figures of this section of ``results.json``.
+    """
     base = work / "baseline"
     base.mkdir(exist_ok=True)
     try:
@@ -524,6 +652,18 @@ def _fmt(v: float, digits: int = 2) -> str:
 
 
 def render(r: dict[str, Any]) -> str:
+    """The performance report (``README.md``) from the results.
+
+    Parameters
+    ----------
+    r : dict
+        What :func:`run_all` measured.
+
+    Returns
+    -------
+    str
+        Markdown; every number comes from ``r``.
+    """
     m = r["machine"]
     L: list[str] = []
     add = L.append
@@ -734,6 +874,18 @@ def render(r: dict[str, Any]) -> str:
 
 
 def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
+    """The performance targets, each with what was measured and whether it is met.
+
+    Parameters
+    ----------
+    r : dict
+        What :func:`run_all` measured.
+
+    Returns
+    -------
+    list of dict
+        ``target``, ``measured`` (text) and ``met`` (bool) per target.
+    """
     rows = []
     nat = r["native"].get("kinds", {})
     if nat:
@@ -757,8 +909,30 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             py_steps: int = 100_000,
             baseline: str | None = BASELINE_REV, paced_s: float = 5.0,
             log: Callable[[str], None] = print) -> dict:
-    """Run every benchmark, write ``README.md`` and ``results.json`` into ``out_dir``; returns the
-    results."""
+    """Run every benchmark and write ``README.md`` and ``results.json`` into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The report folder.
+    fmu : Path
+        The FMU (copied once; every measurement uses the copy).
+    repeat : int
+        Repeats of each measurement (median reported).
+    native_steps, py_steps : int
+        Steps of the C++ and of the fmpy plant benchmarks.
+    baseline : str, optional
+        Git revision of the before/after comparison (None: skipped).
+    paced_s : float
+        Simulated (= wall) seconds of the paced run.
+    log : callable
+        Progress messages.
+
+    Returns
+    -------
+    dict
+        Everything measured (what ``results.json`` holds).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
     with tempfile.TemporaryDirectory(prefix="her-bench-") as tmp:

@@ -66,6 +66,13 @@ class ClaimRow:
     reason: str
 
     def as_dict(self) -> dict[str, str]:
+        """The row as a dict (for ``claims.json``).
+
+        Returns
+        -------
+        dict[str, str]
+            Field name -> value.
+        """
         return dict(self.__dict__)
 
 
@@ -179,7 +186,16 @@ def _unload(d: np.ndarray, g: float, window: float = 0.02) -> dict[str, Any]:
 
 def steep_argument(params: Mapping[str, float], amplitude: float = 2.0,
                    k: float = 0.4) -> dict[str, float]:
-    """Why nothing flips on ``y = A sin(k x)`` with the robot's parameters (all from ``params``).
+    """Why nothing flips on ``y = A sin(k x)`` with the robot's parameters.
+
+    Parameters
+    ----------
+    params : Mapping[str, float]
+        The plant's parameters (m, g, mu, r, L1, L2, h1, h2, Fsat1, Fsat2), SI.
+    amplitude : float
+        A (m).
+    k : float
+        Wave number (1/m).
 
     Returns
     -------
@@ -187,9 +203,9 @@ def steep_argument(params: Mapping[str, float], amplitude: float = 2.0,
         ``slope_max`` (A k), ``theta_max_deg``; ``mu_lift_h`` and ``mu_lift_hr``, the friction
         coefficient that traction needs to lift the front wheel (µ·lever > L, lever h or h + r);
         ``climb_force`` (N, m g sin θ_max) against ``sat_force`` (N, 2 Fsat); ``theta_friction_deg``
-        (atan µ, steepest slope friction can climb at constant speed), ``theta_sat_deg`` (asin(2
-        Fsat / m g), the same for the motors); ``theta_tip_deg`` (atan(L1 / (h1 + r)), the slope on
-        which the robot at rest tips over).
+        (atan µ, steepest slope friction can climb at constant speed), ``theta_sat_deg``
+        (asin(2 Fsat / m g), the same for the motors); ``theta_tip_deg`` (atan(L1 / (h1 + r)), the
+        slope on which the robot at rest tips over).
     """
     m, g, mu = params["m"], params["g"], params["mu"]
     L, h, r = min(params["L1"], params["L2"]), max(params["h1"], params["h2"]), params["r"]
@@ -582,6 +598,11 @@ def evaluate(results: Results, params: Mapping[str, float]) -> list[ClaimRow]:
         ``{case: {controller: quantities}}`` (metrics plus :func:`run_quantities`).
     params : mapping
         The plant's parameters (m, g, mu, r, L1, L2, h1, h2, Fsat1, Fsat2).
+
+    Returns
+    -------
+    list of ClaimRow
+        Our value, the verdict (:data:`VERDICTS`) and the reason of each claim.
     """
     rows = []
     for c in CLAIMS:

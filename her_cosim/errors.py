@@ -8,7 +8,15 @@ class HerError(Exception):
 
 
 class FMUBuildError(HerError):
-    """The FMU could not be built (cmake failed); ``output`` holds the tail of cmake's output."""
+    """The FMU could not be built (cmake failed).
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    output : str
+        The tail of cmake's output, appended to the message and kept in :attr:`output`.
+    """
 
     def __init__(self, message: str, output: str = "") -> None:
         super().__init__(message + (f"\n--- cmake output (tail) ---\n{output}" if output else ""))

@@ -47,8 +47,22 @@ _PNG_META = {"Software": None}  # no version string: the same runs give the same
 
 def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float,
                     dx: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """The terrain height ``y(x)`` (m) on ``[x_lo, x_hi]``, sampled every ``dx`` (tables: their own
-    samples)."""
+    """The terrain height on an interval (tables: their own samples).
+
+    Parameters
+    ----------
+    terrain : Terrain
+        The scenario's terrain.
+    x_lo, x_hi : float
+        The interval (m).
+    dx : float
+        Sample spacing of analytic terrains (m).
+
+    Returns
+    -------
+    x, y : numpy.ndarray
+        Abscissae and heights (m).
+    """
     if terrain.kind == "table":
         path = Path(terrain.file)
         if not path.is_absolute():
@@ -98,10 +112,29 @@ def _columns(runs: Mapping[str, np.ndarray], title: str, rows: int = 1, height: 
 def robot_figure(runs: Mapping[str, np.ndarray], terrain: Terrain, params: Mapping[str, float],
                  path: Path,
                  title: str, n_snap: int = 6) -> Path:
-    """Terrain with the robot at up to ``n_snap`` instants (chassis line, suspension lines, wheels
-    of radius r).
+    """Terrain with the robot at up to ``n_snap`` instants, one row per controller.
 
-    One row per controller. ``params`` needs ``r``, ``L1``, ``L2`` (m).
+    The chassis line, the suspension lines and the wheels of radius r.
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    terrain : Terrain
+        The terrain drawn under the robot.
+    params : Mapping[str, float]
+        ``r``, ``L1``, ``L2`` (m).
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+    n_snap : int
+        Instants drawn per run.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     r, L1, L2 = params["r"], params["L1"], params["L2"]
     x_lo = min(float(np.min(d["wheel1.x"])) for d in runs.values()) - r - 0.4
@@ -166,7 +199,24 @@ def _end_text(d: np.ndarray) -> str:
 
 
 def speed_power_figure(runs: Mapping[str, np.ndarray], Vd: float, path: Path, title: str) -> Path:
-    """V_L with Vd (top row) and the power Σ|F_i V_i| (bottom row), one column per controller."""
+    """V_L with Vd (top row) and the power Σ|F_i V_i| (bottom row), one column per controller.
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    Vd : float
+        Desired speed (m/s).
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, axes, names = _columns(runs, title, rows=2, height=2.6)
     for j, name in enumerate(names):
         d = runs[name]
@@ -185,8 +235,24 @@ def speed_power_figure(runs: Mapping[str, np.ndarray], Vd: float, path: Path, ti
 
 
 def ratio_figure(runs: Mapping[str, np.ndarray], mu: float, path: Path, title: str) -> Path:
-    """Desired ratios |F_cmd,i|/N_i with the µ line; the axis is clipped at 3 µ (the peak is then
-    noted)."""
+    """Desired ratios |F_cmd,i|/N_i with the µ line; the axis is clipped at 3 µ.
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    mu : float
+        The plant's friction coefficient.
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, axes, names = _columns(runs, title)
     peak = max((float(np.nanmax(np.fmax(desired_ratio_arr(d, 1), desired_ratio_arr(d, 2))))
                 for d in runs.values() if np.any(np.isfinite(desired_ratio_arr(d, 1)))), default=mu)
@@ -211,14 +277,43 @@ def ratio_figure(runs: Mapping[str, np.ndarray], mu: float, path: Path, title: s
 
 
 def desired_ratio_arr(d: np.ndarray, i: int) -> np.ndarray:
-    """:func:`her_cosim.metrics.desired_ratio` on a bare structured array (it only indexes by
-    name)."""
+    """:func:`her_cosim.metrics.desired_ratio` on a bare structured array.
+
+    Parameters
+    ----------
+    d : numpy.ndarray
+        A recorded run.
+    i : int
+        Wheel (1 rear, 2 front).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|F_cmd,i| / N_i`` per row (NaN off the ground).
+    """
     return desired_ratio(d, i)  # type: ignore[arg-type]
 
 
 def traction_figure(runs: Mapping[str, np.ndarray], params: Mapping[str, float], path: Path,
                     title: str) -> Path:
-    """Commanded traction T_i/r (solid) and transmitted F_i (dotted) with ±Fsat."""
+    """Commanded traction T_i/r (solid) and transmitted F_i (dotted) with ±Fsat.
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    params : Mapping[str, float]
+        ``Fsat1``, ``Fsat2`` (N).
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, axes, names = _columns(runs, title)
     r = params["r"]
     for j, name in enumerate(names):
@@ -242,7 +337,22 @@ def traction_figure(runs: Mapping[str, np.ndarray], params: Mapping[str, float],
 
 
 def normal_figure(runs: Mapping[str, np.ndarray], path: Path, title: str) -> Path:
-    """Normal forces N1, N2 (0 where a wheel is off the ground)."""
+    """Normal forces N1, N2 (0 where a wheel is off the ground).
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, axes, names = _columns(runs, title)
     for j, name in enumerate(names):
         d = runs[name]
@@ -260,7 +370,21 @@ def lever_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], mu: float,
                  title: str) -> Path:
     """TVC's desired |F2|/N2 over the first seconds of the flat slope for each lever-arm variant.
 
-    ``series`` maps a label to ``(t, ratio)``.
+    Parameters
+    ----------
+    series : Mapping[str, tuple of numpy.ndarray]
+        A label -> ``(t, ratio)`` (s, 1).
+    mu : float
+        The friction coefficient (drawn as a line).
+    path : Path
+        The PNG file.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     fig, ax = plt.subplots(figsize=(7.5, 3.6), layout="constrained")
     for (label, (t, y)), col in zip(series.items(), ("tab:purple", "tab:brown", "tab:gray")):
@@ -278,8 +402,30 @@ def lever_figure(series: Mapping[str, tuple[np.ndarray, np.ndarray]], mu: float,
 def scenario_figures(runs: Mapping[str, np.ndarray], terrain: Terrain, Vd: float,
                      params: Mapping[str, float],
                      out: Path, prefix: str, label: str) -> list[str]:
-    """All :data:`FIGURE_KINDS` of one scenario as ``<out>/<prefix>_<kind>.png``; returns the file
-    names."""
+    """All :data:`FIGURE_KINDS` of one scenario as ``<out>/<prefix>_<kind>.png``.
+
+    Parameters
+    ----------
+    runs : Mapping[str, numpy.ndarray]
+        Recorded runs by controller name (structured arrays, the ``her-cosim run --out`` columns).
+    terrain : Terrain
+        The scenario's terrain.
+    Vd : float
+        Desired speed (m/s).
+    params : Mapping[str, float]
+        The plant's parameters.
+    out : Path
+        The report folder.
+    prefix : str
+        File name prefix.
+    label : str
+        Scenario label in the titles.
+
+    Returns
+    -------
+    list of str
+        The file names.
+    """
     out.mkdir(parents=True, exist_ok=True)
     made = []
     for kind, (what, _fig) in FIGURE_KINDS.items():

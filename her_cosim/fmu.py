@@ -29,12 +29,24 @@ _TAIL_LINES = 40
 
 
 def repo_root() -> Path:
-    """The repository root (the folder holding ``her_cosim/`` and ``fmu/``)."""
+    """The repository root.
+
+    Returns
+    -------
+    Path
+        The folder holding ``her_cosim/`` and ``fmu/``.
+    """
     return _ROOT
 
 
 def default_fmu_file() -> Path:
-    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu``."""
+    """Where the build puts the FMU.
+
+    Returns
+    -------
+    Path
+        ``<repo>/build/fmu/HER.fmu``.
+    """
     return _ROOT / "build" / "fmu" / "HER.fmu"
 
 
@@ -47,7 +59,18 @@ def _newest_source_mtime() -> float:
 
 
 def is_stale(fmu_file: Path | None = None) -> bool:
-    """True when the FMU is missing or any file under ``fmu/`` is newer than it."""
+    """Whether the FMU needs a build.
+
+    Parameters
+    ----------
+    fmu_file : Path, optional
+        The FMU (default :func:`default_fmu_file`).
+
+    Returns
+    -------
+    bool
+        True when the FMU is missing or a file under ``fmu/`` is newer than it.
+    """
     fmu_file = fmu_file or default_fmu_file()
     if not fmu_file.is_file():
         return True

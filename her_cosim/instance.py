@@ -109,7 +109,13 @@ def fmi2_callbacks(sink: Callable[[int, str, str], None]) -> tuple[int, fmi2Call
 
 
 def drop_log_route(ident: int) -> None:
-    """Forget the sink of :func:`fmi2_callbacks` route ``ident`` (after fmi2FreeInstance)."""
+    """Forget the sink of a :func:`fmi2_callbacks` route (after fmi2FreeInstance).
+
+    Parameters
+    ----------
+    ident : int
+        The route's id.
+    """
     _sinks.pop(ident, None)
 
 
@@ -371,8 +377,25 @@ class FMUInstance:
                                exc.log) from None
 
     def get(self, name: str) -> float | int | bool | str:
-        """Current value of any variable by name (parameter, calculated parameter, input or
-        output)."""
+        """Current value of any variable by name (parameter, calculated parameter, input, output).
+
+        Parameters
+        ----------
+        name : str
+            The variable's name (docs/signals.md).
+
+        Returns
+        -------
+        float, int, bool or str
+            The value in the variable's FMI type (SI units).
+
+        Raises
+        ------
+        ParameterError
+            An unknown name.
+        FMUError
+            The FMU refused the read.
+        """
         try:
             vr, typ = self._vr[name]
         except KeyError:

@@ -1,22 +1,9 @@
-"""Linear models of the HER plant, taken from the FMU itself (its Model Exchange face).
+"""Linear models of the HER plant, taken from the FMU's Model Exchange face.
 
-The physics lives in the FMU only (``fmu/src/plant``); nothing here re-models it. The model is the
-FMU's Model Exchange face (:class:`her_cosim.model_exchange.ModelExchangePlant`, re-exported here);
-:func:`linearize` turns an :class:`OperatingPoint` into a ``control.StateSpace`` with named states,
-inputs (``T1``, ``T2``) and outputs.
-
-Operating points:
-
-* :func:`rest_point` -- at rest in static equilibrium at ``x0`` (held by ``F_hold``);
-* :func:`trim_slope` -- steady motion at ``Vd`` on a constant slope with a controller in the loop
-(the
-  terrain is translation-invariant there, so the trim is exact);
-* :func:`frozen_points` -- the state and torques at given times of a co-simulated scenario run.
-
-:func:`along_terrain` removes the position ``x`` along the terrain (change of coordinates
-``y -> y - s x`` with the local slope ``s``): on a slope ``x`` is then an exactly decoupled
-integrator; at a frozen point of an uneven terrain its coupling (the terrain shape under the wheels)
-is dropped, as in any frozen-time analysis.
+Nothing here re-models the physics: :func:`linearize` turns an :class:`OperatingPoint` (at rest,
+:func:`rest_point`; trimmed on a slope, :func:`trim_slope`; frozen instants of a run,
+:func:`frozen_points`) into a ``control.StateSpace`` from the FMU's directional derivatives, and
+:func:`along_terrain` removes the position along the terrain.
 """
 
 from __future__ import annotations
@@ -48,7 +35,7 @@ DEFAULT_OUTPUTS = ("V_L", "alpha", "omega", "wheel1.N", "wheel2.N", "wheel1.xi",
 
 
 class LinearizeError(HerError):
-    """An operating point that cannot be found or linearised (trim did not converge, bad signal
+    """An operating point that cannot be found or linearized (trim did not converge, bad signal
     name)."""
 
 
@@ -57,7 +44,7 @@ class LinearizeError(HerError):
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Where the plant is linearised.
+    """Where the plant is linearized.
 
     Attributes
     ----------
@@ -94,9 +81,22 @@ class OperatingPoint:
     residual: float = 0.0
 
 
-def rest_point(params: Mapping[str, Any] | None = None, fmu: Path | str
-               | None = None) -> OperatingPoint:
-    """At rest in static equilibrium at ``x0``, held by equal torques ``F_hold r``."""
+def rest_point(params: Mapping[str, Any] | None = None,
+               fmu: Path | str | None = None) -> OperatingPoint:
+    """At rest in static equilibrium at ``x0``, held by equal torques ``F_hold r``.
+
+    Parameters
+    ----------
+    params : Mapping, optional
+        FMU parameters (terrain, ``x0``, overrides).
+    fmu : Path or str, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    OperatingPoint
+        The point, with the measurements there and the residual acceleration (~0).
+    """
     params = dict(params or {})
     with ModelExchangePlant(params, fmu) as me:
         r = float(params.get("r", 0.3))
@@ -190,10 +190,28 @@ def trim_slope(slope: float, Vd: float, controller: Callable[[float, Mapping[str
 
 def frozen_points(result: Any, times: Sequence[float], params: Mapping[str, Any], Vd: float,
                   fmu: Path | str | None = None) -> list[OperatingPoint]:
-    """Operating points at the recorded rows of a co-simulation ``result`` nearest to ``times`` (s).
+    """Operating points at the recorded rows of a co-simulation run nearest to ``times``.
 
     The states are the recorded outputs x, y, alpha, vx, vy, omega; the torques those the controller
     commanded in that row. Rows without a command (the final one) are skipped.
+
+    Parameters
+    ----------
+    result : RunResult
+        A run of :func:`her_cosim.master.run` (indexable by signal name).
+    times : sequence of float
+        Times (s).
+    params : Mapping
+        The run's FMU parameters.
+    Vd : float
+        Desired speed of the loop (m/s).
+    fmu : Path or str, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    list of OperatingPoint
+        One point per time (fewer when the run has no command rows).
     """
     t = np.asarray(result["time"])
     ok = np.isfinite(np.asarray(result["T1"]))
@@ -215,17 +233,29 @@ def frozen_points(result: Any, times: Sequence[float], params: Mapping[str, Any]
     return points
 
 
-def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, fmu: Path | str
-              | None = None,
-              me: ModelExchangePlant | None = None, name: str = "her") -> control.StateSpace:
+def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS,
+              fmu: Path | str | None = None, me: ModelExchangePlant | None = None,
+              name: str = "her") -> control.StateSpace:
     """Continuous-time linear model at ``point`` from the FMU's directional derivatives.
+
+    Parameters
+    ----------
+    point : OperatingPoint
+        Where to linearize.
+    outputs : sequence of str
+        FMU output names (default :data:`DEFAULT_OUTPUTS`).
+    fmu : Path or str, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+    me : ModelExchangePlant, optional
+        An open instance to reuse (with ``point.params``); otherwise one is made and closed.
+    name : str
+        The system's name.
 
     Returns
     -------
     control.StateSpace
         States :data:`STATES`, inputs ``T1``, ``T2`` (N.m), outputs ``outputs`` (SI; labels through
-        :func:`label`),
-        deviations from the point.
+        :func:`label`), deviations from the point.
     """
     own = me is None
     if own:
@@ -247,17 +277,39 @@ def linearize(point: OperatingPoint, outputs: Sequence[str] = DEFAULT_OUTPUTS, f
 
 
 def label(name: str) -> str:
-    """python-control signal label of an FMU variable name ('.' is not allowed there: ``wheel1.N ->
-    wheel1_N``)."""
+    """python-control signal label of an FMU variable name ('.' is not allowed there).
+
+    Parameters
+    ----------
+    name : str
+        An FMU variable name (``wheel1.N``).
+
+    Returns
+    -------
+    str
+        The label (``wheel1_N``).
+    """
     return name.replace(".", "_")
 
 
 def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
     """Drop the position x along the terrain: states (y - s x, alpha, vx, vy, omega).
 
-    With ``e = y - s x`` the state map is ``q = T z``; the column of ``A`` along ``(1, s, 0, 0, 0,
-    0)`` (how the model depends on sliding along the local slope ``s``) is exactly zero on a
-    constant slope and is dropped.
+    With ``e = y - s x`` the state map is ``q = T z``; the column of ``A`` along
+    ``(1, s, 0, 0, 0, 0)`` (how the model depends on sliding along the local slope ``s``) is exactly
+    zero on a constant slope and is dropped.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        A model from :func:`linearize` (states :data:`STATES`).
+    slope : float
+        Local terrain slope dy/dx.
+
+    Returns
+    -------
+    control.StateSpace
+        Five states ``y_rel, alpha, vx, vy, omega``; inputs and outputs unchanged.
     """
     A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
     Tinv = np.eye(6)          # q = Tinv z, z = (x, e, alpha, vx, vy, omega)
@@ -276,8 +328,33 @@ def along_terrain(sys: control.StateSpace, slope: float) -> control.StateSpace:
 def simulate_me(params: Mapping[str, Any], time: np.ndarray, T1: np.ndarray, T2: np.ndarray,
                 outputs: Sequence[str], t_end: float, fmu: Path | str | None = None,
                 rtol: float = 1e-8) -> np.ndarray:
-    """Replay piecewise-constant torques (zero-order hold from ``time[k]``) through the FMU's Model
-    Exchange face with fmpy's CVODE; returns fmpy's result array sampled at ``time``."""
+    """Replay piecewise-constant torques through the FMU's Model Exchange face (fmpy's CVODE).
+
+    Parameters
+    ----------
+    params : Mapping
+        FMU parameters.
+    time, T1, T2 : numpy.ndarray
+        Command times (s) and the torques (N.m) held from each (zero-order hold).
+    outputs : sequence of str
+        Outputs to record.
+    t_end : float
+        End time (s).
+    fmu : Path or str, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+    rtol : float
+        CVODE's relative tolerance.
+
+    Returns
+    -------
+    numpy.ndarray
+        fmpy's structured result array (``time`` and ``outputs``), sampled at the command times.
+
+    Raises
+    ------
+    FMUError
+        The Model Exchange run failed.
+    """
     import fmpy
 
     fmu_file = Path(fmu) if fmu is not None else fmu_path()
@@ -300,5 +377,18 @@ def simulate_me(params: Mapping[str, Any], time: np.ndarray, T1: np.ndarray, T2:
 
 
 def with_params(point: OperatingPoint, **changes: Any) -> OperatingPoint:
-    """A copy of ``point`` with some fields replaced."""
+    """A copy of ``point`` with some fields replaced.
+
+    Parameters
+    ----------
+    point : OperatingPoint
+        The point.
+    **changes
+        Fields of :class:`OperatingPoint` and their new values.
+
+    Returns
+    -------
+    OperatingPoint
+        The copy.
+    """
     return replace(point, **changes)

@@ -23,8 +23,20 @@ METRIC_KEYS = ("t95", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ra
 
 
 def desired_ratio(res: RunResult, i: int) -> np.ndarray:
-    """``|F_cmd,i| / N_i`` per recorded row; NaN where the wheel is off the ground or ``N_i <=
-    0``."""
+    """The traction ratio a wheel's command asks for, per recorded row.
+
+    Parameters
+    ----------
+    res : RunResult
+        A run.
+    i : int
+        Wheel (1 rear, 2 front).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|F_cmd,i| / N_i``; NaN where the wheel is off the ground or ``N_i <= 0``.
+    """
     F = np.abs(res[f"wheel{i}.F_cmd"])
     N = res[f"wheel{i}.N"]
     ok = (res[f"wheel{i}.contact"] > 0.5) & (N > 0)

@@ -1,4 +1,4 @@
-"""One Model Exchange instance of the HER FMU, for linearisation and model evaluation.
+"""One Model Exchange instance of the HER FMU, for linearization and model evaluation.
 
 The continuous states are ``x, y, alpha, vx, vy, omega`` (the plant's ``HerState.q``);
 ``fmi2GetDirectionalDerivative`` gives the Jacobians (the FMU computes them by central differences
@@ -125,13 +125,25 @@ class ModelExchangePlant(FMUInstance):
                                                                    self._u), n0)
 
     def states(self) -> np.ndarray:
-        """The current continuous states (:data:`STATES` order, SI)."""
+        """The current continuous states.
+
+        Returns
+        -------
+        numpy.ndarray
+            Six values in :data:`STATES` order (m, m, rad, m/s, m/s, rad/s).
+        """
         x = (ctypes.c_double * 6)()
         self._call("fmi2GetContinuousStates", x, 6)
         return np.array(x[:])
 
     def derivatives(self) -> np.ndarray:
-        """dq/dt at the current point (fmi2GetDerivatives), :data:`STATES` order."""
+        """dq/dt at the current point (fmi2GetDerivatives).
+
+        Returns
+        -------
+        numpy.ndarray
+            Six values in :data:`STATES` order (m/s, m/s, rad/s, m/s2, m/s2, rad/s2).
+        """
         self._call("fmi2GetDerivatives", self._dx, 6)
         return np.array(self._dx[:])
 
@@ -159,7 +171,13 @@ class ModelExchangePlant(FMUInstance):
         return np.array(values[:], dtype=float)
 
     def outputs(self) -> dict[str, float]:
-        """Every Real and Boolean output by name (Booleans as 0.0/1.0), at the current point."""
+        """Every output by name at the current point.
+
+        Returns
+        -------
+        dict[str, float]
+            Real outputs and Boolean ones as 0.0/1.0 (SI units).
+        """
         md = self.model_description
         real = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         boo = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]

@@ -167,7 +167,18 @@ class Plant(FMUInstance):
     # stepping
 
     def set_torques(self, T1: float, T2: float) -> None:
-        """Set the rear and front motor torques (N.m), held until the next call."""
+        """Set the rear and front motor torques, held until the next call.
+
+        Parameters
+        ----------
+        T1, T2 : float
+            Rear / front motor torques (N.m).
+
+        Raises
+        ------
+        FMUError
+            The FMU refused the values (fmi2Error or worse).
+        """
         t = self._torque
         t[0] = T1
         t[1] = T2
@@ -232,7 +243,20 @@ class Plant(FMUInstance):
         self.end_reason = reason
 
     def run(self, t_end: float, h: float = 1e-3) -> bool:
-        """Step with the current torques until ``t_end`` (s); False when the run ended early."""
+        """Step with the current torques until ``t_end``.
+
+        Parameters
+        ----------
+        t_end : float
+            End time (s).
+        h : float
+            Communication step (s).
+
+        Returns
+        -------
+        bool
+            False when the run ended early (see :attr:`end_reason`).
+        """
         n = int(round((t_end - self.time) / h))
         for _ in range(n):
             if not self.step(h):
@@ -243,8 +267,18 @@ class Plant(FMUInstance):
     # reading
 
     def outputs(self) -> dict[str, float]:
-        """All outputs by name: Real outputs, then Boolean ones as 0.0/1.0 (see
-        :attr:`output_names`)."""
+        """All outputs by name.
+
+        Returns
+        -------
+        dict[str, float]
+            Real outputs, then Boolean ones as 0.0/1.0 (:attr:`output_names` order), SI units.
+
+        Raises
+        ------
+        FMUError
+            The FMU returned fmi2Error or worse.
+        """
         n0 = self._nlog
         s = self._fGetReal(self.component, self._out_real_vr_p, self._nr, self._out_real_p)
         if s >= fmi2Error:
@@ -257,7 +291,13 @@ class Plant(FMUInstance):
         return dict(zip(self.output_names, values))
 
     def output_values(self) -> list[float]:
-        """The outputs as a list in :attr:`output_names` order (cheaper than :meth:`outputs`)."""
+        """The outputs as a list (cheaper than :meth:`outputs`; no status check).
+
+        Returns
+        -------
+        list[float]
+            Values in :attr:`output_names` order, Booleans as 0.0/1.0.
+        """
         self._fGetReal(self.component, self._out_real_vr_p, self._nr, self._out_real_p)
         self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         values = self._out_real[:]
@@ -314,8 +354,18 @@ class Plant(FMUInstance):
         return read
 
     def values_reader(self, names: Sequence[str]) -> Callable[[], Sequence[Any]]:
-        """Like :meth:`reader`, but ``read()`` returns the values as a sequence in ``names`` order
-        (Boolean ones as the FMU's 0/1 ints): no dictionary, for a master's hot path.
+        """Like :meth:`reader`, without a dictionary: for a master's hot path.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Output names (docs/signals.md).
+
+        Returns
+        -------
+        callable
+            ``read() -> sequence`` of the values in ``names`` order (Boolean ones as the FMU's
+            0/1 ints).
 
         Raises
         ------
@@ -362,10 +412,14 @@ class Plant(FMUInstance):
         return read
 
     def stepper(self) -> Callable[..., bool]:
-        """A master's hot path: ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` does
-        :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`: the same
-        FMI
-        calls in the same order, from one Python call.
+        """A master's hot path: set torques, record the outputs and step, from one Python call.
+
+        Returns
+        -------
+        callable
+            ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` makes the FMI calls
+            of :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then
+            :meth:`step`, in that order; it returns what :meth:`step` returns.
         """
         torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
         out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
@@ -412,8 +466,7 @@ class Plant(FMUInstance):
     def _untyped(self, name: str) -> Any:
         """The FMU function ``name`` without argument types (returning int): called with ctypes
         objects (c_void_p, c_double, c_size_t, arrays) and small ints (fmi2Boolean) only, which
-        skips the
-        per-argument conversion of typed prototypes."""
+        skips the per-argument conversion of typed prototypes."""
         return _UNTYPED(ctypes.cast(self._f[name], ctypes.c_void_p).value)
 
     @property
@@ -451,26 +504,48 @@ class Plant(FMUInstance):
     # FMU state
 
     def get_state(self) -> PlantState:
-        """Save the FMU state (fmi2GetFMUstate); free it with :meth:`free_state`."""
+        """Save the FMU state (fmi2GetFMUstate); free it with :meth:`free_state`.
+
+        Returns
+        -------
+        PlantState
+            The FMU's state handle with the master-side time and end flags.
+        """
         handle = fmi2FMUstate()
         self._call("fmi2GetFMUstate", ctypes.byref(handle))
         return PlantState(handle, self.time, self.terminated, self.end_reason)
 
     def set_state(self, state: PlantState) -> None:
-        """Restore a state saved by :meth:`get_state` (of this or another instance of the same
-        FMU)."""
+        """Restore a saved state (fmi2SetFMUstate).
+
+        Parameters
+        ----------
+        state : PlantState
+            From :meth:`get_state` of this or another instance of the same FMU.
+        """
         self._call("fmi2SetFMUstate", state.handle)
         self.time, self.terminated, self.end_reason = state.time, state.terminated, state.end_reason
 
     def free_state(self, state: PlantState) -> None:
-        """Release a saved state."""
+        """Release a saved state (fmi2FreeFMUstate); a freed state is left empty.
+
+        Parameters
+        ----------
+        state : PlantState
+            From :meth:`get_state`.
+        """
         if state.handle:
             self._call("fmi2FreeFMUstate", ctypes.byref(state.handle))
             state.handle = fmi2FMUstate()
 
     def serialize(self) -> bytes:
-        """The current state as bytes: a 18-byte header (time, end flags) then the FMU's serialized
-        state."""
+        """The current state as bytes.
+
+        Returns
+        -------
+        bytes
+            An 18-byte header (magic, time, end flags), then the FMU's serialized state.
+        """
         st = self.get_state()
         try:
             size = ctypes.c_size_t()
@@ -484,7 +559,18 @@ class Plant(FMUInstance):
         return _HEADER.pack(_MAGIC, self.time, int(self.terminated), code) + body
 
     def deserialize(self, data: bytes) -> None:
-        """Restore a state produced by :meth:`serialize` (of this or another instance)."""
+        """Restore a state produced by :meth:`serialize` (of this or another instance).
+
+        Parameters
+        ----------
+        data : bytes
+            The bytes :meth:`serialize` returned.
+
+        Raises
+        ------
+        FMUError
+            Not a Plant state (bad header), or the FMU refused the serialized state.
+        """
         if len(data) < _HEADER.size or data[:8] != _MAGIC:
             raise FMUError("deserialize: not a Plant state (bad header)", "deserialize")
         _, time, terminated, code = _HEADER.unpack_from(data)

@@ -1,16 +1,8 @@
-"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``): HIL rehearsal on a
-PC.
+"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``).
 
-Step k is due at wall time ``start + k h``. :meth:`Pacer.wait` sleeps until shortly before that,
-then spins on ``time.perf_counter_ns`` to the due time, and records how late the step actually
-started (the step-start jitter). A step that arrives after its due time is an *overrun*: the
-previous step's work (read outputs, controller, set inputs, doStep) plus its own start delay took
-longer than h. The schedule is kept after an overrun (the next steps start at once until the loop is
-back on the grid), so the communication points stay on ``t_k = k h`` in simulated time and the
-achieved real-time factor shows what was lost.
-
-This is soft real time on a general-purpose OS: the figures tell how far a PC is from a real-time
-target, not what the target will do (docs/hil.md).
+:class:`Pacer` holds step k to wall time ``start + k h`` (sleep, then spin) and records each
+step's start lateness (jitter) and overruns; the schedule is kept after an overrun, so the
+communication points stay on ``t_k = k h``. Soft real time on a PC: see docs/hil.md.
 """
 
 from __future__ import annotations
@@ -63,10 +55,23 @@ class PacingReport:
     real_time_factor: float
 
     def as_dict(self) -> dict[str, Any]:
+        """The report as a JSON-friendly dict.
+
+        Returns
+        -------
+        dict
+            Field name -> value (times in the units of the field names).
+        """
         return asdict(self)
 
     def summary(self) -> str:
-        """One line for the CLI."""
+        """One line for the CLI.
+
+        Returns
+        -------
+        str
+            Step, jitter percentiles, overruns and real-time factor.
+        """
         return (f"realtime: h = {self.h_s * 1e3:g} ms, {self.steps} steps, step-start jitter p50 "
                 f"{self.jitter_p50_us:.1f} us, p99 {self.jitter_p99_us:.1f} us, max "
                 f"{self.jitter_max_us:.1f} us; "
@@ -113,7 +118,13 @@ class Pacer:
         self._overruns = 0
 
     def start(self, h: float) -> None:
-        """Start the schedule: step 0 is due now."""
+        """Start the schedule: step 0 is due now.
+
+        Parameters
+        ----------
+        h : float
+            Step (s) between due times.
+        """
         self._h_s = float(h)
         self._h_ns = int(round(h * 1e9))
         self._late = array("q")
@@ -123,7 +134,13 @@ class Pacer:
         self._last_start = self._end = 0
 
     def wait(self, k: int) -> None:
-        """Block until step ``k`` is due, then record its start lateness."""
+        """Block until step ``k`` is due, then record its start lateness.
+
+        Parameters
+        ----------
+        k : int
+            Step index (due at start + k h).
+        """
         clock = self._clock
         due = self._t0 + k * self._h_ns
         now = clock()
@@ -148,7 +165,13 @@ class Pacer:
             self._work.append(self._end - self._last_start)
 
     def report(self) -> PacingReport:
-        """Jitter, overruns and the achieved real-time factor of the last paced run."""
+        """Jitter, overruns and the achieved real-time factor of the last paced run.
+
+        Returns
+        -------
+        PacingReport
+            The statistics (us, counts, ratio).
+        """
         late = sorted(self._late)
         work = sorted(self._work)
         steps = len(late)

@@ -106,9 +106,18 @@ class Report:
 
 
 def plant_params(scenario: Scenario | None = None) -> dict[str, float]:
-    """The plant's physical parameters (the defaults of the FMU and the controller model, which
-    agree),
-    with the scenario's ``plant`` overrides."""
+    """The plant's physical parameters, with the scenario's ``plant`` overrides.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+        Its ``plant`` table overrides the defaults.
+
+    Returns
+    -------
+    dict[str, float]
+        The :class:`controllers.params.RobotModel` fields (the FMU's defaults agree with them), SI.
+    """
     base = dataclasses.asdict(RobotModel())
     p = {k: float(base[k]) for k in _PARAM_NAMES}
     if scenario is not None:
@@ -119,7 +128,14 @@ def plant_params(scenario: Scenario | None = None) -> dict[str, float]:
 
 
 def paper_cases() -> list[Case]:
-    """The built-in scenarios, the steep terrain from rest, and the flat slope with lever h + r."""
+    """The paper report's cases.
+
+    Returns
+    -------
+    list of Case
+        The built-in scenarios, the steep terrain from rest in its valley and the flat slope with
+        lever h + r (``motor_reaction_torque``).
+    """
     cases = [Case(sid, sc, series=(sid == "flat")) for sid, sc in BUILTIN.items()]
     steep = BUILTIN["steep"]
     valley = -math.pi / 2 / (2 * math.pi / steep.terrain.wavelength)
@@ -134,7 +150,18 @@ def paper_cases() -> list[Case]:
 
 
 def user_cases(scenario: Scenario) -> list[Case]:
-    """A user scenario, both controllers, with figures."""
+    """The cases of a user scenario's report.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (run with both controllers, with figures).
+
+    Returns
+    -------
+    list of Case
+        One case.
+    """
     return [Case(scenario.id, scenario)]
 
 
@@ -142,6 +169,20 @@ def run_case(case: Case, out: Path, fmu: Path | None = None) -> CaseResult:
     """Run one case (both controllers in turn), compute its quantities and draw its figures.
 
     Runs in a worker process; everything returned is small and picklable.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    out : Path
+        The report folder (figures are written there).
+    fmu : Path, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    CaseResult
+        Metrics and quantities per controller, the figure files and the wall time.
     """
     from .metrics import desired_ratio, metrics
     from .simulate import simulate
@@ -294,8 +335,8 @@ class _Doc:
         self.h.append(f"<pre><code>{html.escape(text)}</code></pre>")
         self.m += ["```sh", text, "```", ""]
 
-    def table(self, head: list[str], rows: list[list[str]], classes: list[str | None]
-              | None = None) -> None:
+    def table(self, head: list[str], rows: list[list[str]],
+              classes: list[str | None] | None = None) -> None:
         self.h.append(html_table(head, rows, classes))
         self.m += [md_table(head, rows), ""]
 

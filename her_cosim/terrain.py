@@ -89,8 +89,8 @@ def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_
     return x, y
 
 
-def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float, float]]
-                     | tuple = ()) -> np.ndarray:
+def friction_patches(x: np.ndarray, mu: float,
+                     patches: list[tuple[float, float, float]] | tuple = ()) -> np.ndarray:
     """A friction column: ``mu`` everywhere except on patches ``(x_start, x_end, mu_patch)`` (m, m,
     1).
 
@@ -117,8 +117,8 @@ def friction_patches(x: np.ndarray, mu: float, patches: list[tuple[float, float,
     return out
 
 
-def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray
-                | None = None) -> Path:
+def write_table(path: str | Path, x: np.ndarray, y: np.ndarray,
+                mu: np.ndarray | None = None) -> Path:
     """Write a terrain table: header ``x,y`` (``x,y,mu`` with friction) then one ``%.17g`` row per
     sample.
 
@@ -163,13 +163,34 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray, mu: np.ndarray
 
 
 def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Read a terrain table written by :func:`write_table` (header line, then ``x,y`` or
-    ``x,y,mu``)."""
+    """Read a terrain table written by :func:`write_table`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV (header line, then ``x,y`` or ``x,y,mu`` rows).
+
+    Returns
+    -------
+    x, y : numpy.ndarray
+        Abscissae and heights (m).
+    """
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 0].copy(), data[:, 1].copy()
 
 
 def read_friction(path: str | Path) -> np.ndarray | None:
-    """The ``mu`` column of a terrain table, or None when it has only ``x,y``."""
+    """The ``mu`` column of a terrain table.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The friction coefficient per sample, or None when the table has only ``x,y``.
+    """
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return data[:, 2].copy() if data.shape[1] >= 3 else None

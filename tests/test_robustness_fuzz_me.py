@@ -350,7 +350,9 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             values = [data.draw(st.sampled_from([-2**31, 0, 1, 2, 3, 4])) for _ in vrs]
             ints = all(vr in vr_info and vr_info[vr].type == "Integer"
                        and vr_info[vr].causality == "parameter" for vr in vrs)
-            good = ints and m.phase in (INST, INIT) and all(1 <= x <= 3 for x in values)
+            # no variable to set: nothing refuses the call in Event Mode
+            in_range = all(1 <= x <= 3 for x in values)
+            good = ints and (not vrs or m.phase in (INST, INIT)) and in_range
             s = self.call(i, "fmi2SetInteger", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
                           (ctypes.c_int * len(vrs))(*values), legal="set_other", expect={OK} if good
                           else {ERROR})

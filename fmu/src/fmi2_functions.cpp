@@ -128,6 +128,21 @@ fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body)
     return call(c, fn, legal, std::forward<Body>(body));
 }
 
+/// A Co-Simulation function: like call(), but a Model Exchange instance refuses it with a message that says
+/// so (the masks alone let it through in the states both interfaces share: Instantiated, Terminated, Error).
+template <class Body>
+fmi2Status cs_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
+    Instance* in = Instance::from(c);
+    if (in == nullptr) return fmi2Error;
+    if (in->model_exchange()) {
+        in->log(her::fmi::kError, "%s: a Co-Simulation function, but this instance was instantiated as Model Exchange",
+                fn);
+        in->after_call(her::fmi::kError);
+        return fmi2Error;
+    }
+    return call(c, fn, legal, std::forward<Body>(body));
+}
+
 /// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
 /// out-of-range value through the C++ enum type is undefined behaviour (UBSan: "not a valid value for
 /// type 'fmi2StatusKind'"), so enum arguments are copied out as their int bits and only compared as int.
@@ -145,7 +160,7 @@ template <class T>
 fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value, int answered,
                         T answer, const char* why) noexcept {
     const int kind = enum_bits(kind_arg);
-    return call(c, fn, mask::GetStatus, [&](Instance& in) {
+    return cs_call(c, fn, mask::GetStatus, [&](Instance& in) {
         if (in.null_pointer(value, fn, "value")) return her::fmi::kError;
         if (kind == answered) {
             *value = answer;
@@ -406,7 +421,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
     const char* fn = "fmi2SetRealInputDerivatives";
-    return call(c, fn, mask::SetRealInputDerivatives, [&](Instance& in) {
+    return cs_call(c, fn, mask::SetRealInputDerivatives, [&](Instance& in) {
         if (nvr == 0) return her::fmi::kOK;
         if (in.null_pointer(vr, fn, "vr[]") || in.null_pointer(order, fn, "order[]") ||
             in.null_pointer(value, fn, "value[]"))
@@ -426,7 +441,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     (void)vr, (void)order, (void)value;
-    return call(c, "fmi2GetRealOutputDerivatives", mask::GetRealOutputDerivatives, [&](Instance& in) {
+    return cs_call(c, "fmi2GetRealOutputDerivatives", mask::GetRealOutputDerivatives, [&](Instance& in) {
         if (nvr == 0) return her::fmi::kOK;
         return in.error("fmi2GetRealOutputDerivatives",
                         "output derivatives are not provided (maxOutputDerivativeOrder=0)");

@@ -23,7 +23,13 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``bench`` to the CLI's subparsers."""
+    """Add ``bench`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..bench import BASELINE_REV
 
     p = subparsers.add_parser("bench", help="time the plant (C++ and fmpy), controllers and "

@@ -85,7 +85,13 @@ def _cmd_drive(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``build-fmu``, ``info`` and ``drive`` to the CLI's subparsers."""
+    """Add ``build-fmu``, ``info`` and ``drive`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     p = subparsers.add_parser("build-fmu", help="(re)build build/fmu/HER.fmu with CMake")
     p.set_defaults(func=_cmd_build)
     p = subparsers.add_parser("info", help="list the FMU's variables with units")

@@ -23,7 +23,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``report`` to the CLI's subparsers."""
+    """Add ``report`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     p = subparsers.add_parser("report",
                               help="run the paper's scenarios (or a TOML scenario) and write "
                                              "an HTML/Markdown report with figures and the claims "

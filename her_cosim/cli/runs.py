@@ -75,8 +75,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any) -> int:
     """The summary of a run whose rows were not kept in memory (``--no-keep``): its end, from the
-    last
-    row; the metrics need every row, so they are computed from the file afterwards, not here."""
+    last row; the metrics need every row, so they are computed from the file afterwards, not
+    here."""
     import json
 
     last = res.data[-1] if len(res.data) else None
@@ -173,7 +173,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers."""
+    """Add ``demo``, ``list`` and ``run`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..scenarios import RUNNABLE_CONTROLLERS
 
     p = subparsers.add_parser("demo",

@@ -43,7 +43,13 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``stability`` to the CLI's subparsers."""
+    """Add ``stability`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..stability import DEFAULT_H
 
     p = subparsers.add_parser("stability",

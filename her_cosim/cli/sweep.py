@@ -36,7 +36,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``sweep`` and ``sweep-report`` to the CLI's subparsers."""
+    """Add ``sweep`` and ``sweep-report`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     p = subparsers.add_parser("sweep",
                               help="run a parameter sweep / Monte Carlo study from a TOML spec",
                               description="Run every combination of a sweep spec's axes for each "

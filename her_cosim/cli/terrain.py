@@ -20,7 +20,13 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``terrain`` to the CLI's subparsers."""
+    """Add ``terrain`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..terrain import ROUGH_TABLE
 
     p = subparsers.add_parser("terrain", help="regenerate the rough terrain table "

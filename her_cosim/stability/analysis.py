@@ -40,7 +40,7 @@ from .loops import (
 
 @dataclass
 class PointModel:
-    """A linearised operating point for one controller."""
+    """A linearized operating point for one controller."""
 
     point: OperatingPoint
     plant: control.StateSpace  # continuous, along the terrain (x removed)
@@ -49,6 +49,22 @@ class PointModel:
     _zoh: dict[float, control.StateSpace] = field(default_factory=dict)
 
     def loop(self, Kp: float, h: float, delay: int) -> SampledLoop:
+        """The sampled loop of this point's controller.
+
+        Parameters
+        ----------
+        Kp : float
+            Speed gain (1/s).
+        h : float
+            Master step (s).
+        delay : int
+            Extra samples of delay.
+
+        Returns
+        -------
+        SampledLoop
+            The closed loop (the plant's ZOH discretisation is cached per h).
+        """
         g = controller_gains(self.controller, Kp, self.point.meas, self.point.Vd, self.overrides)
         if h not in self._zoh:
             self._zoh[h] = control.c2d(self.plant, h, "zoh")
@@ -80,7 +96,7 @@ class KpLimit:
     state : str
         The state with the largest eigenvector component of ``z`` (SI units).
     dTdV_below, dTdV_above : float
-        max_i |dT_i/dV_L| of the controller's linearisation at ``kp`` and at ``kp_above`` (N.m s/m):
+        max_i |dT_i/dV_L| of the controller's linearization at ``kp`` and at ``kp_above`` (N.m s/m):
         0 means the speed loop is open (the torques do not depend on the speed).
     case_below, case_above : str
         DRTC's case at the two gains (module ``controllers.drtc``; "" for a controller without one).
@@ -88,7 +104,7 @@ class KpLimit:
         DRTC above the limit on a vertex of D: the Kp at which ``Kp (Vd - V_L)`` equals the vertex's
         predicted a_L (the demanded acceleration leaves the admissible range), else nan.
     jump : bool
-        The controller's linearisation switches between the two gains (its chosen case changes or
+        The controller's linearization switches between the two gains (its chosen case changes or
         its Jacobian ``Ky`` changes by more than 5 %, for a 0.2 % change of Kp): the loop changes
         structure, the limit is not a sampled-loop pole moving out continuously.
     plant_mode : complex
@@ -114,6 +130,7 @@ class KpLimit:
     plant_mode: complex = 0j
 
     def to_json(self) -> dict[str, Any]:
+        """The limit as JSON-friendly values (complex as [re, im], nan as None)."""
         d = asdict(self)
         for k in ("z", "s", "plant_mode"):
             d[k] = [d[k].real, d[k].imag]
@@ -121,7 +138,18 @@ class KpLimit:
                     ("inf" if isinstance(v, float) and math.isinf(v) else v)) for k, v in d.items()}
 
     def sentence(self, h: float) -> str:
-        """One generated sentence on the mechanism."""
+        """One generated sentence on what sets the limit.
+
+        Parameters
+        ----------
+        h : float
+            The master step of the limit (s).
+
+        Returns
+        -------
+        str
+            The sentence, without a final period.
+        """
         if math.isnan(self.kp):
             return f"{self.label} is unstable at every Kp of the grid"
         if not math.isfinite(self.kp):
@@ -142,7 +170,7 @@ class KpLimit:
                f"{self.damping:.3g}, dominant state {self.state}) leaves the unit circle")
         if self.jump:
             txt += (f" (spectral radius {self.radius_below:.4g} at the limit): the controller's "
-                    "linearisation "
+                    "linearization "
                     f"switches (max |dT/dV_L| {self.dTdV_below:.4g} -> {self.dTdV_above:.4g} N.m "
                     "s/m")
             if self.case_below != self.case_above:
@@ -171,7 +199,29 @@ def _state_names(model: "PointModel", lp: SampledLoop) -> list[str]:
 
 def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int,
              rtol: float = 2e-3) -> KpLimit:
-    """Examine the closed loop of ``model`` at its largest stable Kp ``kp`` and just above it."""
+    """Examine the closed loop of a point at its largest stable Kp and just above it.
+
+    Parameters
+    ----------
+    model : PointModel
+        The point and controller.
+    index : int
+        The point's index (for the label).
+    kp : float
+        Its largest stable Kp (1/s; inf or nan when there is none).
+    h : float
+        Master step (s).
+    delay : int
+        Extra samples of delay.
+    rtol : float
+        How far above ``kp`` the loop is examined (relative).
+
+    Returns
+    -------
+    KpLimit
+        The eigenvalue leaving the unit circle, its dominant state, and whether the controller's
+        own linearization jumps there (a switch) or a pole moves out continuously.
+    """
     from ..simulate import make_controller
 
     p = model.point
@@ -218,10 +268,29 @@ def kp_limit(model: "PointModel", index: int, kp: float, h: float, delay: int,
 
 def operating_points(scenario: Scenario, controller: str, times: Sequence[float] | None = None,
                      fmu: Path | None = None) -> list[PointModel]:
-    """The points a scenario is analysed at: the trim for a constant slope, otherwise frozen points
-    of a
-    co-simulated run with ``controller`` (at ``times``, default 7 points from 1 s to t_end - 1
-    s)."""
+    """The points a scenario is analysed at, linearized for one controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario: a trim for a constant slope, frozen points of a co-simulated run otherwise.
+    controller : str
+        ``"drtc"`` or ``"tvc"``.
+    times : sequence of float, optional
+        Times of the frozen points (s; default 7 points from 1 s to t_end - 1 s).
+    fmu : Path, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    list of PointModel
+        One per point.
+
+    Raises
+    ------
+    StabilityError
+        The run gave no operating point.
+    """
     from ..simulate import make_controller, simulate
 
     overrides = dict(scenario.control)
@@ -264,6 +333,7 @@ class Analysis:
     point_limits: dict[str, dict[int, list[KpLimit]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
+        """The analysis as one JSON-friendly dict (what ``--json`` prints)."""
         def num(v: Any) -> Any:
             if isinstance(v, float) and not math.isfinite(v):
                 return None if math.isnan(v) else ("inf" if v > 0 else "-inf")

@@ -64,12 +64,36 @@ class ControllerGains:
 def controller_gains(name: str, Kp: float, meas: Mapping[str, float], Vd: float,
                      overrides: Mapping[str, Any] | None = None,
                      rel_step: float = 1e-7) -> ControllerGains:
-    """Linearise controller ``name`` (``"drtc"``/``"tvc"``) with gain ``Kp`` by central differences
-    of its own ``__call__`` at the measurements ``meas`` and desired speed ``Vd``.
+    """Linearize a controller by central differences of its own ``__call__``.
 
     The step is ``rel_step * max(1, |value|)``: small enough that DRTC's tie band (relative power
     1e-6) does not switch its candidate inside a difference. Boolean inputs (contact flags) are not
     perturbed.
+
+    Parameters
+    ----------
+    name : str
+        ``"drtc"`` or ``"tvc"``.
+    Kp : float
+        Speed gain (1/s).
+    meas : Mapping[str, float]
+        The FMU outputs at the operating point (SI).
+    Vd : float
+        Desired speed there (m/s).
+    overrides : Mapping, optional
+        Controller model fields (``[control]`` of a scenario).
+    rel_step : float
+        Relative difference step.
+
+    Returns
+    -------
+    ControllerGains
+        dT/dmeas and dT/dVd at the point, and the torques there.
+
+    Raises
+    ------
+    StabilityError
+        The point lacks a measurement the controller reads.
     """
     from ..simulate import make_controller
 
@@ -158,20 +182,28 @@ class SampledLoop:
 
     @property
     def poles(self) -> np.ndarray:
+        """Closed-loop eigenvalues (z-plane)."""
         return np.linalg.eigvals(self.A) if self.A.size else np.zeros(0)
 
     @property
     def spectral_radius(self) -> float:
+        """Largest closed-loop eigenvalue modulus (0 for an empty loop)."""
         p = self.poles
         return float(np.max(np.abs(p))) if p.size else 0.0
 
     @property
     def stable(self) -> bool:
+        """Spectral radius below 1 (with a 1e-12 margin)."""
         return self.spectral_radius < 1.0 - 1e-12
 
     def dominant_speed_pole(self) -> complex:
-        """The closed-loop pole that carries most of the V_L response to a Vd step (largest residue
-        weight)."""
+        """The closed-loop pole that carries most of the V_L response to a Vd step.
+
+        Returns
+        -------
+        complex
+            The pole (z-plane) of largest residue weight.
+        """
         w, V = np.linalg.eig(self.A)
         left = np.linalg.solve(V, self.B)           # modal inputs
         right = self.C["V_L"] @ V                    # modal outputs
@@ -179,8 +211,20 @@ class SampledLoop:
         return complex(w[int(np.argmax(weight))])
 
     def step(self, n: int, dv: float = 1.0) -> dict[str, np.ndarray]:
-        """Response to a Vd step of ``dv`` applied from sample 0 (state 0 there): ``V_L``, ``T1``,
-        ``T2``."""
+        """Response to a Vd step applied from sample 0 (state 0 there).
+
+        Parameters
+        ----------
+        n : int
+            Samples.
+        dv : float
+            Step size (m/s).
+
+        Returns
+        -------
+        dict[str, numpy.ndarray]
+            ``V_L`` (m/s), ``T1``, ``T2`` (N.m) deviations per sample.
+        """
         X = np.zeros(self.A.shape[0])
         out = {k: np.empty(n) for k in self.C}
         for k in range(n):
@@ -197,15 +241,26 @@ def sampled_loop(plant: control.StateSpace, gains: ControllerGains, h: float,
     Parameters
     ----------
     plant : control.StateSpace
-        Continuous model with inputs T1, T2 and outputs that include every controller input (labels
-        via
-        :func:`her_cosim.linearize.label`) and ``V_L``; or its ZOH discretisation with ``dt == h``.
+        Continuous model with inputs T1, T2 and outputs that include every controller input
+        (labels via :func:`her_cosim.linearize.label`) and ``V_L``; or its ZOH discretisation with
+        ``dt == h``.
     gains : ControllerGains
-        The controller's linearisation.
+        The controller's linearization.
     h : float
         Master step (s); zero-order hold of the torques.
     delay : int
         Extra samples of delay between the controller and the plant.
+
+    Returns
+    -------
+    SampledLoop
+        The closed loop and the open loops at V_L, T1 and T2.
+
+    Raises
+    ------
+    StabilityError
+        A step that is not positive, a negative or fractional delay, or a plant model without an
+        output the loop needs.
     """
     if not (h > 0 and math.isfinite(h)):
         raise StabilityError(f"the master step h must be positive, not {h!r}")
@@ -302,11 +357,25 @@ class Margins:
 
     @property
     def gm_db(self) -> float:
+        """Gain margin in dB (inf when there is no phase crossover)."""
         return 20 * math.log10(self.gm) if 0 < self.gm < math.inf else math.inf
 
 
 def frequency_response(L: control.StateSpace, w: np.ndarray) -> np.ndarray:
-    """L(exp(j w h)) for a discrete SISO state-space model (inf where zI - A is singular)."""
+    """L(exp(j w h)) of a discrete SISO state-space model.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        Discrete-time, sample time ``L.dt`` (s).
+    w : numpy.ndarray
+        Frequencies (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex values (inf where zI - A is singular).
+    """
     A, B, C, D = (np.asarray(m, dtype=complex) for m in (L.A, L.B, L.C, L.D))
     w = np.atleast_1d(np.asarray(w, dtype=float))
     z = np.exp(1j * w * L.dt)
@@ -327,11 +396,23 @@ def frequency_response(L: control.StateSpace, w: np.ndarray) -> np.ndarray:
 
 
 def loop_margins(L: control.StateSpace, n_grid: int = 1500) -> Margins:
-    """Margins of a discrete SISO loop ``L`` with python-control, guarded against its discrete-time
-    pitfalls (module docstring): python-control's crossovers are checked on the unit circle,
-    crossings it
-    missed are found on a grid (ending exactly at pi/h) and refined, the Nyquist point is always
-    examined."""
+    """Margins of a discrete SISO loop, guarded against python-control's discrete-time pitfalls.
+
+    python-control's crossovers are checked on the unit circle, crossings it missed are found on a
+    grid (ending exactly at pi/h) and refined, and the Nyquist point is always examined.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        The open loop (discrete, negative feedback).
+    n_grid : int
+        Points of the frequency grid up to pi/h.
+
+    Returns
+    -------
+    Margins
+        Gain, phase, delay (s) and disk margins, crossover frequencies (rad/s) and Ms.
+    """
     h = float(L.dt)
     wN = math.pi / h
     grid = np.unique(np.concatenate([np.geomspace(wN * 1e-6, wN, n_grid), [wN]]))
@@ -426,7 +507,21 @@ def max_stable_kp(stable: Callable[[float], bool], h: float, kp_min: float = 0.0
                   rtol: float = 1e-3) -> float:
     """The smallest Kp above which ``stable(Kp)`` first fails (log grid up to 50/h, then bisection).
 
-    Returns inf when every Kp of the grid is stable and nan when none is.
+    Parameters
+    ----------
+    stable : callable
+        ``stable(Kp) -> bool``.
+    h : float
+        Master step (s); the grid ends at 50/h.
+    kp_min : float
+        First Kp of the grid (1/s).
+    rtol : float
+        Relative accuracy of the bisection.
+
+    Returns
+    -------
+    float
+        The largest stable Kp (1/s); inf when every Kp of the grid is stable, nan when none is.
     """
     grid = np.geomspace(kp_min, 50.0 / h, 40)
     last_ok = None

@@ -91,10 +91,24 @@ def _scenario_ident(s: Scenario) -> dict[str, Any]:
     return {"id": s.id, "terrain": terrain, "plant": dict(s.plant), "control": dict(s.control)}
 
 
-def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path
-         | None = None) -> list[RunTask]:
-    """Every run of ``spec``, in enumeration order (product of the dimensions, controllers
-    innermost)."""
+def plan(spec: SweepSpec, terrain_dir: str | Path = "",
+         fmu: str | Path | None = None) -> list[RunTask]:
+    """Every run of a spec, in enumeration order (product of the dimensions, controllers innermost).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The parsed spec.
+    terrain_dir : str or Path
+        Where generated terrain tables go (default: ``build/sweeps/terrains``).
+    fmu : str or Path, optional
+        The FMU file the workers load.
+
+    Returns
+    -------
+    list of RunTask
+        One picklable task per run, with its run id and input hash (``key``).
+    """
     defaults = _defaults(spec.base)
     tasks: list[RunTask] = []
     width = max(5, len(str(spec.n_runs - 1)))
@@ -177,8 +191,22 @@ def _scenario_for(task: RunTask) -> Scenario:
 
 
 def ideal_distance(Vd: float, t_end: float, Kp: float) -> float:
-    """Distance (m) covered from rest in ``t_end`` by a perfect speed loop ``dV/dt = Kp (Vd -
-    V)``."""
+    """Distance covered from rest by a perfect speed loop ``dV/dt = Kp (Vd - V)``.
+
+    Parameters
+    ----------
+    Vd : float
+        Desired speed (m/s).
+    t_end : float
+        Duration (s).
+    Kp : float
+        Speed gain (1/s); 0 or less: no motion.
+
+    Returns
+    -------
+    float
+        The distance (m).
+    """
     if Kp <= 0:
         return 0.0
     return Vd * (t_end - (1.0 - math.exp(-Kp * t_end)) / Kp)
@@ -218,10 +246,20 @@ def _derived(task: RunTask, res: Any, met: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def run_task(task: RunTask) -> dict[str, Any]:
-    """Run one task in this process and return its row (all :data:`COLUMNS`, plus ``wall_s``).
+    """Run one task in this process and return its table row.
 
     A run that cannot start (e.g. no static equilibrium on a generated terrain) gives a row with its
     ``error`` and ``success`` False; the sweep goes on.
+
+    Parameters
+    ----------
+    task : RunTask
+        From :func:`plan`.
+
+    Returns
+    -------
+    dict
+        Every column of :data:`COLUMNS`, plus ``wall_s``.
     """
     from ..master import run as master_run
     from ..metrics import metrics

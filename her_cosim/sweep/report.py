@@ -53,8 +53,8 @@ def _varied(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
-def _summary_table(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], by: str
-                   | None) -> list[str]:
+def _summary_table(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str],
+                   by: str | None) -> list[str]:
     head = ["controller"] + ([by] if by else []) + ["runs", "success", "flipped", "stalled",
                                                     "contact lost",
                                                    "E per m [J/m] (median)", "slip time (median)",
@@ -278,7 +278,24 @@ _DEFINITIONS = [
 
 def write_report(out: str | Path, rows: Sequence[Mapping[str, Any]], spec: SweepSpec,
                  timing: SweepResult | None = None) -> Path:
-    """Write ``OUT/README.md`` and its figures (``OUT/fig_*.png``) from the table's rows."""
+    """Write a sweep's ``OUT/README.md`` and its figures (``OUT/fig_*.png``) from its rows.
+
+    Parameters
+    ----------
+    out : str or Path
+        The sweep's output folder.
+    rows : sequence of dict
+        The table (:func:`her_cosim.sweep.read_rows`).
+    spec : SweepSpec
+        The spec that made it.
+    timing : SweepResult, optional
+        This invocation's counts and wall time (said in the report).
+
+    Returns
+    -------
+    Path
+        The README.
+    """
     out = Path(out)
     for old in out.glob("fig_*.png"):
         old.unlink()
@@ -305,6 +322,25 @@ def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path,
     """Summarise finished sweeps in one ``OUT/README.md`` with figures ``OUT/<name>_*.png``.
 
     The text depends only on the tables (no wall times), so the same tables give the same report.
+
+    Parameters
+    ----------
+    sweep_dirs : sequence of str or Path
+        Sweep output folders (each with ``runs.csv`` and ``spec.toml``).
+    out : str or Path
+        The report folder.
+    intro : str
+        A paragraph under the title.
+
+    Returns
+    -------
+    Path
+        The README.
+
+    Raises
+    ------
+    HerError
+        A folder without a table or spec.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -52,6 +52,7 @@ class SweepResult:
 
     @property
     def errors(self) -> int:
+        """Runs that could not start (their row has an ``error``)."""
         return sum(1 for r in self.rows if r.get("error"))
 
 
@@ -61,8 +62,8 @@ def _make_executor(workers: int | None, scheduler: str | None,
         try:
             from distributed import Client
         except ImportError:
-            raise HerError(
-                "--scheduler needs dask.distributed: pip install 'her-cosim[dask]'") from None
+            raise HerError("a scheduler address needs dask.distributed: "
+                           "pip install 'her-cosim[dask]'") from None
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
@@ -73,16 +74,16 @@ def _make_executor(workers: int | None, scheduler: str | None,
                 f"dask.distributed ({scheduler}, {n} workers)")
     n = workers or os.cpu_count() or 1
     if n < 1:
-        raise HerError(f"--workers must be >= 1, not {workers}")
+        raise HerError(f"workers must be >= 1, not {workers}")
     n = max(1, min(n, n_todo))
     # no fork of a process that may hold threads or an FMU
     ctx = multiprocessing.get_context("spawn")
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx), None, f"processes ({n} workers)"
 
 
-def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, workers: int
-              | None = None,
-              scheduler: str | None = None, progress: bool = True, fmu: str | Path | None = None,
+def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None,
+              workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+              fmu: str | Path | None = None,
               on_result: Callable[[dict[str, Any]], None] | None = None,
               report: bool = True) -> SweepResult:
     """Run (or resume) a sweep and write its table and report.

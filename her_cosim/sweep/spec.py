@@ -73,6 +73,13 @@ METRIC_RENAME = {"t_end": "t_stop"}
 
 
 def metric_keys() -> tuple[str, ...]:
+    """The metric columns of the table.
+
+    Returns
+    -------
+    tuple of str
+        :data:`her_cosim.metrics.METRIC_KEYS` without ``wall_s``.
+    """
     from ..metrics import METRIC_KEYS
 
     return tuple(k for k in METRIC_KEYS if k != "wall_s")
@@ -120,6 +127,7 @@ class SweepSpec:
 
     @property
     def n_runs(self) -> int:
+        """Number of runs: controllers times the product of the dimensions' lengths."""
         return len(self.controllers) * math.prod(len(d) for d in self.dimensions)
 
 
@@ -201,8 +209,19 @@ def _check_value(where: str, name: str, v: Any) -> Any:
 
 
 def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepSpec:
-    """Read and check a sweep spec from a TOML file (or from ``text``, with relative paths from
-    cwd).
+    """Read and check a sweep spec (the format: docs/sweeps.md).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file; relative paths in it are relative to its folder.
+    text : str, optional
+        The TOML text instead of a file (relative paths from the working directory).
+
+    Returns
+    -------
+    SweepSpec
+        The parsed spec.
 
     Raises
     ------

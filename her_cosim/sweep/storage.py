@@ -24,6 +24,15 @@ def _cell(v: Any) -> str:
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write ``runs.csv`` atomically (a temporary file, then a rename).
+
+    Parameters
+    ----------
+    path : Path
+        The table.
+    rows : sequence of dict
+        Rows with the :data:`COLUMNS` keys (missing ones are empty cells).
+    """
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
@@ -49,8 +58,18 @@ def _parse_cell(v: str) -> Any:
 
 
 def read_rows(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a ``runs.csv`` table (empty cells as None, True/False as bool, numbers as
-    int/float)."""
+    """Rows of a ``runs.csv`` table.
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+
+    Returns
+    -------
+    list of dict
+        Empty cells as None, True/False as bool, numbers as int/float; run ids and keys as strings.
+    """
     with Path(path).open(newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     out = [{k: _parse_cell(v) for k, v in r.items()} for r in rows]
@@ -60,7 +79,18 @@ def read_rows(path: str | Path) -> list[dict[str, Any]]:
 
 
 def read_log(path: Path) -> dict[str, dict[str, Any]]:
-    """Finished runs by key from ``runs.jsonl``; a line cut by an interruption is skipped."""
+    """Finished runs by key from ``runs.jsonl``; a line cut by an interruption is skipped.
+
+    Parameters
+    ----------
+    path : Path
+        The log (missing: nothing finished).
+
+    Returns
+    -------
+    dict
+        ``key -> row``.
+    """
     done: dict[str, dict[str, Any]] = {}
     if not path.exists():
         return done
