@@ -103,7 +103,8 @@ def traction_interval(Fs: float, delta: float, mu: float, Fsat: float) -> tuple[
     return traction_bounds(Fs, cos_d, math.sin(delta), mu, Fsat)
 
 
-def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float, Fsat: float) -> tuple[float, float]:
+def traction_bounds(Fs: float, cos_d: float, sin_d: float, mu: float,
+                    Fsat: float) -> tuple[float, float]:
     """Conditions a-f for a wheel that pushes (Fs > 0, cos(delta) > COS_MIN).
 
     The core of :func:`traction_interval`, for callers that already hold cos(delta) and sin(delta).

@@ -1,8 +1,9 @@
 """Benchmarks: ``make bench`` = ``her-cosim bench --out reports/performance``.
 
 :func:`run_all` measures every section side by side on one frozen FMU copy (medians over
-``--repeat`` runs) and writes ``README.md`` and ``results.json``. Speed is measured only here,
-never asserted in tests.
+``--repeat`` runs) and writes ``README.md`` and ``results.json``; the native bench loop her-hil
+runs beside the Python master (:mod:`her_cosim.native.bench`). Speed is measured only here, never
+asserted in tests.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import time
 import zipfile
 from pathlib import Path
 from typing import Any, Callable
+
+from .native import bench as native_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
@@ -870,6 +873,7 @@ def render(r: dict[str, Any]) -> str:
     else:
         add(f"Not measured: {ba.get('error')}")
     add("")
+    L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
     return "\n".join(L)
 
 
@@ -953,6 +957,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("memory", lambda: memory(frozen)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
+            ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline
              else {"error": "skipped"}),
         ]
@@ -961,7 +966,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
     r["machine"]["load_avg_end"] = os.getloadavg()
-    r["targets"] = targets(r)
+    r["targets"] = targets(r) + native_bench.targets(r["native_loop"])
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r

@@ -1,10 +1,9 @@
-"""The FMI 2.0 instance base shared by the Co-Simulation and Model Exchange plants.
+"""The instance base shared by the Co-Simulation and Model Exchange plants (FMI 2.0 and 3.0).
 
 :class:`FMUInstance` extracts the FMU (:func:`her_cosim.fmu.unpack`), loads its library, routes its
 log messages to the instance (:func:`fmi2_callbacks`), converts and sets parameters
-(:func:`convert_value`), reads variables by name and frees the instance. The FMI 2.0 specifics of
-loading, instantiation and setting values sit in :meth:`FMUInstance._instantiate` and
-:meth:`FMUInstance._set_value`; :class:`her_cosim.plant.Plant` and
+(:func:`convert_value`), reads variables by name and frees the instance; what differs between
+FMI 2.0 and 3.0 is in :mod:`her_cosim.fmi_standard`. :class:`her_cosim.plant.Plant` and
 :class:`her_cosim.model_exchange.ModelExchangePlant` are built on it.
 """
 
@@ -22,8 +21,6 @@ from typing import Any
 
 import fmpy
 from fmpy.fmi2 import (
-    FMU2Model,
-    FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
@@ -32,13 +29,13 @@ from fmpy.fmi2 import (
 )
 
 from .errors import FMUError, ParameterError
+from .fmi_standard import LOG_MESSAGE_CALLBACK, standard_of
 from .fmu import fmu_path, temp_dir, unpack
 
 __all__ = ["FMUInstance", "convert_value", "fmi2_callbacks", "drop_log_route"]
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _LOG_KEEP = 50
-
 
 # --------------------------------------------------------------------------------------------------
 # Logger callback. fmpy formats the variadic message in a small C proxy whose target is a global of
@@ -60,7 +57,12 @@ def _py_logger(env, instance_name, status, category, message) -> None:  # pragma
         pass
 
 
+def _py_logger3(env, status, category, message) -> None:  # pragma: no cover - C call
+    _py_logger(env, None, status, category, message)
+
+
 _LOGGER = fmi2CallbackLoggerTYPE(_py_logger)
+_LOGGER3 = LOG_MESSAGE_CALLBACK(_py_logger3)
 _ALLOC = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(fmpy.free)
 _proxy: Callable[[Any], None] | None = None
@@ -117,8 +119,6 @@ def drop_log_route(ident: int) -> None:
         The route's id.
     """
     _sinks.pop(ident, None)
-
-
 
 
 def convert_value(name: str, typ: str, value: Any) -> Any:
@@ -216,10 +216,6 @@ class FMUInstance:
 
     #: The model description's interface attribute (``"coSimulation"`` or ``"modelExchange"``).
     interface = ""
-    #: fmpy's class that loads the library for that interface.
-    _fmpy_class: Any = None
-    #: fmi2Type of fmi2Instantiate (fmi2ModelExchange = 0, fmi2CoSimulation = 1).
-    _fmi_type = -1
     #: Statuses from this one up raise :class:`FMUError` in :meth:`_call`.
     _raise_from = fmi2Error
 
@@ -228,15 +224,16 @@ class FMUInstance:
                  logger: logging.Logger | Callable[[int, str, str], None] | None = None,
                  debug_logging: bool = False) -> None:
         self.component: int | None = None
-        self.fmu: FMU2Slave | FMU2Model | None = None
+        self.fmu: Any = None  # fmpy's FMU2Slave, FMU2Model, FMU3Slave or FMU3Model
         self._failed = False
         self.fmu_file = Path(fmu) if fmu is not None else fmu_path()
         self._unpacked = unpack(self.fmu_file)
         md = self.model_description = self._unpacked.model_description
+        self._std = standard_of(md)
         if getattr(md, self.interface) is None:
             kind = {"coSimulation": "co-simulation",
                     "modelExchange": "Model Exchange"}[self.interface]
-            raise FMUError(f"{self.fmu_file} does not implement FMI 2.0 {kind}")
+            raise FMUError(f"{self.fmu_file} does not implement FMI {self._std.version}.0 {kind}")
         self.instance_name = instance_name
         self.log: collections.deque[tuple[int, str, str]] = collections.deque(maxlen=_LOG_KEEP)
         self._nlog = 0
@@ -244,33 +241,40 @@ class FMUInstance:
         self._debug_logging = debug_logging
         # name -> (value reference, type); all variables, and the parameters apart
         self.variables = {v.name: v for v in md.modelVariables}
-        self._vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        self._vr = {v.name: (v.valueReference, self._std.type_of(v)) for v in md.modelVariables}
         self.parameter_names = [v.name for v in md.modelVariables if v.causality == "parameter"]
         self.input_names = [v.name for v in md.modelVariables if v.causality == "input"]
         self._params = self._convert_params(params or {})
 
     def _instantiate(self) -> None:
-        """Load the library and call fmi2Instantiate (the FMI 2.0 specifics of the life cycle)."""
-        md, unpacked = self.model_description, self._unpacked
-        self.fmu = self._fmpy_class(guid=md.guid, unzipDirectory=str(unpacked.directory),
-                                    modelIdentifier=getattr(md, self.interface).modelIdentifier,
-                                    instanceName=self.instance_name)
+        """Load the library and instantiate (the standard's specifics:
+        :mod:`her_cosim.fmi_standard`)."""
+        md, unpacked, std = self.model_description, self._unpacked, self._std
+        self.fmu = std.fmpy_classes[self.interface](
+            guid=md.guid, unzipDirectory=str(unpacked.directory),
+            modelIdentifier=getattr(md, self.interface).modelIdentifier,
+            instanceName=self.instance_name)
         f = self._f = self.fmu._functions
-        self._id, self._callbacks = fmi2_callbacks(self._make_sink())
+        if std.version == 2:
+            self._id, self._callbacks = fmi2_callbacks(self._make_sink())
+        else:
+            self._id, self._callbacks = next(_ids), _LOGGER3
+            _sinks[self._id] = self._make_sink()
         self.fmu.callbacks = self._callbacks  # keep alive with the FMU object
-
-        resources = (unpacked.directory / "resources").as_uri()
         n0 = self._nlog
-        comp = f["fmi2Instantiate"](self.instance_name.encode(), self._fmi_type, md.guid.encode(),
-                                    resources.encode(), ctypes.byref(self._callbacks), 0,
-                                    1 if self._debug_logging else 0)
+        name = std.names["instantiate"]
+        if std.version == 3 and self.interface == "modelExchange":
+            name = "fmi3InstantiateModelExchange"
+        comp = std.instantiate(f, self.instance_name, md.guid, unpacked.directory / "resources",
+                               self.interface == "modelExchange", self._debug_logging, self._id,
+                               self._callbacks)
         if not comp:
             self._release()
-            raise FMUError(self._message("fmi2Instantiate", None, n0), "fmi2Instantiate", None,
-                           self._since(n0))
+            raise FMUError(self._message(name, None, n0), name, None, self._since(n0))
         self.component = comp
         self.fmu.component = comp
-        self._finalizer = weakref.finalize(self, FMUInstance._free, f, comp, self.fmu, self._id)
+        self._finalizer = weakref.finalize(self, FMUInstance._free, f, comp, self.fmu, self._id,
+                                           std.names["free_instance"])
 
     @property
     def functions(self) -> dict[str, Any]:
@@ -353,19 +357,23 @@ class FMUInstance:
                                      f"{', '.join(self.parameter_names)})")
             if v.causality == "parameter" and v.variability not in ("fixed", "tunable"):
                 raise ParameterError(f"parameter {name!r} is {v.variability}: it cannot be set")
-            out[name] = (v.valueReference, v.type, convert_value(name, v.type, value))
+            typ = self._std.type_of(v)
+            out[name] = (v.valueReference, typ, convert_value(name, typ, value))
         return out
 
     def _set_value(self, vr: int, typ: str, value: Any) -> None:
         vrs = (ctypes.c_uint * 1)(vr)
+        names, more = self._std.names, self._std.array_args(1)
         if typ == "Real":
-            self._call("fmi2SetReal", vrs, 1, (ctypes.c_double * 1)(value))
+            self._call(names["set_real"], vrs, 1, (ctypes.c_double * 1)(value), *more)
         elif typ in ("Integer", "Enumeration"):
-            self._call("fmi2SetInteger", vrs, 1, (ctypes.c_int * 1)(value))
+            self._call(names["set_integer"], vrs, 1, (ctypes.c_int * 1)(value), *more)
         elif typ == "Boolean":
-            self._call("fmi2SetBoolean", vrs, 1, (ctypes.c_int * 1)(1 if value else 0))
+            self._call(names["set_boolean"], vrs, 1, (self._std.bool_ctype * 1)(1 if value else 0),
+                       *more)
         else:
-            self._call("fmi2SetString", vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")))
+            self._call(names["set_string"], vrs, 1, (ctypes.c_char_p * 1)(value.encode("utf-8")),
+                       *more)
 
     def _set_params(self) -> None:
         for name, (vr, typ, value) in self._params.items():
@@ -401,20 +409,21 @@ class FMUInstance:
         except KeyError:
             raise ParameterError(f"unknown variable {name!r}") from None
         vrs = (ctypes.c_uint * 1)(vr)
+        names, more = self._std.names, self._std.array_args(1)
         if typ == "Real":
             val: Any = (ctypes.c_double * 1)()
-            self._call("fmi2GetReal", vrs, 1, val)
+            self._call(names["get_real"], vrs, 1, val, *more)
             return float(val[0])
         if typ in ("Integer", "Enumeration"):
             val = (ctypes.c_int * 1)()
-            self._call("fmi2GetInteger", vrs, 1, val)
+            self._call(names["get_integer"], vrs, 1, val, *more)
             return int(val[0])
         if typ == "Boolean":
-            val = (ctypes.c_int * 1)()
-            self._call("fmi2GetBoolean", vrs, 1, val)
+            val = (self._std.bool_ctype * 1)()
+            self._call(names["get_boolean"], vrs, 1, val, *more)
             return bool(val[0])
         val = (ctypes.c_char_p * 1)()
-        self._call("fmi2GetString", vrs, 1, val)
+        self._call(names["get_string"], vrs, 1, val, *more)
         return (val[0] or b"").decode("utf-8")
 
     @property
@@ -426,9 +435,10 @@ class FMUInstance:
     # life cycle
 
     @staticmethod
-    def _free(functions: dict, component: int, library: FMU2Slave | FMU2Model, ident: int) -> None:
+    def _free(functions: dict, component: int, library: Any, ident: int,
+              free_instance: str = "fmi2FreeInstance") -> None:
         try:
-            functions["fmi2FreeInstance"](component)
+            functions[free_instance](component)
         finally:
             try:
                 library.freeLibrary()
@@ -446,7 +456,7 @@ class FMUInstance:
         if self.component is None:
             return
         if not self._failed:
-            self._f["fmi2Terminate"](self.component)
+            self._f[self._std.names["terminate"]](self.component)
         self.component = None
         self._finalizer()
 

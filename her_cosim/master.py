@@ -6,7 +6,8 @@ torques, ``doStep(t_k, h)``: the torques applied over ``[t_k, t_k+1)`` are ``u_k
 
 Options (:func:`run`):
 
-* ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its command
+* ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its
+command
   is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
 * ``delay = N`` (master steps): the command reaches the plant ``N h`` later.
 * ``coupling = "jacobi"``: every unit steps from the values at ``t_k``. The plant's input at ``t_k``
@@ -42,7 +43,8 @@ from controllers.base import ControllerBase
 from .errors import HerError
 from .recording import ResultWriter, open_writer, write_csv_rows
 
-__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX", "COUPLINGS", "controller_steps",
+__all__ = ["Controller", "RunResult", "run", "INPUT_COLUMNS", "CTRL_PREFIX", "COUPLINGS",
+           "controller_steps",
            "check_delay", "check_coupling"]
 
 #: Columns recording the torques the controller commanded (N.m).
@@ -62,7 +64,8 @@ def check_coupling(coupling: Any) -> str:
 
 def check_delay(delay: Any) -> int:
     """``delay`` (master steps) as an int >= 0, else a :class:`HerError`."""
-    if isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay < 0 or delay != int(delay):
+    if (isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay < 0
+            or delay != int(delay)):
         raise HerError(f"delay must be a whole number of master steps >= 0, not {delay!r}")
     return int(delay)
 
@@ -82,12 +85,14 @@ def controller_steps(controller_period: float | None, h: float) -> int:
         raise HerError(f"controller_period must be a positive number of seconds, not {p!r}")
     n = round(p / h)
     if n < 1 or abs(n * h - p) > 1e-9 * p:
-        raise HerError(f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s")
+        raise HerError(
+            f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s")
     return int(n)
 
 
 class Controller(Protocol):
-    """What the master calls: ``ctrl(t, meas) -> Command`` with ``.T1``, ``.T2`` (N.m) and ``.diag``."""
+    """What the master calls: ``ctrl(t, meas) -> Command`` with ``.T1``, ``.T2`` (N.m) and
+    ``.diag``."""
 
     diag_names: tuple[str, ...]
 
@@ -101,11 +106,12 @@ class RunResult:
     Attributes
     ----------
     data : numpy.ndarray
-        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1) evaluated with
-        that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and the controller diagnostics
-        ``ctrl.*``. The last row is the final state (no command: NaN torques).
+        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1) evaluated
+        with that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and the controller
+        diagnostics ``ctrl.*``. The last row is the final state (no command: NaN torques).
     end_reason : str
-        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error: ..."``.
+        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error:
+        ..."``.
     steps : int
         Communication steps completed.
     wall_s : float
@@ -136,7 +142,8 @@ class RunResult:
                 w.writerow(self.names)
                 write_csv_rows(w, self.data.tolist())
         except OSError as exc:
-            raise HerError(f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
+            raise HerError(
+                f"cannot write results to {str(path)!r}: {exc.strerror or exc}") from None
         return path
 
     @classmethod
@@ -147,7 +154,8 @@ class RunResult:
             with path.open(newline="", encoding="utf-8") as fh:
                 rows = list(csv.reader(fh))
         except OSError as exc:
-            raise HerError(f"cannot read results from {str(path)!r}: {exc.strerror or exc}") from None
+            raise HerError(
+                f"cannot read results from {str(path)!r}: {exc.strerror or exc}") from None
         if not rows or rows[0][:1] != ["time"]:
             raise HerError(f"{str(path)!r} is not a her-cosim result (first column must be 'time')")
         dtype = [(n, "f8") for n in rows[0]]
@@ -160,7 +168,8 @@ class RunResult:
         try:
             import pyarrow.parquet as pq
         except ImportError:
-            raise HerError("reading Parquet results needs pyarrow: pip install 'her-cosim[parquet]'") from None
+            raise HerError(
+                "reading Parquet results needs pyarrow: pip install 'her-cosim[parquet]'") from None
         try:
             table = pq.read_table(str(path))
         except (OSError, ValueError) as exc:
@@ -175,7 +184,8 @@ class RunResult:
 
 
 def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
-    """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for one name)."""
+    """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for
+    one name)."""
     if not names:
         return lambda d: ()
     if len(names) == 1:
@@ -189,7 +199,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
         pacer: Any = None, coupling: str = "gauss-seidel", controller_period: float | None = None,
         delay: int = 0, diagnostics: bool = True, out: str | Path | None = None, keep: bool = True,
         chunk_rows: int = 4096) -> RunResult:
-    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to ``t_end``.
+    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to
+    ``t_end``.
 
     Parameters
     ----------
@@ -211,23 +222,27 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     meta : dict, optional
         Stored in the result.
     pacer : her_cosim.realtime.Pacer, optional
-        Paces the loop to the wall clock: ``pacer.start(h)`` before the first step, ``pacer.wait(k)`` at the
-        start of step k (before the outputs are read), ``pacer.stop()`` after the last.
+        Paces the loop to the wall clock: ``pacer.start(h)`` before the first step,
+        ``pacer.wait(k)`` at the start of step k (before the outputs are read), ``pacer.stop()``
+        after the last.
     coupling : {"gauss-seidel", "jacobi"}
         Gauss-Seidel: the command from ``y(t_k)`` is applied from ``t_k``. Jacobi: every unit steps
         from the values at ``t_k``, so it is applied from ``t_k+1`` (module docstring).
     controller_period : float, optional
-        Controller period (s), a multiple of ``h``; the command is held between calls. Default ``h``.
+        Controller period (s), a multiple of ``h``; the command is held between calls. Default
+        ``h``.
     delay : int
         Actuation delay in master steps (``delay h`` s); the first command fills the delay line.
     diagnostics : bool
         Record the controller's diagnostics (``ctrl.*`` columns).
     out : path, optional
-        Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes: Parquet
-        for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of :meth:`RunResult.to_csv`).
+        Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes:
+        Parquet
+        for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of
+        :meth:`RunResult.to_csv`).
     keep : bool
-        Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever the
-        run length, and ``data`` holds only the last recorded row (the rows are in ``out``).
+        Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever
+        the run length, and ``data`` holds only the last recorded row (the rows are in ``out``).
     chunk_rows : int
         Rows per chunk written to ``out`` (and held in memory when ``keep`` is False).
 
@@ -256,11 +271,13 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     n_rows = n_steps // output_every + 2
     cap = n_rows if keep else min(n_rows, chunk_rows)
 
-    # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a recorded
-    # row straight into buf and the Boolean ones into flags; time, torques and diagnostics go to tail as one
-    # tuple per row, copied into buf's columns when a chunk is complete. Other plants go through an adapter.
+    # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a
+    # recorded row straight into buf and the Boolean ones into flags; time, torques and diagnostics
+    # go to tail as one tuple per row, copied into buf's columns when a chunk is complete. Other
+    # plants go through an adapter.
     kind = type(plant)
-    fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(kind, "output_counts")
+    fast = all(callable(getattr(kind, a, None))
+               for a in ("values_reader", "stepper")) and hasattr(kind, "output_counts")
     n_real, n_bool = plant.output_counts if fast else (len(out_names), 0)
     buf = np.empty((cap, len(columns)))  # every cell of a row is written before the row is used
     flags = np.zeros((cap, n_bool), dtype=np.intc)
@@ -269,16 +286,18 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     bool_names = out_names[n_real:]
     advance = plant.stepper() if fast else _Adapter(plant, n_real).advance
 
-    # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's value
-    # reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing or
-    # non-numeric one ended the run with a traceback and lost the results).
+    # The controller: a ControllerBase with a plain __call__ through solve(t, values) on the plant's
+    # value reader; anything else through ctrl(t, meas) with its diagnostics checked here (a missing
+    # or non-numeric one ended the run with a traceback and lost the results).
     wanted = getattr(controller, "inputs", None)
-    partial = [math.nan, math.nan]  # torques of a command whose diagnostics were bad (kept in its row)
+    # torques of a command whose diagnostics were bad (kept in its row)
+    partial = [math.nan, math.nan]
     if fast and wanted and type(controller).__call__ is ControllerBase.__call__:
         measure = plant.values_reader(wanted)
         compute = controller.solve
     else:
-        measure = plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None)) else plant.outputs
+        measure = (plant.reader(wanted) if wanted and callable(getattr(plant, "reader", None))
+                   else plant.outputs)
         get_diag = _getter(all_diag)
 
         def compute(t: float, meas: dict[str, float]) -> tuple[float, float, tuple[float, ...]]:
@@ -288,8 +307,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             return T1, T2, tuple(map(float, get_diag(cmd.diag)))
 
     writer: ResultWriter | None = open_writer(out, columns) if out is not None else None
-    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's own tuple,
-    # no copy); a list append is the cheapest per-step record
+    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's
+    # own tuple, no copy); a list append is the cheapest per-step record
     heads: list[tuple[float, float, float]] = []
     diags: list[tuple[float, ...]] = []
     head_append, diag_append = heads.append, diags.append
@@ -299,7 +318,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     last: np.ndarray | None = None
 
     def flush() -> None:
-        """Complete the rows [start, row) from heads, diags and flags, write them, free them unless kept."""
+        """Complete the rows [start, row) from heads, diags and flags, write them, free them unless
+        kept."""
         nonlocal row, start, flush_at, last
         n = row - start
         if n:
@@ -310,7 +330,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
                 block[:, 1 + n_real:1 + n_real + n_bool] = flags[start:row] != 0
             block[:, 1 + n_real + n_bool:3 + n_real + n_bool] = head[:, 1:]
             if n_diag:
-                block[:, 3 + n_real + n_bool:] = np.fromiter(chain.from_iterable(diags), dtype=float,
+                block[:, 3 + n_real + n_bool:] = np.fromiter(chain.from_iterable(diags),
+                                                             dtype=float,
                                                              count=n_diag * n).reshape(n, n_diag)
             if writer is not None:
                 writer.write(block)
@@ -362,12 +383,14 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
                 stop = None
                 try:
                     T1, T2, diag = compute(t, measure())
-                except Exception as exc:  # a user controller may raise anything: stop and keep the results
+                # a user controller may raise anything: stop and keep the results
+                except Exception as exc:
                     T1, T2 = partial
                     stop = f"controller_error: {type(exc).__name__}: {exc}"
                 else:
                     if not (isfinite(T1) and isfinite(T2)):
-                        stop = f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+                        stop = (f"controller_error: non-finite torque (T1={T1}, T2={T2}) at "
+                                f"t={t:.6g} s")
                 if stop is not None:
                     put(t, plant.outputs(), T1, T2)
                     reason = stop
@@ -383,7 +406,8 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
             if to_record:
                 ok = advance(uT1, uT2, h)
             else:
-                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1, T2.
+                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1,
+                # T2.
                 ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
                 head_append((t, uT1, uT2))
                 diag_append(udiag)
@@ -416,14 +440,16 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
 
 class _Adapter:
     """The plant hot-path interface (:meth:`her_cosim.plant.Plant.stepper`) over any object with
-    ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the address."""
+    ``set_torques``, ``outputs`` and ``step``: the row's outputs are written as C doubles at the
+    address."""
 
     def __init__(self, plant: Any, n_out: int) -> None:
         self.plant = plant
         self.row = ctypes.c_double * n_out
         self.names = plant.output_names
 
-    def advance(self, T1: float, T2: float, h: float, real_address: int = 0, bool_address: int = 0) -> bool:
+    def advance(self, T1: float, T2: float, h: float, real_address: int = 0,
+                bool_address: int = 0) -> bool:
         p = self.plant
         p.set_torques(T1, T2)
         if real_address:

@@ -1,11 +1,12 @@
-"""The HER plant FMU as Python objects: FMI 2.0 instances driven through fmpy's ctypes functions.
+"""The HER plant FMU as a Python object: one Co-Simulation instance (FMI 2.0 or 3.0).
 
-:class:`Plant` is a Co-Simulation instance built on :class:`her_cosim.instance.FMUInstance` (the
-base it shares with :class:`her_cosim.model_exchange.ModelExchangePlant`). The hot path
-(:meth:`Plant.set_torques`, :meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions
-directly with preallocated ctypes arrays through prototypes whose pointer arguments are ``c_void_p``
-(fmpy's typed prototypes check every argument on each call, about 1 us per call); masters read the
-outputs straight into their record buffers with :meth:`Plant.outputs_into`.
+:class:`Plant` is built on :class:`her_cosim.instance.FMUInstance` (the base it shares with
+:class:`her_cosim.model_exchange.ModelExchangePlant`). The hot path (:meth:`Plant.set_torques`,
+:meth:`Plant.step`, :meth:`Plant.outputs`) calls the FMU's C functions directly with preallocated
+ctypes arrays through prototypes whose pointer arguments are ``c_void_p`` (fmpy's typed prototypes
+check every argument on each call, about 1 us per call); masters read the outputs straight into
+their record buffers with :meth:`Plant.outputs_into`. What differs between FMI 2.0 and 3.0 is in
+:mod:`her_cosim.fmi_standard`.
 """
 
 from __future__ import annotations
@@ -21,12 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from fmpy.fmi2 import (
-    FMU2Slave,
     fmi2Discard,
     fmi2Error,
     fmi2FMUstate,
-    fmi2LastSuccessfulTime,
-    fmi2Terminated,
 )
 
 from .errors import FMUError, ParameterError
@@ -37,21 +35,6 @@ __all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value",
 
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
 END_REASONS = ("flipped", "end_of_terrain", "discard")
-
-# Hot-path prototypes: fmi2GetReal / fmi2GetBoolean / fmi2SetReal (component, vr*, n, values*) and
-# fmi2DoStep.
-_RAW_ARRAY_CALL = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t,
-                                   ctypes.c_void_p)
-_UNTYPED = ctypes.CFUNCTYPE(ctypes.c_int)
-_RAW_DO_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                ctypes.c_int)
-
-
-def _raw(function: Any, prototype: Any) -> Any:
-    """``function`` (a ctypes function of the FMU's library) called through ``prototype``."""
-    return prototype(ctypes.cast(function, ctypes.c_void_p).value)
-
-
 
 
 # --------------------------------------------------------------------------------------------------
@@ -69,7 +52,6 @@ class PlantState:
 
 _HEADER = struct.Struct("<8sdBB")
 _MAGIC = b"HERSTAT1"
-
 
 
 class Plant(FMUInstance):
@@ -101,8 +83,6 @@ class Plant(FMUInstance):
     """
 
     interface = "coSimulation"
-    _fmpy_class = FMU2Slave
-    _fmi_type = 1
 
     def __init__(self, params: Mapping[str, float | bool | int | str] | None = None,
                  fmu: Path | str | None = None, instance_name: str = "her",
@@ -110,10 +90,11 @@ class Plant(FMUInstance):
                  debug_logging: bool = False) -> None:
         super().__init__(params, fmu, instance_name, logger, debug_logging)
         md = self.model_description
-        real_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-        bool_out = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
+        typ = self._std.type_of
+        real_out = [v for v in md.modelVariables if v.causality == "output" and typ(v) == "Real"]
+        bool_out = [v for v in md.modelVariables if v.causality == "output" and typ(v) == "Boolean"]
         other = [v.name for v in md.modelVariables
-                 if v.causality == "output" and v.type not in ("Real", "Boolean")]
+                 if v.causality == "output" and typ(v) not in ("Real", "Boolean")]
         if other:
             raise FMUError(f"outputs of a type Plant does not read: {other}")
         self._out_real_names = [v.name for v in real_out]
@@ -134,11 +115,12 @@ class Plant(FMUInstance):
         self._one_vr = (ctypes.c_uint * 1)()
 
         self._instantiate()
-        f = self._f
-        self._fDoStep = _raw(f["fmi2DoStep"], _RAW_DO_STEP)
-        self._fSetReal = _raw(f["fmi2SetReal"], _RAW_ARRAY_CALL)
-        self._fGetReal = _raw(f["fmi2GetReal"], _RAW_ARRAY_CALL)
-        self._fGetBoolean = _raw(f["fmi2GetBoolean"], _RAW_ARRAY_CALL)
+        f, std = self._f, self._std
+        self._step_out = std.step_outputs()
+        self._fDoStep = std.hot(f, "do_step", out=self._step_out)
+        self._fSetReal = std.hot(f, "set_real")
+        self._fGetReal = std.hot(f, "get_real")
+        self._fGetBoolean = std.hot(f, "get_boolean")
         self._torque_vr_p = ctypes.addressof(self._torque_vr)
         self._torque_p = ctypes.addressof(self._torque)
         self._out_real_vr_p = ctypes.addressof(self._out_real_vr)
@@ -157,11 +139,15 @@ class Plant(FMUInstance):
         self.terminated = False
         self.end_reason: str | None = None
         self._torque[0] = self._torque[1] = 0.0
-        # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
-        self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
-        self._set_params()
-        self._call("fmi2EnterInitializationMode")
-        self._call("fmi2ExitInitializationMode")
+        if self._std.version == 2:
+            # setupExperiment(toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
+            self._call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
+            self._set_params()
+            self._call("fmi2EnterInitializationMode")
+        else:  # parameters before the experiment (fmi3EnterInitializationMode takes its settings)
+            self._set_params()
+            self._std.start(self._call)
+        self._call(self._std.names["exit_init"])
 
     # ----------------------------------------------------------------------------------------------
     # stepping
@@ -215,17 +201,9 @@ class Plant(FMUInstance):
         return False  # not reached
 
     def _on_discard(self) -> None:
-        term = ctypes.c_int(0)
-        if self._f["fmi2GetBooleanStatus"](self.component, fmi2Terminated,
-                                           ctypes.byref(term)) < fmi2Error:
-            self.terminated = bool(term.value)
-        else:
-            self.terminated = True
-        last = ctypes.c_double(self.time)
-        if self._f["fmi2GetRealStatus"](self.component, fmi2LastSuccessfulTime,
-                                        ctypes.byref(last)) == 0:
-            if math.isfinite(last.value) and last.value >= self.time:
-                self.time = last.value  # the last valid sub-step inside the discarded step
+        _, last = self._std.step_end(self._f, self.component, self._step_out)
+        if last is not None and math.isfinite(last) and last >= self.time:
+            self.time = last  # the last valid sub-step inside the discarded step
         self.terminated = True  # a discarded step is not retried: the run is over
         self._fGetBoolean(self.component, self._out_bool_vr_p, self._nb, self._out_bool_p)
         reason = "discard"
@@ -364,8 +342,8 @@ class Plant(FMUInstance):
         Returns
         -------
         callable
-            ``read() -> sequence`` of the values in ``names`` order (Boolean ones as the FMU's
-            0/1 ints).
+            ``read() -> sequence`` of the values in ``names`` order (Boolean ones as the FMU's 0/1
+            ints).
 
         Raises
         ------
@@ -394,7 +372,7 @@ class Plant(FMUInstance):
         r_val = ctypes.c_void_p(ctypes.addressof(values) + Values.real.offset)
         b_val = ctypes.c_void_p(ctypes.addressof(values) + Values.boolean.offset)
         n_real, n_bool = ctypes.c_size_t(nr), ctypes.c_size_t(nb)
-        get_real, get_bool = self._untyped("fmi2GetReal"), self._untyped("fmi2GetBoolean")
+        get_real, get_bool = self._untyped("get_real"), self._untyped("get_boolean")
         comp, check = ctypes.c_void_p(self.component), self._check
 
         def read() -> Sequence[Any]:
@@ -417,16 +395,16 @@ class Plant(FMUInstance):
         Returns
         -------
         callable
-            ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` makes the FMI calls
-            of :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then
-            :meth:`step`, in that order; it returns what :meth:`step` returns.
+            ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` makes the FMI calls of
+            :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`, in
+            that order; it returns what :meth:`step` returns.
         """
         torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
         out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
         n_real, n_bool = ctypes.c_size_t(self._nr), ctypes.c_size_t(self._nb)
         real_ptr, bool_ptr = ctypes.c_void_p(), ctypes.c_void_p()
-        set_real, get_real = self._untyped("fmi2SetReal"), self._untyped("fmi2GetReal")
-        get_bool, do_step = self._untyped("fmi2GetBoolean"), self._untyped("fmi2DoStep")
+        set_real, get_real = self._untyped("set_real"), self._untyped("get_real")
+        get_bool, do_step = self._untyped("get_boolean"), self._untyped("do_step")
         comp, check = ctypes.c_void_p(self.component), self._check
         now, step = ctypes.c_double(), ctypes.c_double()  # doStep's currentCommunicationPoint and h
 
@@ -463,11 +441,12 @@ class Plant(FMUInstance):
 
         return advance
 
-    def _untyped(self, name: str) -> Any:
-        """The FMU function ``name`` without argument types (returning int): called with ctypes
-        objects (c_void_p, c_double, c_size_t, arrays) and small ints (fmi2Boolean) only, which
-        skips the per-argument conversion of typed prototypes."""
-        return _UNTYPED(ctypes.cast(self._f[name], ctypes.c_void_p).value)
+    def _untyped(self, role: str) -> Any:
+        """The FMU function of ``role`` (:meth:`her_cosim.fmi_standard.Standard.hot`) without
+        argument types (returning int): called with ctypes objects (c_void_p, c_double, c_size_t,
+        arrays) and small ints (fmi2Boolean) only, which skips the per-argument conversion of typed
+        prototypes."""
+        return self._std.hot(self._f, role, typed=False, out=self._step_out)
 
     @property
     def output_counts(self) -> tuple[int, int]:
@@ -512,7 +491,7 @@ class Plant(FMUInstance):
             The FMU's state handle with the master-side time and end flags.
         """
         handle = fmi2FMUstate()
-        self._call("fmi2GetFMUstate", ctypes.byref(handle))
+        self._call(self._std.names["get_state"], ctypes.byref(handle))
         return PlantState(handle, self.time, self.terminated, self.end_reason)
 
     def set_state(self, state: PlantState) -> None:
@@ -523,7 +502,7 @@ class Plant(FMUInstance):
         state : PlantState
             From :meth:`get_state` of this or another instance of the same FMU.
         """
-        self._call("fmi2SetFMUstate", state.handle)
+        self._call(self._std.names["set_state"], state.handle)
         self.time, self.terminated, self.end_reason = state.time, state.terminated, state.end_reason
 
     def free_state(self, state: PlantState) -> None:
@@ -535,7 +514,7 @@ class Plant(FMUInstance):
             From :meth:`get_state`.
         """
         if state.handle:
-            self._call("fmi2FreeFMUstate", ctypes.byref(state.handle))
+            self._call(self._std.names["free_state"], ctypes.byref(state.handle))
             state.handle = fmi2FMUstate()
 
     def serialize(self) -> bytes:
@@ -549,10 +528,10 @@ class Plant(FMUInstance):
         st = self.get_state()
         try:
             size = ctypes.c_size_t()
-            self._call("fmi2SerializedFMUstateSize", st.handle, ctypes.byref(size))
-            buf = ctypes.create_string_buffer(size.value)
-            self._call("fmi2SerializeFMUstate", st.handle, buf, size)
-            body = buf.raw
+            self._call(self._std.names["state_size"], st.handle, ctypes.byref(size))
+            buf = (self._std.byte_ctype * size.value)()
+            self._call(self._std.names["serialize"], st.handle, buf, size)
+            body = bytes(buf)
         finally:
             self.free_state(st)
         code = END_REASONS.index(self.end_reason) + 1 if self.end_reason else 0
@@ -575,19 +554,20 @@ class Plant(FMUInstance):
             raise FMUError("deserialize: not a Plant state (bad header)", "deserialize")
         _, time, terminated, code = _HEADER.unpack_from(data)
         body = data[_HEADER.size:]
-        buf = ctypes.create_string_buffer(body, len(body))
+        buf = (self._std.byte_ctype * len(body)).from_buffer_copy(body)
         handle = fmi2FMUstate()
-        self._call("fmi2DeSerializeFMUstate", buf, len(body), ctypes.byref(handle))
+        names = self._std.names
+        self._call(names["deserialize"], buf, len(body), ctypes.byref(handle))
         try:
-            self._call("fmi2SetFMUstate", handle)
+            self._call(names["set_state"], handle)
         finally:
-            self._f["fmi2FreeFMUstate"](self.component, ctypes.byref(handle))
+            self._f[names["free_state"]](self.component, ctypes.byref(handle))
         self.time, self.terminated = time, bool(terminated)
         self.end_reason = END_REASONS[code - 1] if code else None
 
     def reset(self) -> None:
         """fmi2Reset, then the constructor's parameters again and a new initialisation at t = 0."""
-        self._call("fmi2Reset")
+        self._call(self._std.names["reset"])
         self._initialize()
 
     def __enter__(self) -> Plant:

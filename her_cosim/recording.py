@@ -1,9 +1,11 @@
-"""Result files written in chunks while a run goes: CSV (full precision, as :meth:`RunResult.to_csv`) and
+"""Result files written in chunks while a run goes: CSV (full precision, as
+:meth:`RunResult.to_csv`) and
 Parquet (through pyarrow, the ``parquet`` extra).
 
-A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The CSV
-text of a row depends only on its values, so a run streamed in chunks gives the same bytes as the same
-rows written at the end.
+A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The
+CSV
+text of a row depends only on its values, so a run streamed in chunks gives the same bytes as the
+same rows written at the end.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ class ResultWriter(Protocol):
 
 
 def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
-    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf)."""
+    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan,
+    inf)."""
     writer.writerows([[repr(v) for v in row] for row in rows])
 
 
@@ -91,7 +94,8 @@ class ParquetWriter:
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise HerError("Parquet results need pyarrow: pip install 'her-cosim[parquet]'") from None
+            raise HerError(
+                "Parquet results need pyarrow: pip install 'her-cosim[parquet]'") from None
         self.path = Path(path)
         self._pa = pa
         self._columns = list(columns)
@@ -103,7 +107,8 @@ class ParquetWriter:
         self._closed = False
 
     def write(self, rows: np.ndarray) -> None:
-        arrays = [self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))]
+        arrays = [self._pa.array(np.ascontiguousarray(rows[:, i]))
+                  for i in range(len(self._columns))]
         try:
             self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
         except OSError as exc:
@@ -116,7 +121,8 @@ class ParquetWriter:
 
 
 def open_writer(path: str | Path, columns: Sequence[str]) -> ResultWriter:
-    """A :class:`CsvWriter` or :class:`ParquetWriter` by the file's suffix (``.parquet``; anything else CSV)."""
+    """A :class:`CsvWriter` or :class:`ParquetWriter` by the file's suffix (``.parquet``; anything
+    else CSV)."""
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         return ParquetWriter(path, columns)

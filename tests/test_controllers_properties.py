@@ -178,10 +178,12 @@ def test_diagnostics_are_the_internal_model_exactly(model, vd, s):
     a0 = drift_acceleration(fs[0], dl[0], fs[1], dl[1], s["alpha"], model.m, model.g)
     for i in (1, 2):
         assert d[f"Fs{i}"] == fs[i - 1]
-        assert (d[f"lo{i}"], d[f"hi{i}"]) == traction_interval(fs[i - 1], dl[i - 1], mu, fsat[i - 1])
+        assert (d[f"lo{i}"], d[f"hi{i}"]) == traction_interval(fs[i - 1], dl[i - 1], mu,
+                                                                fsat[i - 1])
         n = normal_force(d[f"F{i}"], fs[i - 1], dl[i - 1]) if s[f"wheel{i}.contact"] else 0.0
         assert d[f"N{i}_pred"] == pytest.approx(n, rel=0, abs=0, nan_ok=True)
-        assert d[f"ratio{i}"] == pytest.approx(friction_ratio(d[f"F{i}"], n), rel=0, abs=0, nan_ok=True)
+        assert d[f"ratio{i}"] == pytest.approx(friction_ratio(d[f"F{i}"], n), rel=0, abs=0,
+                                               nan_ok=True)
     assert d["a_pred"] == predicted_acceleration(d["F1"], d["F2"], et[0], et[1], a0)
     assert d["P_pred"] == lam[0] * abs(d["F1"]) + lam[1] * abs(d["F2"])
     assert d["a_des"] == model.Kp * (vd - s["V_L"])

@@ -32,7 +32,8 @@ def test_drive_prints_a_drive(her_fmu, capsys, monkeypatch):
 
 def test_error_is_one_line_exit_2(tmp_path):
     env = dict(os.environ, HER_FMU=str(tmp_path / "none.fmu"))
-    proc = subprocess.run([sys.executable, "-m", "her_cosim", "info"], capture_output=True, text=True, env=env)
+    proc = subprocess.run([sys.executable, "-m", "her_cosim", "info"], capture_output=True,
+                          text=True, env=env)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "none.fmu" in proc.stderr
     assert "Traceback" not in proc.stderr

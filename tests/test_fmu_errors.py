@@ -1,4 +1,5 @@
-"""Bad inputs and parameters give a her_cosim exception with the FMU's message; the process survives."""
+"""Bad inputs and parameters give a her_cosim exception with the FMU's message; the process
+survives."""
 
 from __future__ import annotations
 
@@ -39,7 +40,8 @@ def test_non_positive_step_is_an_error(make_plant, h):
     _survives(make_plant)
 
 
-@pytest.mark.parametrize("name, value", [("m", -1.0), ("r", 0.0), ("I", 0.0), ("K", -5.0), ("mu", math.nan),
+@pytest.mark.parametrize("name, value",
+                         [("m", -1.0), ("r", 0.0), ("I", 0.0), ("K", -5.0), ("mu", math.nan),
                                          ("solver.max_step", 0.0), ("terrain.dx", 0.0)])
 def test_invalid_parameter_is_an_error_naming_it(make_plant, name, value):
     with pytest.raises(FMUError) as exc:

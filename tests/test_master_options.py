@@ -1,4 +1,5 @@
-"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate) and actuation delay.
+"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate) and actuation
+delay.
 
 The applied torques follow ``u_k = z_max(k - d, 0)``, ``z_k`` the last controller command (the
 controller is called every n-th step), ``d = delay + (1 if jacobi)`` (her_cosim.master's docstring).
@@ -22,8 +23,9 @@ from her_cosim.plant import Plant
 from her_cosim.scenarios import get_scenario, load_toml
 from her_cosim.simulate import make_controller, simulate
 
-#: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master options and
-#: the speed work). A change here means a run's results changed: this must never happen silently.
+#: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master
+#: options and the speed work). A change here means a run's results changed: this must never happen
+#: silently.
 PINNED = {
     ("rough", "drtc", 1): "8437da853fc3d96f0261602ccca33e3ab64ed0c9405338bc309d12a3dd22f9a0",
     ("rough", "tvc", 1): "912103578fbc7505ad432749aee78a78bb5b804ca99ecac6794f07fa800d8f2a",
@@ -38,11 +40,13 @@ def _digest(res) -> str:
 
 
 def _replayed(res, name: str, Vd: float) -> np.ndarray:
-    """The torque T1 a fresh controller commands from each recorded row's measurements (the last row,
+    """The torque T1 a fresh controller commands from each recorded row's measurements (the last
+    row,
     the final state without a command, is left out)."""
     ctrl = make_controller(name, Vd)
     data = res.data[:-1]
-    return np.array([ctrl(float(row["time"]), {n: float(row[n]) for n in ctrl.inputs}).T1 for row in data])
+    return np.array([ctrl(float(row["time"]), {n: float(row[n]) for n in ctrl.inputs}).T1
+                     for row in data])
 
 
 @pytest.mark.parametrize("key", sorted(PINNED))
@@ -55,7 +59,8 @@ def test_default_run_is_bit_identical_to_the_pinned_hash(her_fmu, key):
 
 def test_explicit_gauss_seidel_options_are_the_default(her_fmu):
     a = simulate(SHORT, "drtc")
-    b = simulate(SHORT.with_overrides(coupling="gauss-seidel", controller_period=SHORT.h, delay=0), "drtc")
+    b = simulate(SHORT.with_overrides(coupling="gauss-seidel", controller_period=SHORT.h, delay=0),
+                 "drtc")
     assert _digest(a) == _digest(b)
 
 
@@ -73,7 +78,8 @@ def test_jacobi_is_gauss_seidel_with_one_step_of_delay(her_fmu, controller):
     cmds = _replayed(jac, controller, SHORT.Vd)
     T1 = jac["T1"][:-1]
     assert T1[0] == cmds[0] and np.array_equal(T1[1:], cmds[:-1])
-    # the delay is felt: the loop differs from Gauss-Seidel (a sample of delay at Kp = 10/s is not nothing)
+    # the delay is felt: the loop differs from Gauss-Seidel (a sample of delay at Kp = 10/s is not
+    # nothing)
     gs = simulate(SHORT, controller)
     assert np.max(np.abs(jac["V_L"] - gs["V_L"])) > 1e-6
 
@@ -93,7 +99,8 @@ def test_delay_shifts_the_commands_and_the_first_one_fills_the_line(her_fmu):
     assert np.all(T1[:d] == cmds[0])
     assert np.array_equal(T1[d:], cmds[:-d])
     # each row's diagnostics belong to the command applied in it: T1 = r F1 row by row
-    assert np.array_equal(res["T1"][:-1], make_controller("drtc", 0.5).model.r * res["ctrl.F1"][:-1])
+    assert np.array_equal(res["T1"][:-1], make_controller("drtc", 0.5).model.r
+                          * res["ctrl.F1"][:-1])
 
 
 def test_controller_period_holds_the_command(her_fmu):
@@ -108,12 +115,13 @@ def test_controller_period_holds_the_command(her_fmu):
     assert np.array_equal(T1, cmds[(k // n) * n])
     changes = np.nonzero(np.diff(T1))[0] + 1
     assert len(changes) > 50 and np.all(changes % n == 0)
-    # at rest on the slope (alpha about atan 0.2) TVC commands r m/2 (Kp Vd + g sin alpha): the first block
-    # holds it
+    # at rest on the slope (alpha about atan 0.2) TVC commands r m/2 (Kp Vd + g sin alpha): the
+    # first block holds it
     m = make_controller("tvc", s.Vd).model
     alpha = float(res["alpha"][0])
     assert alpha == pytest.approx(math.atan(0.2), abs=0.01)
-    assert T1[0] == pytest.approx(m.r * 0.5 * m.m * (m.Kp * s.Vd + m.g * math.sin(alpha)), rel=1e-12)
+    assert T1[0] == pytest.approx(m.r * 0.5 * m.m * (m.Kp * s.Vd + m.g * math.sin(alpha)),
+                                  rel=1e-12)
     assert np.all(T1[:n] == T1[0])
 
 
@@ -137,10 +145,12 @@ def test_bad_master_options_are_one_clear_error(her_fmu, kw, match):
 
 def test_toml_options_equal_the_api(her_fmu, tmp_path):
     path = tmp_path / "opts.toml"
-    path.write_text('base = "rough"\nt_end = 0.3\ncoupling = "jacobi"\ncontroller_period = 0.003\ndelay = 2\n')
+    path.write_text('base = "rough"\nt_end = 0.3\ncoupling = "jacobi"\ncontroller_period = '
+                    '0.003\ndelay = 2\n')
     s = load_toml(path)
     assert (s.coupling, s.controller_period, s.delay) == ("jacobi", 0.003, 2)
-    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, coupling="jacobi", controller_period=0.003,
+    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, coupling="jacobi",
+                                                        controller_period=0.003,
                                                         delay=2), "drtc")
     assert _digest(simulate(s, "drtc")) == _digest(ref)
     path.write_text('base = "rough"\ncontroller_period = 0.0015\n')
@@ -152,7 +162,8 @@ def test_cli_options(her_fmu, tmp_path, capsys):
     out = tmp_path / "j.csv"
     assert main(["run", "rough", "--set", "t_end=0.3", "--coupling", "jacobi", "--delay", "1",
                  "--controller-period", "0.002", "--out", str(out)]) == 0
-    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, delay=2, controller_period=0.002), "drtc")
+    ref = simulate(get_scenario("rough").with_overrides(t_end=0.3, delay=2,
+                                                        controller_period=0.002), "drtc")
     ref.to_csv(tmp_path / "ref.csv")
     assert out.read_bytes() == (tmp_path / "ref.csv").read_bytes()
     capsys.readouterr()
@@ -162,7 +173,8 @@ def test_cli_options(her_fmu, tmp_path, capsys):
 
 
 class _Proxy:
-    """Any object: forwards attributes, so the master takes its generic path (outputs dict, Command)."""
+    """Any object: forwards attributes, so the master takes its generic path (outputs dict,
+    Command)."""
 
     def __init__(self, inner):
         self.inner = inner
@@ -174,12 +186,15 @@ class _Proxy:
         return self.inner(t, meas)
 
 
-@pytest.mark.parametrize("opts", [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}])
+@pytest.mark.parametrize("opts",
+                         [{}, {"coupling": "jacobi", "controller_period": 0.003, "delay": 1}])
 def test_generic_path_equals_the_hot_path(her_fmu, opts):
-    """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give the
+    """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give
+    the
     bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
     s = SHORT.with_overrides(**opts)
     ref = simulate(s, "drtc")
     with Plant(s.fmu_parameters(), fmu=her_fmu) as plant:
-        res = run(_Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h, **s.master_options)
+        res = run(_Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h,
+                  **s.master_options)
     assert res.data.tobytes() == ref.data.tobytes()

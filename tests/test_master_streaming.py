@@ -1,5 +1,7 @@
-"""Results streamed to disk in chunks while the run goes (``run(..., out=..., keep=...)``, ``run --out``):
-the same bytes as the in-memory result written at the end, and memory that does not grow with the run."""
+"""Results streamed to disk in chunks while the run goes (``run(..., out=..., keep=...)``, ``run
+--out``):
+the same bytes as the in-memory result written at the end, and memory that does not grow with the
+run."""
 
 from __future__ import annotations
 
@@ -29,14 +31,16 @@ def test_streamed_csv_equals_the_in_memory_csv_byte_for_byte(her_fmu, tmp_path, 
     ref = simulate(ROUGH, "drtc")
     ref.to_csv(tmp_path / "ref.csv")
     with Plant(ROUGH.fmu_parameters(), fmu=her_fmu) as plant:
-        res = run(plant, make_controller("drtc", ROUGH.Vd), ROUGH.t_end, ROUGH.h, out=tmp_path / "s.csv",
+        res = run(plant, make_controller("drtc", ROUGH.Vd), ROUGH.t_end, ROUGH.h, out=tmp_path
+                  / "s.csv",
                   chunk_rows=chunk)
     assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "ref.csv").read_bytes()
     assert _sha(res.data) == _sha(ref.data)  # streaming leaves the in-memory result as it was
 
 
 def test_unkept_run_streams_the_same_rows_and_keeps_only_the_last(her_fmu, tmp_path):
-    """keep=False, a run that ends early (the end of a short terrain) with every 7th point recorded."""
+    """keep=False, a run that ends early (the end of a short terrain) with every 7th point
+    recorded."""
     s = get_scenario("flat").with_overrides(plant={"terrain.x_max": 1.5}, t_end=5.0)
     ref = simulate(s, "tvc", output_every=7)
     assert ref.end_reason == "end_of_terrain"
@@ -76,7 +80,8 @@ def test_parquet_holds_the_same_values(her_fmu, tmp_path):
 
 
 def test_memory_is_flat_in_the_run_length_without_keep(her_fmu):
-    """Peak Python allocations of a 0.5 s and a 2 s run: flat with keep=False (one chunk of rows), about
+    """Peak Python allocations of a 0.5 s and a 2 s run: flat with keep=False (one chunk of rows),
+    about
     4x with the rows kept (so the measure sees rows)."""
     def peak(t_end: float, keep: bool) -> int:
         with Plant(ROUGH.fmu_parameters(), fmu=her_fmu) as plant:

@@ -1,8 +1,8 @@
-"""The paper report (``her-cosim report``): it builds, its figures are real PNGs, the claims table has a row
-per claim whose verdict follows from the metrics, and two builds give the same tables.
+"""The paper report (``her-cosim report``): it builds, its figures are real PNGs, the claims table
+has a row per claim whose verdict follows from the metrics, and two builds give the same tables.
 
-The full paper report is built once per session (module fixture, ~15-30 s on 2 cores); the user-TOML path
-uses a 1 s scenario.
+The full paper report is built once per session (module fixture, ~15-30 s on 2 cores); the user-TOML
+path uses a 1 s scenario.
 """
 
 from __future__ import annotations
@@ -55,7 +55,8 @@ def paper(tmp_path_factory, her_fmu):
 def user_toml(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("toml")
     p = d / "short_sine.toml"
-    p.write_text('base = "sine"\nid = "short_sine"\nt_end = 1.0\n[plant]\nmu = 0.6\n', encoding="utf-8")
+    p.write_text('base = "sine"\nid = "short_sine"\nt_end = 1.0\n[plant]\nmu = 0.6\n',
+                 encoding="utf-8")
     return p
 
 
@@ -100,7 +101,8 @@ def test_claim_verdicts_agree_with_metrics(paper):
     R = json.loads((paper.out / "metrics.json").read_text(encoding="utf-8"))
     v = {r["id"]: r for r in json.loads((paper.out / "claims.json").read_text(encoding="utf-8"))}
     mu, fsat = 0.5, 320.0
-    assert (v["flat-drtc-ratio"]["verdict"] == "reproduced") == (R["flat"]["drtc"]["ratio_max"] <= mu * (1 + 1e-6))
+    assert (v["flat-drtc-ratio"]["verdict"] == "reproduced") == (R["flat"]["drtc"]["ratio_max"]
+                                                                 <= mu * (1 + 1e-6))
     assert f"{R['flat']['drtc']['ratio_max']:.4f}" in v["flat-drtc-ratio"]["ours"]
     assert (v["flat-tvc-ratio"]["verdict"] != "not") == (R["flat"]["tvc"]["ratio2_max_1s"] > mu)
     assert f"{R['flat']['tvc']['ratio2_max_1s']:.3f}" in v["flat-tvc-ratio"]["ours"]
@@ -109,8 +111,10 @@ def test_claim_verdicts_agree_with_metrics(paper):
     assert (v["flat-power"]["verdict"] == "reproduced") == (
         p_ok and abs(R["flat"]["drtc"]["P_ss"] / R["flat"]["tvc"]["P_ss"] - 1) <= C.P_TOL)
     assert (v["sine-drtc-power"]["verdict"] == "reproduced") == (R["sine"]["drtc"]["P_peak"] < 1000)
-    assert (v["rough-fsat"]["verdict"] == "reproduced") == (R["rough"]["drtc"]["F_cmd_max"] <= fsat * (1 + 1e-9))
-    assert (v["rough-n2min"]["verdict"] != "not") == (R["rough"]["drtc"]["N2_min"] > R["rough"]["tvc"]["N2_min"])
+    assert (v["rough-fsat"]["verdict"] == "reproduced") == (R["rough"]["drtc"]["F_cmd_max"] <= fsat
+                                                            * (1 + 1e-9))
+    assert (v["rough-n2min"]["verdict"] != "not") == (R["rough"]["drtc"]["N2_min"]
+                                                      > R["rough"]["tvc"]["N2_min"])
     assert f"{R['rough']['drtc']['N2_min']:.0f} N" in v["rough-n2min"]["ours"]
     steep = R["steep"]["tvc"]
     assert (v["steep-tvc-flip"]["verdict"] == "reproduced") == (
@@ -118,7 +122,8 @@ def test_claim_verdicts_agree_with_metrics(paper):
     fast = R["rough_fast"]
     tvc_lost = fast["tvc"]["t_first_contact_loss"] is not None
     drtc_kept = fast["drtc"]["t_first_contact_loss"] is None
-    expected = "reproduced" if tvc_lost and drtc_kept else ("partly" if tvc_lost or drtc_kept else "not")
+    expected = "reproduced" if tvc_lost and drtc_kept else ("partly" if tvc_lost or drtc_kept
+                                                            else "not")
     assert v["rough-fast-contact"]["verdict"] == expected
     sine = R["sine"]
     assert (v["sine-recover"]["verdict"] == "reproduced") == (
@@ -127,7 +132,8 @@ def test_claim_verdicts_agree_with_metrics(paper):
 
 @pytest.mark.slow
 def test_verdicts_follow_changed_metrics(paper):
-    """Change a metric, re-evaluate: the verdict moves with it (the table is computed, not typed)."""
+    """Change a metric, re-evaluate: the verdict moves with it (the table is computed, not
+    typed)."""
     params = plant_params()
     R = copy.deepcopy(paper.results)
     R["rough_fast"]["drtc"]["t_first_contact_loss"] = None
@@ -168,7 +174,8 @@ def test_user_toml_report_is_deterministic(user_toml, tmp_path, her_fmu):
     for name in ("metrics.json", "README.md", "index.html"):
         assert (a.out / name).read_bytes() == (b.out / name).read_bytes(), name
     assert sorted(p.name for p in a.figures) == [f"short_sine_{k}.png" for k in
-                                                 sorted(("robot", "speed_power", "ratios", "traction", "normal"))]
+                                                 sorted(("robot", "speed_power", "ratios",
+                                                         "traction", "normal"))]
     for p in a.figures:
         _check_png(p)
     md = a.readme.read_text(encoding="utf-8")

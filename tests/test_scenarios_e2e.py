@@ -52,11 +52,13 @@ def test_rough_drtc_converges_and_keeps_more_normal_force(her_fmu):
 
 
 def test_drtc_model_predicts_the_plant_acceleration(her_fmu):
-    """Where nothing saturates or slips, DRTC's a_L prediction equals the plant's realised a_L (1 %)."""
+    """Where nothing saturates or slips, DRTC's a_L prediction equals the plant's realised a_L (1
+    %)."""
     res, _ = result(her_fmu, "rough", "drtc")
     d = res.data[:-1]
     free = ((d["wheel1.slip"] == 0) & (d["wheel2.slip"] == 0) & (np.abs(d["wheel1.F_cmd"]) < 319.0)
-            & (np.abs(d["wheel2.F_cmd"]) < 319.0) & (d["ctrl.case"] == 0) & (np.abs(d["a_L"]) > 0.05))
+            & (np.abs(d["wheel2.F_cmd"]) < 319.0) & (d["ctrl.case"] == 0)
+            & (np.abs(d["a_L"]) > 0.05))
     assert free.sum() > 100
     np.testing.assert_allclose(d["ctrl.a_pred"][free], d["a_L"][free], rtol=1e-2, atol=1e-3)
     # and the plant really applies what DRTC commanded
@@ -134,7 +136,8 @@ def test_end_of_terrain_is_a_stop_reason(her_fmu):
 
 def test_toml_scenario(tmp_path):
     p = tmp_path / "my.toml"
-    p.write_text('base = "flat"\nVd = 0.8\ncontroller = "tvc"\n[plant]\nmu = 0.4\n[control]\nsf = 1.2\n')
+    p.write_text('base = "flat"\nVd = 0.8\ncontroller = "tvc"\n[plant]\nmu = 0.4\n[control]\nsf = '
+                 '1.2\n')
     s = load_toml(p)
     assert (s.id, s.Vd, s.controller, s.terrain.slope) == ("my", 0.8, "tvc", 0.2)
     assert s.fmu_parameters()["mu"] == 0.4 and s.control == {"sf": 1.2}
@@ -160,7 +163,8 @@ def test_bad_toml_is_one_clear_error(tmp_path, text, match):
 
 
 def test_set_overrides():
-    s = apply_sets(BUILTIN["rough"], ["Vd=0.3", "plant.mu=0.6", "control.sf=1.5", "plant.ideal_grip=true"])
+    s = apply_sets(BUILTIN["rough"],
+                   ["Vd=0.3", "plant.mu=0.6", "control.sf=1.5", "plant.ideal_grip=true"])
     assert s.Vd == 0.3 and s.plant == {"mu": 0.6, "ideal_grip": True} and s.control == {"sf": 1.5}
     with pytest.raises(ScenarioError, match="unknown name"):
         apply_sets(BUILTIN["rough"], ["speed=1"])
@@ -173,7 +177,8 @@ def test_cli_run_json_and_list(her_fmu, capsys, tmp_path):
     listed = capsys.readouterr().out
     assert all(sid in listed for sid in BUILTIN)
     out = tmp_path / "r.csv"
-    assert cli.main(["run", "flat", "--controller", "tvc", "--json", "--set", "t_end=1.0", "--out", str(out)]) == 0
+    assert cli.main(["run", "flat", "--controller", "tvc", "--json", "--set", "t_end=1.0", "--out",
+                     str(out)]) == 0
     m = json.loads(capsys.readouterr().out)
     assert set(m) == set(METRIC_KEYS) and m["t_end"] == pytest.approx(1.0) and m["steps"] == 1000
     assert RunResult.from_csv(out).names[0] == "time"

@@ -205,7 +205,11 @@ class SampledLoop:
             The pole (z-plane) of largest residue weight.
         """
         w, V = np.linalg.eig(self.A)
-        left = np.linalg.solve(V, self.B)           # modal inputs
+        try:
+            left = np.linalg.solve(V, self.B)       # modal inputs
+        # a defective A (rough, delay 3: repeated poles): least-squares modal inputs
+        except np.linalg.LinAlgError:
+            left = np.linalg.lstsq(V, self.B, rcond=None)[0]
         right = self.C["V_L"] @ V                    # modal outputs
         weight = np.abs(right * left.ravel()) / np.maximum(1e-300, np.abs(1 - w))
         return complex(w[int(np.argmax(weight))])

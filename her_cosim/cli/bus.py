@@ -1,0 +1,96 @@
+"""``her-cosim hil SCENARIO --bus can``: the controller in an ECU process behind the CAN FD bus.
+
+Adds ``--bus`` and its options to the ``hil`` subcommand (the native bench loop's): with ``--bus``
+the plant runs in this process and the ``--controller`` (default ``drtc-native``, the C++ law) in
+the ECU process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def _cmd_bus(args: argparse.Namespace) -> int:
+    from ..bus import run_bus
+    from ..errors import HerError
+    from ..metrics import metrics
+    from ..scenarios import get_scenario
+    from ..simulate import apply_sets
+
+    if args.realtime or args.write_config is not None:
+        raise HerError("--bus runs unpaced in lock step: --realtime and --write-config are for the "
+                       "native loop")
+    scenario = apply_sets(get_scenario(args.scenario), args.set or [])
+    out = args.out
+    if out is not None and not Path(out).resolve().parent.is_dir():
+        raise HerError(f"cannot write {str(out)!r}: its folder does not exist")
+    br = run_bus(scenario, args.controller, latency=args.latency, loss=args.loss, signals=args.bus,
+                 seed=args.seed,
+                 timeout=args.bus_timeout)
+    if out is not None:
+        br.result.to_csv(out)
+    m = metrics(br.result, scenario.Vd)
+    m["bus"] = {**br.options, **br.stats.summary()}
+    if args.json:
+        print(json.dumps(m))
+    else:
+        f = m["bus"]["frames"]
+        lat = m["bus"]["latency_samples"]
+        print(f"{scenario.id} / {br.options['controller']} over the {args.bus} bus: "
+              f"{m['end_reason']} at "
+              f"t = {m['t_end']:.3f} s, V_end = {m['V_end']:.3f} m/s, t95 = {m['t95']}; "
+              "Bench_Sensors "
+              f"sent {f['Bench_Sensors']['sent']} lost {f['Bench_Sensors']['lost']}, ECU_Torque "
+              "received "
+              f"{f['ECU_Torque']['received']} lost {f['ECU_Torque']['lost']}; latency "
+              f"{lat['min']}..{lat['max']} "
+              f"periods (mean {lat['mean']})")
+    return 0
+
+
+def _latency(text: str) -> int:
+    n = int(text)
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, not {n}")
+    return n
+
+
+def _probability(text: str) -> float:
+    p = float(text)
+    if not 0.0 <= p < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), not {p}")
+    return p
+
+
+def register(subparsers: Any) -> None:
+    """Add ``--bus`` and its options to the ``hil`` subcommand (registered before, by
+    ``cli.hil``)."""
+    from ..bus.bench import DEFAULT_TIMEOUT
+
+    p = subparsers.choices["hil"]
+    p.add_argument("--bus", choices=("can", "float"), default=None,
+                   help="run the controller in a separate ECU process that exchanges the her.dbc "
+                        "CAN FD frames "
+                        "with the bench over 127.0.0.1 (float: the same frames with unquantised "
+                        "doubles)")
+    p.add_argument("--latency", type=_latency, default=0, metavar="N",
+                   help="--bus: periods from a sensor frame to the command acting on the plant "
+                        "(default 0)")
+    p.add_argument("--loss", type=_probability, default=0.0, metavar="P",
+                   help="--bus: probability that a frame is lost, each direction (default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="--bus: seed of the frame-loss draws (default 0)")
+    p.add_argument("--bus-timeout", type=int, default=DEFAULT_TIMEOUT, metavar="N",
+                   help="--bus: periods without a frame before zero torque (default "
+                        f"{DEFAULT_TIMEOUT})")
+    native = p.get_default("func")
+
+    def dispatch(args: argparse.Namespace) -> int:
+        return _cmd_bus(args) if args.bus else native(args)
+
+    p.set_defaults(func=dispatch)
