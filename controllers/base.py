@@ -109,6 +109,16 @@ class ControllerBase(abc.ABC):
         ------
         ValueError
             If a time-dependent Vd returns a non-finite value.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            Vd (m/s).
         """
         if self._vd_of_t is None:
             return self._vd

@@ -42,6 +42,11 @@ def repo_root() -> Path:
 def default_fmu_file(fmi: int = 2) -> Path:
     """Where the build puts the FMU.
 
+    Parameters
+    ----------
+    fmi : int
+        FMI version: 2 or 3.
+
     Returns
     -------
     Path

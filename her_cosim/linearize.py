@@ -137,6 +137,11 @@ def trim_slope(slope: float, Vd: float, controller: Callable[[float, Mapping[str
     params : Mapping, optional
         Further FMU parameters (``terrain.kind``/``terrain.slope`` are set here).
 
+    Returns
+    -------
+    OperatingPoint
+        The trim, with the measurements there and the residual acceleration (< 1e-7 m/s2).
+
     Raises
     ------
     LinearizeError

@@ -56,14 +56,46 @@ COUPLINGS = ("gauss-seidel", "jacobi")
 
 
 def check_coupling(coupling: Any) -> str:
-    """``coupling`` if it is one of :data:`COUPLINGS`, else a :class:`HerError`."""
+    """Check a coupling name.
+
+    Parameters
+    ----------
+    coupling : str
+        ``"gauss-seidel"`` or ``"jacobi"`` (:data:`COUPLINGS`).
+
+    Returns
+    -------
+    str
+        ``coupling``.
+
+    Raises
+    ------
+    HerError
+        Another value.
+    """
     if coupling not in COUPLINGS:
         raise HerError(f"coupling must be one of {', '.join(COUPLINGS)}, not {coupling!r}")
     return coupling
 
 
 def check_delay(delay: Any) -> int:
-    """``delay`` (master steps) as an int >= 0, else a :class:`HerError`."""
+    """Check an actuation delay.
+
+    Parameters
+    ----------
+    delay : int
+        Master steps (a float with an integer value is accepted).
+
+    Returns
+    -------
+    int
+        The delay, >= 0.
+
+    Raises
+    ------
+    HerError
+        A negative, fractional or non-numeric delay.
+    """
     if (isinstance(delay, bool) or not isinstance(delay, (int, float)) or delay < 0
             or delay != int(delay)):
         raise HerError(f"delay must be a whole number of master steps >= 0, not {delay!r}")
@@ -71,7 +103,19 @@ def check_delay(delay: Any) -> int:
 
 
 def controller_steps(controller_period: float | None, h: float) -> int:
-    """Master steps per controller call: ``controller_period / h`` (1 for ``None``).
+    """Master steps per controller call.
+
+    Parameters
+    ----------
+    controller_period : float or None
+        Controller period (s); None: every master step.
+    h : float
+        Master step (s).
+
+    Returns
+    -------
+    int
+        ``controller_period / h`` (1 for None).
 
     Raises
     ------
@@ -128,13 +172,30 @@ class RunResult:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The recorded signal names, ``time`` first."""
         return tuple(self.data.dtype.names or ())
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write ``time`` then one column per signal, full precision (``repr`` of each float)."""
+        """Write ``time`` then one column per signal, full precision (``repr`` of each float).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file.
+
+        Returns
+        -------
+        Path
+            ``path``.
+
+        Raises
+        ------
+        HerError
+            The file cannot be written.
+        """
         path = Path(path)
         try:
             with path.open("w", newline="", encoding="utf-8") as fh:
@@ -148,7 +209,25 @@ class RunResult:
 
     @classmethod
     def from_csv(cls, path: str | Path, end_reason: str = "") -> "RunResult":
-        """Read a CSV written by :meth:`to_csv`."""
+        """Read a CSV written by :meth:`to_csv`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file.
+        end_reason : str
+            Why the run ended (not stored in the file).
+
+        Returns
+        -------
+        RunResult
+            The result.
+
+        Raises
+        ------
+        HerError
+            The file cannot be read or is not a results CSV.
+        """
         path = Path(path)
         try:
             with path.open(newline="", encoding="utf-8") as fh:
@@ -164,7 +243,25 @@ class RunResult:
 
     @classmethod
     def from_parquet(cls, path: str | Path, end_reason: str = "") -> "RunResult":
-        """Read a Parquet file streamed by :func:`run` (``out="....parquet"``; needs pyarrow)."""
+        """Read a Parquet file streamed by :func:`run` (``out="....parquet"``; needs pyarrow).
+
+        Parameters
+        ----------
+        path : str or Path
+            The Parquet file.
+        end_reason : str
+            Why the run ended (not stored in the file).
+
+        Returns
+        -------
+        RunResult
+            The result.
+
+        Raises
+        ------
+        HerError
+            pyarrow is missing or the file cannot be read.
+        """
         try:
             import pyarrow.parquet as pq
         except ImportError:
@@ -251,6 +348,12 @@ def run(plant: Any, controller: Controller, t_end: float, h: float = 1e-3, outpu
     RunResult
         The recorded signals and why the run ended. A controller that raises or returns a non-finite
         torque ends the run; what was computed up to then is kept.
+
+    Raises
+    ------
+    HerError
+        Bad master options (coupling, period, delay), an output that cannot be written, or a
+        controller that fails (the message names the step).
     """
     if not (h > 0 and math.isfinite(h)):
         raise HerError(f"master step h must be positive and finite, not {h!r}")

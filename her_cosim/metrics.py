@@ -54,8 +54,16 @@ def _f(v: Any) -> float | None:
 
 
 def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
-    """Metrics of a run at desired speed ``Vd`` (m/s); steady-state quantities over the last
-    ``window`` s.
+    """Metrics of a run at a desired speed; steady-state quantities over the last ``window``.
+
+    Parameters
+    ----------
+    res : RunResult
+        A recorded run.
+    Vd : float
+        Desired speed (m/s).
+    window : float
+        Length of the steady-state window at the end of the run (s).
 
     Returns
     -------

@@ -28,15 +28,28 @@ class ResultWriter(Protocol):
     path: Path
 
     def write(self, rows: np.ndarray) -> None:
-        """Append rows (n x columns, float64, in the column order given at opening)."""
+        """Append rows.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            n x columns, float64, in the column order given at opening.
+        """
 
     def close(self) -> None:
         """Flush and close the file; idempotent."""
 
 
 def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
-    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan,
-    inf)."""
+    """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf).
+
+    Parameters
+    ----------
+    writer : csv.writer
+        The CSV writer.
+    rows : sequence of sequences of float
+        The rows.
+    """
     writer.writerows([[repr(v) for v in row] for row in rows])
 
 
@@ -65,12 +78,14 @@ class CsvWriter:
             raise _os_error(self.path, exc) from None
 
     def write(self, rows: np.ndarray) -> None:
+        """Append rows (see :meth:`ResultWriter.write`); an OSError becomes a HerError."""
         try:
             write_csv_rows(self._csv, rows.tolist())
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
     def close(self) -> None:
+        """Close the file; idempotent; an OSError becomes a HerError."""
         if not self._fh.closed:
             try:
                 self._fh.close()
@@ -107,6 +122,7 @@ class ParquetWriter:
         self._closed = False
 
     def write(self, rows: np.ndarray) -> None:
+        """Append rows as one row group (see :meth:`ResultWriter.write`)."""
         arrays = [self._pa.array(np.ascontiguousarray(rows[:, i]))
                   for i in range(len(self._columns))]
         try:
@@ -115,14 +131,27 @@ class ParquetWriter:
             raise _os_error(self.path, exc) from None
 
     def close(self) -> None:
+        """Finish the Parquet file; idempotent."""
         if not self._closed:
             self._closed = True
             self._writer.close()
 
 
 def open_writer(path: str | Path, columns: Sequence[str]) -> ResultWriter:
-    """A :class:`CsvWriter` or :class:`ParquetWriter` by the file's suffix (``.parquet``; anything
-    else CSV)."""
+    """A streaming writer chosen by the file's suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.parquet``: :class:`ParquetWriter`; anything else: :class:`CsvWriter`.
+    columns : sequence of str
+        Column names, ``time`` first.
+
+    Returns
+    -------
+    ResultWriter
+        The open writer.
+    """
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         return ParquetWriter(path, columns)

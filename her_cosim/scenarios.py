@@ -59,7 +59,18 @@ class Terrain:
     x_max: float = 200.0
 
     def fmu_parameters(self) -> dict[str, Any]:
-        """The FMU's ``terrain.*`` parameters for this terrain."""
+        """The FMU's ``terrain.*`` parameters for this terrain.
+
+        Returns
+        -------
+        dict
+            Parameter name -> value.
+
+        Raises
+        ------
+        ScenarioError
+            An unknown terrain kind.
+        """
         kinds = {"slope": 1, "sine": 2, "table": 3}
         if self.kind not in kinds:
             raise ScenarioError(
@@ -153,15 +164,36 @@ class Scenario:
                 "delay": int(self.delay)}
 
     def fmu_parameters(self) -> dict[str, Any]:
-        """All FMU parameters this scenario sets: terrain, x0, then the plant overrides."""
+        """All FMU parameters this scenario sets: terrain, x0, then the plant overrides.
+
+        Returns
+        -------
+        dict
+            Parameter name -> value.
+        """
         p = self.terrain.fmu_parameters()
         p["x0"] = float(self.x0)
         p.update(self.plant)
         return p
 
     def with_overrides(self, **changes: Any) -> "Scenario":
-        """A copy with some fields replaced (``plant``/``control`` dictionaries are merged, not
-        replaced)."""
+        """A copy with some fields replaced (``plant``/``control`` dictionaries are merged).
+
+        Parameters
+        ----------
+        **changes
+            Scenario fields and their new values.
+
+        Returns
+        -------
+        Scenario
+            The copy.
+
+        Raises
+        ------
+        ScenarioError
+            An unknown field.
+        """
         known = {f.name for f in fields(self)}
         unknown = set(changes) - known
         if unknown:
@@ -194,7 +226,23 @@ BUILTIN: dict[str, Scenario] = {s.id: s for s in (
 
 
 def get_scenario(name: str | Path) -> Scenario:
-    """A built-in scenario by id, or a user scenario from a TOML file path."""
+    """A built-in scenario by id, or a user scenario from a TOML file.
+
+    Parameters
+    ----------
+    name : str or Path
+        A :data:`BUILTIN` id or a ``.toml`` path.
+
+    Returns
+    -------
+    Scenario
+        The scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Neither a built-in id nor a readable, valid scenario file.
+    """
     if isinstance(name, str) and name in BUILTIN:
         return BUILTIN[name]
     path = Path(name)

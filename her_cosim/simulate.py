@@ -24,8 +24,8 @@ _CLASSES = {"drtc": DRTC, "tvc": TVC}
 _SCENARIO_FIELDS = ("x0", "Vd", "t_end", "h", "controller")
 
 
-def make_controller(name: str, Vd: float | Callable[[float], float], overrides: Mapping[str, Any]
-                    | None = None):
+def make_controller(name: str, Vd: float | Callable[[float], float],
+                    overrides: Mapping[str, Any] | None = None):
     """Build a controller by name with its own robot model.
 
     Parameters
@@ -57,11 +57,10 @@ def make_controller(name: str, Vd: float | Callable[[float], float], overrides: 
         raise ScenarioError(f"bad controller parameter for {name}: {exc}") from None
 
 
-def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1, fmu: Path
-             | None = None,
-             progress: Callable[[float], None] | None = None, pacer: Any = None,
-             diagnostics: bool = True,
-             out: str | Path | None = None, keep: bool = True) -> RunResult:
+def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1,
+             fmu: Path | None = None, progress: Callable[[float], None] | None = None,
+             pacer: Any = None, diagnostics: bool = True, out: str | Path | None = None,
+             keep: bool = True) -> RunResult:
     """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded
     result.
 
@@ -89,7 +88,25 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
 
 
 def parse_set(item: str) -> tuple[str, Any]:
-    """``NAME=VALUE`` -> (name, value); the value becomes a bool, int, float or stays a string."""
+    """Parse one ``NAME=VALUE`` override.
+
+    Parameters
+    ----------
+    item : str
+        ``NAME=VALUE``.
+
+    Returns
+    -------
+    name : str
+        The name.
+    value : bool, int, float or str
+        The value, converted when it reads as a bool or a finite number.
+
+    Raises
+    ------
+    ScenarioError
+        No ``=``, an empty name, or a non-finite number.
+    """
     name, sep, text = item.partition("=")
     name = name.strip()
     if not sep or not name:
@@ -110,8 +127,28 @@ def parse_set(item: str) -> tuple[str, Any]:
 
 
 def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
-    """Apply ``--set`` items: ``Vd``/``t_end``/``h``/``x0``/``controller`` change the scenario,
-    ``plant.NAME`` an FMU parameter, ``control.NAME`` the controller's model or options."""
+    """Apply ``NAME=VALUE`` overrides to a scenario.
+
+    ``Vd``/``t_end``/``h``/``x0``/``controller`` change the scenario, ``plant.NAME`` an FMU
+    parameter, ``control.NAME`` the controller's model or options.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    items : list of str
+        ``NAME=VALUE`` strings.
+
+    Returns
+    -------
+    Scenario
+        The changed copy.
+
+    Raises
+    ------
+    ScenarioError
+        A malformed item, an unknown name or a value of the wrong type.
+    """
     changes: dict[str, Any] = {}
     plant: dict[str, Any] = {}
     control: dict[str, Any] = {}

@@ -75,6 +75,11 @@ def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_
     -------
     x, y : numpy.ndarray
         Abscissae and heights (m).
+
+    Raises
+    ------
+    ValueError
+        ``dx`` is not positive or the range is empty.
     """
     if not dx > 0 or not x_max > x_min:
         raise ValueError(f"rough_profile: need dx > 0 and x_max > x_min (dx={dx}, x_min={x_min}, "
@@ -108,6 +113,11 @@ def friction_patches(x: np.ndarray, mu: float,
     -------
     numpy.ndarray
         One coefficient per sample.
+
+    Raises
+    ------
+    ValueError
+        A friction coefficient that is not finite and > 0.
     """
     out = np.full(np.shape(x), float(mu))
     for x0, x1, m in patches:
@@ -137,6 +147,11 @@ def write_table(path: str | Path, x: np.ndarray, y: np.ndarray,
     -------
     Path
         The file written.
+
+    Raises
+    ------
+    ValueError
+        x and y not 1-D of equal length, mu of another shape, or a mu not finite and > 0.
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)

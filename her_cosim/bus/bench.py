@@ -206,9 +206,9 @@ def _ecu_spec(scenario: Scenario, controller: str) -> dict[str, Any]:
 
 
 def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0, loss: float = 0.0,
-            signals: str = "can", seed: int = 0, timeout: int = DEFAULT_TIMEOUT, t_end: float
-            | None = None,
-            fmu: Any = None, progress: Callable[[float], None] | None = None,
+            signals: str = "can", seed: int = 0, timeout: int = DEFAULT_TIMEOUT,
+            t_end: float | None = None, fmu: Any = None,
+            progress: Callable[[float], None] | None = None,
             on_start: Callable[[subprocess.Popen], None] | None = None) -> BusRun:
     """Run ``scenario`` with its controller in a separate ECU process, over the loopback bus.
 

@@ -14,11 +14,11 @@ __all__ = ["register"]
 def _cmd_cosim(args: argparse.Namespace) -> int:
     from ..engines import get_engine, run_system
     from ..metrics import metrics
-    from .runs import _check_writable
+    from .runs import check_writable
 
     engine = get_engine(args.engine)  # an unknown engine fails before anything runs
     if args.out is not None:
-        _check_writable(args.out)
+        check_writable(args.out)
     res = run_system(args.ssp, engine.name, coupling=args.coupling, t_end=args.t_end, out=args.out)
     m = metrics(res, res.meta["Vd"])
     if args.json:

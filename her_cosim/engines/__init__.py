@@ -63,9 +63,8 @@ def simulate_system(eng: Engine, system: System, coupling: str, t_end: float | N
     return res
 
 
-def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = None, t_end: float
-               | None = None,
-               out: str | Path | None = None) -> RunResult:
+def run_system(ssp: str | Path, engine: str = "her", *, coupling: str | None = None,
+               t_end: float | None = None, out: str | Path | None = None) -> RunResult:
     """Run the closed loop of ``ssp`` in ``engine`` from t = 0 to ``t_end``.
 
     Parameters

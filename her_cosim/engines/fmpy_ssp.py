@@ -88,9 +88,8 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
             CONTROLLER: {v.name: rec.col[v.name] for v in system.controller.variables("output")}}
     instantiated: list[Any] = []
 
-    def instantiate(component: Any, ssp_unzipdir: str, start_time: float, stop_time: float
-                    | None = None,
-                    parameter_set: Any = None) -> None:
+    def instantiate(component: Any, ssp_unzipdir: str, start_time: float,
+                    stop_time: float | None = None, parameter_set: Any = None) -> None:
         fmu_file = str(Path(ssp_unzipdir) / component.source)
         component.unzipdir = fmpy.extract(fmu_file)
         md = fmpy.read_model_description(fmu_file, validate=False)

@@ -130,7 +130,13 @@ class KpLimit:
     plant_mode: complex = 0j
 
     def to_json(self) -> dict[str, Any]:
-        """The limit as JSON-friendly values (complex as [re, im], nan as None)."""
+        """The limit as JSON-friendly values (complex as [re, im], nan as None).
+
+        Returns
+        -------
+        dict
+            Field name -> value.
+        """
         d = asdict(self)
         for k in ("z", "s", "plant_mode"):
             d[k] = [d[k].real, d[k].imag]
@@ -333,7 +339,13 @@ class Analysis:
     point_limits: dict[str, dict[int, list[KpLimit]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        """The analysis as one JSON-friendly dict (what ``--json`` prints)."""
+        """The analysis as one JSON-friendly dict (what ``--json`` prints).
+
+        Returns
+        -------
+        dict
+            Per controller: points, margins rows, largest stable Kp and what sets it.
+        """
         def num(v: Any) -> Any:
             if isinstance(v, float) and not math.isfinite(v):
                 return None if math.isnan(v) else ("inf" if v > 0 else "-inf")

@@ -111,6 +111,12 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None,
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    HerError
+        A bad spec, ``workers`` < 1, an unreachable scheduler or an output folder that cannot be
+        created.
     """
     from ..fmu import fmu_path
 
