@@ -33,6 +33,8 @@ help:
 	@echo "make bus-report  the CAN FD bench <-> ECU bus: load, quantisation, latency vs stability, frame loss: reports/bus/"
 	@echo "make deps      install libeigen3-dev, cmake, g++ with apt-get when missing"
 	@echo "make venv      create .venv and pip install -e .[test]"
+	@echo "make reference regenerate tests/reference/ (committed reference results) after an intended change"
+	@echo "make mutate    mutation testing (mutmut + C++ plant mutants): reports/mutation/README.md"
 	@echo "make clean     remove build/ and caches;  make distclean  also removes .venv"
 
 demo: fmu venv
@@ -101,7 +103,7 @@ controller-fmus: fmu venv
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu
 ASAN_FMU3     := $(CURDIR)/$(ASAN_DIR)/fmu/fmi3/HER.fmu
-FUZZ_EXAMPLES ?= 6000
+FUZZ_EXAMPLES ?= 3000
 CHECK_FUZZ_EXAMPLES ?= 150
 # libasan must be the first library of the Python process that loads the ASan HER.so.
 ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
@@ -121,8 +123,8 @@ check-native: asan fmu venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(CHECK_FUZZ_EXAMPLES) $(PY) -m pytest -q -p no:cacheprovider $(ASAN_TESTS)
 	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
 
-# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS and ME fuzzers (~170 calls each); FMI 3.0: sequences until
-# FUZZ_CALLS calls were made.
+# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS fuzzer (~170 calls each) and the ME fuzzer (~500 calls each,
+# mostly well-formed evaluations), about 2e6 calls; FMI 3.0: sequences until FUZZ_CALLS calls were made.
 FUZZ_CALLS ?= 1000000
 fuzz: asan venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py
@@ -219,3 +221,21 @@ FMU3_MULTI := $(CURDIR)/build/fmu/fmi3-multi/HER.fmu
 fmu3-multi: fmu cross venv
 	$(PY) tools/fmu_platforms.py build/fmu/fmi3/HER.fmu $(FMU3_MULTI) aarch64-linux=$(CROSS_DIR)/fmi3/HER.so
 	HER_FMU3_MULTI=$(FMU3_MULTI) $(PY) -m pytest -q -p no:cacheprovider tests/test_fmi3_platforms.py
+
+# ---- reference results and mutation testing ---------------------------------------------------------
+.PHONY: reference mutate
+# Regenerate tests/reference/ (the runs test_reference.py and test_claims*.py compare with) after an
+# intended change of results; review the diff before committing it.
+reference: fmu venv
+	$(PY) tests/reference_runs.py --out tests/reference
+
+# Mutation testing (not part of make test): mutmut over controllers/, metrics and claims (the fast tests
+# calling each mutated function), then the hand-written C++ plant mutants on a copy of fmu/; writes
+# reports/mutation/README.md. MUTATE_EXAMPLES: hypothesis examples per property test and mutant.
+MUTATE_EXAMPLES ?= 40
+mutate: fmu venv
+	$(PY) -m pip install -q --progress-bar off -e '.[test,mutate]'
+	rm -rf build/mutants
+	HER_PROPERTY_EXAMPLES=$(MUTATE_EXAMPLES) $(VENV)/bin/mutmut run --max-children $(JOBS) > build/mutmut.log 2>&1 || { tail -c 3000 build/mutmut.log; exit 1; }
+	$(PY) tools/mutate_cxx.py --out build/mutate-cxx/results.json --jobs $(JOBS)
+	$(PY) tools/mutate_report.py --cxx build/mutate-cxx/results.json --out reports/mutation

@@ -1,9 +1,9 @@
 """Benchmarks: ``make bench`` = ``her-cosim bench --out reports/performance``.
 
 :func:`run_all` measures every section side by side on one frozen FMU copy (medians over
-``--repeat`` runs) and writes ``README.md`` and ``results.json``; the native bench loop her-hil
-runs beside the Python master (:mod:`her_cosim.native.bench`). Speed is measured only here, never
-asserted in tests.
+``--repeat`` runs) and writes ``README.md`` and ``results.json`` (:mod:`her_cosim.bench_report`);
+the native bench loop her-hil runs beside the Python master (:mod:`her_cosim.native.bench`).
+Speed is measured only here, never asserted in tests.
 """
 
 from __future__ import annotations
@@ -24,15 +24,17 @@ import zipfile
 from pathlib import Path
 from typing import Any, Callable
 
+from controllers.base import Command, ControllerBase
+
 from .bench_report import render, targets
 from .native import bench as native_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
 _ROOT = Path(__file__).resolve().parent.parent
-#: The commit before the hot-path optimisation (plain fmpy prototypes, dict-built rows, unfused
-#: DRTC).
-BASELINE_REV = "589cd34"
+#: The commit before the Python path's second round (Command/dict per step, typed ctypes prototypes,
+#: a Python call per FMI call, rows converted at the end of the run).
+BASELINE_REV = "6c8b0a4"
 _NS = 1e-9
 
 
@@ -136,7 +138,8 @@ def _tvc_torque(V_L: float, alpha: float) -> float:
 
 
 def python_steps(fmu: Path, steps: int) -> dict[str, Any]:
-    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and our Plant.step, per terrain kind.
+    """fmi2DoStep per call through fmpy's FMU2Slave.doStep and through our Plant.step, per terrain
+    kind.
 
     Parameters
     ----------
@@ -304,32 +307,39 @@ def cosim(fmu: Path, repeat: int) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for sid, s in BUILTIN.items():
         for ctrl in ("drtc", "tvc"):
-            walls, steps = [], 0
+            walls, cpus, steps = [], [], 0
             for _ in range(repeat):
                 r = simulate(s, ctrl, fmu=fmu)
                 walls.append(r.wall_s)
+                cpus.append(r.cpu_s)
                 steps = r.steps
-            w = statistics.median(walls)
+            w, c = statistics.median(walls), statistics.median(cpus)
             out[f"{sid}/{ctrl}"] = {"steps": steps, "h_s": s.h, "wall_s": w, "steps_per_s": steps
                                     / w,
                                     "real_time_factor": steps * s.h / w, "per_step_us": w / steps
                                     * 1e6,
-                                    "walls_s": walls}
+                                    "cpu_per_step_us": c / steps * 1e6,
+                                    "real_time_factor_cpu": steps * s.h / c,
+                                    "walls_s": walls, "cpus_s": cpus}
     return out
 
 
-class _Constant:
-    """Constant torques, no diagnostics: the master's own cost."""
+class _Constant(ControllerBase):
+    """Constant torques through the master's hot path (``ControllerBase.solve``): the master's own
+    cost."""
 
-    diag_names: tuple[str, ...] = ()
+    inputs = ("V_L", "alpha")
+    diag_names = ("sensor_fault",)
 
     def __init__(self, T: float) -> None:
-        from controllers.base import Command
+        super().__init__(0.0)
+        self._T = T
 
-        self._cmd = Command(T, T, {})
+    def _command(self, vd: float, values: tuple[Any, ...]) -> Any:
+        return Command(self._T, self._T, {"sensor_fault": 0.0})
 
-    def __call__(self, t: float, meas: dict[str, float]) -> Any:
-        return self._cmd
+    def _solve(self, vd: float, values: Any) -> tuple[float, float, tuple[float, ...]]:
+        return self._T, self._T, (0.0,)
 
 
 def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float = 10.0,
@@ -368,7 +378,7 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
     def ours(t_end: float) -> float:
         t0 = time.perf_counter()
         with Plant(params, fmu=fmu) as plant:
-            res = run(plant, _Constant(T), t_end, 1e-3)
+            res = run(plant, _Constant(T), t_end, 1e-3, diagnostics=False)
         assert res.end_reason == "t_end", res.end_reason
         return time.perf_counter() - t0
 
@@ -393,9 +403,9 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
             "ours_per_step_us": ours_us, "fmpy_per_step_us": fmpy_us,
             "ratio_ours_over_fmpy": ours_us / fmpy_us,
             "samples_us": {k: [v * 1e6 for v in vs] for k, vs in samples.items()},
-            "note": "both record every step; ours reads the outputs twice per step (before the "
-                    "controller and "
-                    "after the torques are set), fmpy once"}
+            "note": "both record every step; ours reads the controller's inputs (V_L, alpha) "
+                    "before the "
+                    "controller and every output after the torques are set, fmpy every output once"}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -403,7 +413,8 @@ def master_vs_fmpy(fmu: Path, repeat: int, t_short: float = 2.0, t_long: float =
 
 
 def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
-    """Wall time against simulated time (flat, 1/10/100 s) and terrain length (4 s, 10 m..10 km).
+    """Wall time against simulated time (flat, 1/10/100 s) and terrain length (flat, 4 s, 10 m..10
+    km).
 
     Parameters
     ----------
@@ -446,7 +457,7 @@ def scaling(fmu: Path, repeat: int) -> dict[str, Any]:
 
 
 _MEM_CHILD = textwrap.dedent("""
-    import json, sys
+    import json, resource, sys, time
     from pathlib import Path
     from her_cosim.scenarios import BUILTIN
     from her_cosim.simulate import simulate
@@ -454,45 +465,62 @@ _MEM_CHILD = textwrap.dedent("""
         for line in Path("/proc/self/status").read_text().splitlines():
             if line.startswith(key + ":"):
                 return int(line.split()[1]) / 1024
-    t_end = float(sys.argv[1])
-    # imports, FMU extraction, first load
-    simulate(BUILTIN["flat"].with_overrides(t_end=0.01), fmu=sys.argv[2])
+    t_end, fmu, mode, out = float(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+    # flat at 0.1 m/s: 1000 s stays on the default 220 m terrain (the same set-up for every length)
+    s = BUILTIN["flat"].with_overrides(Vd=0.1)
+    simulate(s.with_overrides(t_end=0.01), fmu=fmu)  # imports, FMU extraction, first load
     before = status("VmRSS")
     try:
         Path("/proc/self/clear_refs").write_text("5")  # reset the peak (VmHWM) to the current RSS
     except OSError:
         pass
-    r = simulate(BUILTIN["flat"].with_overrides(t_end=t_end), fmu=sys.argv[2])
-    print(json.dumps({"t_end_s": t_end, "steps": r.steps, "rows": len(r.data),
-                      "data_MiB": r.data.nbytes / 2**20, "rss_before_MiB": before,
-                      "peak_rss_MiB": status("VmHWM")}))
+    t0 = time.perf_counter()
+    if mode == "stream":
+        r = simulate(s.with_overrides(t_end=t_end), fmu=fmu, out=out, keep=False)
+    else:
+        r = simulate(s.with_overrides(t_end=t_end), fmu=fmu)
+    total = time.perf_counter() - t0
+    maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    file_mib = Path(out).stat().st_size / 2**20 if mode == "stream" else 0.0
+    print(json.dumps({"t_end_s": t_end, "mode": mode, "steps": r.steps,
+                      "rows_in_memory": len(r.data), "data_MiB": r.data.nbytes / 2**20,
+                      "rss_before_MiB": before, "peak_rss_MiB": status("VmHWM"),
+                      "ru_maxrss_MiB": maxrss, "file_MiB": file_mib, "loop_s": r.wall_s,
+                      "total_s": total}))
 """)
 
 
-def memory(fmu: Path) -> dict[str, Any]:
+def memory(fmu: Path, work: Path) -> dict[str, Any]:
     """Peak RSS of a run of flat for 1 s and for 100 s (DRTC, every step recorded).
 
-    In a fresh process each.
-
-    Linux /proc: the peak is reset after a warm-up run, so it is the run's own.
+    In a fresh process each (Linux /proc: the peak is reset after a warm-up run, so it is the run's
+    own).
 
     Parameters
     ----------
     fmu : Path
         The frozen FMU copy every measurement uses.
+    work : Path
+        A scratch folder.
 
     Returns
     -------
     dict
         The figures of this section of ``results.json``.
     """
-    out = []
-    for t_end in (1.0, 100.0):
-        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu)],
-                              capture_output=True,
-                              text=True, check=True, cwd=_ROOT)
-        out.append(json.loads(proc.stdout))
-    return {"runs": out, "growth_MiB": out[1]["peak_rss_MiB"] - out[0]["peak_rss_MiB"]}
+    def child(t_end: float, mode: str) -> dict[str, Any]:
+        proc = subprocess.run([sys.executable, "-c", _MEM_CHILD, str(t_end), str(fmu), mode,
+                               str(work / f"stream-{t_end:g}.csv")], capture_output=True, text=True,
+                              check=True,
+                              cwd=_ROOT)
+        (work / f"stream-{t_end:g}.csv").unlink(missing_ok=True)
+        return json.loads(proc.stdout)
+
+    kept = [child(t, "keep") for t in (1.0, 100.0)]
+    streamed = [child(t, "stream") for t in (10.0, 100.0, 1000.0)]
+    return {"runs": kept, "growth_MiB": kept[1]["peak_rss_MiB"] - kept[0]["peak_rss_MiB"],
+            "streamed": streamed,
+            "streamed_growth_MiB": streamed[-1]["peak_rss_MiB"] - streamed[0]["peak_rss_MiB"]}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -523,37 +551,41 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
     s = BUILTIN["rough"]
     ctrl = make_controller("drtc", s.Vd, s.control)
     with Plant(s.fmu_parameters(), fmu=fmu) as p:
-        meas = p.outputs()
         nr, nb = p.output_counts
         buf = np.zeros((4, 1 + nr + nb + 2 + len(ctrl.diag_names)))
         flags = np.zeros((4, nb), dtype=np.intc)
-        cmd = ctrl(0.0, meas)
-        tail: list[tuple[float, ...]] = []
-        import operator
+        measure = p.values_reader(ctrl.inputs)
+        values = measure()
+        T1, T2, diag = ctrl.solve(0.0, values)
+        heads: list[tuple[float, float, float]] = []
+        diags: list[tuple[float, ...]] = []
 
-        get = operator.itemgetter(*ctrl.diag_names)
-        measure = p.reader(ctrl.inputs)
+        def rows() -> None:
+            heads.append((0.0, T1, T2))
+            diags.append(diag)
+            if len(heads) > 4096:
+                heads.clear()
+                diags.clear()
+
         parts = {
-            "reader(DRTC.inputs) -> dict (controller input)": measure,
-            "DRTC call": lambda: ctrl(0.0, meas),
-            "set_torques": lambda: p.set_torques(cmd.T1, cmd.T2),
-            "outputs_into (record row)":
-                lambda: p.outputs_into(buf.ctypes.data + 8, flags.ctypes.data),
-            "time, torques, diagnostics into the row":
-                lambda: tail.append((0.0, cmd.T1, cmd.T2, *map(float, get(cmd.diag)))),
+            "values_reader(DRTC.inputs) (controller input: 2 FMI calls, one unpack)": measure,
+            "DRTC.solve": lambda: ctrl.solve(0.0, values),
+            "time, torques, diagnostics of the row (2 list appends)": rows,
         }
         out = {name: _q(_per_call_ns(fn, n), 0.5) / 1e3 for name, fn in parts.items()}
+        advance = p.stepper()
         start = p.get_state()
         ns = []
+        real_p, flag_p = buf.ctypes.data + 8, flags.ctypes.data
         for _ in range(n):
             t0 = time.perf_counter_ns()
-            ok = p.step(1e-3)
+            ok = advance(T1, T2, 1e-3, real_p, flag_p)
             ns.append(time.perf_counter_ns() - t0)
             if not ok:
                 p.set_state(start)
                 p.terminated = False
         p.free_state(start)
-        out["step (fmi2DoStep)"] = _q(ns, 0.5) / 1e3
+        out["stepper: set torques, record row (2 FMI calls), fmi2DoStep"] = _q(ns, 0.5) / 1e3
     return {"median_us": out, "sum_us": sum(out.values())}
 
 
@@ -583,14 +615,16 @@ def paced(fmu: Path, t_end: float) -> dict[str, Any]:
 
 
 _BASE_CHILD = textwrap.dedent("""
-    import json, sys
+    import json, sys, time
     from her_cosim.scenarios import BUILTIN
     from her_cosim.simulate import simulate
     out = {}
     for sid in sys.argv[2].split(","):
         sid, ctrl = sid.split("/")
+        c0 = time.process_time()
         r = simulate(BUILTIN[sid], ctrl, fmu=sys.argv[1])
-        out[sid + "/" + ctrl] = {"steps": r.steps, "wall_s": r.wall_s}
+        out[sid + "/" + ctrl] = {"steps": r.steps, "wall_s": r.wall_s,
+                                 "cpu_s": time.process_time() - c0}
     print(json.dumps(out))
 """)
 
@@ -629,6 +663,7 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
     env_base = {**os.environ, "PYTHONPATH": str(base), "HER_FMU": str(fmu)}
     env_now = {**os.environ, "PYTHONPATH": str(_ROOT), "HER_FMU": str(fmu)}
     samples: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
+    cpus: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
     steps: dict[str, int] = {}
     for _ in range(repeat):
         for label, env in (("before", env_base), ("after", env_now)):
@@ -637,11 +672,16 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
                                   text=True, check=True, env=env, cwd=str(work))
             for case, v in json.loads(proc.stdout).items():
                 samples[label].setdefault(case, []).append(v["wall_s"])
+                cpus[label].setdefault(case, []).append(v["cpu_s"])
                 steps[case] = v["steps"]
     rows = {}
     for case in samples["after"]:
         b, a = statistics.median(samples["before"][case]), statistics.median(samples["after"][case])
+        cb, ca = statistics.median(cpus["before"][case]), statistics.median(cpus["after"][case])
         rows[case] = {"steps": steps[case], "before_per_step_us": b / steps[case] * 1e6,
+                      "before_cpu_per_step_us": cb / steps[case] * 1e6, "after_cpu_per_step_us": ca
+                      / steps[case] * 1e6,
+                      "cpu_speedup": cb / ca,
                       "after_per_step_us": a / steps[case] * 1e6, "speedup": b / a,
                       "before_rtf": steps[case] * 1e-3 / b, "after_rtf": steps[case] * 1e-3 / a}
     return {"baseline_rev": rev, "cases": rows}
@@ -692,7 +732,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("cosim", lambda: cosim(frozen, repeat)),
             ("master_vs_fmpy", lambda: master_vs_fmpy(frozen, repeat)),
             ("scaling", lambda: scaling(frozen, repeat)),
-            ("memory", lambda: memory(frozen)),
+            ("memory", lambda: memory(frozen, work)),
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
             ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),

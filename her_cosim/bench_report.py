@@ -118,11 +118,18 @@ def render(r: dict[str, Any]) -> str:
         "time (`RunResult.wall_s`), "
         f"median of {r['repeat']} runs.")
     add("")
-    add("| scenario / controller | steps | wall s | steps/s | real-time factor | µs per step |")
-    add("|---|---|---|---|---|---|")
+    add("*CPU* is the process's CPU time in the loop (`RunResult.cpu_s`): on this shared machine "
+        "the wall time "
+        "also holds the time spent waiting for a core.")
+    add("")
+    add("| scenario / controller | steps | wall s | steps/s | real-time factor | µs per step | CPU "
+        "µs per step | "
+        "real-time factor (CPU) |")
+    add("|---|---|---|---|---|---|---|---|")
     for case, v in co.items():
         add(f"| {case} | {v['steps']:,} | {v['wall_s']:.3f} | {_fmt(v['steps_per_s'], 0)} | "
-            f"{v['real_time_factor']:.1f}× | {v['per_step_us']:.1f} |")
+            f"{v['real_time_factor']:.1f}× | {v['per_step_us']:.1f} | {v['cpu_per_step_us']:.1f} | "
+            f"{v['real_time_factor_cpu']:.1f}× |")
     add("")
     mv = r["master_vs_fmpy"]
     add("## Our master against fmpy.simulate_fmu (constant inputs)")
@@ -162,19 +169,33 @@ def render(r: dict[str, Any]) -> str:
             f"{v['setup_s']:.3f} |")
     add("")
     mem = r["memory"]
-    add("Memory (peak RSS of a fresh process running `flat`, DRTC, every step recorded):")
+    add("Memory: peak RSS of a fresh process running `flat` (DRTC, 0.1 m/s, every step recorded), "
+        "the rows kept "
+        "in memory (`simulate(...)`) or streamed to a CSV in chunks of 4096 rows without keeping "
+        "them "
+        "(`simulate(..., out=CSV, keep=False)`, `her-cosim run --out CSV --no-keep`). *peak* is "
+        "VmHWM reset after "
+        "a warm-up run (the run's own), *ru_maxrss* the whole process's:")
     add("")
-    add("| t_end s | rows | result MiB | RSS before the run MiB | peak RSS during the run MiB |")
-    add("|---|---|---|---|---|")
-    for v in mem["runs"]:
-        add(f"| {v['t_end_s']:g} | {v['rows']:,} | {v['data_MiB']:.1f} | {v['rss_before_MiB']:.1f} "
-            "| "
-            f"{v['peak_rss_MiB']:.1f} |")
+    add("| rows | t_end s | steps | rows in memory | RSS before MiB | peak RSS MiB | ru_maxrss MiB "
+        "| CSV MiB | "
+        "loop µs/step |")
+    add("|---|---|---|---|---|---|---|---|---|")
+    for v in [*mem["runs"], *mem.get("streamed", [])]:
+        add(f"| {'kept' if v['mode'] == 'keep' else 'streamed'} | {v['t_end_s']:g} | "
+            f"{v['steps']:,} | "
+            f"{v['rows_in_memory']:,} | {v['rss_before_MiB']:.1f} | {v['peak_rss_MiB']:.1f} | "
+            f"{v['ru_maxrss_MiB']:.1f} | {v['file_MiB']:.1f} | "
+            f"{v['loop_s'] / v['steps'] * 1e6:.1f} |")
     add("")
-    add(f"The 100 s run's peak is {mem['growth_MiB']:.1f} MiB above the 1 s run's: the record "
-        "buffer "
-        "(time, every output, 2 torques, 18 diagnostics per step, float64) and its copy into the "
-        "structured result.")
+    add(f"Kept in memory, the 100 s run peaks {mem['growth_MiB']:.1f} MiB above the 1 s run (the "
+        "record buffer: "
+        "time, every output, 2 torques, 18 diagnostics per step, float64). Streamed, the 1000 s "
+        "run peaks "
+        f"{mem['streamed_growth_MiB']:.1f} MiB above the 10 s run: flat in the run length. A "
+        "streamed step costs "
+        f"more in the loop: each row is formatted as text (`repr` of 60 floats) while the run "
+        "goes.")
     add("")
     bd = r["breakdown"]
     add("## Where a master step goes now (rough, DRTC)")
@@ -203,33 +224,46 @@ def render(r: dict[str, Any]) -> str:
         "docs/hil.md.")
     add("")
     ba = r["before_after"]
-    add("## Before / after the hot-path optimisation")
+    add("## Before / after the Python path's speed work")
     add("")
     if "cases" in ba:
         add(f"`her_cosim` and `controllers` at {ba['baseline_rev']} (before) and now (after), each "
             "in a fresh "
-            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile "
-            "(pyinstrument) of the "
-            "baseline showed DRTC ~40 % of a step, two `Plant.outputs()` dictionaries ~20 %, the "
-            "row built from "
-            "dictionaries ~15 %, fmpy's typed ctypes prototypes ~1 µs per call. Changes: raw "
-            "`c_void_p` "
-            "prototypes for the hot FMI calls; the recorded row read by fmi2GetReal straight into "
-            "the result "
-            "buffer; DRTC's traction-model terms fused per wheel (one cos/sin per wheel); the "
-            "controller's "
-            "measurement read as just the outputs it declares (`Plant.reader`, 11 of 40); time, "
-            "torques and "
-            f"diagnostics appended to a list and made one array at the end. Results are "
-            "bit-identical (the test suite and a byte comparison of every scenario's recorded "
-            "data).")
+            f"subprocess, interleaved, same FMU, median of {r['repeat']}. The profile (py-spy, "
+            "rough with DRTC) "
+            "of the baseline: DRTC 43 % of a step (Command and diagnostics dict, helper calls), "
+            "the FMI calls "
+            "41 % (half of it ctypes' argument conversion and the Python wrappers around six "
+            "calls), the loop "
+            "11 %, converting the rows at the end 7 %. Changes: `ControllerBase.solve(t, values)` "
+            "returns "
+            "`(T1, T2, diagnostics tuple)` (no Command, no dict; DRTC's segment search and "
+            "`traction_bounds` "
+            "without helper calls); `Plant.values_reader` reads exactly the controller's inputs "
+            "with two FMI "
+            "calls into one preallocated buffer, unpacked by one `struct` call; `Plant.stepper` "
+            "sets the "
+            "torques, records the row and steps in one Python call through untyped ctypes calls "
+            "on prebuilt "
+            f"ctypes arguments; each row appends two references to lists, completed per chunk with "
+            "`numpy.fromiter` into a buffer whose structured view is the result (no copy). "
+            "Results are "
+            f"bit-identical (pinned sha256 of runs in tests/test_master_options.py).")
         add("")
-        add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after |")
-        add("|---|---|---|---|---|---|")
+        add("Wall: the master loop (`RunResult.wall_s`). CPU: the process's CPU time of the whole "
+            "`simulate` call "
+            "(set-up and the end of the run included, so a little above the loop's), per step.")
+        add("")
+        add("| case | before µs/step | after µs/step | speed-up | RTF before | RTF after | CPU "
+            "before µs/step | "
+            "CPU after µs/step | CPU speed-up |")
+        add("|---|---|---|---|---|---|---|---|---|")
         for case, v in ba["cases"].items():
             add(f"| {case} | {v['before_per_step_us']:.1f} | {v['after_per_step_us']:.1f} | "
                 f"{v['speedup']:.2f}× | "
-                f"{v['before_rtf']:.1f}× | {v['after_rtf']:.1f}× |")
+                f"{v['before_rtf']:.1f}× | {v['after_rtf']:.1f}× | "
+                f"{v['before_cpu_per_step_us']:.1f} | "
+                f"{v['after_cpu_per_step_us']:.1f} | {v['cpu_speedup']:.2f}× |")
     else:
         add(f"Not measured: {ba.get('error')}")
     add("")
@@ -259,11 +293,23 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
     d = r["controllers"]["drtc"]["median_us"]
     rows.append({"target": "DRTC ≤ 15 µs median per call (Python)", "measured": f"{d:.2f} µs",
                  "met": d <= 15.0})
-    rtf = r["cosim"]["rough/drtc"]["real_time_factor"]
-    rows.append({"target": "co-simulation ≥ 50× real time at 1 kHz on rough (DRTC)",
-                 "measured": f"{rtf:.1f}×",
-                 "met": rtf >= 50.0})
+    rough = r["cosim"]["rough/drtc"]
+    rtf, us = rough["real_time_factor"], rough["per_step_us"]
+    rows.append({"target": "Python master ≤ 10 µs per step on rough with DRTC (≥ 100× real time), "
+                           "wall",
+                 "measured": f"{us:.1f} µs, {rtf:.1f}×", "met": us <= 10.0})
+    cpu = rough["cpu_per_step_us"]
+    rows.append(
+        {"target": "Python master ≤ 10 µs per step on rough with DRTC, CPU time of the loop",
+                 "measured": f"{cpu:.1f} µs, {rough['real_time_factor_cpu']:.1f}×", "met": cpu
+         <= 10.0})
     ratio = r["master_vs_fmpy"]["ratio_ours_over_fmpy"]
     rows.append({"target": "our master's per-step cost ≤ fmpy.simulate_fmu's (constant inputs)",
                  "measured": f"{ratio:.2f}× fmpy's", "met": ratio <= 1.0})
+    mem = r["memory"]
+    if "streamed_growth_MiB" in mem:
+        g = mem["streamed_growth_MiB"]
+        rows.append({"target": "streamed results: peak RSS flat from 10 s to 1000 s (≤ 5 MiB "
+                               "growth)",
+                     "measured": f"{g:+.1f} MiB", "met": g <= 5.0})
     return rows

@@ -343,7 +343,7 @@ class Plant(FMUInstance):
         -------
         callable
             ``read() -> sequence`` of the values in ``names`` order (Boolean ones as the FMU's 0/1
-            ints).
+            ints); valid while the plant is open.
 
         Raises
         ------
@@ -397,7 +397,7 @@ class Plant(FMUInstance):
         callable
             ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` makes the FMI calls of
             :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`, in
-            that order; it returns what :meth:`step` returns.
+            that order; it returns what :meth:`step` returns. Valid while the plant is open.
         """
         torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
         out_vr, out_bvr = self._out_real_vr, self._out_bool_vr

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Protocol, Sequence, TextIO
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from .errors import HerError
 
 __all__ = ["ResultWriter", "CsvWriter", "ParquetWriter", "open_writer", "write_csv_rows"]
 
+_LINES = 256  # rows formatted per write: the text of a block stays small
 
 
 class ResultWriter(Protocol):
@@ -40,7 +41,7 @@ class ResultWriter(Protocol):
         """Flush and close the file; idempotent."""
 
 
-def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
+def write_csv_rows(fh: TextIO, rows: Sequence[Sequence[float]]) -> None:
     """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf).
 
     Parameters
@@ -50,7 +51,8 @@ def write_csv_rows(writer: Any, rows: Sequence[Sequence[float]]) -> None:
     rows : sequence of sequences of float
         The rows.
     """
-    writer.writerows([[repr(v) for v in row] for row in rows])
+    for i in range(0, len(rows), _LINES):
+        fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i : i + _LINES]]))
 
 
 def _os_error(path: Path, exc: OSError) -> HerError:
@@ -72,15 +74,15 @@ class CsvWriter:
         self.path = Path(path)
         try:
             self._fh = self.path.open("w", newline="", encoding="utf-8")
-            self._csv = csv.writer(self._fh)
-            self._csv.writerow(columns)
+            csv.writer(self._fh).writerow(columns)
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
     def write(self, rows: np.ndarray) -> None:
         """Append rows (see :meth:`ResultWriter.write`); an OSError becomes a HerError."""
         try:
-            write_csv_rows(self._csv, rows.tolist())
+            for i in range(0, len(rows), _LINES):  # tolist() of a block, not of the whole chunk
+                write_csv_rows(self._fh, rows[i : i + _LINES].tolist())
         except OSError as exc:
             raise _os_error(self.path, exc) from None
 
@@ -110,7 +112,8 @@ class ParquetWriter:
             import pyarrow.parquet as pq
         except ImportError:
             raise HerError(
-                "Parquet results need pyarrow: pip install 'her-cosim[parquet]'") from None
+                "Parquet results need pyarrow: pip install 'her-cosim[parquet]'"
+            ) from None
         self.path = Path(path)
         self._pa = pa
         self._columns = list(columns)
@@ -123,8 +126,9 @@ class ParquetWriter:
 
     def write(self, rows: np.ndarray) -> None:
         """Append rows as one row group (see :meth:`ResultWriter.write`)."""
-        arrays = [self._pa.array(np.ascontiguousarray(rows[:, i]))
-                  for i in range(len(self._columns))]
+        arrays = [
+            self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))
+        ]
         try:
             self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
         except OSError as exc:

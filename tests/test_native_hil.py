@@ -12,6 +12,7 @@ import pytest
 
 from her_cosim.cli import main
 from her_cosim.errors import HerError
+from her_cosim.master import RunResult
 from her_cosim.metrics import METRIC_KEYS, metrics
 from her_cosim.native import hil_path, run_hil, write_bundle
 from her_cosim.scenarios import BUILTIN
@@ -19,7 +20,7 @@ from her_cosim.simulate import simulate
 
 
 @pytest.mark.parametrize("law", ["drtc", "tvc"])
-def test_native_loop_gives_the_python_masters_results_on_flat(law):
+def test_native_loop_gives_the_python_masters_results_on_flat(law, tmp_path):
     """her-hil (C++ loop, both FMUs through the C API) against our master with the Python class.
 
     Measured: every recorded signal is bit-identical (the same FMI calls in the same order on the
@@ -29,7 +30,9 @@ def test_native_loop_gives_the_python_masters_results_on_flat(law):
     """
     s = BUILTIN["flat"]
     ref = simulate(s, law)
-    r = run_hil(s, f"{law}-native")
+    r = run_hil(s, f"{law}-native", out=tmp_path / "flat.csv")  # result read from the .npy
+    csv = RunResult.from_csv(tmp_path / "flat.csv")
+    assert np.array_equal(csv.data.view(np.float64), r.result.data.view(np.float64), equal_nan=True)
     assert r.result.names == ref.names
     a, b = ref.data.view(np.float64), r.result.data.view(np.float64)
     assert a.shape == b.shape
@@ -72,6 +75,21 @@ def test_paced_run_keeps_the_wall_clock():
     # 200 steps of 1 ms take at least 0.199 s of wall time when paced (step 199 starts at 199 ms).
     assert r.report["wall_s"] >= 0.199
     assert r.report["real_time_factor"] <= 1.01
+
+
+def test_refused_real_time_priority_is_one_notice(tmp_path):
+    """SCHED_FIFO refused (priority out of range: EINVAL): a notice, the run goes on."""
+    s = BUILTIN["flat"].with_overrides(t_end=0.05)
+    cfg = write_bundle(tmp_path / "p.cfg", s, realtime=True)
+    proc = subprocess.run(
+        [str(hil_path()), str(cfg), "rt_priority=1000"], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    notices = [ln for ln in proc.stderr.splitlines() if ln.startswith("her-hil: notice: ")]
+    assert any("SCHED_FIFO priority 1000 refused" in n for n in notices), proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["rt"]["sched_fifo"] is False and rep["timing"]["paced"] is True
+    assert rep["steps"] == 50
 
 
 def test_bundle_runs_without_python(tmp_path):

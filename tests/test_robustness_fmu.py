@@ -162,12 +162,16 @@ def test_random_terrain_tables_load_or_are_refused_with_the_file_named(her_fmu, 
 
 
 def test_zz_record_terrain_tables():
-    """Records the table fuzz counts (runs after the property test in file order)."""
-    if _table_stats["cases"]:
-        record("terrain tables (random: empty, 1 point, unsorted, non-uniform, NaN, junk)",
-               _table_stats["cases"],
-               f"{_table_stats['refused']} refused with a message, {_table_stats['loaded']} loaded "
-               "and stepped")
+    """The table fuzz both refused and loaded tables, every case one or the other; records the
+    counts (runs after the property test in file order)."""
+    n = _table_stats["cases"]
+    if not n:
+        pytest.skip("the table property test did not run in this session")
+    assert _table_stats["refused"] > 0 and _table_stats["loaded"] > 0, _table_stats
+    assert _table_stats["refused"] + _table_stats["loaded"] == n, _table_stats
+    record("terrain tables (random: empty, 1 point, unsorted, non-uniform, NaN, junk)", n,
+           f"{_table_stats['refused']} refused with a message, "
+           f"{_table_stats['loaded']} loaded and stepped")
 
 
 # ---- regressions
@@ -195,6 +199,12 @@ def test_out_of_range_status_kind_enum_is_answered(make_plant):
         n0 = p._nlog
         assert f["fmi2GetRealStatus"](p.component, kind, ctypes.byref(value)) == 2
         assert f["fmi2GetBooleanStatus"](p.component, kind, ctypes.byref(flag)) == 2
+        # regression (found by make fuzz): the functions that answer no kind took -1 for "their"
+        # kind
+        status = ctypes.c_int()
+        assert f["fmi2GetStatus"](p.component, kind, ctypes.byref(status)) == 2
+        assert f["fmi2GetIntegerStatus"](p.component, kind, ctypes.byref(flag)) == 2
+        assert f["fmi2GetStringStatus"](p.component, kind, ctypes.byref(ctypes.c_char_p())) == 2
         assert p._nlog > n0
     md = p.model_description
     comp = f["fmi2Instantiate"](b"bad-type", 7, md.guid.encode(), None, ctypes.byref(p._callbacks),
