@@ -2,8 +2,9 @@
 
 :func:`run_all` measures every section side by side on one frozen FMU copy (medians over
 ``--repeat`` runs) and writes ``README.md`` and ``results.json`` (:mod:`her_cosim.bench_report`);
-the native bench loop her-hil runs beside the Python master (:mod:`her_cosim.native.bench`).
-Speed is measured only here, never asserted in tests.
+the native bench loop her-hil and the sweeps run beside the Python master
+(:mod:`her_cosim.native.bench`, :mod:`her_cosim.sweep.bench`). Speed is measured only here, never
+asserted in tests.
 """
 
 from __future__ import annotations
@@ -22,12 +23,14 @@ import textwrap
 import time
 import zipfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from controllers.base import Command, ControllerBase
 
 from .bench_report import render, targets
+from .errors import HerError
 from .native import bench as native_bench
+from .sweep import bench as sweep_bench
 
 __all__ = ["run_all", "BASELINE_REV"]
 
@@ -82,7 +85,8 @@ def _machine() -> dict[str, Any]:
 
 
 def native(fmu_dir: Path, build_dir: Path, steps: int, repeat: int) -> dict[str, Any]:
-    """Build and run fmu/bench/bench_plant ``repeat`` times; the median of each statistic.
+    """Build and run fmu/bench/bench_plant ``repeat`` times; per kind and layer, the median of each
+    statistic.
 
     Parameters
     ----------
@@ -690,7 +694,8 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
 def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_000,
             py_steps: int = 100_000,
             baseline: str | None = BASELINE_REV, paced_s: float = 5.0,
-            log: Callable[[str], None] = print) -> dict:
+            log: Callable[[str], None] = print,
+            sweep_terrains: int = 20, only: Sequence[str] | None = None) -> dict:
     """Run every benchmark and write ``README.md`` and ``results.json`` into ``out_dir``.
 
     Parameters
@@ -715,8 +720,14 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
     dict
         Everything measured (what ``results.json`` holds).
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
+    if not only:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        try:
+            r = json.loads((out_dir / "results.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise HerError(f"cannot update {out_dir / 'results.json'}: {exc}") from None
     with tempfile.TemporaryDirectory(prefix="her-bench-") as tmp:
         work = Path(tmp)
         # a copy: parallel rebuilds of build/fmu/HER.fmu cannot change it mid-run
@@ -736,15 +747,24 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
             ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
+            ("sweep", lambda: sweep_bench.sweep_section(frozen, work, sweep_terrains)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline
              else {"error": "skipped"}),
         ]
+        unknown = set(only or ()) - {name for name, _ in steps}
+        if unknown:
+            raise HerError(f"unknown bench section(s) {', '.join(sorted(unknown))} "
+                           f"(known: {', '.join(name for name, _ in steps)})")
         for name, fn in steps:
+            if only and name not in only:
+                continue
             t0 = time.perf_counter()
             r[name] = fn()
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s")
-    r["machine"]["load_avg_end"] = os.getloadavg()
-    r["targets"] = targets(r) + native_bench.targets(r["native_loop"])
+    if not only:
+        r["machine"]["load_avg_end"] = os.getloadavg()
+    r["targets"] = (targets(r) + native_bench.targets(r["native_loop"])
+                    + sweep_bench.targets(r["sweep"]))
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r

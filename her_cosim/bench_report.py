@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from .native import bench as native_bench
+from .sweep import bench as sweep_bench
 
 __all__ = ["render", "targets"]
 
@@ -268,6 +269,7 @@ def render(r: dict[str, Any]) -> str:
         add(f"Not measured: {ba.get('error')}")
     add("")
     L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
+    L += sweep_bench.render(r.get("sweep", {"error": "not run"}))
     return "\n".join(L)
 
 

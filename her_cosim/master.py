@@ -7,8 +7,7 @@ torques, ``doStep(t_k, h)``: the torques applied over ``[t_k, t_k+1)`` are ``u_k
 Options (:func:`run`):
 
 * ``controller_period = n h``: the controller is called at ``k = 0, n, 2n, ...`` only and its
-command
-  is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
+  command is held in between: ``z_k = C(t_j, y_j)`` with ``j = n floor(k / n)``.
 * ``delay = N`` (master steps): the command reaches the plant ``N h`` later.
 * ``coupling = "jacobi"``: every unit steps from the values at ``t_k``. The plant's input at ``t_k``
   is the controller's output at ``t_k``, i.e. the command computed from ``y`` at the previous
@@ -148,8 +147,7 @@ def controller_steps(controller_period: float | None, h: float) -> int:
 
 
 class Controller(Protocol):
-    """What the master calls: ``ctrl(t, meas) -> Command`` with ``.T1``, ``.T2`` (N.m) and
-    ``.diag``."""
+    """What the master calls: ``ctrl(t, meas) -> Command`` (``.T1``, ``.T2`` in N.m, ``.diag``)."""
 
     diag_names: tuple[str, ...]
 
@@ -163,19 +161,20 @@ class RunResult:
     Attributes
     ----------
     data : numpy.ndarray
-        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1) evaluated
-        with that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and the controller
-        diagnostics ``ctrl.*``. The last row is the final state (no command: NaN torques).
+        Structured array: ``time`` (s), every FMU output by its FMU name (booleans as 0/1)
+        evaluated with that row's torques ``T1``, ``T2`` (N.m, held from that row's time), and
+        the controller diagnostics ``ctrl.*``. The last row is the final state (no command: NaN
+        torques).
     end_reason : str
-        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or ``"controller_error:
-        ..."``.
+        ``"t_end"``, ``"flipped"``, ``"end_of_terrain"``, ``"diverged"`` or
+        ``"controller_error: ..."``.
     steps : int
         Communication steps completed.
     wall_s : float
         Wall-clock duration of the run loop (s).
     cpu_s : float
-        CPU time of this process during the run loop (s): on a shared machine, the wall time also
-        holds the time spent waiting for a core.
+        CPU time of this process during the run loop (s): on a shared machine, the wall time
+        also holds the time spent waiting for a core.
     meta : dict
         Free-form run information (scenario id, controller, h, Vd).
     """
@@ -300,8 +299,7 @@ class RunResult:
 
 
 def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
-    """``d -> (d[n] for n in names)`` as a tuple, fast (operator.itemgetter returns a bare value for
-    one name)."""
+    """``d -> (d[n] for n in names)`` as a tuple, fast (itemgetter: a bare value for one name)."""
     if not names:
         return lambda d: ()
     if len(names) == 1:
@@ -327,8 +325,7 @@ def run(
     keep: bool = True,
     chunk_rows: int = 4096,
 ) -> RunResult:
-    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` from t = 0 to
-    ``t_end``.
+    """Co-simulate ``plant`` (a :class:`her_cosim.plant.Plant`) with ``controller`` to ``t_end``.
 
     Parameters
     ----------
@@ -357,16 +354,14 @@ def run(
         Gauss-Seidel: the command from ``y(t_k)`` is applied from ``t_k``. Jacobi: every unit steps
         from the values at ``t_k``, so it is applied from ``t_k+1`` (module docstring).
     controller_period : float, optional
-        Controller period (s), a multiple of ``h``; the command is held between calls. Default
-        ``h``.
+        Controller period (s), a multiple of ``h``; the command is held between calls (default h).
     delay : int
         Actuation delay in master steps (``delay h`` s); the first command fills the delay line.
     diagnostics : bool
         Record the controller's diagnostics (``ctrl.*`` columns).
     out : path, optional
         Stream the recorded rows to this file in chunks of ``chunk_rows`` while the run goes:
-        Parquet
-        for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of
+        Parquet for a ``.parquet`` suffix (needs pyarrow), CSV otherwise (the bytes of
         :meth:`RunResult.to_csv`).
     keep : bool
         Keep every recorded row in memory (``RunResult.data``). False: memory stays flat whatever
@@ -407,8 +402,8 @@ def run(
 
     # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a
     # recorded row straight into buf and the Boolean ones into flags; time, torques and diagnostics
-    # go to tail as one tuple per row, copied into buf's columns when a chunk is complete. Other
-    # plants go through an adapter.
+    # go to heads and diags, copied into buf's columns when a chunk is complete. Other plants go
+    # through an adapter.
     kind = type(plant)
     fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(
         kind, "output_counts"
@@ -458,8 +453,7 @@ def run(
     last: np.ndarray | None = None
 
     def flush() -> None:
-        """Complete the rows [start, row) from heads, diags and flags, write them, free them unless
-        kept."""
+        """Complete rows [start, row) from heads, diags and flags; write; free them unless kept."""
         nonlocal row, start, flush_at, last
         n = row - start
         if n:
@@ -549,8 +543,8 @@ def run(
             if to_record:
                 ok = advance(uT1, uT2, h)
             else:
-                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with T1,
-                # T2.
+                # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with
+                # T1, T2.
                 ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
                 head_append((t, uT1, uT2))
                 diag_append(udiag)

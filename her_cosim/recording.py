@@ -1,11 +1,9 @@
 """Result files written in chunks while a run goes: CSV (full precision, as
-:meth:`RunResult.to_csv`) and
-Parquet (through pyarrow, the ``parquet`` extra).
+:meth:`RunResult.to_csv`) and Parquet (through pyarrow, the ``parquet`` extra).
 
 A writer takes the column names, then 2-D float64 blocks of rows (``write``), then ``close``. The
-CSV
-text of a row depends only on its values, so a run streamed in chunks gives the same bytes as the
-same rows written at the end.
+CSV text of a row depends only on its values, so a run streamed in chunks gives the same bytes as
+the same rows written at the end.
 """
 
 from __future__ import annotations

@@ -1,5 +1,4 @@
-"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate) and actuation
-delay.
+"""Master options: coupling (Gauss-Seidel / Jacobi), controller period (multirate), actuation delay.
 
 The applied torques follow ``u_k = z_max(k - d, 0)``, ``z_k`` the last controller command (the
 controller is called every n-th step), ``d = delay + (1 if jacobi)`` (her_cosim.master's docstring).
@@ -41,8 +40,7 @@ def _digest(res) -> str:
 
 def _replayed(res, name: str, Vd: float) -> np.ndarray:
     """The torque T1 a fresh controller commands from each recorded row's measurements (the last
-    row,
-    the final state without a command, is left out)."""
+    row, the final state without a command, is left out)."""
     ctrl = make_controller(name, Vd)
     data = res.data[:-1]
     return np.array(
@@ -80,8 +78,7 @@ def test_jacobi_is_gauss_seidel_with_one_step_of_delay(her_fmu, controller):
     cmds = _replayed(jac, controller, SHORT.Vd)
     T1 = jac["T1"][:-1]
     assert T1[0] == cmds[0] and np.array_equal(T1[1:], cmds[:-1])
-    # the delay is felt: the loop differs from Gauss-Seidel (a sample of delay at Kp = 10/s is not
-    # nothing)
+    # the delay is felt: the loop differs from Gauss-Seidel (one sample of delay is felt)
     gs = simulate(SHORT, controller)
     assert np.max(np.abs(jac["V_L"] - gs["V_L"])) > 1e-6
 
@@ -202,8 +199,7 @@ def test_cli_options(her_fmu, tmp_path, capsys):
 
 
 class _Proxy:
-    """Any object: forwards attributes, so the master takes its generic path (outputs dict,
-    Command)."""
+    """Any object: forwards attributes, so the master takes its generic path (dicts, Command)."""
 
     def __init__(self, inner):
         self.inner = inner
@@ -220,8 +216,7 @@ class _Proxy:
 )
 def test_generic_path_equals_the_hot_path(her_fmu, opts):
     """A plain plant object and a plain controller (outputs() dictionaries, Command objects) give
-    the
-    bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
+    the bytes of the hot path (Plant.values_reader/stepper, ControllerBase.solve)."""
     s = SHORT.with_overrides(**opts)
     ref = simulate(s, "drtc")
     with Plant(s.fmu_parameters(), fmu=her_fmu) as plant:
