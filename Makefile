@@ -11,12 +11,13 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test fmu controller-fmus masters deps venv clean distclean
+.PHONY: help demo bench report studies stability test lint fmu controller-fmus masters deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and its C++ tests, run ctest and the test suite (pytest -q)"
+	@echo "make lint      ruff: pyflakes, pycodestyle (line length 100), import order (pyproject.toml)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
@@ -52,7 +53,10 @@ test: fmu venv controller-fmus
 	ctest --test-dir build/cmake --output-on-failure
 	$(PY) -m pytest -q
 
-# Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
+lint: venv
+	$(VENV)/bin/ruff check .
+
+# Benchmarks: writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv
 	$(VENV)/bin/her-cosim bench --out reports/performance
 
@@ -96,7 +100,7 @@ masters: fmu venv controller-fmus
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
-# ---- robustness: sanitizers, valgrind, fuzzing (issue 7) --------------------------------------------
+# ---- robustness: sanitizers, valgrind, fuzzing --------------------------------------------------------
 .PHONY: check-native asan fuzz robustness-report
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu

@@ -112,13 +112,14 @@ class DRTC(ControllerBase):
         self._mu, self._Fsat1, self._Fsat2 = p.mu_eff, p.Fsat1_eff, p.Fsat2_eff
 
     def _wheel(self, xi: float, xi_dot: float, delta: float, contact: Any, Fsat: float, h: float,
-               vd: float, omega: float) -> tuple[float, float, float, float, float, float, float, float]:
+               vd: float, omega: float) -> tuple[float, float, float, float, float, float, float,
+                                                 float]:
         """One wheel's terms with one cos/sin of delta: the same operations, in the same order, as
         ``suspension_force``, ``traction_interval``, ``eta``, ``power_weight`` and the a0 term of
         ``drift_acceleration`` (``controllers.traction_model``), so the results are bit-identical.
 
-        Returns ``(Fs, lo, hi, eta, lam, a0_term, cos_d, sin_d)``; ``cos_d <= COS_MIN`` marks a singular
-        contact (no a0 term, ``sin_d`` then unused).
+        Returns ``(Fs, lo, hi, eta, lam, a0_term, cos_d, sin_d)``; ``cos_d <= COS_MIN`` marks a
+        singular contact (no a0 term, ``sin_d`` then unused).
         """
         if contact:
             Fs = -self._K * xi - self._c * xi_dot
@@ -131,7 +132,8 @@ class DRTC(ControllerBase):
             return Fs, 0.0, 0.0, 0.0, 0.0, 0.0, cos_d, 0.0
         sin_d = math.sin(delta)
         lo, hi = traction_bounds(Fs, cos_d, sin_d, self._mu, Fsat) if Fs > 0.0 else (0.0, 0.0)
-        return (Fs, lo, hi, 1.0 / (self._m * cos_d), abs(vd + omega * (h + xi)) / cos_d, Fs * sin_d / cos_d,
+        return (Fs, lo, hi, 1.0 / (self._m * cos_d), abs(vd + omega * (h + xi)) / cos_d, Fs * sin_d
+                / cos_d,
                 cos_d, sin_d)
 
     def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
@@ -139,13 +141,16 @@ class DRTC(ControllerBase):
         return Command(T1, T2, dict(zip(self.diag_names, diag)))
 
     def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
-        # Hot path: the traction_model functions fused per wheel (see _wheel); tests check it against them.
+        # Hot path: the traction_model functions fused per wheel (see _wheel); tests check it
+        # against them.
         V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
         delta1 = gam1 - alpha
         delta2 = gam2 - alpha
-        Fs1, lo1, hi1, eta1, lam1, tan1, cos1, sin1 = self._wheel(xi1, xid1, delta1, c1, self._Fsat1, self._h1,
+        Fs1, lo1, hi1, eta1, lam1, tan1, cos1, sin1 = self._wheel(xi1, xid1, delta1, c1,
+                                                                  self._Fsat1, self._h1,
                                                                   vd, omega)
-        Fs2, lo2, hi2, eta2, lam2, tan2, cos2, sin2 = self._wheel(xi2, xid2, delta2, c2, self._Fsat2, self._h2,
+        Fs2, lo2, hi2, eta2, lam2, tan2, cos2, sin2 = self._wheel(xi2, xid2, delta2, c2,
+                                                                  self._Fsat2, self._h2,
                                                                   vd, omega)
         total = 0.0  # drift_acceleration (30)
         if cos1 > COS_MIN:
@@ -189,7 +194,8 @@ class DRTC(ControllerBase):
             N2 = 0.0
             ratio2 = 0.0 if F2 == 0.0 else math.nan
         r = self._r
-        return r * F1, r * F2, (a_des, eta1 * F1 + eta2 * F2 + a0, case, F1, F2, lo1, hi1, lo2, hi2, N1, N2,
+        return r * F1, r * F2, (a_des, eta1 * F1 + eta2 * F2 + a0, case, F1, F2, lo1, hi1, lo2, hi2,
+                                N1, N2,
                                 ratio1, ratio2, Fs1, Fs2, power, p_min, 0.0)
 
     def _on_segment(
@@ -206,8 +212,9 @@ class DRTC(ControllerBase):
         if eta2 == 0.0:  # D2 = {0}
             f1 = min(max(b / eta1, lo1), hi1)
             return f1, 0.0, lam1 * abs(f1)
-        # Ends of Gamma, each placed exactly on the side of D it lies on: P1 (least F1), P2 (largest F1).
-        # ("hi1 if hi1 < x else x" is min(x, hi1), "lo1 if lo1 > x else x" max(x, lo1), without the call)
+        # Ends of Gamma, each placed exactly on the side of D it lies on: P1 (least F1), P2 (largest
+        # F1). ("hi1 if hi1 < x else x" is min(x, hi1), "lo1 if lo1 > x else x" max(x, lo1), without
+        # the call)
         x = (b - eta2 * hi2) / eta1
         if x > lo1:
             a1, a2 = hi1 if hi1 < x else x, hi2
@@ -255,6 +262,7 @@ class DRTC(ControllerBase):
             bound1, bound2 = (hi1, hi2) if b > 0.0 else (-lo1, -lo2)
             scale = b / (eta1 * bound1 + eta2 * bound2)
             f1 = scale * bound1
-            if tied_lo < f1 < tied_hi and utilisation(f1, scale * bound2, lo1, hi1, lo2, hi2) < best_u:
+            if (tied_lo < f1 < tied_hi
+                    and utilisation(f1, scale * bound2, lo1, hi1, lo2, hi2) < best_u):
                 best1, best2 = f1, scale * bound2
         return best1, best2, p_min

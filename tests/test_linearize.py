@@ -1,4 +1,5 @@
-"""Linear plant models from the FMU: the rest modes against hand-derived ones, trims on the slope."""
+"""Linear plant models from the FMU: the rest modes against hand-derived ones, trims on the
+slope."""
 
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ def _roots(a: float, b: float, c: float) -> np.ndarray:
 
 
 def test_rest_modes_on_level_ground_match_hand_derived(her_fmu):
-    # Bounce: m s^2 + 2 c s + 2 K = 0; pitch: I s^2 + 2 c L^2 s + 2 K L^2 = 0 (two suspensions, lever L).
+    # Bounce: m s^2 + 2 c s + 2 K = 0; pitch: I s^2 + 2 c L^2 s + 2 K L^2 = 0 (two suspensions,
+    # lever L).
     sys = linearize(rest_point({"terrain.slope": 0.0}, her_fmu), fmu=her_fmu)
     eig = np.linalg.eigvals(np.asarray(sys.A))
     bounce = _roots(M, 2 * C, 2 * K)
@@ -41,7 +43,8 @@ def test_trim_on_the_slope_is_steady_and_x_decouples(her_fmu, controller):
     else:  # TVC compensates g sin(alpha), and alpha is not the slope angle: a small offset
         assert 1.0 < p.meas["V_L"] < 1.01
     full = linearize(p, fmu=her_fmu)
-    d = np.asarray(full.A) @ np.array([1.0, 0.2, 0, 0, 0, 0])  # sliding along the slope changes nothing
+    # sliding along the slope changes nothing
+    d = np.asarray(full.A) @ np.array([1.0, 0.2, 0, 0, 0, 0])
     assert np.max(np.abs(d)) < 1e-6 * np.max(np.abs(np.asarray(full.A)))
     red = along_terrain(full, p.slope)
     assert red.nstates == 5 and red.state_labels[0] == "y_rel"

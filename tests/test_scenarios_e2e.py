@@ -45,7 +45,8 @@ def test_flat_drtc_speed_is_the_sampled_first_order_response(her_fmu):
 
 @pytest.mark.parametrize("ctrl", ["drtc", "tvc"])
 def test_flat_steady_power_and_normal_forces_are_the_statics(her_fmu, ctrl):
-    """P_ss = m g sin(theta) V_ss; N1, N2 = the slope's hand statics with the controller's F1, F2."""
+    """P_ss = m g sin(theta) V_ss; N1, N2 = the slope's hand statics with the controller's F1,
+    F2."""
     from test_plant_physics import slope_statics
 
     res, m = result(her_fmu, "flat", ctrl)
@@ -172,7 +173,8 @@ def test_end_of_terrain_is_a_stop_reason(her_fmu):
 
 def test_toml_scenario(tmp_path):
     p = tmp_path / "my.toml"
-    p.write_text('base = "flat"\nVd = 0.8\ncontroller = "tvc"\n[plant]\nmu = 0.4\n[control]\nsf = 1.2\n')
+    p.write_text('base = "flat"\nVd = 0.8\ncontroller = "tvc"\n[plant]\nmu = 0.4\n[control]\nsf = '
+                 '1.2\n')
     s = load_toml(p)
     assert (s.id, s.Vd, s.controller, s.terrain.slope) == ("my", 0.8, "tvc", 0.2)
     assert s.fmu_parameters()["mu"] == 0.4 and s.control == {"sf": 1.2}
@@ -198,7 +200,8 @@ def test_bad_toml_is_one_clear_error(tmp_path, text, match):
 
 
 def test_set_overrides():
-    s = apply_sets(BUILTIN["rough"], ["Vd=0.3", "plant.mu=0.6", "control.sf=1.5", "plant.ideal_grip=true"])
+    s = apply_sets(BUILTIN["rough"],
+                   ["Vd=0.3", "plant.mu=0.6", "control.sf=1.5", "plant.ideal_grip=true"])
     assert s.Vd == 0.3 and s.plant == {"mu": 0.6, "ideal_grip": True} and s.control == {"sf": 1.5}
     with pytest.raises(ScenarioError, match="unknown name"):
         apply_sets(BUILTIN["rough"], ["speed=1"])
@@ -211,7 +214,8 @@ def test_cli_run_json_and_list(her_fmu, capsys, tmp_path):
     listed = capsys.readouterr().out
     assert all(sid in listed for sid in BUILTIN)
     out = tmp_path / "r.csv"
-    assert cli.main(["run", "flat", "--controller", "tvc", "--json", "--set", "t_end=1.0", "--out", str(out)]) == 0
+    assert cli.main(["run", "flat", "--controller", "tvc", "--json", "--set", "t_end=1.0", "--out",
+                     str(out)]) == 0
     m = json.loads(capsys.readouterr().out)
     assert set(m) == set(METRIC_KEYS) and m["t_end"] == pytest.approx(1.0) and m["steps"] == 1000
     # the CLI's JSON and CSV are the API's run, value for value (JSON keeps repr() of each float)

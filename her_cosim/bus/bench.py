@@ -37,7 +37,8 @@ from .link import HELLO, STOP, Frame, Link, LossModel
 __all__ = ["BusController", "BusRun", "BusStats", "run_bus", "DEFAULT_TIMEOUT", "ECU_ANSWER_S"]
 
 DEFAULT_TIMEOUT = 20
-"""Periods without a frame after which the ECU (no sensors) and the drive (no torque) command zero."""
+"""Periods without a frame after which the ECU (no sensors) and the drive (no torque) command
+zero."""
 ECU_ANSWER_S = 5.0
 """The bench gives up on an ECU that does not answer a period within this long (s)."""
 _START_S = 60.0  # a cold Python start-up of the ECU process, imports included
@@ -74,9 +75,11 @@ class BusStats:
                 "ECU_Torque": {"sent": self.ecu.get("torque_sent"), "lost": self.torque_lost,
                                "received": self.torque_received},
             },
-            "latency_samples": {"min": int(lat.min()) if lat.size else None, "mean": float(lat.mean()) if lat.size else None,
+            "latency_samples": {"min": int(lat.min()) if lat.size else None,
+                                "mean": float(lat.mean()) if lat.size else None,
                                 "max": int(lat.max()) if lat.size else None},
-            "rtt_us": {"p50": pct(rtt, 50), "p99": pct(rtt, 99), "max": float(rtt.max()) if rtt.size else None},
+            "rtt_us": {"p50": pct(rtt, 50), "p99": pct(rtt, 99), "max": float(rtt.max()) if rtt.size
+                       else None},
             "ecu_status": {"fresh": int((status == 0).sum()), "hold": int((status == 1).sum()),
                            "timeout": int((status == STATUS_TIMEOUT).sum())},
             "drive": {"hold": self.drive_hold, "timeout": self.drive_timeout},
@@ -94,7 +97,8 @@ class BusController:
     inputs = SENSOR_SIGNALS
     diag_names = ("latency", "ecu_status", "rx")
 
-    def __init__(self, link: Link, proc: subprocess.Popen, stderr_path: str, codec: Any, latency: int,
+    def __init__(self, link: Link, proc: subprocess.Popen, stderr_path: str, codec: Any,
+                 latency: int,
                  loss: LossModel, timeout: int) -> None:
         self._link, self._proc, self._stderr = link, proc, stderr_path
         self._codec, self._latency, self._loss, self._timeout = codec, latency, loss, timeout
@@ -116,7 +120,8 @@ class BusController:
         except OSError:
             pass
         if rc is None:
-            return BusError(f"ECU process (pid {self._proc.pid}) did not answer within {ECU_ANSWER_S:g} s "
+            return BusError(f"ECU process (pid {self._proc.pid}) did not answer within "
+                            f"{ECU_ANSWER_S:g} s "
                             f"at t={t:.3f} s (period {k})")
         how = f"was killed by signal {-rc}" if rc < 0 else f"exited with status {rc}"
         return BusError(f"ECU process (pid {self._proc.pid}) {how} at t={t:.3f} s (period {k})"
@@ -195,13 +200,15 @@ class BusRun:
 def _ecu_spec(scenario: Scenario, controller: str) -> dict[str, Any]:
     if callable(scenario.Vd):
         raise BusError("a bus run needs a constant Vd")
-    return {"controller": controller, "Vd": float(scenario.Vd), "control": dict(scenario.control or {}),
+    return {"controller": controller, "Vd": float(scenario.Vd),
+            "control": dict(scenario.control or {}),
             "h": float(scenario.h)}
 
 
 def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0, loss: float = 0.0,
-            signals: str = "can", seed: int = 0, timeout: int = DEFAULT_TIMEOUT, t_end: float | None = None,
-            fmu: Any = None, progress: Callable[[float], None] | None = None,
+            signals: str = "can", seed: int = 0, timeout: int = DEFAULT_TIMEOUT,
+            t_end: float | None = None, fmu: Any = None,
+            progress: Callable[[float], None] | None = None,
             on_start: Callable[[subprocess.Popen], None] | None = None) -> BusRun:
     """Run ``scenario`` with its controller in a separate ECU process, over the loopback bus.
 
@@ -212,7 +219,8 @@ def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0,
     controller : {"drtc", "tvc"}, optional
         The ECU's controller (default: the scenario's).
     latency : int
-        Bus latency in periods (>= 0): the command computed from period k's sensors acts from k + latency.
+        Bus latency in periods (>= 0): the command computed from period k's sensors acts from k +
+        latency.
     loss : float
         Probability in [0, 1) that a frame is lost, drawn independently per frame in each direction.
     signals : {"can", "float"}
@@ -237,8 +245,8 @@ def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0,
     Raises
     ------
     BusError
-        Bad options, an ECU process that exits or stops answering (one line, with its last stderr line),
-        a signal outside its DBC range.
+        Bad options, an ECU process that exits or stops answering (one line, with its last stderr
+        line), a signal outside its DBC range.
     """
     if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
         raise BusError(f"latency must be a whole number of periods >= 0, not {latency!r}")
@@ -252,10 +260,13 @@ def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0,
     link = Link(0.05)
     err = tempfile.NamedTemporaryFile(prefix="her-ecu-", suffix=".log", delete=False)
     err.close()
-    cmd = [sys.executable, "-m", "her_cosim.bus.ecu", "--bench-port", str(link.port), "--spec", json.dumps(spec),
-           "--signals", signals, "--timeout", str(timeout), "--loss", repr(float(loss)), "--seed", str(seed + 1)]
+    cmd = [sys.executable, "-m", "her_cosim.bus.ecu", "--bench-port", str(link.port), "--spec",
+           json.dumps(spec),
+           "--signals", signals, "--timeout", str(timeout), "--loss", repr(float(loss)), "--seed",
+           str(seed + 1)]
     with open(err.name, "w") as errf:
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errf)
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=errf)
     ctrl = BusController(link, proc, err.name, codec, latency, bench_loss, timeout)
     try:
         deadline = time.monotonic() + _START_S
@@ -271,9 +282,11 @@ def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0,
                 break
         if on_start is not None:
             on_start(proc)
-        meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h, "t_end": t_stop,
+        meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
+                "t_end": t_stop,
                 "bus": "can" if signals == "can" else "float", "latency": latency, "loss": loss}
-        with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}-bus") as plant:
+        with Plant(scenario.fmu_parameters(), fmu=fmu,
+                   instance_name=f"{scenario.id}-{name}-bus") as plant:
             res = run(plant, ctrl, t_stop, scenario.h, progress=progress, meta=meta)
         if ctrl.error is not None:
             raise ctrl.error
@@ -288,5 +301,6 @@ def run_bus(scenario: Scenario, controller: str | None = None, latency: int = 0,
             proc.wait()
         link.close()
         os.unlink(err.name)
-    return BusRun(res, ctrl.stats, {"latency": latency, "loss": loss, "signals": signals, "seed": seed,
+    return BusRun(res, ctrl.stats,
+                  {"latency": latency, "loss": loss, "signals": signals, "seed": seed,
                                     "timeout": timeout, "controller": name})

@@ -3,10 +3,10 @@
 Every 1 ms period ``k`` it receives the bench's datagram. With a ``Bench_Sensors`` frame it decodes
 the measurements, calls the controller at ``t = k h`` and sends ``ECU_Torque`` (``EcuStatus`` Fresh,
 ``EchoCounter`` = that frame's ``BenchCounter``). Without one (the frame was lost) it sends its last
-command again (Hold), and once ``timeout`` periods in a row passed without a sensor frame it commands
-zero torque (Timeout); before the first frame it commands zero. Its own frames are lost with the
-given probability. It only talks to 127.0.0.1. On an error it prints one line on stderr and exits 2;
-if the bench falls silent for ``IDLE_S`` it exits 3.
+command again (Hold), and once ``timeout`` periods in a row passed without a sensor frame it
+commands zero torque (Timeout); before the first frame it commands zero. Its own frames are lost
+with the given probability. It only talks to 127.0.0.1. On an error it prints one line on stderr and
+exits 2; if the bench falls silent for ``IDLE_S`` it exits 3.
 """
 
 from __future__ import annotations
@@ -82,14 +82,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--bench-port", type=int, required=True)
     ap.add_argument("--spec", required=True, help="JSON: controller, Vd, control, h")
     ap.add_argument("--signals", default="can")
-    ap.add_argument("--timeout", type=int, required=True, help="periods without a sensor frame before zero")
+    ap.add_argument("--timeout", type=int, required=True,
+                    help="periods without a sensor frame before zero")
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     try:
-        serve(args.bench_port, json.loads(args.spec), args.signals, args.timeout, args.loss, args.seed)
+        serve(args.bench_port, json.loads(args.spec), args.signals, args.timeout, args.loss,
+              args.seed)
     except (HerError, ValueError, KeyError, OSError) as exc:
-        print(f"ECU: error: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}",
+        print("ECU: error: "
+              f"{str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}",
               file=sys.stderr)
         return 2
     return 0

@@ -25,7 +25,13 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``bench`` to the CLI's subparsers."""
+    """Add ``bench`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..bench import BASELINE_REV
 
     p = subparsers.add_parser("bench", help="time the plant (C++ and fmpy), controllers and "
@@ -45,7 +51,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--paced-s", type=float, default=5.0,
                    help="simulated (= wall) seconds of the paced run (default %(default)s)")
     p.add_argument("--sweep-terrains", type=int, default=20,
-                   help="terrains of the reduced study (1) in the sweep section (x 3 speeds x 2 laws; "
+                   help="terrains of the reduced study (1) in the sweep section (x 3 speeds x 2 "
+                        "laws; "
                         "default %(default)s)")
     p.add_argument("--only", action="append", metavar="SECTION",
                    help="run just this section (repeatable, e.g. sweep) and keep the others from "
