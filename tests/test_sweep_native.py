@@ -128,8 +128,8 @@ def test_on_native_maps_the_laws_and_refuses_noise():
     nat = on_native(spec)
     assert nat.controllers == ("drtc-native", "tvc-native") and nat.dimensions == spec.dimensions
     noisy = load_spec(text='controllers = ["tvc"]\n[axes]\nnoise_xi = 0.001\n')
-    with pytest.raises(ScenarioError, match="tvc-native run on the native loop her-hil, which has no "
-                                            "measurement noise: axis noise_xi"):
+    with pytest.raises(ScenarioError, match="tvc-native run on the native loop her-hil, which has "
+                                            "no measurement noise: axis noise_xi"):
         on_native(noisy)
 
 

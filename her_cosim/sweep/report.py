@@ -370,7 +370,8 @@ def write_studies_report(sweep_dirs: Sequence[str | Path], out: str | Path,
         native = all(c.endswith("-native") for c in controllers)
         how = ("the C++ laws on the native loop her-hil (`her-cosim sweep --native`)" if native
                else "the Python controllers in our master")
-        md += [f"Base scenario `{spec.base.id}`, {len(rows)} runs with {how}; spec: `{spec.name}.toml`.", ""]
+        md += [f"Base scenario `{spec.base.id}`, {len(rows)} runs with {how}; "
+               f"spec: `{spec.name}.toml`.", ""]
         md += _study_body(out, f"{spec.name}_", rows, spec.name, controllers, "")
     path = out / "README.md"
     path.write_text("\n".join(md), encoding="utf-8")
