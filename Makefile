@@ -11,12 +11,13 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test fmu controller-fmus masters deps venv clean distclean
+.PHONY: help demo bench report studies stability test lint fmu controller-fmus masters deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and its C++ tests, run ctest and the test suite (pytest -q)"
+	@echo "make lint      ruff: pyflakes, pycodestyle (line length 100), import order (pyproject.toml)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
@@ -52,14 +53,18 @@ test: fmu venv controller-fmus
 	ctest --test-dir build/cmake --output-on-failure
 	$(PY) -m pytest -q
 
-# Benchmarks (issue 6): writes reports/performance/README.md and results.json (machine and date inside).
+lint: venv
+	$(VENV)/bin/ruff check .
+
+# Benchmarks: writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv
 	$(VENV)/bin/her-cosim bench --out reports/performance
 
 # The built-in robustness studies: tables in build/studies/NAME (resumed if interrupted), summary in reports/studies.
+# --native: the C++ laws on her-hil (the same table as drtc/tvc, tests/test_sweep_native.py), about 2x faster.
 STUDIES := rough_terrains mu_mismatch
 studies: fmu venv
-	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --workers $(JOBS) --out build/studies/$$s || exit 1; done
+	for s in $(STUDIES); do $(VENV)/bin/her-cosim sweep studies/$$s.toml --native --workers $(JOBS) --out build/studies/$$s || exit 1; done
 	$(VENV)/bin/her-cosim sweep-report $(addprefix build/studies/,$(STUDIES)) --out reports/studies
 
 # System packages, only those missing; apt-get update only when a first install attempt fails.
@@ -95,12 +100,12 @@ masters: fmu venv controller-fmus
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
 
-# ---- robustness: sanitizers, valgrind, fuzzing (issue 7) --------------------------------------------
+# ---- robustness: sanitizers, valgrind, fuzzing --------------------------------------------------------
 .PHONY: check-native asan fuzz robustness-report
 ASAN_DIR      := build/asan
 ASAN_FMU      := $(CURDIR)/$(ASAN_DIR)/fmu/HER.fmu
 ASAN_FMU3     := $(CURDIR)/$(ASAN_DIR)/fmu/fmi3/HER.fmu
-FUZZ_EXAMPLES ?= 6000
+FUZZ_EXAMPLES ?= 3000
 CHECK_FUZZ_EXAMPLES ?= 150
 # libasan must be the first library of the Python process that loads the ASan HER.so.
 ASAN_RUN = LD_PRELOAD="$$(g++ -print-file-name=libasan.so)" ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
@@ -120,8 +125,8 @@ check-native: asan fmu venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(CHECK_FUZZ_EXAMPLES) $(PY) -m pytest -q -p no:cacheprovider $(ASAN_TESTS)
 	HER_VALGRIND=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_robustness_valgrind.py
 
-# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS and ME fuzzers (~170 calls each); FMI 3.0: sequences until
-# FUZZ_CALLS calls were made.
+# FMI 2.0: FUZZ_EXAMPLES sequences of each of the CS fuzzer (~170 calls each) and the ME fuzzer (~500 calls each,
+# mostly well-formed evaluations), about 2e6 calls; FMI 3.0: sequences until FUZZ_CALLS calls were made.
 FUZZ_CALLS ?= 1000000
 fuzz: asan venv
 	$(ASAN_RUN) HER_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q -s -p no:cacheprovider tests/test_robustness_fuzz.py tests/test_robustness_fuzz_me.py

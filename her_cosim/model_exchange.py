@@ -1,8 +1,8 @@
-"""One Model Exchange instance of the HER FMU, for linearisation and model evaluation.
+"""One Model Exchange instance of the HER FMU, for linearization and model evaluation.
 
 The continuous states are ``x, y, alpha, vx, vy, omega`` (the plant's ``HerState.q``);
 ``fmi2GetDirectionalDerivative`` gives the Jacobians (the FMU computes them by central differences
-of its own model, see fmu/README.md). Built on :class:`her_cosim.plant.FMUInstance`.
+of its own model, see fmu/README.md). Built on :class:`her_cosim.instance.FMUInstance`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from fmpy.fmi2 import FMU2Model, fmi2Discard, fmi2EventInfo
 
 from .errors import FMUError, HerError
-from .plant import FMUInstance
+from .instance import FMUInstance
 
 __all__ = ["ModelExchangePlant", "STATES", "INPUTS", "SignalError"]
 
@@ -53,8 +53,8 @@ class ModelExchangePlant(FMUInstance):
     Notes
     -----
     ``set_point(q, u)`` sets the six states and the two torques; ``derivatives()``, ``outputs()``
-    and ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the FMU's
-    outputs and derivatives are a pure function of (states, inputs).
+    and ``jacobian()`` then evaluate the model there. Evaluations never integrate anything: the
+    FMU's outputs and derivatives are a pure function of (states, inputs).
     """
 
     interface = "modelExchange"
@@ -128,13 +128,25 @@ class ModelExchangePlant(FMUInstance):
                                                                    self._u), n0)
 
     def states(self) -> np.ndarray:
-        """The current continuous states (:data:`STATES` order, SI)."""
+        """The current continuous states.
+
+        Returns
+        -------
+        numpy.ndarray
+            Six values in :data:`STATES` order (m, m, rad, m/s, m/s, rad/s).
+        """
         x = (ctypes.c_double * 6)()
         self._call("fmi2GetContinuousStates", x, 6)
         return np.array(x[:])
 
     def derivatives(self) -> np.ndarray:
-        """dq/dt at the current point (fmi2GetDerivatives), :data:`STATES` order."""
+        """dq/dt at the current point (fmi2GetDerivatives).
+
+        Returns
+        -------
+        numpy.ndarray
+            Six values in :data:`STATES` order (m/s, m/s, rad/s, m/s2, m/s2, rad/s2).
+        """
         self._call("fmi2GetDerivatives", self._dx, 6)
         return np.array(self._dx[:])
 
@@ -162,7 +174,13 @@ class ModelExchangePlant(FMUInstance):
         return np.array(values[:], dtype=float)
 
     def outputs(self) -> dict[str, float]:
-        """Every Real and Boolean output by name (Booleans as 0.0/1.0), at the current point."""
+        """Every output by name at the current point.
+
+        Returns
+        -------
+        dict[str, float]
+            Real outputs and Boolean ones as 0.0/1.0 (SI units).
+        """
         md = self.model_description
         real = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         boo = [v for v in md.modelVariables if v.causality == "output" and v.type == "Boolean"]
@@ -201,7 +219,8 @@ class ModelExchangePlant(FMUInstance):
         seed = (ctypes.c_double * 1)(1.0)
         col = (ctypes.c_double * max(1, nu))()
         for j, k in enumerate(kvr):
-            self._call("fmi2GetDirectionalDerivative", uvr, nu, (ctypes.c_uint * 1)(k), 1, seed, col)
+            self._call("fmi2GetDirectionalDerivative", uvr, nu, (ctypes.c_uint * 1)(k), 1, seed,
+                       col)
             out[:, j] = col[:nu]
         return out
 

@@ -1,7 +1,8 @@
 """The paper's scenarios (MODEL.md, "The paper's scenarios") and user scenarios from TOML files.
 
-A :class:`Scenario` is plain data: the terrain, the start abscissa, the desired speed, the run length,
-the master step, the controller and parameter overrides for the plant FMU and for the controller.
+A :class:`Scenario` is plain data: the terrain, the start abscissa, the desired speed, the run
+length, the master step, the controller and parameter overrides for the plant FMU and for the
+controller.
 """
 
 from __future__ import annotations
@@ -16,18 +17,20 @@ from .errors import HerError, ScenarioError
 from .master import check_coupling, check_delay, controller_steps
 from .terrain import ROUGH_TABLE
 
-__all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS", "RUNNABLE_CONTROLLERS"]
+__all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS",
+           "RUNNABLE_CONTROLLERS"]
 
 #: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
-#: Every controller name a scenario or ``run --controller`` may ask for: also the C++ laws of fmu/control
-#: through HERControl.fmu.
+#: Every controller name a scenario or ``run --controller`` may ask for: also the C++ laws of
+#: fmu/control through HERControl.fmu.
 RUNNABLE_CONTROLLERS = (*CONTROLLERS, "drtc-native", "tvc-native")
 
 
 @dataclass(frozen=True)
 class Terrain:
-    """Terrain of a scenario: ``y = slope x + amplitude sin(2 pi x / wavelength + phase)`` or a table.
+    """Terrain of a scenario: ``y = slope x + amplitude sin(2 pi x / wavelength + phase)`` or a
+    table.
 
     Attributes
     ----------
@@ -40,8 +43,8 @@ class Terrain:
     phase : float
         Sine phase (rad).
     file : str
-        CSV table ``x,y`` (m) at constant spacing; relative paths are taken from the FMU's resources folder
-        (built-in tables) or from the TOML file's folder (user tables).
+        CSV table ``x,y`` (m) at constant spacing; relative paths are taken from the FMU's resources
+        folder (built-in tables) or from the TOML file's folder (user tables).
     x_min, x_max : float
         Sampled range of a slope or sine (m).
     """
@@ -56,10 +59,22 @@ class Terrain:
     x_max: float = 200.0
 
     def fmu_parameters(self) -> dict[str, Any]:
-        """The FMU's ``terrain.*`` parameters for this terrain."""
+        """The FMU's ``terrain.*`` parameters for this terrain.
+
+        Returns
+        -------
+        dict
+            Parameter name -> value.
+
+        Raises
+        ------
+        ScenarioError
+            An unknown terrain kind.
+        """
         kinds = {"slope": 1, "sine": 2, "table": 3}
         if self.kind not in kinds:
-            raise ScenarioError(f"terrain kind must be one of {', '.join(kinds)}, not {self.kind!r}")
+            raise ScenarioError(
+                f"terrain kind must be one of {', '.join(kinds)}, not {self.kind!r}")
         p: dict[str, Any] = {"terrain.kind": kinds[self.kind], "terrain.slope": self.slope,
                              "terrain.x_min": self.x_min, "terrain.x_max": self.x_max}
         if self.kind == "sine":
@@ -93,7 +108,8 @@ class Scenario:
     h : float
         Master (communication) step (s).
     controller : str
-        Default controller, ``"drtc"`` or ``"tvc"`` (or their C++ laws ``"drtc-native"``, ``"tvc-native"``).
+        Default controller, ``"drtc"`` or ``"tvc"`` (or their C++ laws ``"drtc-native"``,
+        ``"tvc-native"``).
     plant : Mapping[str, Any]
         Overrides of FMU parameters by name (``m``, ``mu``, ``motor_reaction_torque``, ...).
     control : Mapping[str, Any]
@@ -124,11 +140,14 @@ class Scenario:
         for name in ("x0", "Vd", "t_end", "h"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ScenarioError(f"scenario {self.id!r}: {name} must be a finite number, not {v!r}")
+                raise ScenarioError(f"scenario {self.id!r}: {name} must be a finite number, not "
+                                    f"{v!r}")
         if not self.t_end > 0 or not self.h > 0:
-            raise ScenarioError(f"scenario {self.id!r}: t_end and h must be positive (t_end={self.t_end}, h={self.h})")
+            raise ScenarioError(f"scenario {self.id!r}: t_end and h must be positive "
+                                f"(t_end={self.t_end}, h={self.h})")
         if self.controller not in RUNNABLE_CONTROLLERS:
-            raise ScenarioError(f"scenario {self.id!r}: controller must be one of {', '.join(RUNNABLE_CONTROLLERS)}, "
+            raise ScenarioError(f"scenario {self.id!r}: controller must be one of "
+                                f"{', '.join(RUNNABLE_CONTROLLERS)}, "
                                 f"not {self.controller!r}")
         try:
             check_coupling(self.coupling)
@@ -139,18 +158,42 @@ class Scenario:
 
     @property
     def master_options(self) -> dict[str, Any]:
-        """The master options of :func:`her_cosim.master.run`: coupling, controller_period, delay."""
-        return {"coupling": self.coupling, "controller_period": self.controller_period, "delay": int(self.delay)}
+        """The master options of :func:`her_cosim.master.run`: coupling, controller_period,
+        delay."""
+        return {"coupling": self.coupling, "controller_period": self.controller_period,
+                "delay": int(self.delay)}
 
     def fmu_parameters(self) -> dict[str, Any]:
-        """All FMU parameters this scenario sets: terrain, x0, then the plant overrides."""
+        """All FMU parameters this scenario sets: terrain, x0, then the plant overrides.
+
+        Returns
+        -------
+        dict
+            Parameter name -> value.
+        """
         p = self.terrain.fmu_parameters()
         p["x0"] = float(self.x0)
         p.update(self.plant)
         return p
 
     def with_overrides(self, **changes: Any) -> "Scenario":
-        """A copy with some fields replaced (``plant``/``control`` dictionaries are merged, not replaced)."""
+        """A copy with some fields replaced (``plant``/``control`` dictionaries are merged).
+
+        Parameters
+        ----------
+        **changes
+            Scenario fields and their new values.
+
+        Returns
+        -------
+        Scenario
+            The copy.
+
+        Raises
+        ------
+        ScenarioError
+            An unknown field.
+        """
         known = {f.name for f in fields(self)}
         unknown = set(changes) - known
         if unknown:
@@ -164,27 +207,49 @@ class Scenario:
 
 _SLOPE = Terrain(kind="slope", slope=0.2)
 BUILTIN: dict[str, Scenario] = {s.id: s for s in (
-    Scenario("flat", "constant 0.2 slope (11.3 deg), the paper's 'flat' case", _SLOPE, x0=0.0, Vd=1.0, t_end=6.0),
-    Scenario("sine", "y = 0.35 sin(2 pi x / 3)", Terrain(kind="sine", amplitude=0.35, wavelength=3.0),
+    Scenario("flat", "constant 0.2 slope (11.3 deg), the paper's 'flat' case", _SLOPE, x0=0.0,
+             Vd=1.0, t_end=6.0),
+    Scenario("sine", "y = 0.35 sin(2 pi x / 3)",
+             Terrain(kind="sine", amplitude=0.35, wavelength=3.0),
              x0=0.0, Vd=1.0, t_end=10.0),
     Scenario("steep", "y = 2 sin(0.4 x), run-up from x0 = -10 m at 4 m/s",
-             Terrain(kind="sine", amplitude=2.0, wavelength=2.0 * math.pi / 0.4, x_min=-30.0, x_max=60.0),
+             Terrain(kind="sine", amplitude=2.0, wavelength=2.0 * math.pi / 0.4, x_min=-30.0,
+                     x_max=60.0),
              x0=-10.0, Vd=4.0, t_end=8.0),
-    Scenario("rough", "rough terrain (seed 6) at 0.5 m/s", Terrain(kind="table", file=ROUGH_TABLE.name),
+    Scenario("rough", "rough terrain (seed 6) at 0.5 m/s",
+             Terrain(kind="table", file=ROUGH_TABLE.name),
              x0=0.0, Vd=0.5, t_end=8.0),
-    Scenario("rough_fast", "rough terrain (seed 6) at 2 m/s", Terrain(kind="table", file=ROUGH_TABLE.name),
+    Scenario("rough_fast", "rough terrain (seed 6) at 2 m/s",
+             Terrain(kind="table", file=ROUGH_TABLE.name),
              x0=0.0, Vd=2.0, t_end=5.0),
 )}
 
 
 def get_scenario(name: str | Path) -> Scenario:
-    """A built-in scenario by id, or a user scenario from a TOML file path."""
+    """A built-in scenario by id, or a user scenario from a TOML file.
+
+    Parameters
+    ----------
+    name : str or Path
+        A :data:`BUILTIN` id or a ``.toml`` path.
+
+    Returns
+    -------
+    Scenario
+        The scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Neither a built-in id nor a readable, valid scenario file.
+    """
     if isinstance(name, str) and name in BUILTIN:
         return BUILTIN[name]
     path = Path(name)
     if path.suffix == ".toml" or path.exists():
         return load_toml(path)
-    raise ScenarioError(f"unknown scenario {str(name)!r}: use one of {', '.join(BUILTIN)} or a .toml file")
+    raise ScenarioError(f"unknown scenario {str(name)!r}: use one of {', '.join(BUILTIN)} or a "
+                        ".toml file")
 
 
 def load_toml(path: str | Path) -> Scenario:
@@ -222,13 +287,15 @@ def load_toml(path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
     base_id = data.pop("base", None)
     if base_id is not None and base_id not in BUILTIN:
-        raise ScenarioError(f"{path}: base {base_id!r} is not a built-in scenario ({', '.join(BUILTIN)})")
+        raise ScenarioError(f"{path}: base {base_id!r} is not a built-in scenario "
+                            f"({', '.join(BUILTIN)})")
     base = BUILTIN[base_id] if base_id else None
     terrain_data = data.pop("terrain", None)
     known = {f.name for f in fields(Scenario)} - {"terrain"}
     unknown = set(data) - known
     if unknown:
-        raise ScenarioError(f"{path}: unknown key(s) {', '.join(sorted(unknown))} (allowed: base, terrain, "
+        raise ScenarioError(f"{path}: unknown key(s) {', '.join(sorted(unknown))} (allowed: base, "
+                            "terrain, "
                             f"{', '.join(sorted(known))})")
     for key in ("plant", "control"):
         if key in data and not isinstance(data[key], dict):

@@ -1,4 +1,5 @@
-"""One scenario run end to end: plant FMU + controller + master, and ``--set NAME=VALUE`` overrides."""
+"""One scenario run end to end: plant FMU + controller + master, and ``--set NAME=VALUE``
+overrides."""
 
 from __future__ import annotations
 
@@ -23,21 +24,24 @@ _CLASSES = {"drtc": DRTC, "tvc": TVC}
 _SCENARIO_FIELDS = ("x0", "Vd", "t_end", "h", "controller")
 
 
-def make_controller(name: str, Vd: float | Callable[[float], float], overrides: Mapping[str, Any] | None = None):
+def make_controller(name: str, Vd: float | Callable[[float], float],
+                    overrides: Mapping[str, Any] | None = None):
     """Build a controller by name with its own robot model.
 
     Parameters
     ----------
     name : str
-        ``"drtc"``, ``"tvc"`` (the Python classes) or ``"drtc-native"``, ``"tvc-native"`` (the C++ laws of
-        ``fmu/control`` through HERControl.fmu).
+        ``"drtc"``, ``"tvc"`` (the Python classes) or ``"drtc-native"``, ``"tvc-native"`` (the C++
+        laws of ``fmu/control`` through HERControl.fmu).
     Vd : float or callable
         Desired speed (m/s), constant or a function of time (s).
     overrides : mapping, optional
-        RobotModel fields (``m``, ``mu``, ``sf``, ``Kp``, ...) and controller options (``tie_break`` for DRTC).
+        RobotModel fields (``m``, ``mu``, ``sf``, ``Kp``, ...) and controller options (``tie_break``
+        for DRTC).
     """
     if name not in _CLASSES and name not in NATIVE_CONTROLLERS:
-        raise ScenarioError(f"unknown controller {name!r}: use one of {', '.join(RUNNABLE_CONTROLLERS)}")
+        raise ScenarioError(f"unknown controller {name!r}: use one of "
+                            f"{', '.join(RUNNABLE_CONTROLLERS)}")
     overrides = dict(overrides or {})
     model_fields = {f.name for f in dataclasses.fields(RobotModel)}
     model_kw = {k: v for k, v in overrides.items() if k in model_fields}
@@ -53,14 +57,17 @@ def make_controller(name: str, Vd: float | Callable[[float], float], overrides: 
         raise ScenarioError(f"bad controller parameter for {name}: {exc}") from None
 
 
-def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1, fmu: Path | None = None,
-             progress: Callable[[float], None] | None = None, pacer: Any = None, diagnostics: bool = True,
-             out: str | Path | None = None, keep: bool = True) -> RunResult:
-    """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded result.
+def simulate(scenario: Scenario, controller: str | None = None, output_every: int = 1,
+             fmu: Path | None = None, progress: Callable[[float], None] | None = None,
+             pacer: Any = None, diagnostics: bool = True, out: str | Path | None = None,
+             keep: bool = True) -> RunResult:
+    """Run ``scenario`` with ``controller`` (default: the scenario's) and return the recorded
+    result.
 
     The master options (coupling, controller period, delay) are the scenario's
     (:attr:`Scenario.master_options`). ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run
-    to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed to a CSV
+    to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed to a
+    CSV
     or Parquet file while the run goes) and ``keep`` are :func:`her_cosim.master.run`'s.
     """
     name = controller or scenario.controller
@@ -68,8 +75,10 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
     meta = {"scenario": scenario.id, "controller": name, "Vd": scenario.Vd, "h": scenario.h,
             "t_end": scenario.t_end, **scenario.master_options}
     try:
-        with Plant(scenario.fmu_parameters(), fmu=fmu, instance_name=f"{scenario.id}-{name}") as plant:
-            return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every, progress=progress,
+        with Plant(scenario.fmu_parameters(), fmu=fmu,
+                   instance_name=f"{scenario.id}-{name}") as plant:
+            return run(plant, ctrl, scenario.t_end, scenario.h, output_every=output_every,
+                       progress=progress,
                        meta=meta, pacer=pacer, diagnostics=diagnostics, out=out, keep=keep,
                        **scenario.master_options)
     finally:
@@ -79,7 +88,25 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
 
 
 def parse_set(item: str) -> tuple[str, Any]:
-    """``NAME=VALUE`` -> (name, value); the value becomes a bool, int, float or stays a string."""
+    """Parse one ``NAME=VALUE`` override.
+
+    Parameters
+    ----------
+    item : str
+        ``NAME=VALUE``.
+
+    Returns
+    -------
+    name : str
+        The name.
+    value : bool, int, float or str
+        The value, converted when it reads as a bool or a finite number.
+
+    Raises
+    ------
+    ScenarioError
+        No ``=``, an empty name, or a non-finite number.
+    """
     name, sep, text = item.partition("=")
     name = name.strip()
     if not sep or not name:
@@ -100,8 +127,28 @@ def parse_set(item: str) -> tuple[str, Any]:
 
 
 def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
-    """Apply ``--set`` items: ``Vd``/``t_end``/``h``/``x0``/``controller`` change the scenario,
-    ``plant.NAME`` an FMU parameter, ``control.NAME`` the controller's model or options."""
+    """Apply ``NAME=VALUE`` overrides to a scenario.
+
+    ``Vd``/``t_end``/``h``/``x0``/``controller`` change the scenario, ``plant.NAME`` an FMU
+    parameter, ``control.NAME`` the controller's model or options.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    items : list of str
+        ``NAME=VALUE`` strings.
+
+    Returns
+    -------
+    Scenario
+        The changed copy.
+
+    Raises
+    ------
+    ScenarioError
+        A malformed item, an unknown name or a value of the wrong type.
+    """
     changes: dict[str, Any] = {}
     plant: dict[str, Any] = {}
     control: dict[str, Any] = {}
@@ -119,6 +166,7 @@ def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
         elif name.startswith("control."):
             control[name[len("control."):]] = value
         else:
-            raise ScenarioError(f"--set {name}: unknown name (use {', '.join(_SCENARIO_FIELDS)}, plant.NAME "
+            raise ScenarioError(f"--set {name}: unknown name (use {', '.join(_SCENARIO_FIELDS)}, "
+                                "plant.NAME "
                                 f"for an FMU parameter or control.NAME for the controller)")
     return scenario.with_overrides(plant=plant, control=control, **changes)

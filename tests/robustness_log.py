@@ -30,6 +30,7 @@ def record(fault_class: str, cases: int, outcome: str, **extra: int | float | st
     path = os.environ.get("HER_ROBUSTNESS_LOG")
     if not path:
         return
-    line = json.dumps({"class": fault_class, "cases": int(cases), "outcome": outcome, **extra}, sort_keys=True)
+    line = json.dumps({"class": fault_class, "cases": int(cases), "outcome": outcome, **extra},
+                      sort_keys=True)
     with Path(path).open("a", encoding="utf-8") as fh:
         fh.write(line + "\n")

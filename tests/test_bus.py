@@ -1,4 +1,5 @@
-"""The CAN bus: her.dbc round trip, ranges, bus load, and two-process bench <-> ECU runs on 127.0.0.1."""
+"""The CAN bus: her.dbc round trip, ranges, bus load, and two-process bench <-> ECU runs on
+127.0.0.1."""
 
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ def _in_range(name: str):
 
 
 @settings(max_examples=300, deadline=None)
-@given(values=st.fixed_dictionaries({n: _in_range(n) for n in REAL}), c1=st.booleans(), c2=st.booleans(),
+@given(values=st.fixed_dictionaries({n: _in_range(n) for n in REAL}), c1=st.booleans(),
+       c2=st.booleans(),
        counter=st.integers(0, 10_000))
 def test_sensor_round_trip_within_half_a_step(values, c1, c2, counter):
     meas = dict(values, **{"wheel1.contact": float(c1), "wheel2.contact": float(c2)})
@@ -57,8 +59,8 @@ def test_torque_round_trip(T1, T2, echo, alive, status):
 
 
 def test_ranges_cover_the_builtin_scenarios():
-    # Largest magnitudes seen over every built-in scenario with DRTC and TVC (rough_fast, steep): the DBC
-    # ranges hold them with room to spare (docs/hil.md, "Signal scaling").
+    # Largest magnitudes seen over every built-in scenario with DRTC and TVC (rough_fast, steep):
+    # the DBC ranges hold them with room to spare (docs/hil.md, "Signal scaling").
     seen = {"V_L": 5.67, "alpha": 0.673, "omega": 2.24, "wheel1.xi": 0.0194, "wheel1.xi_dot": 1.81,
             "wheel1.gamma": 0.684, "T1": 193.7}
     for name, peak in seen.items():
@@ -83,10 +85,12 @@ def test_out_of_range_signal_is_one_clear_line():
 def test_bus_load_pinned_to_the_frame_formulas():
     # Classic CAN, 8 bytes: 47 + 64 = 111 bits, worst-case stuffing floor(97 / 4) = 24 more.
     assert classic_bits(8, stuffing=False) == 111 and classic_bits(8) == 135
-    # CAN FD, 20 bytes: nominal 17 + 12 + 4 stuff; data 1 + 4 + 160 + 4 + 21 + 1 + 7 fixed + 41 stuff.
+    # CAN FD, 20 bytes: nominal 17 + 12 + 4 stuff; data 1 + 4 + 160 + 4 + 21 + 1 + 7 fixed + 41
+    # stuff.
     assert fd_bits(20) == (33, 239) and fd_bits(8) == (33, 114)
     assert bus_load([8, 8, 8, 8], 1e-3, 500e3) == pytest.approx(4 * 135 / 500)
-    assert bus_load([20, 8], 1e-3, 500e3, 2e6, fd=True) == pytest.approx((66 + 239 / 2 + 66 + 114 / 2) / 1000)
+    assert bus_load([20, 8], 1e-3, 500e3, 2e6, fd=True) == pytest.approx(
+        (66 + 239 / 2 + 66 + 114 / 2) / 1000)
     with pytest.raises(ValueError):
         fd_bits(10)
 
@@ -104,8 +108,10 @@ def _same(a, b, names=("x", "V_L", "alpha", "wheel1.N", "wheel2.N", "T1", "T2"))
 
 @pytest.mark.parametrize("latency, ecu", [(0, "drtc"), (2, "drtc"), (1, "drtc-native")])
 def test_float_bus_equals_master_delay_bit_for_bit(latency, ecu):
-    """Two processes exchanging unquantised frames reproduce `run --delay N` (Python DRTC) exactly; so does
-    the native DRTC (HERControl.fmu) in the ECU process, whose torques equal the Python class's bit for bit."""
+    """Two processes exchanging unquantised frames reproduce `run --delay N` (Python DRTC) exactly;
+    so does
+    the native DRTC (HERControl.fmu) in the ECU process, whose torques equal the Python class's bit
+    for bit."""
     sc = get_scenario("flat")
     t0 = time.monotonic()
     br = run_bus(sc, ecu, latency=latency, signals="float", t_end=2.0)
@@ -118,7 +124,8 @@ def test_float_bus_equals_master_delay_bit_for_bit(latency, ecu):
 
 
 def test_can_bus_with_frame_loss_holds_then_zeroes():
-    """2 s on rough over the CAN bus, 1 period of latency, 20 % frame loss, zero after 3 silent periods."""
+    """2 s on rough over the CAN bus, 1 period of latency, 20 % frame loss, zero after 3 silent
+    periods."""
     sc = get_scenario("rough")
     t0 = time.monotonic()
     br = run_bus(sc, latency=1, loss=0.2, signals="can", seed=3, timeout=3, t_end=2.0)
@@ -159,7 +166,9 @@ def test_dead_ecu_process_is_one_clear_line():
 
 def test_ecu_that_fails_reports_its_error():
     sc = get_scenario("flat").with_overrides(control={"bogus": 1.0})
-    with pytest.raises(BusError, match=r"ECU process .* exited with status 2 .*ECU: error: bad controller option"):
+    with pytest.raises(BusError,
+                       match=r"ECU process .* exited with status 2 .*ECU: error: bad controller "
+                             r"option"):
         run_bus(sc, t_end=0.5)
 
 
@@ -178,7 +187,8 @@ def test_cli_hil_bus_json(capsys):
     from her_cosim.cli import main
 
     # The default ECU controller is the native DRTC (HERControl.fmu in the ECU process).
-    assert main(["hil", "flat", "--bus", "can", "--latency", "1", "--loss", "0.05", "--set", "t_end=0.5",
+    assert main(["hil", "flat", "--bus", "can", "--latency", "1", "--loss", "0.05", "--set",
+                 "t_end=0.5",
                  "--json"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert m["end_reason"] == "t_end" and m["steps"] == 500
@@ -191,7 +201,8 @@ def test_cli_hil_bus_json(capsys):
 def test_cli_hil_bus_bad_arguments(capsys):
     from her_cosim.cli import main
 
-    for argv in (["hil", "flat", "--bus", "can", "--latency", "-1"], ["hil", "flat", "--bus", "can", "--loss", "1"]):
+    for argv in (["hil", "flat", "--bus", "can", "--latency", "-1"],
+                 ["hil", "flat", "--bus", "can", "--loss", "1"]):
         with pytest.raises(SystemExit) as exc:
             main(argv)
         assert exc.value.code == 2

@@ -8,11 +8,11 @@ import subprocess
 import sys
 
 import fmpy
-from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
-from conftest import H, H2, drive
+from conftest import H2, H, drive
 
 M, R, G = 120.0, 0.3, 9.8
 
@@ -28,7 +28,8 @@ def test_model_description_capabilities(her_fmu):
     assert cs.canHandleVariableCommunicationStepSize
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
     names = {v.name for v in md.modelVariables}
-    for n in ("T1", "T2", "x", "y", "alpha", "V_L", "wheel1.N", "wheel2.N", "flipped", "end_of_terrain"):
+    for n in ("T1", "T2", "x", "y", "alpha", "V_L", "wheel1.N", "wheel2.N", "flipped",
+              "end_of_terrain"):
         assert n in names
 
 
@@ -156,7 +157,8 @@ def test_results_bit_identical_across_runs_and_processes(her_fmu, make_plant):
     b = drive(make_plant(params), 0.5, 90.0, 60.0)
     assert np.array_equal(a, b)
     digest = hashlib.sha256(a.tobytes()).hexdigest()
-    out = subprocess.run([sys.executable, "-c", _RUN % str(her_fmu)], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", _RUN % str(her_fmu)], capture_output=True,
+                         text=True, check=True)
     assert out.stdout.strip() == digest
 
 

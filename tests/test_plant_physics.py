@@ -23,8 +23,8 @@ def slope_statics(F1: float, F2: float, theta: float) -> tuple[float, float, flo
     Unknowns Fs1, Fs2 and beta = alpha - theta (so delta_i = -beta): both wheel centres lie on the
     line offset by r, so tan(beta) = (d2 - d1) / (L1 + L2) with legs d_i = h - Fs_i / K; the ground
     forces N_i = (Fs_i - F_i sin delta) / cos delta (7) carry the weight's normal component; the
-    moment about the CM, -L1 Fs1 + L2 Fs2 + d1 A1 + d2 A2 with A_i = F_i / cos delta - Fs_i tan delta
-    (6), vanishes.
+    moment about the CM, -L1 Fs1 + L2 Fs2 + d1 A1 + d2 A2 with A_i = F_i / cos delta - Fs_i tan
+    delta (6), vanishes.
     """
 
     def equations(u):
@@ -89,7 +89,8 @@ def test_energy_balance_zero_torque(make_plant, tmp_path, terrain):
         params = {"terrain.slope": 0.2}
     else:
         x, y = rough_profile(seed=6, x_min=-15.0, x_max=5.0)
-        params = {"terrain.kind": 3, "terrain.file": str(write_table(tmp_path / "r.csv", x, y)), "x0": 0.0}
+        params = {"terrain.kind": 3, "terrain.file": str(write_table(tmp_path / "r.csv", x, y)),
+                  "x0": 0.0}
     p = make_plant(params)
     e0 = p.outputs()["energy_mech"]
     y0 = p.outputs()["y"]
@@ -135,17 +136,20 @@ def test_torque_above_mu_n_slips_and_transmits_mu_n(make_plant):
         assert o[f"wheel{i}.slip"] == 1.0
         assert o[f"wheel{i}.F"] == pytest.approx(MU * o[f"wheel{i}.N"], rel=1e-12)
     o = _run(p, 0.5, T, T)  # accelerating: load moves to the rear, which grips; the front slips on
-    assert o["wheel1.slip"] == 0.0 and o["wheel1.F"] == pytest.approx(300.0) and MU * o["wheel1.N"] > 300.0
+    assert o["wheel1.slip"] == 0.0 and o["wheel1.F"] == pytest.approx(300.0)
+    assert MU * o["wheel1.N"] > 300.0
     assert o["wheel2.slip"] == 1.0 and o["wheel2.F"] == pytest.approx(MU * o["wheel2.N"], rel=1e-12)
     ideal = make_plant({"ideal_grip": True})
     ideal.set_torques(T, T)
-    assert ideal.outputs()["wheel1.F"] == pytest.approx(300.0) and ideal.outputs()["wheel1.slip"] == 0.0
+    assert ideal.outputs()["wheel1.F"] == pytest.approx(300.0)
+    assert ideal.outputs()["wheel1.slip"] == 0.0
 
 
 def test_drop_loses_contact(make_plant, tmp_path):
     x = np.round(np.arange(-3.0, 6.0 + 1e-9, 0.005), 10)
     y = np.where(x < 1.0, 0.0, -0.5)
-    p = make_plant({"terrain.kind": 3, "terrain.file": str(write_table(tmp_path / "drop.csv", x, y))})
+    p = make_plant({"terrain.kind": 3,
+                    "terrain.file": str(write_table(tmp_path / "drop.csv", x, y))})
     p.set_torques(30.0, 30.0)
     for _ in range(3000):
         assert p.step(1e-3)
@@ -155,7 +159,8 @@ def test_drop_loses_contact(make_plant, tmp_path):
     else:
         pytest.fail("front wheel never left the ground")
     assert o["wheel2.x"] > 1.0  # past the edge
-    assert o["wheel2.xi"] == 0.0 and o["wheel2.N"] == 0.0 and o["wheel2.F"] == 0.0 and o["wheel2.Fs"] == 0.0
+    assert o["wheel2.xi"] == 0.0 and o["wheel2.N"] == 0.0
+    assert o["wheel2.F"] == 0.0 and o["wheel2.Fs"] == 0.0
     assert o["wheel1.contact"] == 1.0
 
 
@@ -173,14 +178,16 @@ def test_flip_ends_the_run(make_plant):
 
 
 def test_motor_reaction_torque_lifts_the_nose(make_plant):
-    """With the reaction torque r F on the chassis the front unloads more while accelerating (lever h + r)."""
+    """With the reaction torque r F on the chassis the front unloads more while accelerating (lever
+    h + r)."""
     a = make_plant()
     b = make_plant({"motor_reaction_torque": True})
     for p in (a, b):
         p.set_torques(60.0, 60.0)
     dN_a = a.outputs()["wheel1.N"] - a.outputs()["wheel2.N"]
     oa, ob = _run(a, 0.5, 60.0, 60.0), _run(b, 0.5, 60.0, 60.0)
-    # Quasi-static load transfer on level ground: (N1 - N2) L = 2 F lever  (lever h + xi, or h + xi + r).
+    # Quasi-static load transfer on level ground: (N1 - N2) L = 2 F lever  (lever h + xi, or h + xi
+    # + r).
     F = 200.0
     lever = 0.425 + oa["wheel1.xi"]
     assert oa["wheel1.N"] - oa["wheel2.N"] == pytest.approx(2 * F * lever / 0.7, rel=2e-2)
@@ -193,7 +200,8 @@ def test_substep_convergence(make_plant):
     switching make the error first order there, so 1 ms is the accuracy limit of the default)."""
     finals = []
     for max_step in (1e-3, 2.5e-4):
-        p = make_plant({"terrain.kind": 3, "terrain.file": "rough_seed6.csv", "solver.max_step": max_step})
+        p = make_plant({"terrain.kind": 3, "terrain.file": "rough_seed6.csv",
+                        "solver.max_step": max_step})
         finals.append(_run(p, 2.0, 40.0, 40.0))
     for name in ("x", "V_L", "alpha", "wheel1.N", "wheel2.N"):
         assert finals[0][name] == pytest.approx(finals[1][name], rel=2e-3, abs=1e-4), name

@@ -1,17 +1,17 @@
-"""The paper report (``her-cosim report``): it builds, its figures are real PNGs, the claims table has a row
-per claim with the expected verdicts, and two builds give the same tables.
+"""The paper report (``her-cosim report``): it builds, its figures are real PNGs, the claims table
+has a row per claim with the expected verdicts, and two builds give the same tables.
 
-The full paper report is built once per session (module fixture, ~15-30 s on 2 cores); the user-TOML path
-uses a 1 s scenario.
+The full paper report is built once per session (module fixture, ~15-30 s on 2 cores); the user-TOML
+path uses a 1 s scenario.
 """
 
 from __future__ import annotations
 
 import copy
-from html import escape as html_escape
 import json
 import math
 import re
+from html import escape as html_escape
 from pathlib import Path
 
 import pytest
@@ -57,7 +57,8 @@ def paper(tmp_path_factory, her_fmu):
 def user_toml(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("toml")
     p = d / "short_sine.toml"
-    p.write_text('base = "sine"\nid = "short_sine"\nt_end = 1.0\n[plant]\nmu = 0.6\n', encoding="utf-8")
+    p.write_text('base = "sine"\nid = "short_sine"\nt_end = 1.0\n[plant]\nmu = 0.6\n',
+                 encoding="utf-8")
     return p
 
 
@@ -109,7 +110,8 @@ def test_report_claims_are_the_expected_outcomes(paper):
 
 @pytest.mark.slow
 def test_verdicts_follow_changed_metrics(paper):
-    """Change a metric, re-evaluate: the verdict moves with it (the table is computed, not typed)."""
+    """Change a metric, re-evaluate: the verdict moves with it (the table is computed, not
+    typed)."""
     params = plant_params()
     R = copy.deepcopy(paper.results)
     R["rough_fast"]["drtc"]["t_first_contact_loss"] = None
@@ -150,7 +152,8 @@ def test_user_toml_report_is_deterministic(user_toml, tmp_path, her_fmu):
     for name in ("metrics.json", "README.md", "index.html"):
         assert (a.out / name).read_bytes() == (b.out / name).read_bytes(), name
     assert sorted(p.name for p in a.figures) == [f"short_sine_{k}.png" for k in
-                                                 sorted(("robot", "speed_power", "ratios", "traction", "normal"))]
+                                                 sorted(("robot", "speed_power", "ratios",
+                                                         "traction", "normal"))]
     for p in a.figures:
         _check_png(p)
     md = a.readme.read_text(encoding="utf-8")

@@ -37,10 +37,11 @@ import pytest
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
-from robustness_log import record
 
 from her_cosim.fmu import fmu_path
 from her_cosim.plant import FMUInstance, Plant
+
+from robustness_log import record
 
 N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "20"))  # 20 in make test: ~3000 calls
 N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))

@@ -128,6 +128,21 @@ fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body)
     return call(c, fn, legal, std::forward<Body>(body));
 }
 
+/// A Co-Simulation function: like call(), but a Model Exchange instance refuses it with a message that says
+/// so (the masks alone let it through in the states both interfaces share: Instantiated, Terminated, Error).
+template <class Body>
+fmi2Status cs_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
+    Instance* in = Instance::from(c);
+    if (in == nullptr) return fmi2Error;
+    if (in->model_exchange()) {
+        in->log(her::fmi::kError, "%s: a Co-Simulation function, but this instance was instantiated as Model Exchange",
+                fn);
+        in->after_call(her::fmi::kError);
+        return fmi2Error;
+    }
+    return call(c, fn, legal, std::forward<Body>(body));
+}
+
 /// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
 /// out-of-range value through the C++ enum type is undefined behaviour (UBSan: "not a valid value for
 /// type 'fmi2StatusKind'"), so enum arguments are copied out as their int bits and only compared as int.
@@ -139,15 +154,22 @@ int enum_bits(const E& e) noexcept {
     return v;
 }
 
-/// One fmi2Get*Status query: `answered` is the one status kind this function answers (-1: none) with
-/// `answer`; every other kind is fmi2Discard with the reason `why`.
+/// A status kind a fmi2Get*Status function answers, or none (`known` false: every kind is refused).
+struct Answered {
+    bool known;
+    int kind;
+};
+constexpr Answered kNone{false, 0};
+
+/// One fmi2Get*Status query: `answered` is the status kind this function answers, with `answer`; every
+/// other kind (any int: an importer may pass -1 or 99) is fmi2Discard with the reason `why`.
 template <class T>
-fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value, int answered,
-                        T answer, const char* why) noexcept {
+fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value,
+                        Answered answered, T answer, const char* why) noexcept {
     const int kind = enum_bits(kind_arg);
-    return call(c, fn, mask::GetStatus, [&](Instance& in) {
+    return cs_call(c, fn, mask::GetStatus, [&](Instance& in) {
         if (in.null_pointer(value, fn, "value")) return her::fmi::kError;
-        if (kind == answered) {
+        if (answered.known && kind == answered.kind) {
             *value = answer;
             return her::fmi::kOK;
         }
@@ -406,7 +428,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
     const char* fn = "fmi2SetRealInputDerivatives";
-    return call(c, fn, mask::SetRealInputDerivatives, [&](Instance& in) {
+    return cs_call(c, fn, mask::SetRealInputDerivatives, [&](Instance& in) {
         if (nvr == 0) return her::fmi::kOK;
         if (in.null_pointer(vr, fn, "vr[]") || in.null_pointer(order, fn, "order[]") ||
             in.null_pointer(value, fn, "value[]"))
@@ -426,7 +448,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
     (void)vr, (void)order, (void)value;
-    return call(c, "fmi2GetRealOutputDerivatives", mask::GetRealOutputDerivatives, [&](Instance& in) {
+    return cs_call(c, "fmi2GetRealOutputDerivatives", mask::GetRealOutputDerivatives, [&](Instance& in) {
         if (nvr == 0) return her::fmi::kOK;
         return in.error("fmi2GetRealOutputDerivatives",
                         "output derivatives are not provided (maxOutputDerivativeOrder=0)");
@@ -454,27 +476,28 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
-    return status_query(c, "fmi2GetStatus", s, value, -1, fmi2OK, " (fmi2DoStep never returns fmi2Pending)");
+    return status_query(c, "fmi2GetStatus", s, value, kNone, fmi2OK, " (fmi2DoStep never returns fmi2Pending)");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
     const Instance* in = Instance::from(c);
-    return status_query(c, "fmi2GetRealStatus", s, value, static_cast<int>(fmi2LastSuccessfulTime),
+    return status_query(c, "fmi2GetRealStatus", s, value, Answered{true, static_cast<int>(fmi2LastSuccessfulTime)},
                         in ? in->last_successful_time() : 0.0, " (only fmi2LastSuccessfulTime)");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) {
-    return status_query(c, "fmi2GetIntegerStatus", s, value, -1, 0, "");
+    return status_query(c, "fmi2GetIntegerStatus", s, value, kNone, 0, "");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
     const Instance* in = Instance::from(c);
-    return status_query(c, "fmi2GetBooleanStatus", s, value, static_cast<int>(fmi2Terminated),
+    return status_query(c, "fmi2GetBooleanStatus", s, value, Answered{true, static_cast<int>(fmi2Terminated)},
                         in && in->terminated() ? fmi2True : fmi2False, " (only fmi2Terminated)");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) {
-    return status_query<fmi2String>(c, "fmi2GetStringStatus", s, value, -1, nullptr, " (fmi2DoStep is synchronous)");
+    return status_query<fmi2String>(c, "fmi2GetStringStatus", s, value, kNone, nullptr,
+                                    " (fmi2DoStep is synchronous)");
 }
 
 }  // extern "C"

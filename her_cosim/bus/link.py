@@ -2,9 +2,10 @@
 
 A datagram is what one node put on the bus during period ``k``: a header (magic ``HERB``, ``k``,
 the number of frames, flags) and the frames, each its id (u32), length (u8) and payload. A CAN FD
-payload has at most 64 bytes; the float reference (``codec.FloatCodec``) sends 89. A lost frame is simply absent from its
-datagram: the datagram itself still arrives, standing in for the receiver's own 1 ms task clock in
-this unpaced lock-step run. Loss is drawn per frame by the sender (``LossModel``, seeded).
+payload has at most 64 bytes; the float reference (``codec.FloatCodec``) sends 89. A lost frame is
+simply absent from its datagram: the datagram itself still arrives, standing in for the receiver's
+own 1 ms task clock in this unpaced lock-step run. Loss is drawn per frame by the sender
+(``LossModel``, seeded).
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ __all__ = ["LOOPBACK", "Frame", "Link", "LossModel", "HELLO", "STOP"]
 LOOPBACK = "127.0.0.1"
 """The only address the link binds or sends to."""
 HELLO, STOP = 1, 2
-"""Datagram flags: the ECU announces itself; the bench ends the run (the ECU answers with its counts)."""
+"""Datagram flags: the ECU announces itself; the bench ends the run (the ECU answers with its
+counts)."""
 
 _HEADER = struct.Struct("<4sIBB")
 _FRAME = struct.Struct("<IB")
@@ -79,7 +81,8 @@ class Link:
         self.sock.send(b"".join(parts))
 
     def recv(self) -> tuple[int, int, list[Frame], tuple[str, int]]:
-        """``(k, flags, frames, sender)`` of the next datagram; ``socket.timeout`` after the timeout."""
+        """``(k, flags, frames, sender)`` of the next datagram; ``socket.timeout`` after the
+        timeout."""
         data, sender = self.sock.recvfrom(65536)
         if len(data) < _HEADER.size:
             raise BusError(f"short datagram ({len(data)} bytes) from {sender}")

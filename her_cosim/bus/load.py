@@ -1,9 +1,10 @@
-"""Worst-case frame times and bus load of the bench <-> ECU traffic (classic CAN and CAN FD, 11-bit ids).
+"""Worst-case frame times and bus load of the bench <-> ECU traffic (classic CAN and CAN FD, 11-bit
+ids).
 
 Classic CAN (ISO 11898-1), ``n`` data bytes: 47 + 8n bits (SOF, id, RTR, IDE, r0, DLC, data, CRC 15,
-delimiters, ACK, EOF 7, intermission 3), of which the 34 + 8n bits from SOF to the CRC are stuffed: at
-worst one stuff bit per 4 bits after the first, floor((34 + 8n - 1) / 4) (Davis et al., "Controller
-Area Network (CAN) schedulability analysis: refuted, revisited and revised", 2007).
+delimiters, ACK, EOF 7, intermission 3), of which the 34 + 8n bits from SOF to the CRC are stuffed:
+at worst one stuff bit per 4 bits after the first, floor((34 + 8n - 1) / 4) (Davis et al.,
+"Controller Area Network (CAN) schedulability analysis: refuted, revisited and revised", 2007).
 
 CAN FD (ISO 11898-1:2015), ``n`` data bytes (a valid FD length):
 
@@ -46,7 +47,8 @@ class FrameTime:
 
 
 def classic_bits(n: int, stuffing: bool = True) -> int:
-    """Bits of a classic CAN data frame with ``n`` (0..8) data bytes, worst-case stuffing if ``stuffing``."""
+    """Bits of a classic CAN data frame with ``n`` (0..8) data bytes, worst-case stuffing if
+    ``stuffing``."""
     if not 0 <= n <= 8:
         raise ValueError(f"a classic CAN frame has 0..8 data bytes, not {n}")
     bits = 47 + 8 * n
@@ -68,7 +70,8 @@ def fd_bits(n: int, stuffing: bool = True) -> tuple[int, int]:
 
 def frame_time(n: int, nominal_rate: float, data_rate: float | None = None, fd: bool = False,
                stuffing: bool = True) -> FrameTime:
-    """Duration of one frame (s): classic at ``nominal_rate`` or FD with ``data_rate`` (bit/s) after BRS."""
+    """Duration of one frame (s): classic at ``nominal_rate`` or FD with ``data_rate`` (bit/s) after
+    BRS."""
     if not fd:
         bits = classic_bits(n, stuffing)
         return FrameTime(bits, 0, bits / nominal_rate)
@@ -78,5 +81,7 @@ def frame_time(n: int, nominal_rate: float, data_rate: float | None = None, fd: 
 
 def bus_load(frames: list[int], period: float, nominal_rate: float, data_rate: float | None = None,
              fd: bool = False, stuffing: bool = True) -> float:
-    """Fraction of the bus time taken by ``frames`` (data lengths, bytes) sent once every ``period`` s."""
-    return sum(frame_time(n, nominal_rate, data_rate, fd, stuffing).seconds for n in frames) / period
+    """Fraction of the bus time taken by ``frames`` (data lengths, bytes) sent once every ``period``
+    s."""
+    return sum(frame_time(n, nominal_rate, data_rate, fd, stuffing).seconds
+               for n in frames) / period

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import HerError
-from .plan import plan, run_task
+from .plan import NATIVE, plan, run_task
 from .report import write_report
 from .spec import DEFAULT_OUT, SweepSpec, load_spec
 from .storage import read_log, write_csv
@@ -52,32 +52,40 @@ class SweepResult:
 
     @property
     def errors(self) -> int:
+        """Runs that could not start (their row has an ``error``)."""
         return sum(1 for r in self.rows if r.get("error"))
 
 
-def _make_executor(workers: int | None, scheduler: str | None, n_todo: int) -> tuple[cf.Executor, Any, str]:
+def _make_executor(workers: int | None, scheduler: str | None,
+                   n_todo: int) -> tuple[cf.Executor, Any, str]:
     if scheduler:
         try:
             from distributed import Client
         except ImportError:
-            raise HerError("--scheduler needs dask.distributed: pip install 'her-cosim[dask]'") from None
+            raise HerError("a scheduler address needs dask.distributed: "
+                           "pip install 'her-cosim[dask]'") from None
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
-            raise HerError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
+            raise HerError(
+                f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
         n = len(client.scheduler_info().get("workers", {}))
-        return client.get_executor(pure=False), client, f"dask.distributed ({scheduler}, {n} workers)"
+        return (client.get_executor(pure=False), client,
+                f"dask.distributed ({scheduler}, {n} workers)")
     n = workers or os.cpu_count() or 1
     if n < 1:
-        raise HerError(f"--workers must be >= 1, not {workers}")
+        raise HerError(f"workers must be >= 1, not {workers}")
     n = max(1, min(n, n_todo))
-    ctx = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads or an FMU
+    # no fork of a process that may hold threads or an FMU
+    ctx = multiprocessing.get_context("spawn")
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx), None, f"processes ({n} workers)"
 
 
-def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True, fmu: str | Path | None = None,
-              on_result: Callable[[dict[str, Any]], None] | None = None, report: bool = True) -> SweepResult:
+def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None,
+              workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+              fmu: str | Path | None = None,
+              on_result: Callable[[dict[str, Any]], None] | None = None,
+              report: bool = True) -> SweepResult:
     """Run (or resume) a sweep and write its table and report.
 
     Parameters
@@ -90,7 +98,8 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
         Local worker processes (default: the CPU count); ignored with ``scheduler``.
     scheduler : str, optional
         Address of a ``dask.distributed`` scheduler (``tcp://host:8786``); its workers must import
-        her_cosim and reach the FMU and ``OUT/terrains`` at the same paths.
+        her_cosim and reach the FMU and ``OUT/terrains`` at the same paths (native controllers:
+        also ``build/hil/her-hil`` and ``build/fmu/HERControl.fmu``).
     progress : bool
         Show a tqdm progress bar with ETA on stderr.
     fmu : path, optional
@@ -103,6 +112,12 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    HerError
+        A bad spec, ``workers`` < 1, an unreachable scheduler or an output folder that cannot be
+        created.
     """
     from ..fmu import fmu_path
 
@@ -112,12 +127,20 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
     try:
         (out / "terrains").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise HerError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from None
+        raise HerError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from None
     fmu_file = Path(fmu) if fmu else fmu_path()
-    tasks = plan(spec, terrain_dir=(out / "terrains").resolve(), fmu=fmu_file.resolve())
+    hil = control_fmu = None
+    if any(c in NATIVE for c in spec.controllers):
+        from ..native import control_fmu_path, hil_path
+
+        hil, control_fmu = hil_path(), control_fmu_path()  # built here once, not by each worker
+    tasks = plan(spec, terrain_dir=(out / "terrains").resolve(), fmu=fmu_file.resolve(), hil=hil,
+                 control_fmu=control_fmu)
     log_path = out / "runs.jsonl"
     done = read_log(log_path)
-    # Rewrite the log without a line an interruption may have cut, so that appends start on a fresh line.
+    # Rewrite the log without a line an interruption may have cut, so that appends start on a fresh
+    # line.
     if log_path.exists():
         tmp = log_path.with_name(log_path.name + ".tmp")
         tmp.write_text("".join(json.dumps(r) + "\n" for r in done.values()), encoding="utf-8")
@@ -133,7 +156,8 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, worke
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=len(tasks), initial=result.reused, desc=spec.name, unit="run", mininterval=0.5,
+            bar = tqdm(total=len(tasks), initial=result.reused, desc=spec.name, unit="run",
+                       mininterval=0.5,
                        file=sys.stderr, dynamic_ncols=True)
         try:
             with log_path.open("a", encoding="utf-8") as log:
