@@ -12,10 +12,11 @@ import math
 
 import numpy as np
 import pytest
-from reference_runs import BRANCH_ROWS, CLAIM_ROWS, QUANTITIES
 
 from her_cosim import claims as C
 from her_cosim.report import plant_params
+
+from reference_runs import BRANCH_ROWS, CLAIM_ROWS, QUANTITIES
 
 #: What our reconstruction reproduces of the paper (MODEL.md, "What the paper reports"). A change of
 #: a

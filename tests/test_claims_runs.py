@@ -7,6 +7,7 @@ import json
 import math
 
 import pytest
+
 from reference_runs import RTOL_ELSEWHERE, exact_platform
 from test_claims import EXPECTED, PARAMS, committed, verdicts
 

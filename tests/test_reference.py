@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference_runs import CASES, RTOL_ELSEWHERE, exact_platform, first_difference, run_case
 
 from her_cosim.master import RunResult
+
+from reference_runs import CASES, RTOL_ELSEWHERE, exact_platform, first_difference, run_case
 
 RTOL = 0.0 if exact_platform() else RTOL_ELSEWHERE
 

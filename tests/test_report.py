@@ -16,13 +16,14 @@ from pathlib import Path
 
 import pytest
 from PIL import Image
-from reference_runs import CLAIM_ROWS
-from test_claims import EXPECTED
 
 from her_cosim import claims as C
 from her_cosim.cli import main
 from her_cosim.report import Case, build_report, plant_params, run_case
 from her_cosim.scenarios import BUILTIN
+
+from reference_runs import CLAIM_ROWS
+from test_claims import EXPECTED
 
 PNG_MIN_BYTES = 10_000
 PNG_MAX_BYTES = 3_000_000
