@@ -69,7 +69,13 @@ def _probability(text: str) -> float:
 
 def register(subparsers: Any) -> None:
     """Add ``--bus`` and its options to the ``hil`` subcommand (registered before, by
-    ``cli.hil``)."""
+    ``cli.hil``).
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..bus.bench import DEFAULT_TIMEOUT
 
     p = subparsers.choices["hil"]

@@ -35,7 +35,13 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``cosim`` to the CLI's subparsers."""
+    """Add ``cosim`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..engines import ENGINES
 
     p = subparsers.add_parser(

@@ -54,7 +54,13 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``export-fmu`` and ``export-ssp`` to the CLI's subparsers."""
+    """Add ``export-fmu`` and ``export-ssp`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     p = subparsers.add_parser(
         "export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)"
     )
@@ -93,7 +99,25 @@ def register(subparsers: Any) -> None:
 
 def load_ssp_for_run(args: argparse.Namespace) -> tuple[Any, Any]:
     """``run FILE.ssp``: the SSP's scenario (for the metrics) and ``run(**master options)``,
-    which returns the RunResult."""
+    which returns the RunResult.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The ``run`` arguments (``scenario`` is the .ssp path).
+
+    Returns
+    -------
+    scenario : Scenario
+        The SSP's scenario.
+    run : callable
+        ``run(**master options) -> RunResult``; it closes the SSP.
+
+    Raises
+    ------
+    HerError
+        ``--set`` or ``--realtime`` given, or ``--controller`` other than the SSP's law.
+    """
     from ..ssp import load_ssp, run_ssp
 
     for flag, value in (("--set", args.set), ("--realtime", args.realtime)):

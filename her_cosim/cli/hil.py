@@ -73,7 +73,13 @@ def _cmd_equality(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``hil`` and ``native-equality`` to the CLI's subparsers."""
+    """Add ``hil`` and ``native-equality`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..native import NATIVE_CONTROLLERS
 
     p = subparsers.add_parser(

@@ -30,6 +30,18 @@ def check_members(archive: Path, zf: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
     ------
     SspError
         Naming the archive, the member and the problem.
+
+    Parameters
+    ----------
+    archive : Path
+        The archive's path (for messages and its size).
+    zf : zipfile.ZipFile
+        The open archive.
+
+    Returns
+    -------
+    list of zipfile.ZipInfo
+        Its members, all safe to extract.
     """
     size = archive.stat().st_size
     limit = MAX_RATIO * size + MAX_SLACK
@@ -62,6 +74,13 @@ def check_members(archive: Path, zf: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
 
 def extract(archive: str | Path, dest: str | Path) -> Path:
     """Extract ``archive`` into the folder ``dest`` after :func:`check_members`.
+
+    Parameters
+    ----------
+    archive : str or Path
+        The zip archive (an .ssp or .fmu).
+    dest : str or Path
+        The folder to extract into.
 
     Returns
     -------
@@ -106,10 +125,22 @@ def extract(archive: str | Path, dest: str | Path) -> Path:
 def write_archive(path: str | Path, members: Mapping[str, bytes | Path]) -> Path:
     """Write a zip archive (deflated) from ``{member name: bytes or file}``, atomically.
 
+    Parameters
+    ----------
+    path : str or Path
+        The archive to write.
+    members : Mapping[str, bytes or Path]
+        Member name -> content, or a file to copy.
+
     Returns
     -------
     Path
         The archive written.
+
+    Raises
+    ------
+    SspError
+        The folder does not exist or the file cannot be written.
     """
     path = Path(path)
     if not path.resolve().parent.is_dir():

@@ -98,6 +98,11 @@ class SspSystem:
         """The scenario the SSP describes (plant parameters, terrain, controller model, Vd, times).
 
         A table terrain comes back as its path inside the archive's HER.fmu resources.
+
+        Returns
+        -------
+        Scenario
+            The scenario (``controller`` is the SSP's law).
         """
         plant = dict(self.components[PLANT].parameters)
         control = dict(self.components[CONTROLLER].parameters)

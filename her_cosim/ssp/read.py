@@ -59,7 +59,20 @@ def _value(where: str, name: str, fmi_type: str, text: str | None) -> Any:
 
 
 def read_ssv(root: etree._Element, where: str) -> dict[str, tuple[str, Any, str]]:
-    """The parameters of a ParameterSet element: ``{name: (type, value, unit)}``."""
+    """The parameters of a ParameterSet element: ``{name: (type, value, unit)}``.
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        A parsed ``.ssv`` document (or a ParameterSet element).
+    where : str
+        The file named in messages.
+
+    Returns
+    -------
+    dict
+        ``{name: (type, value, unit)}``.
+    """
     out = {}
     for p in root.iterfind("ssv:Parameters/ssv:Parameter", NS):
         name = p.get("name")

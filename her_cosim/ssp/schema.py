@@ -43,6 +43,15 @@ def validate(root: etree._Element, kind: str, where: str) -> None:
     ------
     SspError
         ``"<where>: line N: <the schema's message>"`` for the first error.
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The document.
+    kind : str
+        ``"ssd"`` or ``"ssv"``.
+    where : str
+        The file named in messages.
     """
     schema = _schema(kind)
     if not schema.validate(root):
@@ -51,7 +60,27 @@ def validate(root: etree._Element, kind: str, where: str) -> None:
 
 
 def parse(data: bytes, kind: str, where: str) -> etree._Element:
-    """Parse and validate an ``.ssd`` / ``.ssv`` document (no network, no entities)."""
+    """Parse and validate an ``.ssd`` / ``.ssv`` document (no network, no entities).
+
+    Parameters
+    ----------
+    data : bytes
+        The document.
+    kind : str
+        ``"ssd"`` or ``"ssv"``.
+    where : str
+        The file named in messages.
+
+    Returns
+    -------
+    lxml.etree._Element
+        The root element.
+
+    Raises
+    ------
+    SspError
+        Not well-formed XML, or not valid against the SSP 1.0 schemas.
+    """
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
     try:
         root = etree.fromstring(data, parser)
