@@ -69,11 +69,29 @@ class Standard:
     type_names: dict[str, str] = field(default_factory=dict)
 
     def type_of(self, variable: Any) -> str:
-        """The variable's type in FMI 2.0 spelling (Float64: Real, Int32: Integer)."""
+        """The variable's type in FMI 2.0 spelling (Float64: Real, Int32: Integer).
+
+        Parameters
+        ----------
+        variable : fmpy.model_description.ModelVariable
+            A variable.
+
+        Returns
+        -------
+        str
+            ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``.
+        """
         return self.type_names.get(variable.type, variable.type)
 
     def step_outputs(self) -> Any:
-        """Buffers for DoStep's output arguments (FMI 3.0; None for FMI 2.0), one per instance."""
+        """Buffers for DoStep's output arguments (FMI 3.0; None for FMI 2.0), one per
+        instance.
+
+        Returns
+        -------
+        object or None
+            The buffers (passed to :meth:`hot` and :meth:`step_end`).
+        """
         if self.version == 2:
             return None
         return _StepOutputs()
@@ -90,6 +108,22 @@ class Standard:
         that passes
         ``nValues``, converts Boolean values, and gives DoStep the output buffers ``out``
         (:meth:`step_outputs`).
+
+        Parameters
+        ----------
+        functions : dict
+            The library's FMI functions by name.
+        role : str
+            ``"get_real"``, ``"get_boolean"``, ``"set_real"``, ``"do_step"``, ...
+        typed : bool
+            FMI 2.0: declare the pointer arguments ``c_void_p``.
+        out : Any, optional
+            FMI 3.0 DoStep output buffers.
+
+        Returns
+        -------
+        callable
+            The caller; it returns the FMI status.
         """
         f = functions[self.names[role]]
         if self.version == 2:
@@ -121,7 +155,18 @@ class Standard:
         return boolean
 
     def array_args(self, n: int) -> tuple[int, ...]:
-        """Arguments after ``(component, vr, n, values)`` of fmpy's array functions (nValues)."""
+        """Arguments after ``(component, vr, n, values)`` of fmpy's array functions (nValues).
+
+        Parameters
+        ----------
+        n : int
+            Number of values.
+
+        Returns
+        -------
+        tuple of int
+            ``()`` for FMI 2.0, ``(n,)`` for FMI 3.0.
+        """
         return () if self.version == 2 else (n,)
 
     def instantiate(
@@ -146,6 +191,11 @@ class Standard:
             :func:`her_cosim.plant.fmi2_callbacks`).
         callbacks : Any
             FMI 2.0: the callback structure; FMI 3.0: the log message callback.
+
+        Returns
+        -------
+        int
+            The component pointer, 0 when instantiation failed.
         """
         if self.version == 2:
             return functions["fmi2Instantiate"](
@@ -178,7 +228,13 @@ class Standard:
         )
 
     def start(self, call: Callable[..., int]) -> None:
-        """Set up the experiment (start 0, no stop time), enter initialization mode via ``call``."""
+        """Set up the experiment (start 0, no stop time), enter initialization mode via ``call``.
+
+        Parameters
+        ----------
+        call : callable
+            ``call(fname, *args)``: the instance's checked FMI call.
+        """
         if self.version == 2:
             call("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0)
             call("fmi2EnterInitializationMode")
@@ -188,7 +244,24 @@ class Standard:
     def step_end(
         self, functions: dict, component: int, out: Any
     ) -> tuple[bool | None, float | None]:
-        """After a discarded step: ``(terminated, last successful time)``; None where unknown."""
+        """After a discarded step: ``(terminated, last successful time)``; None where unknown.
+
+        Parameters
+        ----------
+        functions : dict
+            The library's FMI functions by name.
+        component : int
+            The instance.
+        out : object or None
+            The DoStep output buffers (:meth:`step_outputs`).
+
+        Returns
+        -------
+        terminated : bool or None
+            Whether the FMU asks to terminate.
+        last_time : float or None
+            The last successful time (s).
+        """
         if self.version == 2:
             term = ctypes.c_int(0)
             terminated = None
@@ -289,5 +362,16 @@ LOG_MESSAGE_CALLBACK = fmi3LogMessageCallback
 
 
 def standard_of(model_description: Any) -> Standard:
-    """:data:`FMI3` for a model description with ``fmiVersion`` 3.x, else :data:`FMI2`."""
+    """:data:`FMI3` for a model description with ``fmiVersion`` 3.x, else :data:`FMI2`.
+
+    Parameters
+    ----------
+    model_description : fmpy.model_description.ModelDescription
+        The FMU's model description.
+
+    Returns
+    -------
+    Standard
+        The standard's specifics.
+    """
     return FMI3 if str(model_description.fmiVersion).startswith("3") else FMI2
