@@ -719,6 +719,11 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
     -------
     dict
         Everything measured (what ``results.json`` holds).
+
+    Raises
+    ------
+    HerError
+        An unknown section in ``only``, or a ``results.json`` that cannot be updated.
     """
     r: dict[str, Any] = {"repeat": repeat, "machine": _machine()}
     if not only:

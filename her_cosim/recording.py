@@ -77,7 +77,18 @@ class CsvWriter:
             raise _os_error(self.path, exc) from None
 
     def write(self, rows: np.ndarray) -> None:
-        """Append rows (see :meth:`ResultWriter.write`); an OSError becomes a HerError."""
+        """Append rows (see :meth:`ResultWriter.write`); an OSError becomes a HerError.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            n x columns, float64.
+
+        Raises
+        ------
+        HerError
+            The file cannot be written.
+        """
         try:
             for i in range(0, len(rows), _LINES):  # tolist() of a block, not of the whole chunk
                 write_csv_rows(self._fh, rows[i : i + _LINES].tolist())
@@ -85,7 +96,13 @@ class CsvWriter:
             raise _os_error(self.path, exc) from None
 
     def close(self) -> None:
-        """Close the file; idempotent; an OSError becomes a HerError."""
+        """Close the file; idempotent; an OSError becomes a HerError.
+
+        Raises
+        ------
+        HerError
+            The file cannot be flushed.
+        """
         if not self._fh.closed:
             try:
                 self._fh.close()
@@ -123,7 +140,18 @@ class ParquetWriter:
         self._closed = False
 
     def write(self, rows: np.ndarray) -> None:
-        """Append rows as one row group (see :meth:`ResultWriter.write`)."""
+        """Append rows as one row group (see :meth:`ResultWriter.write`).
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            n x columns, float64.
+
+        Raises
+        ------
+        HerError
+            The file cannot be written.
+        """
         arrays = [
             self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))
         ]

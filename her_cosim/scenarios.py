@@ -275,6 +275,21 @@ def load_toml(path: str | Path) -> Scenario:
         [control]                # controller model overrides
         mu = 0.35
         sf = 1.2
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file; a table terrain file is relative to it.
+
+    Returns
+    -------
+    Scenario
+        The scenario.
+
+    Raises
+    ------
+    ScenarioError
+        An unreadable file, malformed TOML, or a bad field or value (one line naming it).
     """
     path = Path(path)
     try:

@@ -38,6 +38,11 @@ def make_controller(name: str, Vd: float | Callable[[float], float],
     overrides : mapping, optional
         RobotModel fields (``m``, ``mu``, ``sf``, ``Kp``, ...) and controller options (``tie_break``
         for DRTC).
+
+    Raises
+    ------
+    ScenarioError
+        An unknown controller name, or a bad controller option or model parameter.
     """
     if name not in _CLASSES and name not in NATIVE_CONTROLLERS:
         raise ScenarioError(f"unknown controller {name!r}: use one of "
@@ -69,6 +74,32 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
     to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed to a
     CSV
     or Parquet file while the run goes) and ``keep`` are :func:`her_cosim.master.run`'s.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    controller : str, optional
+        Controller name (default: the scenario's).
+    output_every : int
+        Record every n-th step.
+    fmu : Path, optional
+        The FMU file (default :func:`her_cosim.fmu.fmu_path`).
+    progress : callable, optional
+        ``progress(t)`` called as the run goes (s).
+    pacer : Pacer, optional
+        Paces the run to the wall clock.
+    diagnostics : bool
+        Record the controller's diagnostics.
+    out : str or Path, optional
+        Stream the rows to this CSV or Parquet file.
+    keep : bool
+        Keep the rows in memory too.
+
+    Returns
+    -------
+    RunResult
+        The recorded signals and why the run ended.
     """
     name = controller or scenario.controller
     ctrl = make_controller(name, scenario.Vd, scenario.control)

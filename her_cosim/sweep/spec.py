@@ -230,6 +230,16 @@ def on_native(spec: SweepSpec) -> SweepSpec:
     ------
     ScenarioError
         The spec has a measurement-noise axis, which the native loop cannot express.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        A parsed spec.
+
+    Returns
+    -------
+    SweepSpec
+        The spec on the native controllers.
     """
     from dataclasses import replace
 
