@@ -70,10 +70,9 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
     result.
 
     The master options (coupling, controller period, delay) are the scenario's
-    (:attr:`Scenario.master_options`). ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the run
-    to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed to a
-    CSV
-    or Parquet file while the run goes) and ``keep`` are :func:`her_cosim.master.run`'s.
+    (:attr:`Scenario.master_options`). ``pacer`` (a :class:`her_cosim.realtime.Pacer`) paces the
+    run to the wall clock (``her-cosim run --realtime``). ``diagnostics``, ``out`` (rows streamed
+    to a CSV or Parquet file while the run goes) and ``keep`` are :func:`her_cosim.master.run`'s.
 
     Parameters
     ----------
