@@ -36,7 +36,18 @@ _MODULE = "her_controller_slave"
 
 
 def default_controller_fmu(law: str) -> Path:
-    """Where the build puts a controller FMU: ``<repo>/build/fmu/DRTC.fmu`` or ``TVC.fmu``."""
+    """Where the build puts a controller FMU: ``<repo>/build/fmu/DRTC.fmu`` or ``TVC.fmu``.
+
+    Parameters
+    ----------
+    law : {"drtc", "tvc"}
+        The controller class.
+
+    Returns
+    -------
+    Path
+        The FMU's path (it may not exist yet).
+    """
     return repo_root() / "build" / "fmu" / f"{MODEL_IDENTIFIERS[law]}.fmu"
 
 
@@ -46,7 +57,18 @@ def _sources() -> list[Path]:
 
 
 def is_stale(fmu_file: Path) -> bool:
-    """True when ``fmu_file`` is missing or older than the controllers, the builder or HER.fmu."""
+    """True when ``fmu_file`` is missing or older than the controllers, the builder or HER.fmu.
+
+    Parameters
+    ----------
+    fmu_file : Path
+        A controller FMU.
+
+    Returns
+    -------
+    bool
+        Whether it needs a rebuild.
+    """
     if not fmu_file.is_file():
         return True
     newest = max(p.stat().st_mtime for p in _sources())
@@ -59,7 +81,20 @@ def is_stale(fmu_file: Path) -> bool:
 def is_default_build(fmu_file: Path, law: str) -> bool:
     """True when ``fmu_file`` holds the interface a default build writes now (default parameter
     starts, ``Vd`` = 1 m/s, the current HER.fmu's variables and the current ``controllers``): an
-    ``export-fmu --set ...`` into ``build/fmu`` is not the default FMU the tests and SSPs use."""
+    ``export-fmu --set ...`` into ``build/fmu`` is not the default FMU the tests and SSPs use.
+
+    Parameters
+    ----------
+    fmu_file : Path
+        A controller FMU.
+    law : {"drtc", "tvc"}
+        Its controller class.
+
+    Returns
+    -------
+    bool
+        Whether its recorded interface equals a default build's.
+    """
     try:
         with zipfile.ZipFile(fmu_file) as z:
             built = json.loads(z.read(f"resources/{CONFIG_FILE}"))
@@ -157,6 +192,16 @@ def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:
     rebuild : bool | None
         ``None``: build when missing, stale (:func:`is_stale`) or not a default build
         (:func:`is_default_build`); ``True``: always; ``False``: never.
+
+    Returns
+    -------
+    Path
+        The FMU.
+
+    Raises
+    ------
+    FMUBuildError
+        An unknown law, or the build failed.
     """
     if law not in LAWS:
         raise FMUBuildError(f"unknown controller {law!r}: use one of {', '.join(LAWS)}")

@@ -104,6 +104,18 @@ def plant_variables(plant_fmu: Path) -> tuple[dict[str, dict[str, Any]], dict[st
     ------
     FMUError
         If the file is not an FMU with a readable model description.
+
+    Parameters
+    ----------
+    plant_fmu : Path
+        The plant FMU (HER.fmu).
+
+    Returns
+    -------
+    variables : dict
+        Name -> type, causality, variability, unit, description.
+    units : dict
+        Unit name -> BaseUnit attributes.
     """
     try:
         with zipfile.ZipFile(plant_fmu) as z:
@@ -146,6 +158,11 @@ def controller_interface(
         the class defaults.
     vd : float
         Start value of the ``Vd`` input (m/s).
+
+    Returns
+    -------
+    dict
+        The variables, units, parameters and model structure the builder writes.
 
     Raises
     ------
