@@ -95,7 +95,7 @@ fmu: deps
 # DRTC.fmu and TVC.fmu from the classes in controllers/ (rebuilt only when a source or HER.fmu is newer).
 # The same SSPs in every engine (her, libcosim, fmpy, Ecos, an FMU container): reports/masters/.
 masters: fmu venv controller-fmus
-	$(PY) -m her_cosim.engines.report --out reports/masters
+	$(VENV)/bin/her-cosim masters-report --out reports/masters
 
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'
@@ -214,7 +214,7 @@ cross-report:
 # frame loss (two-process runs on 127.0.0.1): reports/bus/README.md, results.json, figures.
 .PHONY: bus-report
 bus-report: fmu venv
-	$(PY) -m her_cosim.bus.report --out reports/bus
+	$(VENV)/bin/her-cosim bus-report --out reports/bus
 
 # The FMI 3.0 plant FMU for two platforms in one archive: the host's x86_64-linux binary and the aarch64-linux one
 # of the cross build (make cross-test runs its C++ tests, test_fmi3_glue among them, under qemu-user).

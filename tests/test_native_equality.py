@@ -1,7 +1,7 @@
 """The C++ laws (fmu/control through HERControl.fmu) against the Python classes.
 
 Measured: on every built-in scenario's recorded measurements and on random states the torques, the
-``case`` and every diagnostic are bit-identical (``python -m her_cosim.native.equality`` prints the
+``case`` and every diagnostic are bit-identical (``her-cosim native-equality`` prints the
 tables). The C++ code repeats the Python operations in the same order, calls the same libm, and is
 built with -ffp-contract=off (no fused multiply-add), so the checks are exact: the issue's 1e-9
 bound would hide a reordered expression, which is exactly what these tests must catch.

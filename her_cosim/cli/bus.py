@@ -67,6 +67,13 @@ def _probability(text: str) -> float:
     return p
 
 
+def _cmd_bus_report(args: argparse.Namespace) -> int:
+    from ..bus.report import collect, write_report
+
+    print(f"wrote {write_report(collect(args.t_end), args.out)}")
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``--bus`` and its options to the ``hil`` subcommand (registered before, by
     ``cli.hil``).
@@ -100,3 +107,10 @@ def register(subparsers: Any) -> None:
         return _cmd_bus(args) if args.bus else native(args)
 
     p.set_defaults(func=dispatch)
+    p = subparsers.add_parser("bus-report", help="the loopback-bus runs (latency, loss, CAN vs "
+                              "float): reports/bus (make bus-report)")
+    p.add_argument("--out", type=Path, default=Path("reports/bus"),
+                   help="report folder (default %(default)s)")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="shorten every run (s), for a quick look")
+    p.set_defaults(func=_cmd_bus_report)

@@ -34,6 +34,13 @@ def _cmd_cosim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_masters_report(args: argparse.Namespace) -> int:
+    from ..engines.report import write_report
+
+    print(write_report(args.out, args.t_end) / "README.md")
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``cosim`` to the CLI's subparsers.
 
@@ -78,3 +85,10 @@ def register(subparsers: Any) -> None:
         "--json", action="store_true", help="print the metrics as one JSON object (as run --json)"
     )
     p.set_defaults(func=_cmd_cosim)
+    p = subparsers.add_parser("masters-report", help="every engine on flat and rough with DRTC and "
+                              "TVC: reports/masters (make masters)")
+    p.add_argument("--out", type=Path, default=Path("reports/masters"),
+                   help="report folder (default %(default)s)")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="shorten every case to this stop time, s")
+    p.set_defaults(func=_cmd_masters_report)

@@ -67,9 +67,9 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
 
 def _cmd_equality(args: argparse.Namespace) -> int:
-    from ..native.equality import main as equality
+    from ..native.equality import print_tables
 
-    return equality(args.scenarios)
+    return print_tables(args.scenarios or ())
 
 
 def register(subparsers: Any) -> None:

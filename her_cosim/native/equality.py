@@ -1,7 +1,7 @@
 """Python laws against C++ laws: the torques and ``case`` on recorded measurements, and closed-loop
 metrics.
 
-``her-cosim native-equality`` (or ``python -m her_cosim.native.equality``) prints both tables
+``her-cosim native-equality`` prints both tables
 (markdown) for every built-in scenario:
 
 - on the measurements a Python-controlled run recorded, the Python class and HERControl.fmu (same
@@ -17,7 +17,6 @@ metrics.
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
@@ -29,7 +28,8 @@ from ..metrics import metrics
 from ..scenarios import BUILTIN, Scenario
 from ..simulate import make_controller, simulate
 
-__all__ = ["compare_on_records", "compare_closed_loop", "recorded_measurements", "rel_diff", "main"]
+__all__ = ["compare_on_records", "compare_closed_loop", "recorded_measurements", "rel_diff",
+           "print_tables"]
 
 _TIMING = ("wall_s",)
 
@@ -136,9 +136,25 @@ def _same_data(a: RunResult, b: RunResult) -> bool:
     )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Print the equality tables for the given (default: every built-in) scenarios."""
-    names = list(argv if argv is not None else sys.argv[1:]) or list(BUILTIN)
+def print_tables(names: Sequence[str] = ()) -> int:
+    """Print the equality tables (``her-cosim native-equality``).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Built-in scenario ids (default: every built-in scenario).
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ScenarioError
+        An unknown scenario id.
+    """
+    names = list(names) or list(BUILTIN)
     unknown = [n for n in names if n not in BUILTIN]
     if unknown:
         raise ScenarioError(f"unknown scenario(s) {', '.join(unknown)}: use {', '.join(BUILTIN)}")
@@ -190,7 +206,3 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{'yes' if _same_data(loop['python_result'], hil) else 'no'} |"
         )
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
