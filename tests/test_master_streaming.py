@@ -95,10 +95,14 @@ def test_memory_is_flat_in_the_run_length_without_keep(her_fmu):
             tracemalloc.stop()
         return top
 
+    peak(0.1, False)  # one-off allocations (imports, caches) out of the comparison
     short, long_ = peak(0.5, False), peak(2.0, False)
-    assert long_ < 1.2 * short, (short, long_)
     kept_short, kept_long = peak(0.5, True), peak(2.0, True)
     assert kept_long > 3.0 * kept_short, (kept_short, kept_long)
+    # Measured: streaming grows ~7 kB from 0.5 to 2 s (152 -> 159 kB), keeping the rows ~760 kB.
+    # Allocations of other threads (tracemalloc sees them all) made a 1.2x ratio bound flaky under
+    # load; bound the streaming growth by a tenth of the rows' growth instead (~10x the measured).
+    assert long_ - short < 0.1 * (kept_long - kept_short), (short, long_, kept_short, kept_long)
 
 
 def test_diagnostics_off_drops_only_the_ctrl_columns(her_fmu):
