@@ -109,6 +109,16 @@ class ControllerBase(abc.ABC):
         ------
         ValueError
             If a time-dependent Vd returns a non-finite value.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            Vd (m/s).
         """
         if self._vd_of_t is None:
             return self._vd
@@ -132,7 +142,8 @@ class ControllerBase(abc.ABC):
         return self._command(self.desired_speed(t), values)
 
     def solve(self, t: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
-        """The same command as ``self(t, meas)`` without building a :class:`Command` (the master's hot path).
+        """The same command as ``self(t, meas)`` without building a :class:`Command` (the master's
+        hot path).
 
         Parameters
         ----------
@@ -144,10 +155,12 @@ class ControllerBase(abc.ABC):
         Returns
         -------
         tuple
-            ``(T1, T2, diag)``: torques (N m) and the diagnostics as a tuple in ``diag_names`` order.
+            ``(T1, T2, diag)``: torques (N m) and the diagnostics as a tuple in ``diag_names``
+            order.
         """
         # A finite sum means every value is finite (an inf or nan makes the sum inf or nan); only a
-        # non-finite sum needs the value-by-value check (an overflow of finite values is not a fault).
+        # non-finite sum needs the value-by-value check (an overflow of finite values is not a
+        # fault).
         if not math.isfinite(sum(values)):
             for value in values:
                 if not math.isfinite(value):
@@ -155,7 +168,8 @@ class ControllerBase(abc.ABC):
         return self._solve(self._vd if self._vd_of_t is None else self.desired_speed(t), values)
 
     def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
-        """:meth:`_command` as ``(T1, T2, diag tuple)``; subclasses override it when they can skip the dict."""
+        """:meth:`_command` as ``(T1, T2, diag tuple)``; subclasses override it when they can skip
+        the dict."""
         cmd = self._command(vd, tuple(values))
         return cmd.T1, cmd.T2, tuple(cmd.diag[n] for n in self.diag_names)
 

@@ -29,12 +29,29 @@ _TAIL_LINES = 40
 
 
 def repo_root() -> Path:
-    """The repository root (the folder holding ``her_cosim/`` and ``fmu/``)."""
+    """The repository root.
+
+    Returns
+    -------
+    Path
+        The folder holding ``her_cosim/`` and ``fmu/``.
+    """
     return _ROOT
 
 
 def default_fmu_file(fmi: int = 2) -> Path:
-    """Where the build puts the FMU: ``<repo>/build/fmu/HER.fmu`` or (FMI 3.0) ``fmi3/HER.fmu``."""
+    """Where the build puts the FMU.
+
+    Parameters
+    ----------
+    fmi : int
+        FMI version: 2 or 3.
+
+    Returns
+    -------
+    Path
+        ``<repo>/build/fmu/HER.fmu``.
+    """
     if fmi == 3:
         return _ROOT / "build" / "fmu" / "fmi3" / "HER.fmu"
     return _ROOT / "build" / "fmu" / "HER.fmu"
@@ -49,7 +66,18 @@ def _newest_source_mtime() -> float:
 
 
 def is_stale(fmu_file: Path | None = None) -> bool:
-    """True when the FMU is missing or any file under ``fmu/`` is newer than it."""
+    """Whether the FMU needs a build.
+
+    Parameters
+    ----------
+    fmu_file : Path, optional
+        The FMU (default :func:`default_fmu_file`).
+
+    Returns
+    -------
+    bool
+        True when the FMU is missing or a file under ``fmu/`` is newer than it.
+    """
     fmu_file = fmu_file or default_fmu_file()
     if not fmu_file.is_file():
         return True
@@ -61,13 +89,15 @@ def is_stale(fmu_file: Path | None = None) -> bool:
 def _run(cmd: list[str], log: list[str]) -> None:
     log.append("$ " + " ".join(cmd))
     try:
-        proc = subprocess.run(cmd, cwd=_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        proc = subprocess.run(cmd, cwd=_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
     except OSError as exc:
         raise FMUBuildError(f"cannot run {cmd[0]}: {exc}") from None
     log.extend(proc.stdout.splitlines())
     if proc.returncode != 0:
         tail = "\n".join(log[-_TAIL_LINES:])
-        raise FMUBuildError(f"building the FMU failed: '{' '.join(cmd)}' exited with {proc.returncode}", tail)
+        raise FMUBuildError(f"building the FMU failed: '{' '.join(cmd)}' exited with "
+                            f"{proc.returncode}", tail)
 
 
 def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
@@ -93,7 +123,8 @@ def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
     """
     cmake = shutil.which("cmake")
     if cmake is None:
-        raise FMUBuildError("cmake not found on PATH (Debian: apt-get install -y cmake g++ libeigen3-dev, "
+        raise FMUBuildError("cmake not found on PATH (Debian: apt-get install -y cmake g++ "
+                            "libeigen3-dev, "
                             "or run 'make fmu')")
     if not (FMU_SOURCE_DIR / "CMakeLists.txt").is_file():
         raise FMUBuildError(f"no FMU sources: {FMU_SOURCE_DIR / 'CMakeLists.txt'} is missing")
@@ -103,11 +134,13 @@ def build_fmu(build_type: str = "Release", jobs: int = 2) -> Path:
     log: list[str] = []
     with open(_ROOT / "build" / ".fmu-build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time across processes
-        _run([cmake, "-S", str(FMU_SOURCE_DIR), "-B", str(build_dir), f"-DCMAKE_BUILD_TYPE={build_type}",
+        _run([cmake, "-S", str(FMU_SOURCE_DIR), "-B", str(build_dir),
+              f"-DCMAKE_BUILD_TYPE={build_type}",
               f"-DHER_FMU_DIR={target.parent}"], log)
         _run([cmake, "--build", str(build_dir), f"-j{jobs}"], log)
     if not target.is_file():
-        raise FMUBuildError(f"the build finished but {target} does not exist", "\n".join(log[-_TAIL_LINES:]))
+        raise FMUBuildError(f"the build finished but {target} does not exist",
+                            "\n".join(log[-_TAIL_LINES:]))
     if is_stale(target):  # the build did not need to relink: mark the FMU as up to date
         os.utime(target)
     return target

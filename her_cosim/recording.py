@@ -27,7 +27,13 @@ class ResultWriter(Protocol):
     path: Path
 
     def write(self, rows: np.ndarray) -> None:
-        """Append rows (n x columns, float64, in the column order given at opening)."""
+        """Append rows.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray
+            n x columns, float64, in the column order given at opening.
+        """
 
     def close(self) -> None:
         """Flush and close the file; idempotent."""
@@ -36,8 +42,12 @@ class ResultWriter(Protocol):
 def write_csv_rows(fh: TextIO, rows: Sequence[Sequence[float]]) -> None:
     """One CSV line per row, every value as ``repr`` of a Python float (full precision, nan, inf).
 
-    The lines are what ``csv.writer(fh).writerow([repr(v) for v in row])`` writes (a float's
-    repr needs no quoting; ``\r\n`` ends a line), joined directly, a block of rows at a time.
+    Parameters
+    ----------
+    writer : csv.writer
+        The CSV writer.
+    rows : sequence of sequences of float
+        The rows.
     """
     for i in range(0, len(rows), _LINES):
         fh.write("".join([",".join(map(repr, row)) + "\r\n" for row in rows[i : i + _LINES]]))
@@ -67,6 +77,7 @@ class CsvWriter:
             raise _os_error(self.path, exc) from None
 
     def write(self, rows: np.ndarray) -> None:
+        """Append rows (see :meth:`ResultWriter.write`); an OSError becomes a HerError."""
         try:
             for i in range(0, len(rows), _LINES):  # tolist() of a block, not of the whole chunk
                 write_csv_rows(self._fh, rows[i : i + _LINES].tolist())
@@ -74,6 +85,7 @@ class CsvWriter:
             raise _os_error(self.path, exc) from None
 
     def close(self) -> None:
+        """Close the file; idempotent; an OSError becomes a HerError."""
         if not self._fh.closed:
             try:
                 self._fh.close()
@@ -111,6 +123,7 @@ class ParquetWriter:
         self._closed = False
 
     def write(self, rows: np.ndarray) -> None:
+        """Append rows as one row group (see :meth:`ResultWriter.write`)."""
         arrays = [
             self._pa.array(np.ascontiguousarray(rows[:, i])) for i in range(len(self._columns))
         ]
@@ -120,13 +133,27 @@ class ParquetWriter:
             raise _os_error(self.path, exc) from None
 
     def close(self) -> None:
+        """Finish the Parquet file; idempotent."""
         if not self._closed:
             self._closed = True
             self._writer.close()
 
 
 def open_writer(path: str | Path, columns: Sequence[str]) -> ResultWriter:
-    """A :class:`CsvWriter`, or a :class:`ParquetWriter` for a ``.parquet`` suffix."""
+    """A streaming writer chosen by the file's suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.parquet``: :class:`ParquetWriter`; anything else: :class:`CsvWriter`.
+    columns : sequence of str
+        Column names, ``time`` first.
+
+    Returns
+    -------
+    ResultWriter
+        The open writer.
+    """
     path = Path(path)
     if path.suffix.lower() == ".parquet":
         return ParquetWriter(path, columns)

@@ -24,7 +24,8 @@ def her_fmu() -> Path:
 
 @pytest.fixture
 def make_plant(her_fmu):
-    """Factory ``make_plant(params=None, **kw) -> Plant``; every plant made is closed after the test."""
+    """Factory ``make_plant(params=None, **kw) -> Plant``; every plant made is closed after the
+    test."""
     made: list[Plant] = []
 
     def make(params=None, **kw) -> Plant:
@@ -38,7 +39,8 @@ def make_plant(her_fmu):
 
 
 def drive(plant: Plant, t_end: float, T1: float = 0.0, T2: float = 0.0, h: float = H) -> np.ndarray:
-    """Hold the torques, step to ``plant.time + t_end`` and return the outputs after every step (n x m)."""
+    """Hold the torques, step to ``plant.time + t_end`` and return the outputs after every step (n x
+    m)."""
     n = int(round(t_end / h))
     rows = []
     plant.set_torques(T1, T2)

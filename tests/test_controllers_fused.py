@@ -1,5 +1,6 @@
-"""DRTC's fused hot path (``DRTC._wheel``, one cos/sin per wheel, ``DRTC._on_segment``, ``solve``) against the
-traction_model functions and the segment search as first written: the command and every diagnostic must be
+"""DRTC's fused hot path (``DRTC._wheel``, one cos/sin per wheel, ``DRTC._on_segment``, ``solve``)
+against the traction_model functions and the segment search as first written: the command and every
+diagnostic must be
 bit-identical (optimisations keep behaviour)."""
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def _clamp(x: float, lo: float, hi: float) -> float:
     return min(max(x, lo), hi)
 
 
-def reference_on_segment(ctrl: DRTC, b: float, eta1: float, eta2: float, lo1: float, hi1: float, lo2: float,
+def reference_on_segment(ctrl: DRTC, b: float, eta1: float, eta2: float, lo1: float, hi1: float,
+                         lo2: float,
                          hi2: float, lam1: float, lam2: float) -> tuple[float, float, float]:
     """DRTC._on_segment as first written (candidate tuples, list of powers, min())."""
     if eta1 == 0.0:
@@ -100,7 +102,8 @@ def reference_interval(Fs: float, delta: float, mu: float, Fsat: float) -> tuple
     return lo, hi
 
 
-def reference_command(ctrl: DRTC, vd: float, values: tuple) -> tuple[float, float, dict[str, float]]:
+def reference_command(ctrl: DRTC, vd: float,
+                      values: tuple) -> tuple[float, float, dict[str, float]]:
     """DRTC._command as first written, one traction_model call per term."""
     V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
     m = ctrl._m
@@ -130,7 +133,8 @@ def reference_command(ctrl: DRTC, vd: float, values: tuple) -> tuple[float, floa
         elif b > eta1 * hi1 + eta2 * hi2:
             F1, F2, case = hi1, hi2, CASE_VERTEX
         else:
-            F1, F2, p_min = reference_on_segment(ctrl, b, eta1, eta2, lo1, hi1, lo2, hi2, lam1, lam2)
+            F1, F2, p_min = reference_on_segment(ctrl, b, eta1, eta2, lo1, hi1, lo2, hi2, lam1,
+                                                 lam2)
             case = CASE_SEGMENT
     power = lam1 * abs(F1) + lam2 * abs(F2)
     if case != CASE_SEGMENT:
@@ -139,7 +143,8 @@ def reference_command(ctrl: DRTC, vd: float, values: tuple) -> tuple[float, floa
     N2 = normal_force(F2, Fs2, delta2) if c2 else 0.0
     return ctrl._r * F1, ctrl._r * F2, {
         "a_des": a_des, "a_pred": predicted_acceleration(F1, F2, eta1, eta2, a0), "case": case,
-        "F1": F1, "F2": F2, "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2, "N1_pred": N1, "N2_pred": N2,
+        "F1": F1, "F2": F2, "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2, "N1_pred": N1,
+        "N2_pred": N2,
         "ratio1": friction_ratio(F1, N1), "ratio2": friction_ratio(F2, N2), "Fs1": Fs1, "Fs2": Fs2,
         "P_pred": power, "P_min": p_min, "sensor_fault": 0.0,
     }  # fmt: skip
@@ -153,7 +158,8 @@ def real(lo: float, hi: float) -> st.SearchStrategy[float]:
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
-# Contact angles near +-90 deg from alpha exercise the singular-contact branches (cos delta <= COS_MIN).
+# Contact angles near +-90 deg from alpha exercise the singular-contact branches (cos delta <=
+# COS_MIN).
 DELTA = real(-1.6, 1.6) | st.sampled_from([math.pi / 2, -math.pi / 2, math.pi / 2 - 5e-4, 0.0])
 
 
@@ -161,12 +167,14 @@ DELTA = real(-1.6, 1.6) | st.sampled_from([math.pi / 2, -math.pi / 2, math.pi / 
 @settings(max_examples=int(os.environ.get("HER_PROPERTY_EXAMPLES", 600)), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(
-    m=real(30.0, 300.0), mu=real(0.05, 2.0), Kp=real(0.0, 10.0), tie=st.sampled_from(["utilisation", "paper"]),
+    m=real(30.0, 300.0), mu=real(0.05, 2.0), Kp=real(0.0, 10.0),
+    tie=st.sampled_from(["utilisation", "paper"]),
     vd=real(-3.0, 3.0), V_L=real(-3.0, 3.0), alpha=real(-1.2, 1.2), omega=real(-3.0, 3.0),
     xi1=real(-0.05, 0.01), xid1=real(-1.0, 1.0), d1=DELTA, c1=st.sampled_from([1.0, 0.0]),
     xi2=real(-0.05, 0.01), xid2=real(-1.0, 1.0), d2=DELTA, c2=st.sampled_from([1.0, 0.0]),
 )
-def test_fused_command_is_bit_identical(m, mu, Kp, tie, vd, V_L, alpha, omega, xi1, xid1, d1, c1, xi2, xid2, d2, c2):
+def test_fused_command_is_bit_identical(m, mu, Kp, tie, vd, V_L, alpha, omega, xi1, xid1, d1, c1,
+                                        xi2, xid2, d2, c2):
     ctrl = DRTC(vd, RobotModel(m=m, mu=mu, Kp=Kp), tie_break=tie)
     values = (V_L, alpha, omega, xi1, xid1, alpha + d1, c1, xi2, xid2, alpha + d2, c2)
     T1, T2, diag = reference_command(ctrl, vd, values)

@@ -99,8 +99,10 @@ def test_normal_force_stays_positive_at_friction_bounds():
     # (7) at the e and f bounds: N = Fs / (cos d +- mu sin d) > 0 (conditions c, d are implied).
     Fs, delta, mu = 500.0, 0.3, 0.5
     lo, hi = traction_interval(Fs, delta, mu, 1e9)
-    assert normal_force(hi, Fs, delta) == pytest.approx(Fs / (math.cos(delta) + mu * math.sin(delta)))
-    assert normal_force(lo, Fs, delta) == pytest.approx(Fs / (math.cos(delta) - mu * math.sin(delta)))
+    assert normal_force(hi, Fs, delta) == pytest.approx(Fs
+                                                        / (math.cos(delta) + mu * math.sin(delta)))
+    assert normal_force(lo, Fs, delta) == pytest.approx(Fs
+                                                        / (math.cos(delta) - mu * math.sin(delta)))
     assert abs(hi) / normal_force(hi, Fs, delta) == pytest.approx(mu)
 
 
@@ -114,7 +116,8 @@ def test_eta_and_drift_acceleration_hand_values():
     assert eta(0.3, 120.0) == pytest.approx(1 / (120 * math.cos(0.3)))
     assert eta(math.pi / 2, 120.0) == 0.0
     a0 = drift_acceleration(500.0, 0.3, 400.0, -0.2, 0.1, 120.0, 9.8)
-    assert a0 == pytest.approx(-(500 * math.tan(0.3) - 400 * math.tan(0.2)) / 120 - 9.8 * math.sin(0.1))
+    assert a0 == pytest.approx(-(500 * math.tan(0.3) - 400 * math.tan(0.2)) / 120 - 9.8
+                               * math.sin(0.1))
     # a singular contact contributes no term
     assert drift_acceleration(500.0, math.pi / 2, 0.0, 0.0, 0.1, 120.0, 9.8) == pytest.approx(
         -9.8 * math.sin(0.1)
@@ -181,7 +184,8 @@ def test_vertex_fallback_when_s_misses_d(V_L, vertex):
     assert (d["F1"], d["F2"]) == ((d["hi1"], d["hi2"]) if vertex == "hi" else (d["lo1"], d["lo2"]))
     # a_L at that vertex, by hand, and it is the closest of the four
     a0 = -G * math.sin(SLOPE)
-    pred = {(f1, f2): (f1 + f2) / M + a0 for f1 in (d["lo1"], d["hi1"]) for f2 in (d["lo2"], d["hi2"])}
+    pred = {(f1, f2): (f1 + f2) / M + a0 for f1 in (d["lo1"], d["hi1"])
+            for f2 in (d["lo2"], d["hi2"])}
     assert d["a_pred"] == pytest.approx(pred[(d["F1"], d["F2"])], rel=1e-12)
     assert min(pred, key=lambda v: abs(pred[v] - d["a_des"])) == (d["F1"], d["F2"])
 

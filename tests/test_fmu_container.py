@@ -1,4 +1,5 @@
-"""HER.fmu inside an fmu_manipulation_toolbox container (another FMI importer, written in C) gives the
+"""HER.fmu inside an fmu_manipulation_toolbox container (another FMI importer, written in C) gives
+the
 same outputs as HER.fmu alone."""
 
 from __future__ import annotations
@@ -6,9 +7,9 @@ from __future__ import annotations
 import shutil
 
 import fmpy
-from fmpy.validation import validate_fmu
 import numpy as np
 import pytest
+from fmpy.validation import validate_fmu
 
 from conftest import H2
 
@@ -22,7 +23,8 @@ def container_fmu(her_fmu, tmp_path_factory):
     """``container.fmu`` holding HER.fmu, its inputs and outputs exposed under their own names."""
     work = tmp_path_factory.mktemp("container")
     shutil.copy(her_fmu, work / "HER.fmu")
-    node = fmt.AssemblyNode("container.fmu", step_size=H2, auto_link=False, auto_input=True, auto_output=True)
+    node = fmt.AssemblyNode("container.fmu", step_size=H2, auto_link=False, auto_input=True,
+                            auto_output=True)
     node.add_fmu("HER.fmu")
     node.make_fmu(work)
     path = work / "container.fmu"

@@ -1,5 +1,5 @@
-"""Robustness of the FMU beyond single bad calls: threads, cross-instance states, random terrain tables,
-and regressions for the bugs the sanitizer build and the fuzzer found (named after the bug).
+"""Robustness of the FMU beyond single bad calls: threads, cross-instance states, random terrain
+tables, and regressions for the bugs the sanitizer build and the fuzzer found (named after the bug).
 
 Run under the ASan+UBSan FMU by ``make check-native`` (libasan preloaded, ``HER_FMU`` set).
 """
@@ -35,7 +35,8 @@ def _drive(plant: Plant, k: int) -> np.ndarray:
 
 
 def _params(k: int) -> dict:
-    return {"terrain.kind": 2, "terrain.amplitude": 0.02 * (k % 4), "terrain.wavelength": 2.0 + k % 3}
+    return {"terrain.kind": 2, "terrain.amplitude": 0.02 * (k % 4), "terrain.wavelength": 2.0 + k
+            % 3}
 
 
 def test_32_instances_from_4_threads_equal_sequential_runs(her_fmu):
@@ -51,7 +52,8 @@ def test_32_instances_from_4_threads_equal_sequential_runs(her_fmu):
     def worker(w: int) -> None:
         try:
             barrier.wait()
-            for k in range(w, 32, 4):  # each thread owns 8 instances, stepped interleaved with the others
+            # each thread owns 8 instances, stepped interleaved with the others
+            for k in range(w, 32, 4):
                 results[k] = _drive(plants[k], k)
         except BaseException as exc:  # reported by the main thread
             errors.append(exc)
@@ -71,8 +73,10 @@ def test_32_instances_from_4_threads_equal_sequential_runs(her_fmu):
 
 def test_state_serialized_in_one_instance_continues_bit_identically_in_another(her_fmu):
     """Mid-run state of A (rough terrain, after torque changes) restored into B made with other
-    parameters; then both step with the same torques and must agree to the bit (outputs and state)."""
-    a = Plant({"terrain.kind": 3, "terrain.file": "rough_seed6.csv"}, fmu=her_fmu, instance_name="A")
+    parameters; then both step with the same torques and must agree to the bit (outputs and
+    state)."""
+    a = Plant({"terrain.kind": 3, "terrain.file": "rough_seed6.csv"}, fmu=her_fmu,
+              instance_name="A")
     b = Plant({"terrain.kind": 1, "terrain.slope": 0.1, "m": 150.0}, fmu=her_fmu, instance_name="B")
     try:
         _drive(a, 3)
@@ -88,17 +92,21 @@ def test_state_serialized_in_one_instance_continues_bit_identically_in_another(h
     finally:
         a.close()
         b.close()
-    record("FMU state across instances", 1, "serialized in A, continued in B bit-identically (300 steps)")
+    record("FMU state across instances", 1,
+           "serialized in A, continued in B bit-identically (300 steps)")
 
 
-# ---- random terrain tables ---------------------------------------------------------------------------
+# ---- random terrain tables
+# ---------------------------------------------------------------------------
 
-_cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(["", "abc", "1e999", " 3 "]))
+_cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                  st.sampled_from(["", "abc", "1e999", " 3 "]))
 
 
 @st.composite
 def tables(draw):
-    """CSV text of a terrain table: often nearly valid (uniform x, a few defects), sometimes junk."""
+    """CSV text of a terrain table: often nearly valid (uniform x, a few defects), sometimes
+    junk."""
     n = draw(st.sampled_from([0, 1, 2, 3, 50, 400, 400, 400]))
     dx = draw(st.sampled_from([0.01, 0.01, 0.01, 0.005, 0.05, -0.01, 0.0]))
     x0 = draw(st.sampled_from([-1.0, -1.0, 0.0, 1e300]))
@@ -132,15 +140,17 @@ _table_stats = {"cases": 0, "loaded": 0, "refused": 0}
 
 @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 @given(text=tables())
-def test_random_terrain_tables_load_or_are_refused_with_the_file_named(her_fmu, tmp_path_factory, text):
+def test_random_terrain_tables_load_or_are_refused_with_the_file_named(her_fmu, tmp_path_factory,
+                                                                       text):
     path = tmp_path_factory.mktemp("tables") / "fuzz_table.csv"
     path.write_text(text, encoding="utf-8")
     _table_stats["cases"] += 1
     try:
-        p = Plant({"terrain.kind": 3, "terrain.file": str(path), "x0": 1.0}, fmu=her_fmu, instance_name="table")
+        p = Plant({"terrain.kind": 3, "terrain.file": str(path), "x0": 1.0}, fmu=her_fmu,
+                  instance_name="table")
     except FMUError as exc:
         _table_stats["refused"] += 1
-        assert "fuzz_table.csv" in str(exc) or "terrain" in str(exc) or "wheel" in str(exc), str(exc)
+        assert any(w in str(exc) for w in ("fuzz_table.csv", "terrain", "wheel")), str(exc)
         return
     with p:
         _table_stats["loaded"] += 1
@@ -164,19 +174,22 @@ def test_zz_record_terrain_tables():
            f"{_table_stats['loaded']} loaded and stepped")
 
 
-# ---- regressions ---------------------------------------------------------------------------------------
+# ---- regressions
+# ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("r", [2.0**63 * 0.005, 1e308])
 def test_huge_wheel_radius_terrain_window_overflow(her_fmu, r):
     """A huge wheel radius overflowed the terrain window size (size_t cast, 2 m + 8): the size check
-    passed with wrapped values and the envelope loop ran with wrapped indices (UBSan: signed overflow)."""
+    passed with wrapped values and the envelope loop ran with wrapped indices (UBSan: signed
+    overflow)."""
     with pytest.raises(FMUError, match="too short for a wheel"):
         Plant({"r": r}, fmu=her_fmu)
     record("huge wheel radius (terrain window overflow)", 1, "fmi2Error 'too short for a wheel'")
 
 
 def test_out_of_range_status_kind_enum_is_answered(make_plant):
-    """An importer may pass any int as fmi2StatusKind / fmi2Type; reading it through the C++ enum was UB
+    """An importer may pass any int as fmi2StatusKind / fmi2Type; reading it through the C++ enum
+    was UB
     (UBSan: 'not a valid value for type fmi2StatusKind'). It is now answered as an int."""
     p = make_plant()
     f = p._f
@@ -186,13 +199,15 @@ def test_out_of_range_status_kind_enum_is_answered(make_plant):
         n0 = p._nlog
         assert f["fmi2GetRealStatus"](p.component, kind, ctypes.byref(value)) == 2
         assert f["fmi2GetBooleanStatus"](p.component, kind, ctypes.byref(flag)) == 2
-        # regression (found by make fuzz): the functions that answer no kind took -1 for "their" kind
+        # regression (found by make fuzz): the functions that answer no kind took -1 for "their"
+        # kind
         status = ctypes.c_int()
         assert f["fmi2GetStatus"](p.component, kind, ctypes.byref(status)) == 2
         assert f["fmi2GetIntegerStatus"](p.component, kind, ctypes.byref(flag)) == 2
         assert f["fmi2GetStringStatus"](p.component, kind, ctypes.byref(ctypes.c_char_p())) == 2
         assert p._nlog > n0
     md = p.model_description
-    comp = f["fmi2Instantiate"](b"bad-type", 7, md.guid.encode(), None, ctypes.byref(p._callbacks), 0, 0)
+    comp = f["fmi2Instantiate"](b"bad-type", 7, md.guid.encode(), None, ctypes.byref(p._callbacks),
+                                0, 0)
     assert not comp
     record("out-of-range enum arguments", 9, "fmi2Discard / NULL with a logged reason")

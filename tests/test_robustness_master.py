@@ -1,8 +1,8 @@
-"""Master and CLI under faults: the real console entry point in a subprocess (one stderr line, exit 2, no
-traceback), controller faults that keep the results, and the sensor-fault guard end to end.
+"""Master and CLI under faults: the real console entry point in a subprocess (one stderr line, exit
+2, no traceback), controller faults that keep the results, and the sensor-fault guard end to end.
 
-(test_scenarios_e2e.py checks a few CLI errors in-process and a raising/NaN toy controller; these add
-the subprocess view, more fault cases, saved CSVs and real DRTC/TVC.)
+(test_scenarios_e2e.py checks a few CLI errors in-process and a raising/NaN toy controller; these
+add the subprocess view, more fault cases, saved CSVs and real DRTC/TVC.)
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ def test_cli_fault_is_one_stderr_line_nonzero_exit_no_traceback(her_fmu, tmp_pat
         argv = ["run", str(path), "--set", "t_end=0.01"]
     else:
         argv = args.replace("{tmp}", str(tmp_path)).split()
-    proc = subprocess.run([sys.executable, "-m", "her_cosim", *argv], capture_output=True, text=True, timeout=120,
+    proc = subprocess.run([sys.executable, "-m", "her_cosim", *argv], capture_output=True,
+                          text=True, timeout=120,
                           env={**__import__("os").environ, "HER_FMU": str(her_fmu)})
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode != 0, f"{argv}: exit 0"
@@ -76,7 +77,8 @@ def test_cli_fault_is_one_stderr_line_nonzero_exit_no_traceback(her_fmu, tmp_pat
     record(f"CLI: {fault}", 1, "one stderr line, exit 2, no traceback")
 
 
-# ---- controller faults ------------------------------------------------------------------------------
+# ---- controller faults
+# ------------------------------------------------------------------------------
 
 class _Faulty:
     """DRTC that misbehaves from step ``at`` on: raises, returns NaN, or drops a diagnostic."""
@@ -99,13 +101,15 @@ class _Faulty:
             return type(cmd)(cmd.T1, -math.inf, cmd.diag)
         if self.how == "missing_diag":
             return type(cmd)(cmd.T1, cmd.T2, {})
-        return type(cmd)(cmd.T1, cmd.T2, {**cmd.diag, self.diag_names[0]: "n/a"})  # non-numeric diag
+        # non-numeric diag
+        return type(cmd)(cmd.T1, cmd.T2, {**cmd.diag, self.diag_names[0]: "n/a"})
 
 
 @pytest.mark.parametrize("how", ["raise", "nan", "inf", "missing_diag", "text_diag"])
 def test_controller_with_missing_diag_stops_and_keeps_results(her_fmu, tmp_path, how):
-    """Regression (missing_diag/text_diag): a controller whose diag lacked a name or held text ended the run
-    with a KeyError/ValueError traceback from the recording line; now every controller fault stops the run
+    """Regression (missing_diag/text_diag): a controller whose diag lacked a name or held text ended
+    the run with a KeyError/ValueError traceback from the recording line; now every controller fault
+    stops the run
     with the reason and the rows up to that step are kept and written."""
     with Plant(BUILTIN["flat"].fmu_parameters(), fmu=her_fmu) as plant:
         res = run(plant, _Faulty(how, 250), 2.0, 1e-3)
@@ -114,14 +118,18 @@ def test_controller_with_missing_diag_stops_and_keeps_results(her_fmu, tmp_path,
     assert np.isfinite(res["T1"][:250]).all() and res["time"][-1] == pytest.approx(0.25)
     back = RunResult.from_csv(res.to_csv(tmp_path / "partial.csv"))
     np.testing.assert_array_equal(back["x"], res["x"])
-    record("controller fault (raise / NaN / Inf / bad diag)", 1, "run stopped with the reason, rows so far saved")
+    record("controller fault (raise / NaN / Inf / bad diag)", 1,
+           "run stopped with the reason, rows so far saved")
 
 
-# ---- sensor fault --------------------------------------------------------------------------------------
+# ---- sensor fault
+# --------------------------------------------------------------------------------------
 
 class _NaNSensor:
-    """A Plant whose measurement ``name`` reads NaN at the communication points k in ``bad`` (the first
-    outputs() call at that point: the controller's view; a later one for the record reads the truth)."""
+    """A Plant whose measurement ``name`` reads NaN at the communication points k in ``bad`` (the
+    first
+    outputs() call at that point: the controller's view; a later one for the record reads the
+    truth)."""
 
     def __init__(self, plant: Plant, name: str, bad: set[int], h: float) -> None:
         self.plant, self.name, self.bad, self.h, self.seen = plant, name, bad, h, set()
@@ -155,7 +163,8 @@ def test_nan_measurement_gives_zero_torque_and_flag_end_to_end(her_fmu, ctrl):
         idx = np.flatnonzero(flag == 1.0)
         assert set(idx) == bad, (name, idx)
         assert (res["T1"][idx] == 0.0).all() and (res["T2"][idx] == 0.0).all()
-        assert np.isfinite(res["T1"][:-1]).all() and (flag[[k for k in range(len(flag)) if k not in bad]] == 0).all()
+        assert np.isfinite(res["T1"][:-1]).all() and (flag[[k for k in range(len(flag))
+                                                            if k not in bad]] == 0).all()
         n_inputs += 1
     record(f"NaN measurement ({ctrl.upper()})", n_inputs * len(bad),
            "zero torque and sensor_fault = 1 for that step; the run goes on")

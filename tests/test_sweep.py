@@ -1,4 +1,5 @@
-"""Sweeps (her_cosim.sweep): spec parsing, the same table whatever the executor, resume, bad specs."""
+"""Sweeps (her_cosim.sweep): spec parsing, the same table whatever the executor, resume, bad
+specs."""
 
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ def small_spec(tmp_path_factory):
 @pytest.fixture(scope="module")
 def serial(small_spec, tmp_path_factory, her_fmu):
     """The small sweep with one worker: the reference table."""
-    return run_sweep(small_spec, out=tmp_path_factory.mktemp("w1"), workers=1, progress=False, fmu=her_fmu)
+    return run_sweep(small_spec, out=tmp_path_factory.mktemp("w1"), workers=1, progress=False,
+                     fmu=her_fmu)
 
 
 def test_plan_enumerates_the_product_with_controllers_innermost(small_spec):
@@ -53,7 +55,8 @@ def test_plan_enumerates_the_product_with_controllers_innermost(small_spec):
     assert len({t.key for t in tasks}) == 8
     assert all(set(t.inputs) == set(AXES) for t in tasks)
     # Defaults come from the base scenario and the nominal model.
-    assert tasks[0].inputs["mu_est"] == 0.5 and tasks[0].inputs["sf"] == 1.0 and tasks[0].inputs["h"] == 1e-3
+    assert tasks[0].inputs["mu_est"] == 0.5 and tasks[0].inputs["sf"] == 1.0
+    assert tasks[0].inputs["h"] == 1e-3
 
 
 def test_axis_forms_ranges_groups_and_seeded_draws(tmp_path):
@@ -104,9 +107,11 @@ def test_one_and_two_workers_give_the_same_table(serial, small_spec, tmp_path, h
 
 def test_local_dask_cluster_gives_the_same_table(serial, small_spec, tmp_path, her_fmu):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0",
                                   scheduler_port=0, host="127.0.0.1") as cluster:
-        res = run_sweep(small_spec, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
+        res = run_sweep(small_spec, out=tmp_path / "dask", scheduler=cluster.scheduler_address,
+                        progress=False,
                         fmu=her_fmu)
     assert res.ran == 8 and res.executor.startswith("dask.distributed")
     assert res.table.read_bytes() == serial.table.read_bytes()
@@ -122,10 +127,12 @@ def test_resume_after_interruption_redoes_nothing(serial, small_spec, tmp_path, 
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(small_spec, out=out, workers=1, progress=False, fmu=her_fmu, on_result=interrupt_after_three)
+        run_sweep(small_spec, out=out, workers=1, progress=False, fmu=her_fmu,
+                  on_result=interrupt_after_three)
     log = (out / "runs.jsonl").read_text().splitlines()
     assert len(log) >= 3
-    with (out / "runs.jsonl").open("a") as fh:  # an interruption may also cut the line being written
+    # an interruption may also cut the line being written
+    with (out / "runs.jsonl").open("a") as fh:
         fh.write('{"run_id": "00007", "key": "cut-in-the-mid')
     finished = {json.loads(line)["key"] for line in log}
     redone: list[str] = []
@@ -154,7 +161,8 @@ def test_noise_and_model_error_reach_the_run(small_spec, her_fmu):
 
     from her_cosim.sweep import run_task
 
-    task = dataclasses.replace(plan(small_spec, fmu=her_fmu)[0], terrain_dir=str(small_spec.path.parent))
+    task = dataclasses.replace(plan(small_spec, fmu=her_fmu)[0],
+                               terrain_dir=str(small_spec.path.parent))
     ref = run_task(task)
     for change in ({"noise_gamma": 0.0}, {"noise_xi": 0.0}, {"mass_error": 0.0}):
         other = run_task(dataclasses.replace(task, inputs={**task.inputs, **change}))
@@ -192,7 +200,8 @@ def test_slippery_patch_axis_writes_a_mu_column(tmp_path, her_fmu):
         t_end = 1.0
         patch_mu = [0.15, 0.5]
     """))
-    res = run_sweep(spec, out=tmp_path / "patch", workers=1, progress=False, fmu=her_fmu, report=False)
+    res = run_sweep(spec, out=tmp_path / "patch", workers=1, progress=False, fmu=her_fmu,
+                    report=False)
     slippery, grippy = res.rows
     assert slippery["patch_mu"] == 0.15 and grippy["patch_mu"] == 0.5
     assert slippery["slip_time_fraction"] > 0.5 and grippy["slip_time_fraction"] < 0.05

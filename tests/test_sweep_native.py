@@ -1,4 +1,5 @@
-"""Sweeps on the native loop: ``drtc-native``/``tvc-native`` run through ``her-hil --batch`` and give
+"""Sweeps on the native loop: ``drtc-native``/``tvc-native`` run through ``her-hil --batch`` and
+give
 the Python sweep's table (1 worker, 2 workers, a local Dask cluster); bad specs are one line."""
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def _spec(tmp_path_factory, controllers: str):
 @pytest.fixture(scope="module")
 def python_table(tmp_path_factory, her_fmu):
     spec = _spec(tmp_path_factory, '["drtc", "tvc"]')
-    return run_sweep(spec, out=tmp_path_factory.mktemp("py"), workers=1, progress=False, fmu=her_fmu,
+    return run_sweep(spec, out=tmp_path_factory.mktemp("py"), workers=1, progress=False,
+                     fmu=her_fmu,
                      report=False)
 
 
@@ -65,26 +67,32 @@ def test_python_table_has_varied_outcomes(python_table):
     rows = read_rows(python_table.table)
     assert {r["success"] for r in rows} == {True, False}
     assert {r["stalled"] for r in rows} == {True, False}
-    assert len({r["x_end"] for r in rows}) >= 12  # TVC knows nothing of friction: some runs coincide
+    # TVC knows nothing of friction: some runs coincide
+    assert len({r["x_end"] for r in rows}) >= 12
 
 
 def test_native_sweep_one_worker_equals_python(python_table, native_spec, tmp_path, her_fmu):
     res = run_sweep(native_spec, out=tmp_path / "n1", workers=1, progress=False, fmu=her_fmu)
-    assert res.ran == 16 and [r["controller"] for r in res.rows[:2]] == ["drtc-native", "tvc-native"]
+    assert res.ran == 16
+    assert [r["controller"] for r in res.rows[:2]] == ["drtc-native", "tvc-native"]
     _assert_same_as_python(python_table, res)
     report = res.report.read_text()
-    assert "| DRTC (native) |" in report and "| TVC (native) |" in report and "Paired comparison" in report
+    assert "| DRTC (native) |" in report and "| TVC (native) |" in report
+    assert "Paired comparison" in report
 
 
 def test_native_sweep_two_workers_equals_python(python_table, native_spec, tmp_path, her_fmu):
-    res = run_sweep(native_spec, out=tmp_path / "n2", workers=2, progress=False, fmu=her_fmu, report=False)
+    res = run_sweep(native_spec, out=tmp_path / "n2", workers=2, progress=False, fmu=her_fmu,
+                    report=False)
     assert res.executor == "processes (2 workers)"
     _assert_same_as_python(python_table, res)
 
 
-def test_native_sweep_on_local_dask_cluster_equals_python(python_table, native_spec, tmp_path, her_fmu):
+def test_native_sweep_on_local_dask_cluster_equals_python(python_table, native_spec, tmp_path,
+                                                          her_fmu):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0",
                                   scheduler_port=0, host="127.0.0.1") as cluster:
         res = run_sweep(native_spec, out=tmp_path / "dask", scheduler=cluster.scheduler_address,
                         progress=False, fmu=her_fmu, report=False)
@@ -116,10 +124,13 @@ def test_reduced_study_spec_keeps_the_study_but_the_seeds():
 
 
 BAD = {
-    "unknown_implementation": ('controllers = ["drtc-cuda"]\n', "controllers must be a non-empty list of "
-                               "distinct names among drtc, tvc, drtc-native, tvc-native, got ['drtc-cuda']"),
+    "unknown_implementation": ('controllers = ["drtc-cuda"]\n',
+                               "controllers must be a non-empty list of "
+                               "distinct names among drtc, tvc, drtc-native, tvc-native, got "
+                               "['drtc-cuda']"),
     "noise_on_native": ('controllers = ["drtc", "tvc-native"]\n[axes]\nnoise_gamma = [0.0, 0.01]\n',
-                        "tvc-native run on the native loop her-hil, which has no measurement noise: "
+                        "tvc-native run on the native loop her-hil, which has no measurement "
+                        "noise: "
                         "axis noise_gamma needs the Python controllers"),
 }
 

@@ -2,8 +2,9 @@
 
     python tools/robustness_report.py build/robustness/log.jsonl reports/robustness/README.md
 
-``make robustness-report`` runs the tests (ASan FMU, valgrind, master/CLI) with ``HER_ROBUSTNESS_LOG``
-set, then this script. Records of one fault class are summed; the fuzz row also gives the call counts.
+``make robustness-report`` runs the tests (ASan FMU, valgrind, master/CLI) with
+``HER_ROBUSTNESS_LOG`` set, then this script. Records of one fault class are summed; the fuzz row
+also gives the call counts.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def main(log: str, out: str) -> int:
         for k, v in r.items():
             if k not in ("class", "cases", "outcome") and isinstance(v, int):
                 agg["extra"][k] = agg["extra"].get(k, 0) + v
-    text = HEADER.format(today=date.today().isoformat(), machine=f"{platform.system()} {platform.machine()}")
+    text = HEADER.format(today=date.today().isoformat(),
+                         machine=f"{platform.system()} {platform.machine()}")
     for name, agg in rows.items():
         outcome = "; ".join(agg["outcomes"])
         if agg["extra"]:

@@ -1,11 +1,12 @@
 """The bench <-> ECU frames of ``her.dbc`` (CAN FD), encoded and decoded with cantools.
 
-``Bench_Sensors`` (0x100, 20 bytes, every 1 ms, Bench -> ECU) carries the plant outputs the controllers
-read (DRTC's and TVC's ``inputs``) and ``BenchCounter``; ``ECU_Torque`` (0x080, 8 bytes, every 1 ms,
-ECU -> Bench) carries ``T1``, ``T2``, ``EchoCounter`` (the ``BenchCounter`` the command was computed
-from), the alive counter ``EcuCounter`` and ``EcuStatus``. A DBC signal name is the FMU output name
-with ``.`` replaced by ``_`` (``wheel1.xi`` -> ``wheel1_xi``). Values are rounded to the nearest step
-of the signal's scale; a value outside the signal's [min, max] is refused (:class:`BusError`).
+``Bench_Sensors`` (0x100, 20 bytes, every 1 ms, Bench -> ECU) carries the plant outputs the
+controllers read (DRTC's and TVC's ``inputs``) and ``BenchCounter``; ``ECU_Torque`` (0x080, 8 bytes,
+every 1 ms, ECU -> Bench) carries ``T1``, ``T2``, ``EchoCounter`` (the ``BenchCounter`` the command
+was computed from), the alive counter ``EcuCounter`` and ``EcuStatus``. A DBC signal name is the FMU
+output name with ``.`` replaced by ``_`` (``wheel1.xi`` -> ``wheel1_xi``). Values are rounded to the
+nearest step of the signal's scale; a value outside the signal's [min, max] is refused
+(:class:`BusError`).
 
 :class:`FloatCodec` is the ideal-bus reference: the same frames carrying IEEE doubles, no scaling.
 """
@@ -21,8 +22,10 @@ from typing import Any, Mapping
 
 from ..errors import HerError
 
-__all__ = ["BusError", "CanCodec", "FloatCodec", "SignalSpec", "Torque", "DBC_FILE", "SENSOR_SIGNALS",
-           "SENSOR_ID", "TORQUE_ID", "STATUS_FRESH", "STATUS_HOLD", "STATUS_TIMEOUT", "load_database",
+__all__ = ["BusError", "CanCodec", "FloatCodec", "SignalSpec", "Torque", "DBC_FILE",
+           "SENSOR_SIGNALS",
+           "SENSOR_ID", "TORQUE_ID", "STATUS_FRESH", "STATUS_HOLD", "STATUS_TIMEOUT",
+           "load_database",
            "make_codec"]
 
 SENSOR_ID = 0x100
@@ -30,7 +33,8 @@ SENSOR_ID = 0x100
 TORQUE_ID = 0x080
 """Frame id of ``ECU_Torque`` (higher priority than the sensors)."""
 STATUS_FRESH, STATUS_HOLD, STATUS_TIMEOUT = 0, 1, 2
-"""``EcuStatus``: computed from a new sensor frame / last command held / zero torque after the timeout."""
+"""``EcuStatus``: computed from a new sensor frame / last command held / zero torque after the
+timeout."""
 
 SENSOR_SIGNALS: tuple[str, ...] = (
     "V_L", "alpha", "omega",
@@ -59,7 +63,8 @@ DBC_FILE = _dbc_path()
 
 @lru_cache(maxsize=4)
 def load_database(path: str | None = None) -> Any:
-    """``cantools.database.Database`` of ``path`` (default :data:`DBC_FILE`); a clear error if cantools is missing."""
+    """``cantools.database.Database`` of ``path`` (default :data:`DBC_FILE`); a clear error if
+    cantools is missing."""
     try:
         import cantools
     except ImportError:
@@ -124,11 +129,13 @@ class CanCodec:
     def _encode(self, msg: Any, values: Mapping[str, float]) -> bytes:
         try:
             return bytes(msg.encode(values, scaling=True, strict=True))
-        except Exception as exc:  # cantools.EncodeError: out of range, missing or non-numeric signal
+        # cantools.EncodeError: out of range, missing or non-numeric signal
+        except Exception as exc:
             raise BusError(f"cannot encode {msg.name}: {exc}") from None
 
     def encode_sensors(self, meas: Mapping[str, float], counter: int) -> bytes:
-        """``Bench_Sensors`` payload from the plant outputs (SI, by FMU name) and the rolling counter."""
+        """``Bench_Sensors`` payload from the plant outputs (SI, by FMU name) and the rolling
+        counter."""
         values: dict[str, float] = {}
         for fmu, dbc in self._names:
             v = float(meas[fmu])

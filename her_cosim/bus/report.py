@@ -1,7 +1,8 @@
 """``python -m her_cosim.bus.report --out reports/bus``: what the CAN FD bus does to the loop.
 
-Writes ``README.md``, ``results.json`` and figures: the signal scaling of ``her.dbc``, the worst-case
-bus load at 1 kHz, flat and rough with float signals against CAN-quantised ones, latency 0..3 periods
+Writes ``README.md``, ``results.json`` and figures: the signal scaling of ``her.dbc``, the
+worst-case bus load at 1 kHz, flat and rough with float signals against CAN-quantised ones, latency
+0..3 periods
 against ``her-cosim stability --delay N``'s prediction, and frame loss (hold, then zero torque).
 """
 
@@ -25,7 +26,8 @@ from .load import bus_load, frame_time
 
 __all__ = ["main", "write_report"]
 
-METRICS = ("t95", "V_end", "V_rms_err", "P_ss", "E", "ratio_max", "N2_min", "slip_fraction", "x_end")
+METRICS = ("t95", "V_end", "V_rms_err", "P_ss", "E", "ratio_max", "N2_min", "slip_fraction",
+           "x_end")
 SCENARIOS = ("flat", "rough")
 LATENCIES = (0, 1, 2, 3)
 LOSSES = (0.0, 0.01, 0.05, 0.2, 0.5)
@@ -55,9 +57,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
 def load_rows() -> list[dict[str, Any]]:
     """Worst-case (and unstuffed) load of the bench <-> ECU traffic at 1 kHz for each bus option."""
     options = [
-        ("classic CAN 500 kbit/s", "3 x 8 B sensors + 8 B torque", [8, 8, 8, 8], 500e3, None, False),
+        ("classic CAN 500 kbit/s", "3 x 8 B sensors + 8 B torque", [8, 8, 8, 8], 500e3, None,
+         False),
         ("classic CAN 1 Mbit/s", "3 x 8 B sensors + 8 B torque", [8, 8, 8, 8], 1e6, None, False),
-        ("CAN FD 500 kbit/s, no bit-rate switch", "20 B sensors + 8 B torque", [20, 8], 500e3, None, True),
+        ("CAN FD 500 kbit/s, no bit-rate switch", "20 B sensors + 8 B torque", [20, 8], 500e3, None,
+         True),
         ("CAN FD 500 kbit/s / 2 Mbit/s", "20 B sensors + 8 B torque", [20, 8], 500e3, 2e6, True),
     ]
     rows = []
@@ -75,13 +79,15 @@ def _row(m: dict[str, Any]) -> list[Any]:
 
 
 def _stability(scenario: str, delays: Sequence[int]) -> dict[int, dict[str, Any]]:
-    """DRTC's predicted speed-loop margins at Kp = 2.45, h = 1 ms, and its largest stable Kp, per delay."""
+    """DRTC's predicted speed-loop margins at Kp = 2.45, h = 1 ms, and its largest stable Kp, per
+    delay."""
     from ..stability import analyse
 
     an = analyse(get_scenario(scenario), ("drtc",), hs=(1e-3,), kps=(KP,), delays=tuple(delays))
     out: dict[int, dict[str, Any]] = {}
     for d in delays:
-        rows = [r for r in an.rows if r["controller"] == "drtc" and r["delay"] == d and r["kp"] == KP]
+        rows = [r for r in an.rows if r["controller"] == "drtc" and r["delay"] == d and r["kp"]
+                == KP]
         out[d] = {"stable": all(r["stable"] for r in rows),
                   "pm_deg": min(float(r["V_L.pm"]) for r in rows),
                   "dm_s": min(float(r["V_L.dm"]) for r in rows),
@@ -90,9 +96,11 @@ def _stability(scenario: str, delays: Sequence[int]) -> dict[int, dict[str, Any]
 
 
 def _kp_limit_runs(pred: dict[int, dict[str, Any]], log=print) -> list[dict[str, Any]]:
-    """flat, 3 s, float signals, Kp at 0.8 and 1.25 times the predicted largest stable Kp for each latency.
+    """flat, 3 s, float signals, Kp at 0.8 and 1.25 times the predicted largest stable Kp for each
+    latency.
 
-    Float signals: the prediction is about the linear loop, and at a Kp of hundreds one step of the CAN
+    Float signals: the prediction is about the linear loop, and at a Kp of hundreds one step of the
+    CAN
     V_L (0.5 mm/s) already moves the torque by several N.m.
     """
     rows = []
@@ -105,7 +113,8 @@ def _kp_limit_runs(pred: dict[int, dict[str, Any]], log=print) -> list[dict[str,
             t, v, T1 = br.result["time"], br.result["V_L"], br.result["T1"]
             late = t > t[-1] - 1.0
             rows.append({"latency": n, "factor": factor, "kp": kp, "predicted_stable": factor < 1.0,
-                         "V_L_p2p_late": float(np.ptp(v[late])), "T1_p2p_late": float(np.nanmax(T1[late]) - np.nanmin(T1[late])),
+                         "V_L_p2p_late": float(np.ptp(v[late])),
+                         "T1_p2p_late": float(np.nanmax(T1[late]) - np.nanmin(T1[late])),
                          "end_reason": br.result.end_reason})
     return rows
 
@@ -113,12 +122,15 @@ def _kp_limit_runs(pred: dict[int, dict[str, Any]], log=print) -> list[dict[str,
 def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
     """Every run of the report (two-process bus runs; about a minute on two cores)."""
     codec = CanCodec()
-    res: dict[str, Any] = {"machine": {"python": sys.version.split()[0], "platform": platform.platform()},
+    res: dict[str, Any] = {"machine": {"python": sys.version.split()[0],
+                                       "platform": platform.platform()},
                            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                           "signals": [], "load": load_rows(), "quantisation": {}, "latency": {}, "loss": []}
+                           "signals": [], "load": load_rows(), "quantisation": {}, "latency": {},
+                           "loss": []}
     for name in (*SENSOR_SIGNALS, "T1", "T2"):
         s = codec.signal(name)
-        res["signals"].append({"signal": name, "dbc": s.name, "unit": s.unit, "bits": s.length, "scale": s.scale,
+        res["signals"].append({"signal": name, "dbc": s.name, "unit": s.unit, "bits": s.length,
+                               "scale": s.scale,
                                "min": s.minimum, "max": s.maximum})
     traces: dict[str, Any] = {}
     for sc_name in SCENARIOS:
@@ -145,18 +157,21 @@ def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
             t = br.result["time"]
             over = float(np.nanmax(v) - sc.Vd)
             lat.append({"latency": n, "measured": br.stats.summary()["latency_samples"], **pred[n],
-                        "overshoot": over, **{k: m.get(k) for k in METRICS}, "V_L_p2p_late": float(np.ptp(v[t > t[-1] - 1.0]))})
+                        "overshoot": over, **{k: m.get(k) for k in METRICS},
+                        "V_L_p2p_late": float(np.ptp(v[t > t[-1] - 1.0]))})
             traces[f"{sc_name}/latency{n}"] = (t, v, br.result["T1"])
         res["latency"][sc_name] = lat
         if sc_name == "flat":
             res["kp_limit"] = _kp_limit_runs(pred, log)
-    sc = get_scenario("rough") if t_end is None else get_scenario("rough").with_overrides(t_end=t_end)
+    sc = (get_scenario("rough") if t_end is None
+          else get_scenario("rough").with_overrides(t_end=t_end))
     for p, timeout in [(p, DEFAULT_TIMEOUT) for p in LOSSES] + list(LOSS_TIMEOUTS):
         log(f"rough: can signals, latency 1, loss {p}, timeout {timeout}")
         br = run_bus(sc, latency=1, loss=p, signals="can", seed=1, timeout=timeout)
         s = br.stats.summary()
         m = metrics(br.result, sc.Vd)
-        res["loss"].append({"loss": p, "timeout": timeout, "frames": s["frames"], "latency": s["latency_samples"],
+        res["loss"].append({"loss": p, "timeout": timeout, "frames": s["frames"],
+                            "latency": s["latency_samples"],
                             "ecu_status": s["ecu_status"], "drive": s["drive"],
                             **{k: m.get(k) for k in METRICS}})
         if timeout == DEFAULT_TIMEOUT:
@@ -231,70 +246,111 @@ def write_report(res: dict[str, Any], out: Path) -> Path:
     data = {k: v for k, v in res.items() if not k.startswith("_")}
     (out / "results.json").write_text(json.dumps(data, indent=1))
     L: list[str] = ["# The bench <-> ECU bus (CAN FD, her_cosim/bus/her.dbc)", "",
-                    f"Generated by `make bus-report` (`python -m her_cosim.bus.report --out {out}`) on {res['date']}, "
-                    f"Python {res['machine']['python']}, {res['machine']['platform']}. Every run is two OS processes "
-                    "(bench: plant FMU + our master; ECU: the Python DRTC) exchanging the DBC's frames over UDP on "
+                    "Generated by `make bus-report` (`python -m her_cosim.bus.report --out "
+                    f"{out}`) on {res['date']}, "
+                    f"Python {res['machine']['python']}, {res['machine']['platform']}. Every run "
+                    "is two OS processes "
+                    "(bench: plant FMU + our master; ECU: the Python DRTC) exchanging the DBC's "
+                    "frames over UDP on "
                     "127.0.0.1, 1 ms period, unpaced lock step.", "",
                     "## Signal scaling", "",
-                    "Signed 16-bit signals, rounded to the nearest step (error at most half the step); a value "
-                    "outside [min, max] is refused. Contacts are 1 bit; BenchCounter, EchoCounter and EcuCounter "
+                    "Signed 16-bit signals, rounded to the nearest step (error at most half the "
+                    "step); a value "
+                    "outside [min, max] is refused. Contacts are 1 bit; BenchCounter, EchoCounter "
+                    "and EcuCounter "
                     "8 bits; EcuStatus 2 bits.", ""]
     L += _table(["signal", "DBC name", "unit", "bits", "resolution", "min", "max"],
-                [[s["signal"], s["dbc"], s["unit"], s["bits"], s["scale"], s["min"], s["max"]] for s in res["signals"]])
-    L += ["", "## Bus load at 1 kHz (worst-case bit stuffing; `her_cosim/bus/load.py` states the frame formulas)", ""]
-    L += _table(["bus", "frames per 1 ms", "frame times, worst (µs)", "load, worst case", "load, no stuffing", "fits"],
+                [[s["signal"], s["dbc"], s["unit"], s["bits"], s["scale"], s["min"], s["max"]]
+                 for s in res["signals"]])
+    L += ["",
+          "## Bus load at 1 kHz (worst-case bit stuffing; `her_cosim/bus/load.py` states the frame "
+          "formulas)", ""]
+    L += _table(["bus", "frames per 1 ms", "frame times, worst (µs)", "load, worst case",
+                 "load, no stuffing", "fits"],
                 [[r["bus"], r["frames"], ", ".join(f"{u:.1f}" for u in r["frame_us_worst"]),
                   f"{100 * r['load_worst']:.1f} %", f"{100 * r['load_unstuffed']:.1f} %", r["fits"]]
                  for r in res["load"]])
-    L += ["", "Classic CAN at 500 kbit/s cannot carry the 1 kHz loop (the 146 signal bits need three 8-byte frames "
-          "per period, over 100 % with worst-case stuffing); CAN FD at 500 kbit/s arbitration and 2 Mbit/s data "
-          "carries it in one 20-byte frame and one 8-byte frame at about a third of the bus: the DBC's choice.", "",
+    L += ["",
+          "Classic CAN at 500 kbit/s cannot carry the 1 kHz loop (the 146 signal bits need three "
+          "8-byte frames "
+          "per period, over 100 % with worst-case stuffing); CAN FD at 500 kbit/s arbitration and "
+          "2 Mbit/s data "
+          "carries it in one 20-byte frame and one 8-byte frame at about a third of the bus: the "
+          "DBC's choice.", "",
           "## Float signals against CAN-quantised ones (latency 0)", "",
-          "`float`: the same two processes and frames carrying IEEE doubles (equal to `her-cosim run` bit for bit, "
-          f"tests/test_bus.py); `can`: the DBC's scaling; `can, sf = {SF_MARGIN}`: the same with the controller's "
-          "friction safety factor raised by 0.2 %. DRTC commands the friction limit mu N_pred exactly; with "
-          "quantised deflections (2 µm: K 1e-6 m + c 1e-4 m/s, about 0.6 N of a 500 N normal force) the command "
-          "grazes the true limit by up to 0.12 % (ratio_max 0.5006) and the plant flags slip for that step, so "
-          "slip_fraction jumps while the transmitted force changes by at most 0.12 %. A 0.2 % margin removes it.", ""]
+          "`float`: the same two processes and frames carrying IEEE doubles (equal to `her-cosim "
+          "run` bit for bit, "
+          f"tests/test_bus.py); `can`: the DBC's scaling; `can, sf = {SF_MARGIN}`: the same with "
+          "the controller's "
+          "friction safety factor raised by 0.2 %. DRTC commands the friction limit mu N_pred "
+          "exactly; with "
+          "quantised deflections (2 µm: K 1e-6 m + c 1e-4 m/s, about 0.6 N of a 500 N normal "
+          "force) the command "
+          "grazes the true limit by up to 0.12 % (ratio_max 0.5006) and the plant flags slip for "
+          "that step, so "
+          "slip_fraction jumps while the transmitted force changes by at most 0.12 %. A 0.2 % "
+          "margin removes it.", ""]
     rows = []
     for sc, q in res["quantisation"].items():
         for sig, m in q.items():
             rows.append([sc, sig, *_row(m)])
     L += _table(["scenario", "signals", *METRICS], rows)
     L += ["", f"![quantisation]({figs[0]})", "", "## Latency against the stability prediction", "",
-          f"CAN signals, latency N periods (the command from period k's sensors acts from k + N). Prediction: "
-          f"`her-cosim stability SCENARIO --delay N` (DRTC, h = 1 ms, Kp = {KP}): the smallest phase margin (PM) and "
-          "delay margin (DM) of the speed loop at V_L over the linearisation points, and the largest stable Kp. "
-          "`V_L p2p, last 1 s`: the speed's peak-to-peak in the last second (a sustained oscillation would show there).", ""]
+          "CAN signals, latency N periods (the command from period k's sensors acts from k + N). "
+          "Prediction: "
+          f"`her-cosim stability SCENARIO --delay N` (DRTC, h = 1 ms, Kp = {KP}): the smallest "
+          "phase margin (PM) and "
+          "delay margin (DM) of the speed loop at V_L over the linearisation points, and the "
+          "largest stable Kp. "
+          "`V_L p2p, last 1 s`: the speed's peak-to-peak in the last second (a sustained "
+          "oscillation would show there).", ""]
     rows = []
     for sc, lat in res["latency"].items():
         for r in lat:
-            rows.append([sc, r["latency"], f"{r['measured']['min']}..{r['measured']['max']}", r["stable"], r["pm_deg"],
-                         r["dm_s"], r["max_stable_kp"], r["t95"], r["overshoot"], r["V_rms_err"], r["V_L_p2p_late"],
+            rows.append([sc, r["latency"], f"{r['measured']['min']}..{r['measured']['max']}",
+                         r["stable"], r["pm_deg"],
+                         r["dm_s"], r["max_stable_kp"], r["t95"], r["overshoot"], r["V_rms_err"],
+                         r["V_L_p2p_late"],
                          r["slip_fraction"]])
-    L += _table(["scenario", "N", "measured (periods)", "predicted stable", "PM (deg)", "DM (s)", "largest stable Kp",
+    L += _table(["scenario", "N", "measured (periods)", "predicted stable", "PM (deg)", "DM (s)",
+                 "largest stable Kp",
                  "t95", "overshoot (m/s)", "V_rms_err", "V_L p2p, last 1 s", "slip_fraction"], rows)
-    L += ["", "At the predicted limit (flat, 3 s, float signals, last second): below it the loop settles, above it "
-          "the speed loop oscillates and DRTC's torque swings between its bounds (a limit cycle the traction "
-          "rectangle keeps bounded). Analytically, the sampled speed loop V_k+1 = V_k + h Kp (Vd - V_k-N) is "
-          "stable up to h Kp = 2 sin(pi / (2 (2N + 1))): Kp = 2000, 1000, 618, 445 for N = 0..3 at h = 1 ms.", ""]
-    L += _table(["N", "Kp / predicted limit", "Kp", "predicted", "V_L p2p (m/s)", "T1 p2p (N.m)", "end"],
-                [[r["latency"], r["factor"], r["kp"], "stable" if r["predicted_stable"] else "unstable",
-                  r["V_L_p2p_late"], r["T1_p2p_late"], r["end_reason"]] for r in res.get("kp_limit", [])])
+    L += ["",
+          "At the predicted limit (flat, 3 s, float signals, last second): below it the loop "
+          "settles, above it "
+          "the speed loop oscillates and DRTC's torque swings between its bounds (a limit cycle "
+          "the traction "
+          "rectangle keeps bounded). Analytically, the sampled speed loop V_k+1 = V_k + h Kp (Vd - "
+          "V_k-N) is "
+          "stable up to h Kp = 2 sin(pi / (2 (2N + 1))): Kp = 2000, 1000, 618, 445 for N = 0..3 at "
+          "h = 1 ms.", ""]
+    L += _table(["N", "Kp / predicted limit", "Kp", "predicted", "V_L p2p (m/s)", "T1 p2p (N.m)",
+                 "end"],
+                [[r["latency"], r["factor"], r["kp"], "stable" if r["predicted_stable"]
+                  else "unstable",
+                  r["V_L_p2p_late"], r["T1_p2p_late"], r["end_reason"]]
+                 for r in res.get("kp_limit", [])])
     L += ["", f"![latency]({figs[1]})", "", "## Frame loss", "",
-          f"rough, CAN signals, latency 1, each frame lost with probability P in each direction (seeded). On a lost "
-          f"`Bench_Sensors` the ECU sends its last command again (hold); after {DEFAULT_TIMEOUT} periods without one "
-          f"it sends zero torque. On a lost `ECU_Torque` the drive holds the last torque, zero after {DEFAULT_TIMEOUT} "
-          "periods. `ECU zero` also counts the periods before the ECU's first sensor frame (start-up). The last row "
+          "rough, CAN signals, latency 1, each frame lost with probability P in each direction "
+          "(seeded). On a lost "
+          f"`Bench_Sensors` the ECU sends its last command again (hold); after {DEFAULT_TIMEOUT} "
+          "periods without one "
+          "it sends zero torque. On a lost `ECU_Torque` the drive holds the last torque, zero "
+          f"after {DEFAULT_TIMEOUT} "
+          "periods. `ECU zero` also counts the periods before the ECU's first sensor frame "
+          "(start-up). The last row "
           "uses a 3-period timeout, so that zero torque actually occurs.", ""]
     rows = []
     for r in res["loss"]:
         f = r["frames"]
-        rows.append([r["loss"], r["timeout"], f"{f['Bench_Sensors']['lost']} / {f['Bench_Sensors']['sent']}",
+        rows.append([r["loss"], r["timeout"],
+                     f"{f['Bench_Sensors']['lost']} / {f['Bench_Sensors']['sent']}",
                      f"{f['ECU_Torque']['lost']} / {f['ECU_Torque']['sent']}", r["latency"]["max"],
-                     r["ecu_status"]["hold"], r["ecu_status"]["timeout"], r["drive"]["hold"], r["drive"]["timeout"],
+                     r["ecu_status"]["hold"], r["ecu_status"]["timeout"], r["drive"]["hold"],
+                     r["drive"]["timeout"],
                      r["t95"], r["V_rms_err"], r["x_end"], r["slip_fraction"]])
-    L += _table(["P", "timeout", "sensors lost", "torque lost", "latency max", "ECU hold", "ECU zero", "drive hold", "drive zero",
+    L += _table(["P", "timeout", "sensors lost", "torque lost", "latency max", "ECU hold",
+                 "ECU zero", "drive hold", "drive zero",
                  "t95", "V_rms_err", "x_end", "slip_fraction"], rows)
     L += ["", f"![loss]({figs[2]})", ""]
     path = out / "README.md"
@@ -303,9 +359,11 @@ def write_report(res: dict[str, Any], out: Path) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m her_cosim.bus.report", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m her_cosim.bus.report",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("reports/bus"))
-    ap.add_argument("--t-end", type=float, default=None, help="shorten every run (s), for a quick look")
+    ap.add_argument("--t-end", type=float, default=None,
+                    help="shorten every run (s), for a quick look")
     args = ap.parse_args(argv)
     path = write_report(collect(args.t_end), args.out)
     print(f"wrote {path}")

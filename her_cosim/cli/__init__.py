@@ -19,8 +19,8 @@ from .runs import compare
 __all__ = ["main", "drive", "compare", "MODULES"]
 
 #: The subcommand modules (``her_cosim.cli.<name>``), each with ``register(subparsers) -> None``.
-MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "cosim_export", "hil",
-           "cosim", "bus"]  # bus after hil: it adds --bus to the hil subcommand
+MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "cosim_export",
+           "hil", "cosim", "bus"]  # bus after hil: it adds --bus to the hil subcommand
 
 
 class _Parser(argparse.ArgumentParser):

@@ -14,7 +14,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     from ..native import run_hil, write_bundle
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
-    from .runs import _check_writable
+    from .runs import check_writable
 
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     if args.write_config is not None:
@@ -29,7 +29,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         print(f"wrote {cfg} and {cfg.name}.fmus/ (run: build/hil/her-hil {cfg})")
         return 0
     if args.out is not None:
-        _check_writable(args.out)
+        check_writable(args.out)
     r = run_hil(
         scenario, args.controller, realtime=args.realtime, out=args.out, spin_us=args.spin_us
     )
