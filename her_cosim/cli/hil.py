@@ -67,13 +67,19 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
 
 def _cmd_equality(args: argparse.Namespace) -> int:
-    from ..native.equality import main as equality
+    from ..native.equality import print_tables
 
-    return equality(args.scenarios)
+    return print_tables(args.scenarios or ())
 
 
 def register(subparsers: Any) -> None:
-    """Add ``hil`` and ``native-equality`` to the CLI's subparsers."""
+    """Add ``hil`` and ``native-equality`` to the CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
+    """
     from ..native import NATIVE_CONTROLLERS
 
     p = subparsers.add_parser(
