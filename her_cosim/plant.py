@@ -282,6 +282,21 @@ class Plant(FMUInstance):
         values.extend([1.0 if b else 0.0 for b in self._out_bool])
         return values
 
+    def _split_outputs(self, names: Sequence[str]) -> tuple[list[str], list[str]]:
+        """``names`` split into the Real outputs and the Boolean ones (each in ``names`` order).
+
+        Raises
+        ------
+        ParameterError
+            A name that is not an output of the FMU.
+        """
+        unknown = [n for n in names if n not in self.output_names]
+        if unknown:
+            raise ParameterError(f"not an output of the FMU: {', '.join(unknown)}")
+        real = [n for n in names if self._vr[n][1] == "Real"]
+        boolean = [n for n in names if self._vr[n][1] == "Boolean"]
+        return real, boolean
+
     def reader(self, names: Sequence[str]) -> Callable[[], dict[str, float]]:
         """A fast reader of a few outputs, for a controller that declares what it measures.
 
@@ -301,11 +316,7 @@ class Plant(FMUInstance):
         ParameterError
             A name that is not an output of the FMU.
         """
-        unknown = [n for n in names if n not in self.output_names]
-        if unknown:
-            raise ParameterError(f"not an output of the FMU: {', '.join(unknown)}")
-        real = [n for n in names if self._vr[n][1] == "Real"]
-        boolean = [n for n in names if self._vr[n][1] == "Boolean"]
+        real, boolean = self._split_outputs(names)
         r_vr = (ctypes.c_uint * max(1, len(real)))(*[self._vr[n][0] for n in real])
         r_val = (ctypes.c_double * max(1, len(real)))()
         b_vr = (ctypes.c_uint * max(1, len(boolean)))(*[self._vr[n][0] for n in boolean])
@@ -350,11 +361,7 @@ class Plant(FMUInstance):
         ParameterError
             A name that is not an output of the FMU.
         """
-        unknown = [n for n in names if n not in self.output_names]
-        if unknown:
-            raise ParameterError(f"not an output of the FMU: {', '.join(unknown)}")
-        real = [n for n in names if self._vr[n][1] == "Real"]
-        boolean = [n for n in names if self._vr[n][1] == "Boolean"]
+        real, boolean = self._split_outputs(names)
         nr, nb = len(real), len(boolean)
 
         class Values(ctypes.Structure):  # the FMU fills the Real values, then the Boolean ones

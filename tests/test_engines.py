@@ -16,6 +16,7 @@ import pytest
 
 from her_cosim.cli import main
 from her_cosim.engines import ENGINES, EngineError, run_system
+from her_cosim.engines.report import FEEDTHROUGH
 from her_cosim.master import RunResult
 from her_cosim.metrics import METRIC_KEYS
 from her_cosim.scenarios import get_scenario
@@ -86,25 +87,6 @@ def test_engine_agrees_with_our_master_of_the_same_coupling(
     assert res["x"][-1] > 0.1 and res["V_L"][-1] > 0.5 * ssps[sid][0].Vd
 
 
-#: Plant outputs that depend on the torques of the same instant. Our master records them after
-# setting the
-#: torques, y(x_k, u_k); so does Ecos, except in the final row, where it has already set the next
-# command;
-#: fmpy's SSP master, libcosim and the container read them after doStep, before the next torques:
-# y(x_k, u_k-1).
-FEEDTHROUGH = (
-    "a_L",
-    "wheel1.N",
-    "wheel1.F",
-    "wheel1.F_cmd",
-    "wheel2.N",
-    "wheel2.F",
-    "wheel2.F_cmd",
-    "power",
-    "power_cmd",
-    "wheel1.slip",
-    "wheel2.slip",
-)
 #: Metrics that do not read the final row's torque-dependent outputs (the rows with a command only).
 SAME_METRICS = (
     "t95",

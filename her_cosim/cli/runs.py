@@ -22,7 +22,6 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    import json
 
     from ..fmu import fmu_path
     from ..metrics import metrics
@@ -59,40 +58,35 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_keep:
         return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
-    if pacer is not None:
-        m["realtime"] = pacer.report().as_dict()
-    if args.json:
-        print(json.dumps(m))
-    else:
-        print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at "
-              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
-              f"t95 = {m['t95']}, P_ss = {m['P_ss']}, ratio_max = {m['ratio_max']}, "
-              f"N2_min = {m['N2_min']:.1f} N")
-        if pacer is not None:
-            print(pacer.report().summary())
-        if args.out is not None:
-            print(f"wrote {args.out}")
-    return 0
+    return _report(m, "V_end = {V_end:.3f} m/s, t95 = {t95}, P_ss = {P_ss}, "
+                      "ratio_max = {ratio_max}, N2_min = {N2_min:.1f} N", scenario, args, pacer)
 
 
 def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any) -> int:
     """The summary of a run whose rows were not kept in memory (``--no-keep``): its end, from the
     last row; the metrics need every row, so they are computed from the file afterwards, not
     here."""
-    import json
-
     last = res.data[-1] if len(res.data) else None
     m = {"end_reason": res.end_reason, "t_end": float(last["time"]) if last is not None else 0.0,
          "x_end": float(last["x"]) if last is not None else None, "steps": res.steps,
          "wall_s": res.wall_s, "out": str(args.out) if args.out is not None else None}
+    return _report(m, "{steps} steps in {wall_s:.3f} s (rows not kept in memory)",
+                   scenario, args, pacer)
+
+
+def _report(m: dict[str, Any], tail: str, scenario: Any, args: argparse.Namespace,
+            pacer: Any) -> int:
+    """Print a run's summary: ``m`` (with the pacer's report) as JSON with ``--json``, else one line
+    (its end, then ``tail.format(**m)``), the pacer's summary and the file written."""
+    import json
+
     if pacer is not None:
         m["realtime"] = pacer.report().as_dict()
     if args.json:
         print(json.dumps(m))
     else:
         print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at "
-              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, {m['steps']} steps in "
-              f"{m['wall_s']:.3f} s (rows not kept in memory)")
+              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, " + tail.format(**m))
         if pacer is not None:
             print(pacer.report().summary())
         if args.out is not None:

@@ -54,7 +54,10 @@ SIGNALS = (
     "wheel2.N",
     "power",
 )
-#: Plant outputs that depend on the torques at the same instant (direct feedthrough).
+#: Plant outputs that depend on the torques at the same instant (direct feedthrough). Our master
+# records them after setting the torques, y(x_k, u_k); so does Ecos, except in the final row, where
+# it has already set the next command; fmpy's SSP master, libcosim and the container read them
+# after doStep, before the next torques: y(x_k, u_k-1).
 FEEDTHROUGH = (
     "a_L",
     "wheel1.N",

@@ -28,7 +28,13 @@ from ..errors import FMUBuildError, FMUError
 from ..fmu import build_fmu, default_fmu_file, is_stale
 from ..plant import FMUInstance
 
-__all__ = ["LAW_CLASSES", "NATIVE_CONTROLLERS", "NativeController", "control_fmu_path"]
+__all__ = [
+    "LAW_CLASSES",
+    "NATIVE_CONTROLLERS",
+    "NativeController",
+    "built_file",
+    "control_fmu_path",
+]
 
 #: Controller names served by HERControl.fmu, and the law each selects.
 NATIVE_CONTROLLERS = {"drtc-native": "drtc", "tvc-native": "tvc"}
@@ -42,6 +48,41 @@ _DO_STEP = ctypes.CFUNCTYPE(
 )
 
 
+def built_file(var: str, path: Path) -> Path:
+    """A file of the CMake build: ``$var`` when set, else ``path``, built when missing or stale.
+
+    Parameters
+    ----------
+    var : str
+        The environment variable that overrides the path (used as is, never built).
+    path : Path
+        The build output (``build/...``).
+
+    Returns
+    -------
+    Path
+        The file.
+
+    Raises
+    ------
+    FMUBuildError
+        The file is missing and could not be built, or ``$var`` names no file.
+    """
+    env = os.environ.get(var)
+    if env:
+        env_path = Path(env).expanduser().resolve()
+        if not env_path.is_file():
+            raise FMUBuildError(f"{var}={env!r} is not a file")
+        return env_path
+    if not path.is_file() or is_stale(path):
+        build_fmu()
+        if path.is_file() and is_stale(path):  # up to date, nothing needed relinking: say so
+            os.utime(path)
+    if not path.is_file():
+        raise FMUBuildError(f"{path} was not built (run 'make fmu')")
+    return path
+
+
 def control_fmu_path() -> Path:
     """``build/fmu/HERControl.fmu`` (or ``$HER_CONTROL_FMU``), built with CMake when missing or
     stale.
@@ -51,20 +92,7 @@ def control_fmu_path() -> Path:
     FMUBuildError
         The FMU is missing and could not be built, or ``$HER_CONTROL_FMU`` names no file.
     """
-    env = os.environ.get("HER_CONTROL_FMU")
-    if env:
-        path = Path(env).expanduser().resolve()
-        if not path.is_file():
-            raise FMUBuildError(f"HER_CONTROL_FMU={env!r} is not a file")
-        return path
-    path = default_fmu_file().with_name("HERControl.fmu")
-    if not path.is_file() or is_stale(path):
-        build_fmu()
-        if path.is_file() and is_stale(path):  # up to date, nothing needed relinking: say so
-            os.utime(path)
-    if not path.is_file():
-        raise FMUBuildError(f"{path} was not built (run 'make fmu')")
-    return path
+    return built_file("HER_CONTROL_FMU", default_fmu_file().with_name("HERControl.fmu"))
 
 
 class NativeController(FMUInstance):

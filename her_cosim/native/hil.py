@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -24,12 +23,12 @@ import numpy as np
 
 from controllers.params import RobotModel
 
-from ..errors import FMUBuildError, HerError
-from ..fmu import build_fmu, default_fmu_file, fmu_path, is_stale, unpack
+from ..errors import HerError
+from ..fmu import default_fmu_file, fmu_path, unpack
 from ..master import RunResult
 from ..metrics import metrics
 from ..scenarios import Scenario
-from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, control_fmu_path
+from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, built_file, control_fmu_path
 
 __all__ = ["HilResult", "hil_config", "hil_path", "hil_result", "run_hil", "write_bundle"]
 
@@ -37,20 +36,7 @@ __all__ = ["HilResult", "hil_config", "hil_path", "hil_result", "run_hil", "writ
 def hil_path() -> Path:
     """``build/hil/her-hil`` (or ``$HER_HIL``), built with CMake when missing or older than
     ``fmu/``."""
-    env = os.environ.get("HER_HIL")
-    if env:
-        path = Path(env).expanduser().resolve()
-        if not path.is_file():
-            raise FMUBuildError(f"HER_HIL={env!r} is not a file")
-        return path
-    path = default_fmu_file().parent.parent / "hil" / "her-hil"
-    if not path.is_file() or is_stale(path):
-        build_fmu()
-        if path.is_file() and is_stale(path):  # up to date, nothing needed relinking: say so
-            os.utime(path)
-    if not path.is_file():
-        raise FMUBuildError(f"{path} was not built (run 'make fmu')")
-    return path
+    return built_file("HER_HIL", default_fmu_file().parent.parent / "hil" / "her-hil")
 
 
 @dataclass

@@ -83,8 +83,7 @@ def kp_rows(an: Analysis) -> tuple[list[str], list[list[str]]]:
     for c in an.models:
         for d in an.delays:
             lines.append([c.upper(), str(d)] + [_g(an.max_kp[c][h][d], digits=4) for h in an.hs])
-    header2 = header + []
-    return header2, lines
+    return header, lines
 
 
 LIMIT_HEADER = ["controller", "delay", "h", "largest stable Kp", "point", "z above", "s (1/s)",
