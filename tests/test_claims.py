@@ -542,6 +542,13 @@ BRANCHES = [
         "partly",
     ),
     (
+        "flat-speed fast",
+        "flat-speed",
+        {("flat", "drtc", "t95"): 0.5, ("flat", "tvc", "t95"): 0.5},
+        {},
+        "reproduced",
+    ),
+    (
         "rough-fast paper",
         "rough-fast-contact",
         {("rough_fast", "drtc", "t_first_contact_loss"): None},
