@@ -30,6 +30,7 @@ from __future__ import annotations
 import ctypes
 import math
 import os
+import sys
 from collections import Counter
 
 import numpy as np
@@ -42,6 +43,9 @@ from her_cosim.fmu import fmu_path
 from her_cosim.plant import FMUInstance, Plant
 
 from robustness_log import record
+
+EPS = sys.float_info.epsilon  # 2^-52
+
 
 N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "20"))  # 20 in make test: ~3000 calls
 N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))
@@ -852,7 +856,10 @@ def make_machine(
                     ):
                         stats["well-formed directional derivatives"] += 1
                         if k in (3, 4, 5):  # der(x, y, alpha) / d(vx, vy, omega) = 1
-                            assert col[k - 3] == 1.0
+                            # The FMU returns seed / w * (f+ - f-): for an identity column
+                            # (1 / w) * w, two roundings of <= 2^-53 each from 1 (a fuzz
+                            # run found 1 - 2^-53).
+                            assert abs(col[k - 3] - 1.0) <= EPS, col[k - 3]
 
         @rule(
             i=st.integers(0, 1),

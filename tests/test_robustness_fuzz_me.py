@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import sys
 from collections import Counter
 
 import numpy as np
@@ -55,6 +56,9 @@ from fuzz_common import (
     vrs_strategy,
 )
 from robustness_log import record
+
+EPS = sys.float_info.epsilon  # 2^-52
+
 
 N_EXAMPLES = n_examples(30)
 
@@ -495,7 +499,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                     if s == OK:
                         stats["well-formed directional derivatives"] += 1
                         if k in (3, 4, 5):  # der(x, y, alpha) / d(vx, vy, omega) = 1
-                            assert col[k - 3] == 1.0
+                            # The FMU returns seed / w * (f+ - f-): for an identity column
+                            # (1 / w) * w, two roundings of <= 2^-53 each from 1 (a fuzz
+                            # run found 1 - 2^-53).
+                            assert abs(col[k - 3] - 1.0) <= EPS, col[k - 3]
 
         def teardown(self):
             for i in range(len(getattr(self, "plants", []))):
