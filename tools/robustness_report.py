@@ -37,6 +37,7 @@ FOOTER = """
 | CLI fault tests | argparse errors (unknown `--controller`, missing value, unknown command) printed a 4-line usage block | one line `her-cosim ...: error: ... (see '-h')`, exit 2 | `test_cli_fault_is_one_stderr_line_nonzero_exit_no_traceback` |
 | CLI fault tests | `--set Vd=abc` said only "could not convert string to float: 'abc'" | `--set Vd: expected a number, got 'abc'` | same |
 | `make fuzz` (FMI 2.0 CS fuzzer, ASan FMU) | after the glue split, `fmi2GetStatus`, `fmi2GetIntegerStatus` and `fmi2GetStringStatus` answered the status kind -1 with fmi2OK (the shared helper used -1 for "no kind answered") | an explicit `Answered{known, kind}` | `test_out_of_range_status_kind_enum_is_answered` (all five functions) |
+| `make fuzz` (FMI 3.0 fuzzer, ASan FMU) | not an FMU bug: the fuzzers required an identity column of the directional derivative (d der(alpha) / d omega) to be exactly 1, but the FMU's central difference computes (1 / w) (f+ - f-), which gave 1 - 2^-53 at omega = 3.1e-5 | both fuzzers allow the two roundings (<= 2^-52) | the fuzzers' `well_formed` rules |
 
 ## Known limits (not faults)
 - A legal but tiny `solver.max_step` or `terrain.dx`, or a wheel radius of metres, makes a step or the terrain
