@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace her {
 namespace {
@@ -14,14 +15,6 @@ constexpr double kInf = HUGE_VAL;
 bool positive(double v) { return v > 0.0 && std::isfinite(v); }
 
 }  // namespace
-
-/// Everything one evaluation of the model produces.
-struct Plant::Eval {
-    Eigen::Matrix<double, 6, 1> qdot;
-    double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
-    WheelOutputs w[2];
-    bool valid = true;  ///< false when a wheel left the terrain's valid range
-};
 
 std::string validate(const HerParams& p) {
     struct Item { const char* name; double v; };
@@ -74,6 +67,7 @@ std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrai
     if (!terr.empty()) return terr;
     T_Nm_[0] = T_Nm_[1] = 0.0;
     state_ = HerState{};
+    geo_ok_ = eval_ok_ = false;  // the caches belong to the previous parameters and terrain
     return solve_equilibrium();
 }
 
@@ -93,21 +87,25 @@ const HerOutputs& Plant::outputs() const {
     return out_;
 }
 
-void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
+void Plant::geometry(const HerState& s, Geometry& g) const {
+    std::memcpy(g.key, s.q.data(), 6 * sizeof(double));
+    std::memcpy(g.key + 6, s.d_guess_m, 2 * sizeof(double));
+    g.d_guess_m[0] = s.d_guess_m[0];
+    g.d_guess_m[1] = s.d_guess_m[1];
     const double xc = s.q[0], yc = s.q[1], al = s.q[2], vx = s.q[3], vy = s.q[4], om = s.q[5];
     const double ca = std::cos(al), sa = std::sin(al);
+    g.ca = ca;
+    g.sa = sa;
     const double sarr[2] = {-p_.L1_m, p_.L2_m};
     const double harr[2] = {p_.h1_m, p_.h2_m};
-    const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N};
     const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu_param = p_.mu;
-    double Fx = 0.0, Fy = 0.0, M = 0.0;
-    e.valid = true;
-    e.power_W = e.power_cmd_W = e.damper_W = 0.0;
+    g.valid = true;
+    g.damper_W = 0.0;
     for (int i = 0; i < 2; ++i) {
-        WheelOutputs& w = e.w[i];
+        WheelGeometry& wg = g.wheel[i];
+        WheelOutputs& w = wg.w;
         const double si = sarr[i], hi = harr[i];
-        w = WheelOutputs{};
-        w.F_cmd_N = F_hold ? *F_hold : std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i]);
+        wg = WheelGeometry{};
         // psi(d) = height of the wheel centre above the centers curve when it sits at distance d along -n.
         auto psi = [&](double d, double& value, double& slope) {
             double gg = 0.0, dg = 0.0;
@@ -117,7 +115,7 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
             return true;
         };
         double f = 0.0, fp = 0.0;
-        if (!psi(hi, f, fp)) { e.valid = false; continue; }
+        if (!psi(hi, f, fp)) { g.valid = false; continue; }
         double d = hi;
         if (f < 0.0) {
             // Bracketed Newton: psi(lo) > 0 > psi(hi); psi is decreasing while |delta| < 90 deg.
@@ -137,12 +135,13 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
                 d = next;
             }
             ok = ok || std::fabs(f) < 1e3 * tol;
-            if (!ok) { e.valid = false; continue; }
-            s.d_guess_m[i] = d;
+            if (!ok) { g.valid = false; continue; }
+            g.d_guess_m[i] = d;
         }
         const double xw = xc + si * ca + d * sa, yw = yc + si * sa - d * ca;
         w.x_m = xw;
         w.y_m = yw;
+        wg.d = d;
         if (d >= hi) {  // hanging free: no deflection, no force
             w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
             continue;
@@ -161,20 +160,44 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
         w.xi_dot_m_per_s = xi_dot;
         w.gamma_rad = gam;
         w.V_m_per_s = cg * xwd + sg * ywd;
+        wg.cd = cd;
+        wg.sd = sd;
         const double Fs = std::max(0.0, -K * xi - c * xi_dot);
         w.Fs_N = Fs;
-        if (Fs > 0.0) e.damper_W += c * xi_dot * xi_dot;
+        if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
+        if (Fs > 0.0 && !p_.ideal_grip) {
+            // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
+            // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
+            const double mu = terrain_.friction(xw + r * sg, mu_param);
+            const double dp = cd + mu * sd, dm = cd - mu * sd;
+            wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
+            wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
+            wg.limited = true;
+        }
+    }
+}
+
+void Plant::forces(const Geometry& g, Eval& e, const double* F_hold) const {
+    const double vx = g.key[3], vy = g.key[4], om = g.key[5], ca = g.ca, sa = g.sa;
+    const double sarr[2] = {-p_.L1_m, p_.L2_m};
+    const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N};
+    const double r = p_.wheel_radius_m;
+    double Fx = 0.0, Fy = 0.0, M = 0.0;
+    e.valid = g.valid;
+    e.power_W = e.power_cmd_W = 0.0;
+    e.damper_W = g.damper_W;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        WheelOutputs& w = e.w[i];
+        w = wg.w;
+        w.F_cmd_N = F_hold ? *F_hold : std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i]);
+        if (!w.contact) continue;  // off the terrain or hanging free: no force
+        const double Fs = w.Fs_N, cd = wg.cd, sd = wg.sd;
         double F = 0.0;
         if (Fs > 0.0) {
             F = w.F_cmd_N;
-            if (!p_.ideal_grip && !F_hold) {
-                // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
-                // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
-                const double mu = terrain_.friction(xw + r * sg, mu_param);
-                const double dp = cd + mu * sd, dm = cd - mu * sd;
-                const double hiF = dp > 0.0 ? mu * Fs / dp : kInf;
-                const double loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
-                const double Fc = std::clamp(F, loF, hiF);
+            if (wg.limited && !F_hold) {
+                const double Fc = std::clamp(F, wg.loF, wg.hiF);
                 // Slipping: the limit takes more than rounding off the command (a command placed exactly on
                 // the bound, as DRTC does, grips).
                 w.slip = std::fabs(Fc - F) > 1e-9 * (1.0 + std::fabs(F));
@@ -187,7 +210,7 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
         w.N_N = N;
         Fx += A * ca - Fs * sa;
         Fy += A * sa + Fs * ca;
-        M += si * Fs + d * A + (p_.motor_reaction_torque ? r * F : 0.0);
+        M += sarr[i] * Fs + wg.d * A + (p_.motor_reaction_torque ? r * F : 0.0);
         e.power_W += std::fabs(F * w.V_m_per_s);
         e.power_cmd_W += std::fabs(w.F_cmd_N * w.V_m_per_s);
     }
@@ -196,10 +219,39 @@ void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
     e.a_L = ax * ca + ay * sa;
 }
 
+void Plant::evaluate(HerState& s, Eval& e, const double* F_hold) const {
+    Geometry g;
+    geometry(s, g);
+    s.d_guess_m[0] = g.d_guess_m[0];
+    s.d_guess_m[1] = g.d_guess_m[1];
+    forces(g, e, F_hold);
+}
+
+const Plant::Geometry& Plant::cached_geometry(const HerState& s) const {
+    if (!geo_ok_ || std::memcmp(geo_.key, s.q.data(), 6 * sizeof(double)) != 0 ||
+        std::memcmp(geo_.key + 6, s.d_guess_m, 2 * sizeof(double)) != 0) {
+        geometry(s, geo_);
+        geo_ok_ = true;
+        eval_ok_ = false;
+    }
+    return geo_;
+}
+
+const Plant::Eval& Plant::cached_evaluation(const HerState& s) const {
+    const Geometry& g = cached_geometry(s);
+    if (!eval_ok_ || std::memcmp(eval_T_, T_Nm_, sizeof(T_Nm_)) != 0) {
+        forces(g, eval_, nullptr);
+        std::memcpy(eval_T_, T_Nm_, sizeof(T_Nm_));
+        eval_ok_ = true;
+    }
+    return eval_;
+}
+
 void Plant::refresh_outputs() const {
-    HerState s = state_;  // reading outputs must not change the warm starts, hence the trajectory
-    Eval e;
-    evaluate(s, e, nullptr);
+    // Reading outputs must not change the warm starts, hence the trajectory: the cache keeps its own.
+    const HerState& s = state_;
+    const Eval& e = cached_evaluation(s);
+    const Geometry& g = cached_geometry(s);  // the one e was computed from: cos, sin of alpha
     HerOutputs& o = out_;
     o.xc_m = s.q[0];
     o.yc_m = s.q[1];
@@ -207,7 +259,7 @@ void Plant::refresh_outputs() const {
     o.vxc_m_per_s = s.q[3];
     o.vyc_m_per_s = s.q[4];
     o.omega_rad_per_s = s.q[5];
-    o.V_L_m_per_s = s.q[3] * std::cos(s.q[2]) + s.q[4] * std::sin(s.q[2]);
+    o.V_L_m_per_s = s.q[3] * g.ca + s.q[4] * g.sa;
     o.a_L_m_per_s2 = e.a_L;
     o.wheel[0] = e.w[0];
     o.wheel[1] = e.w[1];
@@ -224,47 +276,46 @@ void Plant::refresh_outputs() const {
     dirty_ = false;
 }
 
-Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const {
-    HerState copy = s;
-    Eval e;
-    evaluate(copy, e, nullptr);
-    return e.qdot;
-}
+Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const { return cached_evaluation(s).qdot; }
 
 StepStatus Plant::step(double h) {
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n;
     const double t0 = state_.time_s;
-    Eval e1, e2, e3, e4;
-    HerState probe = state_;
-    evaluate(probe, e1, nullptr);
+    // The first stage at the current state and torques is the evaluation the outputs were read from.
+    const Eval* e1 = &cached_evaluation(state_);
+    double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
+    Eval e2, e3, e4;
     for (int k = 0; k < n; ++k) {
         HerState s = state_;
-        s.d_guess_m[0] = probe.d_guess_m[0];
-        s.d_guess_m[1] = probe.d_guess_m[1];
+        s.d_guess_m[0] = guess[0];
+        s.d_guess_m[1] = guess[1];
         HerState si = s;
-        si.q = s.q + 0.5 * dt * e1.qdot;
+        si.q = s.q + 0.5 * dt * e1->qdot;
         evaluate(si, e2, nullptr);
         si.q = s.q + 0.5 * dt * e2.qdot;
         evaluate(si, e3, nullptr);
         si.q = s.q + dt * e3.qdot;
         evaluate(si, e4, nullptr);
-        if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
-        s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
-        s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
-        s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
+        if (!(e1->valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        s.q += dt / 6.0 * (e1->qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
+        s.energy_J += dt / 6.0 * (e1->power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
+        s.energy_cmd_J += dt / 6.0 * (e1->power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
+        s.damper_J += dt / 6.0 * (e1->damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
         s.d_guess_m[0] = si.d_guess_m[0];
         s.d_guess_m[1] = si.d_guess_m[1];
         s.time_s = t0 + (k + 1) * dt;
-        // The evaluation at the new state checks it and is the next sub-step's first stage.
-        probe = s;
-        evaluate(probe, e1, nullptr);
+        // The geometry at the new state checks it; it is also that of the outputs (only the torques may
+        // change before they are read) and, with the torques, the next sub-step's first stage.
+        const Geometry& g = cached_geometry(s);
+        guess[0] = g.d_guess_m[0];
+        guess[1] = g.d_guess_m[1];
         if (!s.q.allFinite()) { dirty_ = true; return StepStatus::Diverged; }
-        if (!e1.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (!g.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
         if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
         state_ = s;
+        if (k + 1 < n) e1 = &cached_evaluation(s);
     }
     state_.time_s = t0 + h;
     dirty_ = true;

@@ -115,9 +115,42 @@ public:
     Eigen::Matrix<double, 6, 1> derivative(const HerState& s) const;
 
 private:
-    struct Eval;
-    /// One model evaluation at s (updates only s.d_guess_m); F_hold forces F1 = F2 = *F_hold, no friction limit.
+    /// The state-only part of one wheel's evaluation: position, suspension, contact geometry, friction bounds.
+    struct WheelGeometry {
+        WheelOutputs w;            ///< all but F_cmd_N, F_N, N_N, slip (those depend on the torques)
+        double d = 0.0;            ///< CM -> wheel centre along -n (solved)
+        double cd = 1.0, sd = 0.0; ///< cos, sin of delta = gamma - alpha
+        double loF = 0.0, hiF = 0.0;  ///< friction bounds of the transmitted force (when `limited`)
+        bool limited = false;      ///< loaded and not ideal grip: the transmitted force is clamped to [loF, hiF]
+    };
+    /// The state-only part of one evaluation at (q, d_guess): all that does not depend on the torques.
+    struct Geometry {
+        double key[8] = {};        ///< q then d_guess_m of the state it was computed at (bit pattern compared)
+        double ca = 1.0, sa = 0.0; ///< cos, sin of alpha
+        double d_guess_m[2] = {0.0, 0.0};  ///< warm starts after the wheel-position solve
+        double damper_W = 0.0;     ///< sum c xi_dot_i^2 over the loaded wheels
+        WheelGeometry wheel[2];
+        bool valid = true;         ///< false when a wheel left the terrain's valid range
+    };
+    /// Everything one evaluation of the model produces.
+    struct Eval {
+        Eigen::Matrix<double, 6, 1> qdot = Eigen::Matrix<double, 6, 1>::Zero();
+        double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
+        WheelOutputs w[2];
+        bool valid = true;  ///< false when a wheel left the terrain's valid range
+    };
+    /// The state-only part of an evaluation at s (the wheel-position solve starts from s.d_guess_m).
+    void geometry(const HerState& s, Geometry& g) const;
+    /// The torque part: commands, friction limit, contact forces, accelerations, power. F_hold forces
+    /// F1 = F2 = *F_hold, no friction limit.
+    void forces(const Geometry& g, Eval& e, const double* F_hold) const;
+    /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
+    /// geometry() at s, from the cache when it holds the same q and warm starts (bit for bit).
+    const Geometry& cached_geometry(const HerState& s) const;
+    /// The evaluation at s with the stored torques, from the caches when they hold the same q, warm
+    /// starts and torques (bit for bit); the warm starts it ends at are cached_geometry(s).d_guess_m.
+    const Eval& cached_evaluation(const HerState& s) const;
     void refresh_outputs() const;
     std::string solve_equilibrium();
 
@@ -126,6 +159,14 @@ private:
     HerState state_;
     mutable HerOutputs out_;
     mutable bool dirty_ = true;
+    // One evaluation serves the outputs, the step's first RK4 stage and the check at its end: a cached
+    // Geometry keyed on (q, d_guess) and an Eval keyed on that Geometry and the torques. The evaluation is a
+    // pure function of these, the parameters and the terrain, so only initialize() must drop them.
+    mutable Geometry geo_;
+    mutable bool geo_ok_ = false;
+    mutable Eval eval_;
+    mutable double eval_T_[2] = {0.0, 0.0};
+    mutable bool eval_ok_ = false;
     double T_Nm_[2] = {0.0, 0.0};
     double F_hold_N_ = 0.0;
 };
