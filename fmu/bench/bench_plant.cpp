@@ -2,14 +2,20 @@
 //
 // For each terrain kind (slope, sine, table) it drives the plant with a small speed controller written here
 // (TVC's law, Vd = 0.3 m/s) and times every 1 ms communication step twice over:
-//   physics   her::Plant::step(h) linked from fmu/src/plant (what a HIL target would compile);
+//   physics   her::Plant::step(h) linked from fmu/src/plant (what a HIL target would compile), and the
+//             whole exchange of one master step: set_torques + step + outputs();
 //   fmi2      fmi2DoStep of the FMU's shipped binary (dlopen of binaries/<platform>/HER.so), and the whole
 //             exchange of one master step: fmi2SetReal(T1, T2) + fmi2DoStep + fmi2GetReal(all Real outputs).
+// The outputs are computed lazily: a step alone leaves part of the work (the torque part of the evaluation
+// at the new state) to the first read after it, so compare exchanges across plant versions, not steps alone.
 // When the robot reaches the end of a terrain the start state is restored (outside the timed region).
-// Prints one JSON object on stdout: per kind and layer, steps, median, p99, p99.9, max and mean in ns.
+// Prints one JSON object on stdout: per kind and layer, steps, median, p99, p99.9, max and mean in ns; the
+// exchange layers add cpu_mean_ns, the thread's CPU time of the whole loop (law and clock reads included)
+// over its steps, to set beside the wall-clock mean on a shared host.
 //
 //   bench_plant --fmu-binary build/.../HER.so --resources fmu/resources [--steps 200000] [--h 0.001]
 #include <dlfcn.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -58,7 +64,15 @@ double torque_for(double V_L, double alpha) {
 struct Stats {
     std::size_t n = 0;
     double median = 0, p99 = 0, p999 = 0, max = 0, mean = 0;
+    double cpu_mean = -1;  ///< thread CPU time of the loop per step, ns (< 0: not measured)
 };
+
+/// CPU time of the calling thread, ns.
+double thread_cpu_ns() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
 
 Stats stats(std::vector<double>& ns) {
     Stats s;
@@ -78,8 +92,10 @@ Stats stats(std::vector<double>& ns) {
 
 void print_stats(const char* key, const Stats& s, bool comma) {
     std::printf("      \"%s\": {\"steps\": %zu, \"median_ns\": %.1f, \"p99_ns\": %.1f, \"p999_ns\": %.1f, "
-                "\"max_ns\": %.1f, \"mean_ns\": %.1f}%s\n",
-                key, s.n, s.median, s.p99, s.p999, s.max, s.mean, comma ? "," : "");
+                "\"max_ns\": %.1f, \"mean_ns\": %.1f",
+                key, s.n, s.median, s.p99, s.p999, s.max, s.mean);
+    if (s.cpu_mean >= 0) std::printf(", \"cpu_mean_ns\": %.1f", s.cpu_mean);
+    std::printf("}%s\n", comma ? "," : "");
 }
 
 double elapsed_ns(Clock::time_point a, Clock::time_point b) {
@@ -88,28 +104,45 @@ double elapsed_ns(Clock::time_point a, Clock::time_point b) {
 
 // ---- physics layer ---------------------------------------------------------------------------------
 
-Stats bench_physics(const Kind& k, const std::string& resources, long steps, double h, std::string& err) {
+struct PhysicsStats {
+    Stats step, exchange;
+};
+
+PhysicsStats bench_physics(const Kind& k, const std::string& resources, long steps, double h, std::string& err) {
     her::Plant plant;
     her::HerParams p;
     err = plant.initialize(p, k.spec, resources);
     if (!err.empty()) return {};
     const her::HerState start = plant.state();
-    std::vector<double> ns;
-    ns.reserve(steps);
+    std::vector<double> ns_step, ns_exchange;
+    ns_step.reserve(steps);
+    ns_exchange.reserve(steps);
+    double meas[2] = {plant.outputs().V_L_m_per_s, plant.outputs().alpha_rad};
+    const double cpu0 = thread_cpu_ns();
     for (long i = 0; i < steps; ++i) {
-        const her::HerOutputs& o = plant.outputs();
-        const double T = torque_for(o.V_L_m_per_s, o.alpha_rad);
-        plant.set_torques(T, T);
+        const double T = torque_for(meas[0], meas[1]);
         const auto t0 = Clock::now();
-        const her::StepStatus st = plant.step(h);
+        plant.set_torques(T, T);
         const auto t1 = Clock::now();
+        const her::StepStatus st = plant.step(h);
+        const auto t2 = Clock::now();
+        const her::HerOutputs& o = plant.outputs();
+        meas[0] = o.V_L_m_per_s;
+        meas[1] = o.alpha_rad;
+        const auto t3 = Clock::now();
         if (st != her::StepStatus::Ok) {
             plant.set_state(start);
+            meas[0] = plant.outputs().V_L_m_per_s;
+            meas[1] = plant.outputs().alpha_rad;
             continue;
         }
-        ns.push_back(elapsed_ns(t0, t1));
+        ns_step.push_back(elapsed_ns(t1, t2));
+        ns_exchange.push_back(elapsed_ns(t0, t3));
     }
-    return stats(ns);
+    const double cpu = thread_cpu_ns() - cpu0;
+    PhysicsStats r{stats(ns_step), stats(ns_exchange)};
+    if (r.exchange.n) r.exchange.cpu_mean = cpu / static_cast<double>(r.exchange.n);
+    return r;
 }
 
 // ---- FMI layer (the shipped binary) ------------------------------------------------------------------
@@ -191,6 +224,7 @@ FmiStats bench_fmi(const Api& api, const Kind& k, const std::string& resource_ur
     ns_exchange.reserve(steps);
     double t = 0.0, meas[2] = {0.0, 0.0};
     api.get_real(c, vr_in, 2, meas);
+    const double cpu0 = thread_cpu_ns();
     for (long i = 0; i < steps; ++i) {
         const double T = torque_for(meas[0], meas[1]);
         const double u[2] = {T, T};
@@ -212,8 +246,11 @@ FmiStats bench_fmi(const Api& api, const Kind& k, const std::string& resource_ur
         ns_exchange.push_back(elapsed_ns(t0, t3));
         api.get_real(c, vr_in, 2, meas);
     }
+    const double cpu = thread_cpu_ns() - cpu0;
     api.free_instance(c);
-    return {stats(ns_step), stats(ns_exchange)};
+    FmiStats r{stats(ns_step), stats(ns_exchange)};
+    if (r.exchange.n) r.exchange.cpu_mean = cpu / static_cast<double>(r.exchange.n);
+    return r;
 }
 
 const char* arg(int argc, char** argv, const char* name, const char* fallback) {
@@ -256,7 +293,7 @@ int main(int argc, char** argv) {
     int status = 0;
     for (std::size_t i = 0; i < ks.size(); ++i) {
         std::string err;
-        const Stats phys = bench_physics(ks[i], res_abs, steps, h, err);
+        const PhysicsStats phys = bench_physics(ks[i], res_abs, steps, h, err);
         if (!err.empty()) {
             std::fprintf(stderr, "bench_plant: %s (physics): %s\n", ks[i].name, err.c_str());
             status = 1;
@@ -267,7 +304,8 @@ int main(int argc, char** argv) {
             status = 1;
         }
         std::printf("    \"%s\": {\n", ks[i].name);
-        print_stats("physics_step", phys, true);
+        print_stats("physics_step", phys.step, true);
+        print_stats("physics_exchange", phys.exchange, true);
         print_stats("fmi2DoStep", fmi.do_step, true);
         print_stats("fmi2_exchange", fmi.exchange, false);
         std::printf("    }%s\n", i + 1 < ks.size() ? "," : "");

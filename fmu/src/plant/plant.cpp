@@ -107,9 +107,15 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         const double si = sarr[i], hi = harr[i];
         wg = WheelGeometry{};
         // psi(d) = height of the wheel centre above the centers curve when it sits at distance d along -n.
+        // The last look-up is kept: the solve usually ends where it looked last, at the wheel centre.
+        double x_last = kInf, g_last = 0.0, dg_last = 0.0;
         auto psi = [&](double d, double& value, double& slope) {
             double gg = 0.0, dg = 0.0;
-            if (!terrain_.centers(xc + si * ca + d * sa, gg, dg)) return false;
+            const double x = xc + si * ca + d * sa;
+            if (!terrain_.centers(x, gg, dg)) return false;
+            x_last = x;
+            g_last = gg;
+            dg_last = dg;
             value = yc + si * sa - d * ca - gg;
             slope = -ca - dg * sa;
             return true;
@@ -146,8 +152,8 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
             w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
             continue;
         }
-        double gg = 0.0, dg = 0.0;
-        terrain_.centers(xw, gg, dg);
+        double gg = g_last, dg = dg_last;
+        if (std::memcmp(&xw, &x_last, sizeof xw) != 0) terrain_.centers(xw, gg, dg);
         const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
         const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
         const double xi = d - hi;
