@@ -106,7 +106,7 @@ MUTANTS = (
         "moment-arm-nominal",
         "plant.cpp",
         "M += si * Fs + d * A",
-        "M += si * Fs + hi * A",
+        "M += si * Fs + (d - w.xi_m) * A",
         "traction moment arm: nominal leg length h_i instead of h_i + xi_i",
     ),
     Mutant(

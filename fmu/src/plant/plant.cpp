@@ -198,7 +198,7 @@ void Plant::forces(const Geometry& g, Eval& e, const double* F_hold) const {
         w = wg.w;
         w.F_cmd_N = F_hold ? *F_hold : std::clamp(T_Nm_[i] / r, -Fsat[i], Fsat[i]);
         if (!w.contact) continue;  // off the terrain or hanging free: no force
-        const double Fs = w.Fs_N, cd = wg.cd, sd = wg.sd;
+        const double si = sarr[i], d = wg.d, Fs = w.Fs_N, cd = wg.cd, sd = wg.sd;
         double F = 0.0;
         if (Fs > 0.0) {
             F = w.F_cmd_N;
@@ -216,7 +216,7 @@ void Plant::forces(const Geometry& g, Eval& e, const double* F_hold) const {
         w.N_N = N;
         Fx += A * ca - Fs * sa;
         Fy += A * sa + Fs * ca;
-        M += sarr[i] * Fs + wg.d * A + (p_.motor_reaction_torque ? r * F : 0.0);
+        M += si * Fs + d * A + (p_.motor_reaction_torque ? r * F : 0.0);
         e.power_W += std::fabs(F * w.V_m_per_s);
         e.power_cmd_W += std::fabs(w.F_cmd_N * w.V_m_per_s);
     }
@@ -290,25 +290,26 @@ StepStatus Plant::step(double h) {
     const double dt = h / n;
     const double t0 = state_.time_s;
     // The first stage at the current state and torques is the evaluation the outputs were read from.
-    const Eval* e1 = &cached_evaluation(state_);
+    const Eval* first = &cached_evaluation(state_);
     double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
     Eval e2, e3, e4;
     for (int k = 0; k < n; ++k) {
+        const Eval& e1 = *first;
         HerState s = state_;
         s.d_guess_m[0] = guess[0];
         s.d_guess_m[1] = guess[1];
         HerState si = s;
-        si.q = s.q + 0.5 * dt * e1->qdot;
+        si.q = s.q + 0.5 * dt * e1.qdot;
         evaluate(si, e2, nullptr);
         si.q = s.q + 0.5 * dt * e2.qdot;
         evaluate(si, e3, nullptr);
         si.q = s.q + dt * e3.qdot;
         evaluate(si, e4, nullptr);
-        if (!(e1->valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        s.q += dt / 6.0 * (e1->qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
-        s.energy_J += dt / 6.0 * (e1->power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
-        s.energy_cmd_J += dt / 6.0 * (e1->power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
-        s.damper_J += dt / 6.0 * (e1->damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
+        if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
+        s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
+        s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
+        s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
         s.d_guess_m[0] = si.d_guess_m[0];
         s.d_guess_m[1] = si.d_guess_m[1];
         s.time_s = t0 + (k + 1) * dt;
@@ -321,7 +322,7 @@ StepStatus Plant::step(double h) {
         if (!g.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
         if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
         state_ = s;
-        if (k + 1 < n) e1 = &cached_evaluation(s);
+        if (k + 1 < n) first = &cached_evaluation(s);
     }
     state_.time_s = t0 + h;
     dirty_ = true;
