@@ -32,7 +32,7 @@ from .errors import HerError
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
 
-__all__ = ["run_all", "BASELINE_REV"]
+__all__ = ["run_all", "revision_packages", "BASELINE_REV"]
 
 _ROOT = Path(__file__).resolve().parent.parent
 #: The commit before the Python path's second round (Command/dict per step, typed ctypes prototypes,
@@ -633,6 +633,29 @@ _BASE_CHILD = textwrap.dedent("""
 """)
 
 
+def revision_packages(rev: str, work: Path) -> Path:
+    """The packages ``her_cosim`` and ``controllers`` of git revision ``rev``, extracted once into
+    ``work`` (put the returned folder first on ``PYTHONPATH`` to run them).
+
+    Raises
+    ------
+    HerError
+        The revision cannot be read (no git, a shallow clone without it).
+    """
+    base = work / f"packages-{rev}"
+    if (base / "her_cosim").is_dir():
+        return base
+    try:
+        archive = subprocess.run(["git", "-C", str(_ROOT), "archive", rev, "her_cosim",
+                                  "controllers"],
+                                 check=True, capture_output=True).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise HerError(f"cannot read revision {rev}: {exc}") from None
+    base.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+    return base
+
+
 def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]:
     """Co-simulation wall time of the packages at ``rev`` and of the current ones.
 
@@ -654,15 +677,10 @@ def before_after(fmu: Path, repeat: int, rev: str, work: Path) -> dict[str, Any]
     dict
         The figures of this section of ``results.json``.
     """
-    base = work / "baseline"
-    base.mkdir(exist_ok=True)
     try:
-        archive = subprocess.run(["git", "-C", str(_ROOT), "archive", rev, "her_cosim",
-                                  "controllers"],
-                                 check=True, capture_output=True).stdout
-    except (OSError, subprocess.CalledProcessError) as exc:
-        return {"error": f"cannot read revision {rev}: {exc}"}
-    subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+        base = revision_packages(rev, work)
+    except HerError as exc:
+        return {"error": str(exc)}
     cases = "rough/drtc,rough/tvc,flat/drtc,sine/drtc"
     env_base = {**os.environ, "PYTHONPATH": str(base), "HER_FMU": str(fmu)}
     env_now = {**os.environ, "PYTHONPATH": str(_ROOT), "HER_FMU": str(fmu)}
@@ -752,7 +770,8 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             ("breakdown", lambda: breakdown(frozen, 20_000)),
             ("paced", lambda: paced(frozen, paced_s)),
             ("native_loop", lambda: native_bench.native_section(frozen, repeat, work, paced_s)),
-            ("sweep", lambda: sweep_bench.sweep_section(frozen, work, sweep_terrains)),
+            ("sweep", lambda: sweep_bench.sweep_section(frozen, work, sweep_terrains,
+                                                        baseline=baseline, repeat=repeat)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline
              else {"error": "skipped"}),
         ]

@@ -13,13 +13,18 @@ import numpy as np
 
 from .master import RunResult
 
-__all__ = ["metrics", "METRIC_KEYS", "desired_ratio"]
+__all__ = ["metrics", "METRIC_KEYS", "SIGNALS", "desired_ratio"]
 
 METRIC_KEYS = ("t95", "V_end", "V_rms_err", "P_ss", "P_peak", "P_mean", "E", "ratio_max",
                "ratio2_max_1s",
                "N1_min", "N2_min", "N1_ss", "N2_ss", "slip_fraction", "t_first_contact_loss",
                "flipped",
                "end_reason", "x_end", "t_end", "steps", "wall_s")
+
+#: The recorded signals :func:`metrics` reads: a run that records only these has the same metrics.
+SIGNALS = ("time", "T1", "x", "V_L", "power", "energy", "flipped",
+           "wheel1.N", "wheel1.F_cmd", "wheel1.contact", "wheel1.slip",
+           "wheel2.N", "wheel2.F_cmd", "wheel2.contact", "wheel2.slip")
 
 
 def desired_ratio(res: RunResult, i: int) -> np.ndarray:

@@ -7,6 +7,11 @@
 //   her-hil --batch [KEY=VALUE ...]       many runs in one process (sweeps): reads one CONFIG path per line on
 //                                         stdin and prints one JSON line per run, flushed; a run that fails prints
 //                                         {"error": "<the one-line message>"} and the next one goes on. EOF ends.
+//                                         A run whose plant configuration (folder, binary, plant.* keys, stop_time)
+//                                         is the previous run's restores the plant's FMU state taken after its
+//                                         initialization (fmi2SetFMUstate) instead of instantiating it again:
+//                                         the terrain and the static equilibrium are not rebuilt, the results
+//                                         are the same bit for bit (reuse_plant = 0 turns this off).
 //
 // CONFIG holds KEY = VALUE lines (# comments); the same keys on the command line override it:
 //   plant = DIR            extracted plant FMU (modelDescription.xml, binaries/<platform>/<id>.so)
@@ -25,6 +30,12 @@
 //   out_npy = FILE.npy     the same table as a NumPy .npy file (float64, rows x columns; the column names are
 //                          the JSON's "columns"): no text formatting, for sweeps that compute metrics in Python
 //   diag = a,b,...         controller outputs ctrl.<name> to record (default: every ctrl.* output)
+//   record = a,b,...       plant outputs to record (default: every one), in the model description's order;
+//                          time, T1 and T2 are always recorded
+//   timing = 0|1           measure each step's execution time (default 1; exec_* are null with 0; paced runs
+//                          always measure)
+//   reuse_plant = 0|1      --batch: reuse the plant instance of the previous run with the same plant
+//                          configuration (default 1)
 //   plant.NAME = VALUE     a plant parameter (or input start) by name; the type comes from its model description
 //   controller.NAME = VALUE  a controller parameter or input by name (law, tie_break, mu, Vd, ...)
 // Connections: every controller input that is a plant output is fed from it; the controller's T1 and T2
@@ -34,7 +45,7 @@
 // real_time_factor (simulated / wall time), cpu_s and real_time_factor_cpu (the same over the process's CPU
 // time: what the loop costs without the time the OS gave to others), timing {exec_* per-step execution
 // time, jitter_* step-start lateness (paced), p50/p99/p999/max/mean in us, overruns}, rt {mlockall,
-// sched_fifo}, out.
+// sched_fifo}, plant ("instantiated", or "restored": --batch reused the previous run's instance), out.
 // Errors: one line "her-hil: error: ..." on stderr, exit status 2. Notices (no SCHED_FIFO, ...) one line each.
 #include <dlfcn.h>
 #include <sched.h>
@@ -52,6 +63,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -96,7 +108,8 @@ struct Config {
             controller.emplace_back(key.substr(11), value);
         } else {
             static const char* known[] = {"plant", "controller", "plant_binary", "controller_binary", "h", "t_end",
-                                          "stop_time", "realtime", "rt_priority", "spin_us", "out", "out_npy", "diag"};
+                                          "stop_time", "realtime", "rt_priority", "spin_us", "out", "out_npy", "diag",
+                                          "record", "timing", "reuse_plant"};
             bool ok = false;
             for (const char* k : known) ok = ok || key == k;
             if (!ok) die(where + ": unknown key '" + key + "' (docs/hil.md lists the keys)");
@@ -172,6 +185,7 @@ struct Variable {
 
 struct Description {
     std::string guid, model_identifier;
+    bool can_get_and_set_state = false;  // CoSimulation canGetAndSetFMUstate="true"
     std::vector<Variable> variables;
 
     const Variable* find(const std::string& name) const {
@@ -197,7 +211,9 @@ Description read_description(const std::string& dir, const std::string& who) {
     d.guid = attribute(root_tag, "guid");
     const std::size_t cs = xml.find("<CoSimulation");
     if (cs == std::string::npos) die(who + ": " + path + " has no CoSimulation interface");
-    d.model_identifier = attribute(xml.substr(cs, xml.find('>', cs) - cs), "modelIdentifier");
+    const std::string cs_tag = xml.substr(cs, xml.find('>', cs) - cs);
+    d.model_identifier = attribute(cs_tag, "modelIdentifier");
+    d.can_get_and_set_state = attribute(cs_tag, "canGetAndSetFMUstate") == "true";
     for (std::size_t p = xml.find("<ScalarVariable"); p != std::string::npos; p = xml.find("<ScalarVariable", p + 1)) {
         const std::string tag = xml.substr(p, xml.find('>', p) - p);
         Variable v;
@@ -272,6 +288,10 @@ struct Fmu {
     fmi2SetStringTYPE* set_string = nullptr;
     fmi2DoStepTYPE* do_step = nullptr;
     fmi2GetRealStatusTYPE* get_real_status = nullptr;
+    fmi2GetFMUstateTYPE* get_state = nullptr;  // optional (canGetAndSetFMUstate)
+    fmi2SetFMUstateTYPE* set_state = nullptr;
+    fmi2FreeFMUstateTYPE* free_state = nullptr;
+    fmi2FMUstate initialized = nullptr;  // --batch: the state right after initialization, restored by reuse
 
     template <class F>
     void bind(F*& f, const char* name) {
@@ -309,6 +329,11 @@ struct Fmu {
         bind(set_string, "fmi2SetString");
         bind(do_step, "fmi2DoStep");
         bind(get_real_status, "fmi2GetRealStatus");
+        if (md.can_get_and_set_state) {
+            bind(get_state, "fmi2GetFMUstate");
+            bind(set_state, "fmi2SetFMUstate");
+            bind(free_state, "fmi2FreeFMUstate");
+        }
         callbacks = {logger, std::calloc, std::free, nullptr, &last};
         const std::string resources = "file://" + dir + "/resources";
         c = instantiate(who.c_str(), fmi2CoSimulation, md.guid.c_str(), resources.c_str(), &callbacks, fmi2False,
@@ -358,6 +383,8 @@ struct Fmu {
     ~Fmu() { close(); }  // a failed run (--batch goes on) frees its instance too
 
     void close() {
+        if (c && initialized) free_state(c, &initialized);
+        initialized = nullptr;
         if (c) {
             terminate(c);
             free_instance(c);
@@ -425,8 +452,33 @@ struct FileGuard {
     }
 };
 
-/// One run of the loop; returns its JSON report (one line, no newline). Failures throw (die()).
-std::string run(const Config& cfg) {
+/// What --batch keeps from one run to the next: the plant instance of the last run (with its FMU state taken
+/// right after initialization) and the recording buffer.
+struct Batch {
+    std::string plant_key;  // plant_key() of the cached instance
+    std::unique_ptr<Fmu> plant;
+    std::vector<double> rows;
+};
+
+/// Everything that makes an initialized plant instance: its folder, binary, experiment and parameters.
+std::string plant_key(const Config& cfg) {
+    std::string key = cfg.get("plant") + '\n' + cfg.get("plant_binary") + '\n' + cfg.get("stop_time") + '\n';
+    for (const auto& [name, value] : cfg.plant) key += name + '=' + value + '\n';
+    return key;
+}
+
+/// The names of a comma-separated list (blanks trimmed, empty entries dropped).
+std::vector<std::string> names_of(const std::string& list) {
+    std::vector<std::string> names;
+    std::stringstream in(list);
+    for (std::string name; std::getline(in, name, ',');)
+        if (!(name = trim(name)).empty()) names.push_back(name);
+    return names;
+}
+
+/// One run of the loop; returns its JSON report (one line, no newline). Failures throw (die()). With `batch`
+/// (--batch), the plant instance of the previous run is restored when its configuration is the same.
+std::string run(const Config& cfg, Batch* batch = nullptr) {
     const double h = cfg.number("h", 1e-3);
     const double t_end = cfg.number("t_end", 6.0);
     const bool realtime = cfg.number("realtime", 0.0) != 0.0;
@@ -436,23 +488,46 @@ std::string run(const Config& cfg) {
     if (cfg.get("plant").empty() || cfg.get("controller").empty()) die("the keys plant and controller are required");
     const std::string out_path = cfg.get("out");
 
-    Fmu plant, ctrl;
-    plant.who = "plant";
-    ctrl.who = "controller";
-    plant.load(cfg.get("plant"), cfg.get("plant_binary"));
-    ctrl.load(cfg.get("controller"), cfg.get("controller_binary"));
-
+    const bool timing = realtime || cfg.number("timing", 1.0) != 0.0;
     const bool stop_defined = !cfg.get("stop_time").empty();
     const double stop_time = cfg.number("stop_time", 0.0);
-    for (Fmu* f : {&plant, &ctrl})
-        f->check(f->setup(f->c, fmi2False, 0.0, 0.0, stop_defined ? fmi2True : fmi2False, stop_time),
-                 "fmi2SetupExperiment");
-    for (const auto& [name, value] : cfg.plant) plant.set_text(name, value);
-    for (const auto& [name, value] : cfg.controller) ctrl.set_text(name, value);
-    for (Fmu* f : {&plant, &ctrl}) {
-        f->check(f->enter_init(f->c), "fmi2EnterInitializationMode");
-        f->check(f->exit_init(f->c), "fmi2ExitInitializationMode");
+
+    // The plant: the previous run's instance restored to its initialized state, or a new one. A cached
+    // instance leaves the cache while it runs, so a run that fails frees it.
+    const bool reuse = batch != nullptr && cfg.number("reuse_plant", 1.0) != 0.0;
+    const std::string key = reuse ? plant_key(cfg) : std::string();
+    std::unique_ptr<Fmu> plant_owner;
+    if (batch) {
+        if (reuse && batch->plant && batch->plant_key == key) plant_owner = std::move(batch->plant);
+        batch->plant.reset();  // another plant: free the cached one (and its terrain) first
     }
+    const bool restored = plant_owner != nullptr;
+    if (!restored) {
+        plant_owner = std::make_unique<Fmu>();
+        plant_owner->who = "plant";
+        plant_owner->load(cfg.get("plant"), cfg.get("plant_binary"));
+    }
+    Fmu& plant = *plant_owner;
+    Fmu ctrl;
+    ctrl.who = "controller";
+    ctrl.load(cfg.get("controller"), cfg.get("controller_binary"));
+
+    if (restored) {
+        plant.last.text[0] = '\0';
+        plant.check(plant.set_state(plant.c, plant.initialized), "fmi2SetFMUstate");
+    } else {
+        plant.check(plant.setup(plant.c, fmi2False, 0.0, 0.0, stop_defined ? fmi2True : fmi2False, stop_time),
+                    "fmi2SetupExperiment");
+        for (const auto& [name, value] : cfg.plant) plant.set_text(name, value);
+        plant.check(plant.enter_init(plant.c), "fmi2EnterInitializationMode");
+        plant.check(plant.exit_init(plant.c), "fmi2ExitInitializationMode");
+        if (reuse && plant.get_state) plant.check(plant.get_state(plant.c, &plant.initialized), "fmi2GetFMUstate");
+    }
+    ctrl.check(ctrl.setup(ctrl.c, fmi2False, 0.0, 0.0, stop_defined ? fmi2True : fmi2False, stop_time),
+               "fmi2SetupExperiment");
+    for (const auto& [name, value] : cfg.controller) ctrl.set_text(name, value);
+    ctrl.check(ctrl.enter_init(ctrl.c), "fmi2EnterInitializationMode");
+    ctrl.check(ctrl.exit_init(ctrl.c), "fmi2ExitInitializationMode");
 
     // Connections and recorded columns, as value-reference arrays (built once, before the loop).
     std::vector<fmi2ValueReference> meas_real_p, meas_real_c, meas_bool_p, meas_bool_c;
@@ -467,24 +542,35 @@ std::string run(const Config& cfg) {
     if (meas_real_p.empty()) die("no controller input is a plant output: nothing connects the two FMUs");
     std::vector<fmi2ValueReference> torque_c = {ctrl.variable("T1", "output").vr, ctrl.variable("T2", "output").vr};
     std::vector<fmi2ValueReference> torque_p = {plant.variable("T1", "input").vr, plant.variable("T2", "input").vr};
+    // Recorded plant outputs: every one, or those `record` names (in the model description's order).
+    const bool record_all = !cfg.values.count("record");
+    const std::vector<std::string> wanted = names_of(cfg.get("record"));
+    for (const std::string& name : wanted) {
+        const Variable* v = plant.md.find(name);
+        if (v == nullptr || v->causality != "output")
+            die("record: the plant has no output '" + name + "' (time, T1 and T2 are always recorded)");
+        if (v->type != "Real" && v->type != "Boolean")
+            die("record: plant output '" + name + "' is " + v->type + "; only Real and Boolean outputs are recorded");
+    }
+    auto recorded = [&](const Variable& v) {
+        return v.causality == "output" &&
+               (record_all || std::find(wanted.begin(), wanted.end(), v.name) != wanted.end());
+    };
     std::vector<std::string> columns = {"time"};
     std::vector<fmi2ValueReference> rec_real, rec_bool, rec_diag;
     for (const Variable& v : plant.md.variables)
-        if (v.causality == "output" && v.type == "Real") rec_real.push_back(v.vr), columns.push_back(v.name);
-    std::vector<fmi2ValueReference> flag_vr;  // flipped, end_of_terrain
+        if (v.type == "Real" && recorded(v)) rec_real.push_back(v.vr), columns.push_back(v.name);
+    std::vector<fmi2ValueReference> flag_vr;  // flipped, end_of_terrain: why the plant discarded a step
     std::vector<std::string> flag_names;
-    for (const Variable& v : plant.md.variables)
-        if (v.causality == "output" && v.type == "Boolean") {
-            rec_bool.push_back(v.vr), columns.push_back(v.name);
-            if (v.name == "flipped" || v.name == "end_of_terrain") flag_vr.push_back(v.vr), flag_names.push_back(v.name);
-        }
+    for (const Variable& v : plant.md.variables) {
+        if (v.type != "Boolean" || v.causality != "output") continue;
+        if (recorded(v)) rec_bool.push_back(v.vr), columns.push_back(v.name);
+        if (v.name == "flipped" || v.name == "end_of_terrain") flag_vr.push_back(v.vr), flag_names.push_back(v.name);
+    }
     columns.push_back("T1");
     columns.push_back("T2");
     if (cfg.values.count("diag")) {
-        std::stringstream list(cfg.get("diag"));
-        for (std::string name; std::getline(list, name, ',');) {
-            name = trim(name);
-            if (name.empty()) continue;
+        for (const std::string& name : names_of(cfg.get("diag"))) {
             rec_diag.push_back(ctrl.variable("ctrl." + name, "output").vr);
             columns.push_back("ctrl." + name);
         }
@@ -507,8 +593,11 @@ std::string run(const Config& cfg) {
     std::FILE* npy_file = npy_path.empty() ? nullptr : std::fopen(npy_path.c_str(), "wb");
     if (!npy_path.empty() && npy_file == nullptr) die("cannot write " + npy_path + ": " + std::strerror(errno));
     const FileGuard npy_guard{npy_file};
-    std::vector<double> rows(record ? static_cast<std::size_t>(n_steps + 2) * width : 0, NAN);
-    std::vector<std::int64_t> exec(static_cast<std::size_t>(n_steps + 2), 0), late;
+    std::vector<double> own_rows;  // --batch keeps one buffer for every run (no page faults per run)
+    std::vector<double>& rows = batch ? batch->rows : own_rows;
+    if (record && rows.size() < static_cast<std::size_t>(n_steps + 2) * width)
+        rows.resize(static_cast<std::size_t>(n_steps + 2) * width);
+    std::vector<std::int64_t> exec(timing ? static_cast<std::size_t>(n_steps + 2) : 0, 0), late;
     if (realtime) late.assign(static_cast<std::size_t>(n_steps + 2), 0);
     std::vector<double> meas_real(meas_real_p.size()), ctrl_vals(ctrl_out.size());
     std::vector<fmi2Boolean> meas_bool(meas_bool_p.size()), bools(rec_bool.size()), flags(flag_vr.size());
@@ -542,11 +631,12 @@ std::string run(const Config& cfg) {
         plant.check(plant.get_real(plant.c, rec_real.data(), rec_real.size(), r + 1), "fmi2GetReal(outputs)");
         plant.check(plant.get_boolean(plant.c, rec_bool.data(), rec_bool.size(), bools.data()), "fmi2GetBoolean(outputs)");
         for (std::size_t i = 0; i < rec_bool.size(); ++i) r[1 + rec_real.size() + i] = bools[i] ? 1.0 : 0.0;
+        std::fill(r + 1 + rec_real.size() + rec_bool.size(), r + width, NAN);  // no command: T1, T2, ctrl.* NaN
         ++row;
     };
     for (;; ++k) {
         const std::int64_t due = t0 + k * h_ns;
-        std::int64_t start = now_ns();
+        std::int64_t start = timing ? now_ns() : 0;
         if (realtime) {
             if (k > 0 && start > due) ++overruns;  // the previous step did not fit in h
             if (start < due - spin_ns) {
@@ -616,20 +706,20 @@ std::string run(const Config& cfg) {
             }
             ++k;
             put_final(t_plant);
-            exec[static_cast<std::size_t>(k - 1)] = now_ns() - start;
+            if (timing) exec[static_cast<std::size_t>(k - 1)] = now_ns() - start;
             break;
         }
         plant.check(s, "fmi2DoStep", t_plant);
         ctrl.check(ctrl.do_step(ctrl.c, t, h, fmi2True), "fmi2DoStep", t);
         t_plant += h;
-        exec[static_cast<std::size_t>(k)] = now_ns() - start;
+        if (timing) exec[static_cast<std::size_t>(k)] = now_ns() - start;
     }
     const std::int64_t end = now_ns();
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &cpu1);
     const double cpu_s = (cpu1.tv_sec - cpu0.tv_sec) + (cpu1.tv_nsec - cpu0.tv_nsec) / 1e9;
     const long steps = k;
     const double wall_s = (end - t0) / 1e9;
-    plant.close();
+    if (!(reuse && plant.initialized)) plant.close();
     ctrl.close();
 
     if (npy_file) {  // NumPy format 1.0: magic, header length, a dict padded so the data start at a multiple of 64
@@ -665,10 +755,10 @@ std::string run(const Config& cfg) {
         if (std::fclose(f) != 0) die("cannot write " + out_path + ": " + std::strerror(errno));
     }
 
-    exec.resize(static_cast<std::size_t>(std::max(0L, steps)));
+    if (timing) exec.resize(static_cast<std::size_t>(std::max(0L, steps)));
     if (realtime) late.resize(static_cast<std::size_t>(steps + 1));
     const double sim_s = steps * h;
-    std::string extra;
+    std::string extra = restored ? ", \"plant\": \"restored\"" : ", \"plant\": \"instantiated\"";
     if (!out_path.empty()) extra += ", \"out\": " + json_string(out_path);
     if (!npy_path.empty()) extra += ", \"out_npy\": " + json_string(npy_path);
     if (record) {
@@ -685,6 +775,10 @@ std::string run(const Config& cfg) {
                 quantiles_json(exec, "exec").c_str(), quantiles_json(late, "jitter").c_str(),
                 realtime ? std::to_string(overruns).c_str() : "null", locked ? "true" : "false", fifo ? "true" : "false",
                 cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0);
+    if (reuse && plant.initialized) {  // the next run with this plant configuration restores it
+        batch->plant_key = key;
+        batch->plant = std::move(plant_owner);
+    }
     return std::string(head) + extra + "}";
 }
 
@@ -705,12 +799,13 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
+    Batch batch;
     for (std::string path; std::getline(std::cin, path);) {
         path = trim(path);
         if (path.empty()) continue;
         std::string line;
         try {
-            line = run(read_config(path, argc, argv, 2));
+            line = run(read_config(path, argc, argv, 2), &batch);
         } catch (const Failure& f) {
             line = "{\"error\": " + json_string(f.message) + "}";
         }

@@ -3,20 +3,25 @@
 A :class:`HilBatch` keeps one ``her-hil --batch`` process. Each run writes a configuration into a
 private folder, sends its path on the process's stdin and reads one JSON line back. The process
 starts once, the FMU folders are extracted once per Python process (:func:`her_cosim.fmu.unpack`),
-and her-hil dlopens each binary once, so a run costs its loop plus the instantiation and set-up of
-the two FMUs. :func:`batch` gives each thread of a process its own :class:`HilBatch`, which suits
-``ProcessPoolExecutor`` workers and ``dask.distributed`` worker threads alike.
+and her-hil dlopens each binary once; a run with the previous run's plant configuration (the same
+terrain and plant parameters) restores the plant's initialized FMU state instead of instantiating
+it again, so such a run costs its loop plus the controller's set-up. :func:`batch` gives each thread
+of a process its own :class:`HilBatch`, which suits ``ProcessPoolExecutor`` workers and
+``dask.distributed`` worker threads alike. The working folder is in ``/dev/shm`` where there is one
+(the per-run files never touch a disk).
 """
 
 from __future__ import annotations
 
 import atexit
 import json
+import os
 import shutil
 import subprocess
 import tempfile
 import threading
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -40,9 +45,13 @@ class HilBatch:
 
     def __init__(self, exe: Path | str | None = None) -> None:
         self.exe = Path(exe) if exe else hil_path()
-        self._dir = Path(tempfile.mkdtemp(prefix="her-hil-batch-"))
+        shm = Path("/dev/shm")
+        self._dir = Path(tempfile.mkdtemp(prefix="her-hil-batch-",
+                                          dir=shm if shm.is_dir() and os.access(shm, os.W_OK)
+                                          else None))
         self._proc: subprocess.Popen[str] | None = None
         self._n = 0
+        self._dirs: dict[tuple[Any, Any], tuple[Path, Path]] = {}
 
     def _process(self) -> subprocess.Popen[str]:
         if self._proc is None or self._proc.poll() is not None:
@@ -66,6 +75,8 @@ class HilBatch:
         fmu: Path | str | None = None,
         control_fmu: Path | str | None = None,
         diag: bool = False,
+        record: Sequence[str] | None = None,
+        timing: bool = True,
     ) -> HilResult:
         """Run ``scenario`` with the native ``controller`` (``"drtc-native"`` or
         ``"tvc-native"``) in this batch's her-hil process.
@@ -76,19 +87,29 @@ class HilBatch:
             The plant FMU and HERControl.fmu (default: ``build/fmu``'s).
         diag : bool
             Record the ``ctrl.*`` columns too (the metrics need none).
+        record : sequence of str, optional
+            The plant outputs to record (default: every one); ``time``, ``T1`` and ``T2`` are always
+            recorded. :data:`her_cosim.metrics.SIGNALS` is what the metrics read.
+        timing : bool
+            Measure each step's execution time (``report["timing"]["exec_*"]``).
 
         Raises
         ------
         HerError
             The run failed (her-hil's one-line message), or the process died.
         """
-        plant_dir = unpack(fmu or fmu_path()).directory
-        control_dir = unpack(control_fmu or control_fmu_path()).directory
+        dirs = self._dirs.get((fmu, control_fmu))
+        if dirs is None:  # resolved once per pair of FMU arguments
+            dirs = self._dirs[fmu, control_fmu] = (
+                unpack(fmu or fmu_path()).directory,
+                unpack(control_fmu or control_fmu_path()).directory)
+        plant_dir, control_dir = dirs
         self._n += 1
         cfg = self._dir / f"run{self._n}.cfg"
         npy = self._dir / f"run{self._n}.npy"
         text = hil_config(
-            scenario, controller, plant_dir=plant_dir, control_dir=control_dir, diag=diag
+            scenario, controller, plant_dir=plant_dir, control_dir=control_dir, diag=diag,
+            record=record, timing=timing,
         )
         cfg.write_text(text + f"out_npy = {npy}\n", encoding="utf-8")
         proc = self._process()

@@ -16,7 +16,7 @@ import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import fmpy
 import numpy as np
@@ -96,12 +96,17 @@ def hil_config(
     plant_dir: Path | None = None,
     control_dir: Path | None = None,
     diag: bool = True,
+    record: Sequence[str] | None = None,
+    timing: bool = True,
 ) -> str:
     """her-hil's configuration text for ``scenario`` with the native ``controller``.
 
     ``plant_dir`` and ``control_dir`` are extracted FMU folders (default: this process's extraction
     of ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits). With
-    ``diag=False`` no ``ctrl.*`` column is recorded (the metrics need none).
+    ``diag=False`` no ``ctrl.*`` column is recorded (the metrics need none). ``record`` names the
+    plant outputs to record (default: every one; ``time``, ``T1`` and ``T2`` are always recorded,
+    e.g. :data:`her_cosim.metrics.SIGNALS` for the metrics). ``timing=False`` skips the per-step
+    execution times (``exec_*`` are None).
 
     Raises
     ------
@@ -143,6 +148,11 @@ def hil_config(
         f"spin_us = {spin_us!r}",
         f"diag = {','.join(LAW_CLASSES[law].diag_names) if diag else ''}",
     ]
+    if record is not None:
+        always = ("time", "T1", "T2")
+        lines.append(f"record = {','.join(_text(n) for n in record if n not in always)}")
+    if not timing:
+        lines.append("timing = 0")
     if out is not None:
         lines.append(f"out = {Path(out).resolve()}")
     lines += [f"plant.{k} = {_text(v)}" for k, v in scenario.fmu_parameters().items()]

@@ -258,16 +258,18 @@ def _derived(task: RunTask, res: Any, met: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _run_native(task: RunTask, scen: Scenario) -> Any:
-    """The run on this thread's ``her-hil --batch`` process: the recorded plant outputs and
-    torques."""
+def _run_native(task: RunTask, scen: Scenario) -> tuple[Any, dict[str, Any]]:
+    """The run on this thread's ``her-hil --batch`` process: the signals the metrics read, and the
+    metrics."""
+    from ..metrics import SIGNALS
     from ..native.batch import batch
 
     # Like the Python path (our master at every step, Gauss-Seidel), whatever the base's master
     # options.
     scen = scen.with_overrides(coupling="gauss-seidel", controller_period=None, delay=0)
-    return batch(task.hil).run(scen, task.controller, fmu=task.fmu,
-                               control_fmu=task.control_fmu).result
+    hil = batch(task.hil).run(scen, task.controller, fmu=task.fmu, control_fmu=task.control_fmu,
+                              record=SIGNALS, timing=False)
+    return hil.result, hil.metrics
 
 
 def run_task(task: RunTask) -> dict[str, Any]:
@@ -299,8 +301,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     try:
         scen = _scenario_for(task)
         if task.controller in NATIVE:
-            res = _run_native(task, scen)
-            met = metrics(res, scen.Vd)
+            res, met = _run_native(task, scen)
             row.update({METRIC_RENAME.get(k, k): met[k] for k in metric_keys()})
             row.update(_derived(task, res, met))
             row["wall_s"] = time.perf_counter() - wall0
