@@ -4,9 +4,6 @@
 // boundary), and leaves through one exit that records the worst status.
 #include <cstdint>
 #include <cstring>
-#include <exception>
-#include <new>
-#include <string>
 #include <type_traits>
 #include <utility>
 
@@ -57,7 +54,7 @@ inline constexpr unsigned GetNominalsOfContinuousStates = kInstantiated | kModel
 }  // namespace mask
 
 const her::fmi::Standard kFmi2{2, her::fmi::kGuid, {"Real", "Integer", "Boolean", "String"},
-                               "fmi2SerializedFMUstateSize"};
+                               "fmi2SerializedFMUstateSize", "GUID"};
 
 static_assert(static_cast<int>(fmi2OK) == her::fmi::kOK && static_cast<int>(fmi2Warning) == her::fmi::kWarning &&
               static_cast<int>(fmi2Discard) == her::fmi::kDiscard && static_cast<int>(fmi2Error) == her::fmi::kError &&
@@ -90,57 +87,22 @@ her::fmi::LogSink sink_of(const fmi2CallbackFunctions* f) {
     return sink;
 }
 
-/// Runs body(instance) for a live instance in a legal state; turns exceptions into fmi2Error/fmi2Fatal.
+/// Runs body(instance) for a live instance in a legal state (her::fmi::instance_call).
 template <class Body>
 fmi2Status call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi2Error;  // no instance: nobody to log to
-    Status status = her::fmi::kError;
-    if (in->allowed(legal, fn)) {
-        try {
-            status = body(*in);
-        } catch (const std::bad_alloc&) {
-            in->log(her::fmi::kError, "%s: out of memory", fn);
-            status = her::fmi::kError;
-        } catch (const std::exception& e) {
-            in->log(her::fmi::kError, "%s: %s", fn, e.what());
-            status = her::fmi::kError;
-        } catch (...) {
-            in->log(her::fmi::kFatal, "%s: unknown exception", fn);
-            status = her::fmi::kFatal;
-        }
-    }
-    in->after_call(status);
-    return to_fmi2(status);
+    return to_fmi2(her::fmi::instance_call(c, fn, legal, std::forward<Body>(body)));
 }
 
-/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it with a message that says so.
+/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it.
 template <class Body>
 fmi2Status me_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi2Error;
-    if (!in->model_exchange()) {
-        in->log(her::fmi::kError, "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation",
-                fn);
-        in->after_call(her::fmi::kError);
-        return fmi2Error;
-    }
-    return call(c, fn, legal, std::forward<Body>(body));
+    return to_fmi2(her::fmi::interface_call(true, c, fn, legal, std::forward<Body>(body)));
 }
 
-/// A Co-Simulation function: like call(), but a Model Exchange instance refuses it with a message that says
-/// so (the masks alone let it through in the states both interfaces share: Instantiated, Terminated, Error).
+/// A Co-Simulation function: like call(), but a Model Exchange instance refuses it.
 template <class Body>
 fmi2Status cs_call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi2Error;
-    if (in->model_exchange()) {
-        in->log(her::fmi::kError, "%s: a Co-Simulation function, but this instance was instantiated as Model Exchange",
-                fn);
-        in->after_call(her::fmi::kError);
-        return fmi2Error;
-    }
-    return call(c, fn, legal, std::forward<Body>(body));
+    return to_fmi2(her::fmi::interface_call(false, c, fn, legal, std::forward<Body>(body)));
 }
 
 /// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
@@ -201,34 +163,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     if (functions == nullptr) return nullptr;
     const her::fmi::LogSink sink = sink_of(functions);
-    const char* name = instanceName ? instanceName : "HER";
-    try {
-        const int type = enum_bits(fmuType);
-        if (type != static_cast<int>(fmi2CoSimulation) && type != static_cast<int>(fmi2ModelExchange)) {
-            emit_message(sink, name, her::fmi::kError,
-                         "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)", type);
-            return nullptr;
-        }
-        if (fmuGUID == nullptr || std::strcmp(fmuGUID, her::fmi::kGuid) != 0) {
-            emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: GUID %s does not match this FMU's %s",
-                         fmuGUID ? fmuGUID : "(null)", her::fmi::kGuid);
-            return nullptr;
-        }
-        std::string dir;
-        const std::string bad = her::fmi::resource_directory(fmuResourceLocation, dir);
-        if (!bad.empty()) {
-            emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: %s", bad.c_str());
-            return nullptr;
-        }
-        auto* in = new Instance(instanceName, sink, loggingOn != fmi2False, std::move(dir),
-                                type == static_cast<int>(fmi2ModelExchange), kFmi2);
-        return static_cast<her::fmi::InstanceBase*>(in);
-    } catch (const std::bad_alloc&) {
-        emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: out of memory");
-    } catch (...) {
-        emit_message(sink, name, her::fmi::kError, "fmi2Instantiate: unexpected exception");
+    const int type = enum_bits(fmuType);
+    if (type != static_cast<int>(fmi2CoSimulation) && type != static_cast<int>(fmi2ModelExchange)) {
+        emit_message(sink, instanceName ? instanceName : "HER", her::fmi::kError,
+                     "fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)", type);
+        return nullptr;
     }
-    return nullptr;
+    return her::fmi::instantiate("fmi2Instantiate", kFmi2, instanceName, fmuGUID, fmuResourceLocation, sink,
+                                 loggingOn != fmi2False, type == static_cast<int>(fmi2ModelExchange));
 }
 
 void fmi2FreeInstance(fmi2Component c) {

@@ -5,10 +5,6 @@
 // Scheduled Execution. Every function checks the instance handle and its state against the call's mask
 // (the FMI 3.0 state machines), runs inside one try/catch and records the worst status.
 #include <cstdint>
-#include <cstring>
-#include <exception>
-#include <new>
-#include <string>
 #include <type_traits>
 #include <utility>
 
@@ -59,7 +55,7 @@ inline constexpr unsigned GetNumberOf = kAny;
 }  // namespace mask
 
 const her::fmi::Standard kFmi3{3, her::fmi::kInstantiationToken, {"Float64", "Int32", "Boolean", "String"},
-                               "fmi3SerializedFMUStateSize"};
+                               "fmi3SerializedFMUStateSize", "instantiationToken"};
 
 static_assert(static_cast<int>(fmi3OK) == her::fmi::kOK && static_cast<int>(fmi3Warning) == her::fmi::kWarning &&
               static_cast<int>(fmi3Discard) == her::fmi::kDiscard && static_cast<int>(fmi3Error) == her::fmi::kError &&
@@ -87,42 +83,16 @@ her::fmi::LogSink sink_of(fmi3InstanceEnvironment env, fmi3LogMessageCallback lo
     return sink;
 }
 
-/// Runs body(instance) for a live instance in a legal state; turns exceptions into fmi3Error/fmi3Fatal.
+/// Runs body(instance) for a live instance in a legal state (her::fmi::instance_call).
 template <class Body>
 fmi3Status call(fmi3Instance c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi3Error;  // no instance: nobody to log to
-    Status status = her::fmi::kError;
-    if (in->allowed(legal, fn)) {
-        try {
-            status = body(*in);
-        } catch (const std::bad_alloc&) {
-            in->log(her::fmi::kError, "%s: out of memory", fn);
-            status = her::fmi::kError;
-        } catch (const std::exception& e) {
-            in->log(her::fmi::kError, "%s: %s", fn, e.what());
-            status = her::fmi::kError;
-        } catch (...) {
-            in->log(her::fmi::kFatal, "%s: unknown exception", fn);
-            status = her::fmi::kFatal;
-        }
-    }
-    in->after_call(status);
-    return to_fmi3(status);
+    return to_fmi3(her::fmi::instance_call(c, fn, legal, std::forward<Body>(body)));
 }
 
-/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it with a message that says so.
+/// A Model Exchange function: like call(), but a Co-Simulation instance refuses it.
 template <class Body>
 fmi3Status me_call(fmi3Instance c, const char* fn, unsigned legal, Body&& body) noexcept {
-    Instance* in = Instance::from(c);
-    if (in == nullptr) return fmi3Error;
-    if (!in->model_exchange()) {
-        in->log(her::fmi::kError, "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation",
-                fn);
-        in->after_call(her::fmi::kError);
-        return fmi3Error;
-    }
-    return call(c, fn, legal, std::forward<Body>(body));
+    return to_fmi3(her::fmi::interface_call(true, c, fn, legal, std::forward<Body>(body)));
 }
 
 /// A function this FMU does not provide: logs why and returns fmi3Error.
@@ -162,33 +132,6 @@ fmi3Status none_of_type(fmi3Instance c, const char* fn, unsigned legal, const fm
     return call(c, fn, legal, [&](Instance& in) { return in.no_variables_of_type(vr, nvr, type, fn); });
 }
 
-fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
-                         fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage,
-                         bool model_exchange, const char* fn) noexcept {
-    const her::fmi::LogSink sink = sink_of(env, logMessage);
-    const char* name = instanceName ? instanceName : "HER";
-    try {
-        if (instantiationToken == nullptr || std::strcmp(instantiationToken, her::fmi::kInstantiationToken) != 0) {
-            emit_message(sink, name, her::fmi::kError, "%s: instantiationToken %s does not match this FMU's %s", fn,
-                         instantiationToken ? instantiationToken : "(null)", her::fmi::kInstantiationToken);
-            return nullptr;
-        }
-        std::string dir;
-        const std::string bad = her::fmi::resource_path(resourcePath, dir);
-        if (!bad.empty()) {
-            emit_message(sink, name, her::fmi::kError, "%s: %s", fn, bad.c_str());
-            return nullptr;
-        }
-        auto* in = new Instance(instanceName, sink, loggingOn, std::move(dir), model_exchange, kFmi3);
-        return static_cast<her::fmi::InstanceBase*>(in);
-    } catch (const std::bad_alloc&) {
-        emit_message(sink, name, her::fmi::kError, "%s: out of memory", fn);
-    } catch (...) {
-        emit_message(sink, name, her::fmi::kError, "%s: unexpected exception", fn);
-    }
-    return nullptr;
-}
-
 }  // namespace
 
 extern "C" {
@@ -209,8 +152,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
     (void)visible;
-    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage,
-                       true, "fmi3InstantiateModelExchange");
+    return her::fmi::instantiate("fmi3InstantiateModelExchange", kFmi3, instanceName, instantiationToken, resourcePath,
+                                 sink_of(instanceEnvironment, logMessage), loggingOn, true);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -224,8 +167,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     // hasEventMode, providesIntermediateUpdate and canReturnEarly are false: these requests are not used.
     (void)visible, (void)eventModeUsed, (void)earlyReturnAllowed, (void)requiredIntermediateVariables,
         (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
-    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage,
-                       false, "fmi3InstantiateCoSimulation");
+    return her::fmi::instantiate("fmi3InstantiateCoSimulation", kFmi3, instanceName, instantiationToken, resourcePath,
+                                 sink_of(instanceEnvironment, logMessage), loggingOn, false);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,

@@ -9,6 +9,8 @@
 #include <cstdarg>
 #include <cstddef>
 #include <cstdint>
+#include <exception>
+#include <new>
 #include <string>
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -121,6 +123,36 @@ private:
     unsigned categories_on_ = 0;  ///< bit i: LogCategory i enabled
     int fmi_version_ = 2;
 };
+
+/// One exported call: runs body(*in) when the instance `in` (of a class derived from InstanceBase) may make
+/// call `fn` in its state (`legal`: a mask of Phase bits), and records the outcome (after_call). A null `in`
+/// (no handle or a foreign one) is kError, with nobody to log to. Built with exceptions, nothing crosses the
+/// C boundary: std::bad_alloc and std::exception are logged as kError, anything else as kFatal.
+template <class I, class Body>
+Status guarded_call(I* in, const char* fn, unsigned legal, Body&& body) noexcept {
+    if (in == nullptr) return kError;
+    Status status = kError;
+    if (in->allowed(legal, fn)) {
+#if defined(__cpp_exceptions)
+        try {
+            status = body(*in);
+        } catch (const std::bad_alloc&) {
+            in->log(kError, "%s: out of memory", fn);
+            status = kError;
+        } catch (const std::exception& e) {
+            in->log(kError, "%s: %s", fn, e.what());
+            status = kError;
+        } catch (...) {
+            in->log(kFatal, "%s: unknown exception", fn);
+            status = kFatal;
+        }
+#else
+        status = body(*in);
+#endif
+    }
+    in->after_call(status);
+    return status;
+}
 
 /// Decodes a resource location (FMI 2.0 fmuResourceLocation: a file:// URI with percent-encoding, or FMI 3.0
 /// resourcePath: a plain path) into a directory without trailing separator. Returns "" on success,

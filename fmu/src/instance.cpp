@@ -3,6 +3,9 @@
 #include "instance.hpp"
 
 #include <cmath>
+#include <cstring>
+#include <new>
+#include <string>
 #include <type_traits>
 #include <utility>
 
@@ -310,6 +313,32 @@ Status Instance::do_step(double t, double h, const char* fn) {
 void Instance::latch_stop(StepStatus reason) noexcept {
     final_outputs_ = plant_.stopped_outputs(reason);
     stop_reason_ = reason;
+}
+
+void* instantiate(const char* fn, const Standard& standard, const char* name, const char* token,
+                  const char* resource_location, LogSink sink, bool logging_on, bool model_exchange) noexcept {
+    const char* who = name ? name : "HER";
+    try {
+        if (token == nullptr || std::strcmp(token, standard.token) != 0) {
+            emit_message(sink, who, kError, "%s: %s %s does not match this FMU's %s", fn, standard.token_name,
+                         token ? token : "(null)", standard.token);
+            return nullptr;
+        }
+        std::string dir;
+        const std::string bad = standard.version >= 3 ? resource_path(resource_location, dir)
+                                                      : resource_directory(resource_location, dir);
+        if (!bad.empty()) {
+            emit_message(sink, who, kError, "%s: %s", fn, bad.c_str());
+            return nullptr;
+        }
+        auto* in = new Instance(name, sink, logging_on, std::move(dir), model_exchange, standard);
+        return static_cast<InstanceBase*>(in);
+    } catch (const std::bad_alloc&) {
+        emit_message(sink, who, kError, "%s: out of memory", fn);
+    } catch (...) {
+        emit_message(sink, who, kError, "%s: unexpected exception", fn);
+    }
+    return nullptr;
 }
 
 }  // namespace her::fmi

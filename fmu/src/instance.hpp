@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <utility>
 
 #include "fmu_base.hpp"
 #include "plant/plant.hpp"
@@ -24,6 +25,7 @@ struct Standard {
     const char* token;          ///< GUID (2.0) or instantiationToken (3.0); hashed into serialized states
     const char* type_names[4];  ///< spelling of VarType Real, Integer, Boolean, String in this standard
     const char* size_function;  ///< the serialized-state size function (named in messages)
+    const char* token_name;     ///< "GUID" (2.0) or "instantiationToken" (3.0), named in messages
 };
 
 /// A copy of everything that makes up the instance's FMU state (Get FMU state).
@@ -174,5 +176,35 @@ private:
     StepStatus stop_reason_ = StepStatus::Ok;
     HerOutputs final_outputs_{};
 };
+
+/// Instantiate (fmi2Instantiate, fmi3Instantiate*) once the interface is known: checks the GUID/instantiation
+/// token against `standard`'s and decodes the resource location (FMI 2.0 URI, FMI 3.0 path), then makes the
+/// instance. Returns its handle, or nullptr after logging why through `sink` with `fn` and the instance name.
+void* instantiate(const char* fn, const Standard& standard, const char* name, const char* token,
+                  const char* resource_location, LogSink sink, bool logging_on, bool model_exchange) noexcept;
+
+/// guarded_call() on the instance behind handle `c`.
+template <class Body>
+Status instance_call(void* c, const char* fn, unsigned legal, Body&& body) noexcept {
+    return guarded_call(Instance::from(c), fn, legal, std::forward<Body>(body));
+}
+
+/// instance_call() for a function of one interface (`model_exchange`: ME, else CS): an instance of the other
+/// interface refuses it with a message that says so (the masks alone let it through in the states both
+/// interfaces share: Instantiated, Terminated, Error).
+template <class Body>
+Status interface_call(bool model_exchange, void* c, const char* fn, unsigned legal, Body&& body) noexcept {
+    Instance* in = Instance::from(c);
+    if (in == nullptr) return kError;
+    if (in->model_exchange() != model_exchange) {
+        in->log(kError, model_exchange
+                            ? "%s: a Model Exchange function, but this instance was instantiated as Co-Simulation"
+                            : "%s: a Co-Simulation function, but this instance was instantiated as Model Exchange",
+                fn);
+        in->after_call(kError);
+        return kError;
+    }
+    return guarded_call(in, fn, legal, std::forward<Body>(body));
+}
 
 }  // namespace her::fmi
