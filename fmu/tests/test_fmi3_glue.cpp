@@ -14,58 +14,12 @@
 
 #include "fmi3/fmi3Functions.h"
 #include "variables.hpp"
+#include "alloc_count.hpp"
 #include "expect.hpp"
-
-// Counts heap allocations of the whole process (HER.so's operator new resolves to this one).
-static long g_allocations = 0;
-void* operator new(std::size_t n) {
-    ++g_allocations;
-    if (void* p = std::malloc(n ? n : 1)) return p;
-    throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define HER_TEST_ASAN 1
-#endif
-#endif
-#if defined(__SANITIZE_ADDRESS__)
-#define HER_TEST_ASAN 1
-#endif
-#if defined(__GLIBC__) && !defined(HER_TEST_ASAN)
-#define HER_COUNT_MALLOC 1
-static long g_mallocs = 0;
-extern "C" void* __libc_malloc(std::size_t);
-extern "C" void* __libc_calloc(std::size_t, std::size_t);
-extern "C" void* __libc_realloc(void*, std::size_t);
-extern "C" void* malloc(std::size_t n) noexcept {
-    ++g_mallocs;
-    return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t n, std::size_t size) noexcept {
-    ++g_mallocs;
-    return __libc_calloc(n, size);
-}
-extern "C" void* realloc(void* p, std::size_t n) noexcept {
-    ++g_mallocs;
-    return __libc_realloc(p, n);
-}
-#else
-static long g_mallocs = 0;  // not counted
-#endif
 
 namespace {
 
-struct Log {
-    std::vector<std::string> messages;
-    bool has(const std::string& s) const {
-        for (const auto& m : messages)
-            if (m.find(s) != std::string::npos) return true;
-        return false;
-    }
-};
+using her::test::Log;
 
 void logger(fmi3InstanceEnvironment env, fmi3Status, fmi3String category, fmi3String message) {
     static_cast<Log*>(env)->messages.push_back(std::string(category) + ": " + message);

@@ -9,35 +9,10 @@
 #include <cstring>
 #include <string>
 
+#include "alloc_count.hpp"
 #include "expect.hpp"
 #include "fmi2/fmi2Functions.h"
 #include "fmi2/variables.hpp"
-
-// Counts C allocations of the whole process on glibc (not under a sanitizer, which owns malloc); the glue is
-// built without exceptions and allocates only through the importer's callbacks, so malloc covers it.
-#if defined(__SANITIZE_ADDRESS__)
-#define HER_TEST_ASAN 1
-#endif
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define HER_TEST_ASAN 1
-#endif
-#endif
-#if defined(__GLIBC__) && !defined(HER_TEST_ASAN)
-static long g_mallocs = 0;
-extern "C" void* __libc_malloc(std::size_t);
-extern "C" void* __libc_calloc(std::size_t, std::size_t);
-extern "C" void* malloc(std::size_t n) noexcept {
-    ++g_mallocs;
-    return __libc_malloc(n);
-}
-extern "C" void* calloc(std::size_t n, std::size_t size) noexcept {
-    ++g_mallocs;
-    return __libc_calloc(n, size);
-}
-#else
-static long g_mallocs = -1;  // not counted
-#endif
 
 namespace {
 
@@ -142,7 +117,7 @@ void test_step_does_not_allocate() {
     const long before_instantiate = g_mallocs;
     for (const char* law : {"drtc", "tvc"}) {
         fmi2Component c = make(law);
-        if (g_mallocs >= 0) expect(g_mallocs > before_instantiate, "the counter sees fmi2Instantiate's calloc");
+        if (kCountsMalloc) expect(g_mallocs > before_instantiate, "the counter sees fmi2Instantiate's calloc");
         const fmi2ValueReference lvr = her::control::fmi::kLawVr;
         fmi2SetString(c, &lvr, 1, &law);
         fmi2EnterInitializationMode(c);
@@ -166,7 +141,7 @@ void test_step_does_not_allocate() {
         }
         const long allocated = g_mallocs - before;
         expect(bad == 0, std::string(law) + ": every step call returned fmi2OK");
-        if (g_mallocs >= 0)
+        if (kCountsMalloc)
             expect(allocated == 0, std::string(law) + ": 1000 steps allocated " + std::to_string(allocated) + " times");
         fmi2FreeInstance(c);
     }
