@@ -45,6 +45,7 @@ from fuzz_common import (
     SPECIAL,
     TERM,
     ContractMachine,
+    FMUStateRules,
     Handle,
     n_examples,
     run_campaign,
@@ -105,11 +106,15 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
     def vrs_of(typ):
         return vrs_strategy(variables_, typ)
 
-    class FMIMachine(ContractMachine):
+    class FMIMachine(FMUStateRules, ContractMachine):
         """Two HER instances and a pool of FMU state handles, driven at random."""
 
         LEGAL = LEGAL
         stats = stats_
+        STATE_FUNCTIONS = {"get": "fmi2GetFMUstate", "set": "fmi2SetFMUstate",
+                           "free": "fmi2FreeFMUstate", "size": "fmi2SerializedFMUstateSize",
+                           "serialize": "fmi2SerializeFMUstate",
+                           "deserialize": "fmi2DeSerializeFMUstate"}
 
         @initialize()
         def start(self) -> None:
@@ -118,14 +123,8 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             self.f = self.plants[0].functions
             self.models = [Model(), Model()]
             self.handles: list[Handle] = []
-            self.blobs: list[tuple[bytes, tuple]] = []
+            self.blobs: list[tuple[bytes, tuple, int]] = []
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)  # a 1-byte buffer that is not a state
-
-        def _new_handle(self, ptr: int, snap: tuple, owner: int) -> None:
-            # The allocator may hand a freed state's address to a new state: that old pointer is
-            # live again.
-            self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
-            self.handles.append(Handle(ptr, snap, owner))
 
         # ---- lifecycle
         # ----------------------------------------------------------------------------
@@ -353,103 +352,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                     "fmi2GetFMUstate": (ctypes.byref(ctypes.c_void_p()),)}[fn]
             assert self.f[fn](None, *args) == ERROR
             stats["calls"] += 1
-
-        # ---- FMU states
-        # ---------------------------------------------------------------------------
-
-        @rule(i=st.integers(0, 1), reuse=st.booleans())
-        def get_state(self, i, reuse):
-            live = [h for h in self.handles if h.live]
-            target = live[-1] if reuse and live else None
-            ptr = ctypes.c_void_p(target.ptr if target else None)
-            s = self.call(i, "fmi2GetFMUstate", ctypes.byref(ptr), legal="state", expect={OK})
-            if s == OK:
-                snap = self.models[i].snapshot()
-                if target is not None:
-                    assert ptr.value == target.ptr
-                    target.snap = snap
-                else:
-                    self._new_handle(ptr.value, snap, i)
-
-        def _pick(self, data):
-            choices = [("handle", h) for h in self.handles] + [("foreign", None), ("null", None)]
-            return data.draw(st.sampled_from(choices))
-
-        @rule(i=st.integers(0, 1), data=st.data())
-        def set_state(self, i, data):
-            kind, h = self._pick(data)
-            ptr = {"foreign": ctypes.addressof(self.foreign),
-                   "null": None}.get(kind, h.ptr if h else None)
-            good = kind == "handle" and h.live
-            s = self.call(i, "fmi2SetFMUstate", ctypes.c_void_p(ptr), legal="state",
-                          expect={OK} if good else {ERROR})
-            if s == OK:
-                self.models[i].restore(h.snap)
-                stats["states restored"] += 1
-
-        @rule(i=st.integers(0, 1), data=st.data())
-        def free_state(self, i, data):
-            kind, h = self._pick(data)
-            ptr = ctypes.c_void_p({"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                kind, h.ptr if h else None))
-            good = kind == "null" or (kind == "handle" and h.live)
-            s = self.call(i, "fmi2FreeFMUstate", ctypes.byref(ptr), legal="state", expect={OK}
-                          if good else {ERROR})
-            if s == OK and kind == "handle":
-                h.live = False
-                assert not ptr.value
-
-        @rule(i=st.integers(0, 1), data=st.data(), short=st.booleans())
-        def serialize(self, i, data, short):
-            kind, h = self._pick(data)
-            ptr = ctypes.c_void_p({"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                kind, h.ptr if h else None))
-            good = kind == "handle" and h.live
-            size = ctypes.c_size_t(0)
-            s = self.call(i, "fmi2SerializedFMUstateSize", ptr, ctypes.byref(size), legal="state",
-                          expect={OK} if good else {ERROR})
-            if s != OK:
-                return
-            n = size.value - 1 if short else size.value
-            buf = ctypes.create_string_buffer(max(n, 1))
-            s = self.call(i, "fmi2SerializeFMUstate", ptr, buf, n, legal="state",
-                          expect={ERROR} if short else {OK})
-            if s == OK:
-                self.blobs.append((buf.raw[:n], h.snap))
-
-        @rule(i=st.integers(0, 1), data=st.data(),
-              how=st.sampled_from(["intact", "intact", "truncate", "flip", "garbage", "empty"]))
-        def deserialize(self, i, data, how):
-            if self.blobs:
-                blob, snap = data.draw(st.sampled_from(self.blobs))
-            else:
-                blob, snap = b"HERFMUST" + bytes(200), None
-                how = "garbage" if how == "intact" else how
-            if how == "truncate":
-                blob = blob[:data.draw(st.integers(0, len(blob) - 1))]
-            elif how == "flip":
-                k = data.draw(st.integers(0, len(blob) - 1))
-                blob = blob[:k] + bytes([blob[k] ^ data.draw(st.integers(1, 255))]) + blob[k + 1:]
-            elif how == "garbage":
-                blob = data.draw(st.binary(min_size=0, max_size=600))
-            elif how == "empty":
-                blob = b""
-            live = [h for h in self.handles if h.live]
-            into = data.draw(st.sampled_from([None] + live)) if live else None
-            ptr = ctypes.c_void_p(into.ptr if into else None)
-            buf = ctypes.create_string_buffer(blob, max(len(blob), 1))
-            good = how == "intact"
-            s = self.call(i, "fmi2DeSerializeFMUstate", buf, len(blob), ctypes.byref(ptr),
-                          legal="state",
-                          expect={OK} if good else {ERROR})
-            if s == OK:
-                if into is not None:
-                    assert ptr.value == into.ptr
-                    into.snap = snap
-                else:
-                    self._new_handle(ptr.value, snap, i)
-            else:
-                stats["corrupted states refused"] += 1 if not good else 0
 
         # ---- checks
         # -------------------------------------------------------------------------------

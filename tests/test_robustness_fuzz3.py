@@ -35,35 +35,46 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
+from hypothesis.stateful import initialize, rule
 
 from her_cosim.fmu import fmu_path
 from her_cosim.plant import FMUInstance, Plant
 
+from fuzz_common import (
+    DISCARD,
+    ERR,
+    ERROR,
+    FATAL_STATE,
+    INIT,
+    OK,
+    SPECIAL,
+    TERM,
+    ContractMachine,
+    FMUStateRules,
+    Handle,
+    n_examples,
+    run_campaign,
+    tame,
+    variables,
+    vrs_strategy,
+)
 from robustness_log import record
 
 EPS = sys.float_info.epsilon  # 2^-52
 
 
-N_EXAMPLES = int(os.environ.get("HER_FUZZ_EXAMPLES", "20"))  # 20 in make test: ~3000 calls
-N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))
+N_EXAMPLES = n_examples(20)  # 20 in make test: ~3000 calls
 # : make fuzz: run sequences (HER_FUZZ_EXAMPLES at a time) until at least this many FMI calls were
 # made.
 MIN_CALLS = int(os.environ.get("HER_FUZZ_CALLS", "0"))
 
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-INST, INIT, STEP, STEP_FAILED, EVENT, CONT, TERM, ERR, FATAL_STATE = (
+INST, STEP, STEP_FAILED, EVENT, CONT = (
     "Instantiated",
-    "InitializationMode",
     "StepMode",
     "StepMode(discarded)",
     "EventMode",
     "ContinuousTimeMode",
-    "Terminated",
-    "Error",
-    "Fatal",
 )
 ALL = {INST, INIT, STEP, STEP_FAILED, EVENT, CONT, TERM, ERR}
 # FMI 3.0 state machines (standard, sections 3.2 and 4.2); StepMode after a discarded step only
@@ -91,7 +102,7 @@ LEGAL = {
     "nominals": {INST, INIT, EVENT, CONT, TERM, ERR},
     "number_of": ALL,
 }
-ME_ONLY = {
+ME_ONLY = frozenset({
     "enter_event",
     "update",
     "enter_cont",
@@ -102,10 +113,7 @@ ME_ONLY = {
     "get_states",
     "nominals",
     "number_of",
-}
-
-SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, -1e308, 5e-324]
-SLOW_FLOOR = {"solver.max_step": 1e-4, "terrain.dx": 1e-3}
+})
 STATES = ("x", "y", "alpha", "vx", "vy", "omega")
 
 
@@ -139,13 +147,6 @@ class Model:
         self.phase, self.time, self.stop, self.ready = snap
 
 
-class Handle:
-    """An FMU state pointer; ``live`` False once freed; ``me``: made by the ME instance."""
-
-    def __init__(self, ptr: int, snap: tuple, me: bool) -> None:
-        self.ptr, self.snap, self.me, self.live = ptr, snap, me, True
-
-
 def make_machine(
     fmu,
     reference_cs: np.ndarray,
@@ -153,36 +154,39 @@ def make_machine(
     reference_q0: np.ndarray,
     stats: Counter,
 ):
-    with Plant(fmu=fmu, instance_name="probe") as probe:
-        variables = probe.model_description.modelVariables
+    variables_ = variables(fmu)
     typ = {"Float64": "Real", "Int32": "Integer"}
-    by_type = {
-        t: [v for v in variables if typ.get(v.type, v.type) == t]
-        for t in ("Real", "Integer", "Boolean", "String")
-    }
-    vr_info = {v.valueReference: v for v in variables}
+    vr_info = {v.valueReference: v for v in variables_}
     n_vars = max(vr_info) + 1
-    vr_of = {v.name: v.valueReference for v in variables}
+    vr_of = {v.name: v.valueReference for v in variables_}
     outputs_real = [
-        v.valueReference for v in variables if v.causality == "output" and v.type == "Float64"
+        v.valueReference for v in variables_ if v.causality == "output" and v.type == "Float64"
     ]
     t_vr = [vr_of["T1"], vr_of["T2"]]
     state_vr = [vr_of[s] for s in STATES]
     der_vr = [vr_of[f"der({s})"] for s in STATES]
+    fmi3_type = {t: f for f, t in typ.items()}
+    stats_ = stats
 
     def type_of(vr):
         v = vr_info.get(vr)
         return None if v is None else typ.get(v.type, v.type)
 
     def vrs_of(t):
-        valid = st.sampled_from([v.valueReference for v in by_type[t]])
-        anything = st.sampled_from([n_vars, n_vars + 1, 2**31, 2**32 - 1]) | st.integers(
-            0, n_vars - 1
-        )
-        return st.lists(st.one_of(valid, valid, anything), min_size=0, max_size=4)
+        return vrs_strategy(variables_, fmi3_type.get(t, t))
 
-    class FMI3Machine(RuleBasedStateMachine):
-        """A CS instance (0), an ME instance (1) of the FMI 3.0 FMU, a pool of FMU state handles."""
+    class FMI3Machine(FMUStateRules, ContractMachine):
+        """A CS instance (0), an ME instance (1) of the FMI 3.0 FMU, a pool of FMU state handles
+        (a state is set only into an instance of the interface that made it)."""
+
+        LEGAL = LEGAL
+        ME_ONLY = ME_ONLY
+        stats = stats_
+        STATE_FUNCTIONS = {"get": "fmi3GetFMUState", "set": "fmi3SetFMUState",
+                           "free": "fmi3FreeFMUState", "size": "fmi3SerializedFMUStateSize",
+                           "serialize": "fmi3SerializeFMUState",
+                           "deserialize": "fmi3DeserializeFMUState"}
+        BYTE = ctypes.c_uint8
 
         @initialize()
         def start(self) -> None:
@@ -197,43 +201,12 @@ def make_machine(
             self.blobs: list[tuple[bytes, tuple, bool]] = []
             self.foreign = (ctypes.c_ubyte * 1)(0x5A)
 
-        # ---- the contract
-        # -------------------------------------------------------------------------
+        def _owner(self, i):
+            """A state records whether the ME instance made it."""
+            return self.models[i].me
 
-        def call(self, i, fname, *args, legal=None, expect=None):
-            p, m = self.plants[i], self.models[i]
-            n0 = p.log_count
-            status = self.f[fname](p.component, *args)
-            stats["calls"] += 1
-            new = p.messages_since(n0)
-            assert status in (OK, WARNING, DISCARD, ERROR), f"{fname} returned status {status}"
-            stats[f"status {status}"] += 1
-            if status in (DISCARD, ERROR):
-                assert new, f"{fname} returned {status} without logging a reason"
-            if legal is not None and legal in ME_ONLY and not m.me:
-                assert status == ERROR and any("Model Exchange" in s for s in new), (
-                    f"{fname} on CS: {status} {new}"
-                )
-                stats["ME calls refused by CS"] += 1
-            elif legal is not None and m.phase not in LEGAL[legal]:
-                assert status == ERROR and any("illegal call" in s for s in new), (
-                    f"{fname} in {m.phase}: expected fmi3Error 'illegal call', got {status} {new}"
-                )
-                stats["illegal calls refused"] += 1
-            elif expect is not None:
-                assert status in expect, (
-                    f"{fname} in {m.phase}: expected {expect}, got {status}: {new}"
-                )
-            if status == ERROR:
-                m.phase = ERR
-            return status
-
-        def legal(self, i, key):
-            return self.models[i].phase in LEGAL[key] and (self.models[i].me or key not in ME_ONLY)
-
-        def _new_handle(self, ptr, snap, me):
-            self.handles = [h for h in self.handles if h.live or h.ptr != ptr]
-            self.handles.append(Handle(ptr, snap, me))
+        def _fits(self, i, h):
+            return h.owner == self.models[i].me
 
         # ---- lifecycle
         # ----------------------------------------------------------------------------
@@ -364,11 +337,7 @@ def make_machine(
             for vr in vrs:
                 v = vr_info.get(vr)
                 x = data.draw(st.sampled_from(SPECIAL) | st.floats(-1e4, 1e4))
-                if v is not None and v.name in SLOW_FLOOR and 0.0 < x < SLOW_FLOOR[v.name]:
-                    x = SLOW_FLOOR[v.name]
-                if v is not None and v.name == "r" and math.isfinite(x) and 5.0 < x < 1e300:
-                    x = 5.0
-                values.append(x)
+                values.append(tame(v, x))
             good = (
                 self._settable(i, vrs, "Real")
                 and all(math.isfinite(x) for x in values)
@@ -905,148 +874,8 @@ def make_machine(
             assert self.f[fn](None) == ERROR
             stats["calls"] += 1
 
-        # ---- FMU states
-        # ---------------------------------------------------------------------------
-
-        @rule(i=st.integers(0, 1), reuse=st.booleans())
-        def get_state(self, i, reuse):
-            live = [h for h in self.handles if h.live and h.me == self.models[i].me]
-            target = live[-1] if reuse and live else None
-            ptr = ctypes.c_void_p(target.ptr if target else None)
-            if self.call(i, "fmi3GetFMUState", ctypes.byref(ptr), legal="state", expect={OK}) == OK:
-                snap = self.models[i].snapshot()
-                if target is not None:
-                    assert ptr.value == target.ptr
-                    target.snap = snap
-                else:
-                    self._new_handle(ptr.value, snap, self.models[i].me)
-
-        def _pick(self, data):
-            choices = [("handle", h) for h in self.handles] + [("foreign", None), ("null", None)]
-            return data.draw(st.sampled_from(choices))
-
-        @rule(i=st.integers(0, 1), data=st.data())
-        def set_state(self, i, data):
-            kind, h = self._pick(data)
-            ptr = {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                kind, h.ptr if h else None
-            )
-            good = kind == "handle" and h.live and h.me == self.models[i].me
-            s = self.call(
-                i,
-                "fmi3SetFMUState",
-                ctypes.c_void_p(ptr),
-                legal="state",
-                expect={OK} if good else {ERROR},
-            )
-            if s == OK:
-                self.models[i].restore(h.snap)
-                stats["states restored"] += 1
-
-        @rule(i=st.integers(0, 1), data=st.data())
-        def free_state(self, i, data):
-            kind, h = self._pick(data)
-            ptr = ctypes.c_void_p(
-                {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                    kind, h.ptr if h else None
-                )
-            )
-            good = kind == "null" or (kind == "handle" and h.live)
-            s = self.call(
-                i,
-                "fmi3FreeFMUState",
-                ctypes.byref(ptr),
-                legal="state",
-                expect={OK} if good else {ERROR},
-            )
-            if s == OK and kind == "handle":
-                h.live = False
-                assert not ptr.value
-
-        @rule(i=st.integers(0, 1), data=st.data(), short=st.booleans())
-        def serialize(self, i, data, short):
-            kind, h = self._pick(data)
-            ptr = ctypes.c_void_p(
-                {"foreign": ctypes.addressof(self.foreign), "null": None}.get(
-                    kind, h.ptr if h else None
-                )
-            )
-            good = kind == "handle" and h.live
-            size = ctypes.c_size_t(0)
-            s = self.call(
-                i,
-                "fmi3SerializedFMUStateSize",
-                ptr,
-                ctypes.byref(size),
-                legal="state",
-                expect={OK} if good else {ERROR},
-            )
-            if s != OK:
-                return
-            n = size.value - 1 if short else size.value
-            buf = (ctypes.c_uint8 * max(n, 1))()
-            s = self.call(
-                i,
-                "fmi3SerializeFMUState",
-                ptr,
-                buf,
-                n,
-                legal="state",
-                expect={ERROR} if short else {OK},
-            )
-            if s == OK:
-                self.blobs.append((bytes(buf)[:n], h.snap, h.me))
-
-        @rule(
-            i=st.integers(0, 1),
-            data=st.data(),
-            how=st.sampled_from(["intact", "intact", "truncate", "flip", "garbage", "empty"]),
-        )
-        def deserialize(self, i, data, how):
-            if self.blobs:
-                blob, snap, me = data.draw(st.sampled_from(self.blobs))
-            else:
-                blob, snap, me = b"HERFMUST" + bytes(200), None, False
-                how = "garbage" if how == "intact" else how
-            if how == "truncate":
-                blob = blob[: data.draw(st.integers(0, len(blob) - 1))]
-            elif how == "flip":
-                k = data.draw(st.integers(0, len(blob) - 1))
-                blob = blob[:k] + bytes([blob[k] ^ data.draw(st.integers(1, 255))]) + blob[k + 1 :]
-            elif how == "garbage":
-                blob = data.draw(st.binary(min_size=0, max_size=600))
-            elif how == "empty":
-                blob = b""
-            live = [h for h in self.handles if h.live]
-            into = data.draw(st.sampled_from([None] + live)) if live else None
-            ptr = ctypes.c_void_p(into.ptr if into else None)
-            buf = (ctypes.c_uint8 * max(len(blob), 1)).from_buffer_copy(blob.ljust(1, b"\0"))
-            good = how == "intact"
-            s = self.call(
-                i,
-                "fmi3DeserializeFMUState",
-                buf,
-                len(blob),
-                ctypes.byref(ptr),
-                legal="state",
-                expect={OK} if good else {ERROR},
-            )
-            if s == OK:
-                if into is not None:
-                    assert ptr.value == into.ptr
-                    into.snap, into.me = snap, me
-                else:
-                    self._new_handle(ptr.value, snap, me)
-            elif not good:
-                stats["corrupted states refused"] += 1
-
         # ---- checks
         # -------------------------------------------------------------------------------
-
-        @invariant()
-        def never_fatal(self):
-            for m in getattr(self, "models", []):
-                assert m.phase != FATAL_STATE
 
         def teardown(self):
             for i in range(len(getattr(self, "plants", []))):
@@ -1100,24 +929,7 @@ def references(her_fmu3_fuzz):
 def test_fmi3_call_sequences_keep_the_contract(her_fmu3_fuzz, references):
     stats: Counter = Counter()
     machine = make_machine(her_fmu3_fuzz, *references, stats)
-    machine.TestCase.settings = settings(
-        max_examples=N_EXAMPLES,
-        stateful_step_count=N_STEPS,
-        deadline=None,
-        suppress_health_check=list(HealthCheck),
-        database=None,
-    )
-    try:
-        machine.TestCase().runTest()
-        while stats["calls"] < MIN_CALLS:
-            machine.TestCase().runTest()
-    finally:
-        print(
-            f"fuzz3: {stats['sequences']} sequences, {stats['calls']} calls; "
-            + ", ".join(
-                f"{k}: {v}" for k, v in sorted(stats.items()) if k not in ("sequences", "calls")
-            )
-        )
+    run_campaign(machine, N_EXAMPLES, stats, "fuzz3", min_calls=MIN_CALLS)
     record(
         "FMI 3.0 call sequences (fuzz, CS + ME)",
         stats["sequences"],
