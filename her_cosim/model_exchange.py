@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy.fmi2 import FMU2Model, fmi2Discard, fmi2EventInfo
+from fmpy.fmi2 import fmi2Discard, fmi2EventInfo
 
 from .errors import FMUError, HerError
 from .instance import FMUInstance
@@ -58,8 +58,6 @@ class ModelExchangePlant(FMUInstance):
     """
 
     interface = "modelExchange"
-    _fmpy_class = FMU2Model
-    _fmi_type = 0
     _raise_from = fmi2Discard  # an evaluation that is discarded has no value to return
 
     def __init__(self, params: Mapping[str, Any] | None = None, fmu: Path | str | None = None,

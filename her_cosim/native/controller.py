@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from fmpy.fmi2 import FMU2Slave, fmi2Error
+from fmpy.fmi2 import fmi2Error
 
 from controllers.base import Command, DesiredSpeed
 from controllers.drtc import DRTC
@@ -119,14 +119,13 @@ class NativeController(FMUInstance):
         The FMU refused to instantiate or initialise (the message holds its log).
 
     Notes
-    ----- ``inputs`` and ``diag_names`` are the Python class's (:class:`controllers.DRTC` or
+    -----
+    ``inputs`` and ``diag_names`` are the Python class's (:class:`controllers.DRTC` or
     :class:`controllers.TVC`). A contact flag crosses FMI as a Boolean: a non-finite contact value
     (which the Python classes treat as a sensor fault) is refused with a ``ValueError`` instead.
     """
 
     interface = "coSimulation"
-    _fmpy_class = FMU2Slave
-    _fmi_type = 1
 
     def __init__(
         self,
