@@ -30,11 +30,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from math import cos, sin
 from typing import Any, ClassVar, Literal
 
 from controllers.base import Command, ControllerBase, DesiredSpeed
 from controllers.params import RobotModel
-from controllers.traction_model import COS_MIN, traction_bounds, utilisation
+from controllers.traction_model import COS_MIN, utilisation
 
 __all__ = ["CASE_BOTH_LOST", "CASE_FRONT_LOST", "CASE_REAR_LOST", "CASE_SEGMENT", "CASE_VERTEX",
            "DRTC", "TIE_RTOL"]
@@ -111,52 +112,90 @@ class DRTC(ControllerBase):
         self._h1, self._h2, self._K, self._c = p.h1, p.h2, p.K, p.c
         self._mu, self._Fsat1, self._Fsat2 = p.mu_eff, p.Fsat1_eff, p.Fsat2_eff
 
-    def _wheel(self, xi: float, xi_dot: float, delta: float, contact: Any, Fsat: float, h: float,
-               vd: float, omega: float) -> tuple[float, float, float, float, float, float, float,
-                                                 float]:
-        """One wheel's terms with one cos/sin of delta: the same operations, in the same order, as
-        ``suspension_force``, ``traction_interval``, ``eta``, ``power_weight`` and the a0 term of
-        ``drift_acceleration`` (``controllers.traction_model``), so the results are bit-identical.
-
-        Returns ``(Fs, lo, hi, eta, lam, a0_term, cos_d, sin_d)``; ``cos_d <= COS_MIN`` marks a
-        singular contact (no a0 term, ``sin_d`` then unused).
-        """
-        if contact:
-            Fs = -self._K * xi - self._c * xi_dot
-            if not Fs > 0.0:  # max(0.0, Fs), as suspension_force
-                Fs = 0.0
-        else:
-            Fs = 0.0
-        cos_d = math.cos(delta)
-        if cos_d <= COS_MIN:
-            return Fs, 0.0, 0.0, 0.0, 0.0, 0.0, cos_d, 0.0
-        sin_d = math.sin(delta)
-        lo, hi = traction_bounds(Fs, cos_d, sin_d, self._mu, Fsat) if Fs > 0.0 else (0.0, 0.0)
-        return (Fs, lo, hi, 1.0 / (self._m * cos_d), abs(vd + omega * (h + xi)) / cos_d, Fs * sin_d
-                / cos_d,
-                cos_d, sin_d)
-
     def _command(self, vd: float, values: tuple[Any, ...]) -> Command:
         T1, T2, diag = self._solve(vd, values)
         return Command(T1, T2, dict(zip(self.diag_names, diag)))
 
     def _solve(self, vd: float, values: Sequence[Any]) -> tuple[float, float, tuple[float, ...]]:
-        # Hot path: the traction_model functions fused per wheel (see _wheel); tests check it
-        # against them.
+        # Hot path, one Python frame: per wheel the operations of suspension_force,
+        # traction_interval (one cos/sin of delta), eta, power_weight and the a0 term of
+        # drift_acceleration (controllers.traction_model), in the same order, so the results are
+        # bit-identical (tests check it against them). "if bound < hi: hi = bound" is
+        # min(hi, bound) (max for lo) without the call. A singular contact (cos <= COS_MIN) has
+        # D_i = [0, 0], eta_i = lambda_i = 0 and no a0 term.
         V_L, alpha, omega, xi1, xid1, gam1, c1, xi2, xid2, gam2, c2 = values
+        K, c, mu = self._K, self._c, self._mu
+        total = 0.0  # drift_acceleration (30)
         delta1 = gam1 - alpha
         delta2 = gam2 - alpha
-        Fs1, lo1, hi1, eta1, lam1, tan1, cos1, sin1 = self._wheel(xi1, xid1, delta1, c1,
-                                                                  self._Fsat1, self._h1,
-                                                                  vd, omega)
-        Fs2, lo2, hi2, eta2, lam2, tan2, cos2, sin2 = self._wheel(xi2, xid2, delta2, c2,
-                                                                  self._Fsat2, self._h2,
-                                                                  vd, omega)
-        total = 0.0  # drift_acceleration (30)
-        if cos1 > COS_MIN:
-            total += tan1
-        if cos2 > COS_MIN:
-            total += tan2
+        Fs1 = -K * xi1 - c * xid1 if c1 else 0.0
+        if not Fs1 > 0.0:  # max(0.0, Fs), as suspension_force
+            Fs1 = 0.0
+        cos1 = cos(delta1)
+        if cos1 <= COS_MIN:
+            lo1 = hi1 = eta1 = lam1 = sin1 = 0.0
+        else:
+            sin1 = sin(delta1)
+            if Fs1 > 0.0:
+                lo1 = -self._Fsat1  # a
+                hi1 = self._Fsat1  # b
+                if sin1 > 0.0:  # c: N > 0
+                    bound = Fs1 / sin1
+                    if bound < hi1:
+                        hi1 = bound
+                elif sin1 < 0.0:  # d: N > 0
+                    bound = Fs1 / sin1
+                    if bound > lo1:
+                        lo1 = bound
+                den = cos1 + mu * sin1  # e: F <= mu N
+                if den > 0.0:
+                    bound = mu * Fs1 / den
+                    if bound < hi1:
+                        hi1 = bound
+                den = cos1 - mu * sin1  # f: -F <= mu N
+                if den > 0.0:
+                    bound = -mu * Fs1 / den
+                    if bound > lo1:
+                        lo1 = bound
+            else:
+                lo1 = hi1 = 0.0
+            eta1 = 1.0 / (self._m * cos1)
+            lam1 = abs(vd + omega * (self._h1 + xi1)) / cos1
+            total += Fs1 * sin1 / cos1
+        Fs2 = -K * xi2 - c * xid2 if c2 else 0.0
+        if not Fs2 > 0.0:
+            Fs2 = 0.0
+        cos2 = cos(delta2)
+        if cos2 <= COS_MIN:
+            lo2 = hi2 = eta2 = lam2 = sin2 = 0.0
+        else:
+            sin2 = sin(delta2)
+            if Fs2 > 0.0:
+                lo2 = -self._Fsat2
+                hi2 = self._Fsat2
+                if sin2 > 0.0:
+                    bound = Fs2 / sin2
+                    if bound < hi2:
+                        hi2 = bound
+                elif sin2 < 0.0:
+                    bound = Fs2 / sin2
+                    if bound > lo2:
+                        lo2 = bound
+                den = cos2 + mu * sin2
+                if den > 0.0:
+                    bound = mu * Fs2 / den
+                    if bound < hi2:
+                        hi2 = bound
+                den = cos2 - mu * sin2
+                if den > 0.0:
+                    bound = -mu * Fs2 / den
+                    if bound > lo2:
+                        lo2 = bound
+            else:
+                lo2 = hi2 = 0.0
+            eta2 = 1.0 / (self._m * cos2)
+            lam2 = abs(vd + omega * (self._h2 + xi2)) / cos2
+            total += Fs2 * sin2 / cos2
         a0 = -total / self._m - self._g * math.sin(alpha)
         a_des = self._Kp * (vd - V_L)
 
@@ -206,38 +245,55 @@ class DRTC(ControllerBase):
 
         Returns ``(F1, F2, least power over Gamma)``.
         """
+        # "hi if hi < x else x" is min(x, hi) and "lo if lo > x else x" max(x, lo), without the call
         if eta1 == 0.0:  # D1 = {0}: Gamma is one point (or D = {(0, 0)})
-            f2 = min(max(b / eta2, lo2), hi2) if eta2 > 0.0 else 0.0
+            if eta2 > 0.0:
+                f2 = b / eta2
+                f2 = lo2 if lo2 > f2 else f2
+                f2 = hi2 if hi2 < f2 else f2
+            else:
+                f2 = 0.0
             return 0.0, f2, lam2 * abs(f2)
         if eta2 == 0.0:  # D2 = {0}
-            f1 = min(max(b / eta1, lo1), hi1)
+            f1 = b / eta1
+            f1 = lo1 if lo1 > f1 else f1
+            f1 = hi1 if hi1 < f1 else f1
             return f1, 0.0, lam1 * abs(f1)
         # Ends of Gamma, each placed exactly on the side of D it lies on: P1 (least F1), P2 (largest
-        # F1). ("hi1 if hi1 < x else x" is min(x, hi1), "lo1 if lo1 > x else x" max(x, lo1), without
-        # the call)
+        # F1).
         x = (b - eta2 * hi2) / eta1
         if x > lo1:
             a1, a2 = hi1 if hi1 < x else x, hi2
         else:
-            a1, a2 = lo1, min(max((b - eta1 * lo1) / eta2, lo2), hi2)
+            a1 = lo1
+            a2 = (b - eta1 * lo1) / eta2
+            a2 = lo2 if lo2 > a2 else a2
+            a2 = hi2 if hi2 < a2 else a2
         x = (b - eta2 * lo2) / eta1
         if x < hi1:
             b1, b2 = lo1 if lo1 > x else x, lo2
         else:
-            b1, b2 = hi1, min(max((b - eta1 * hi1) / eta2, lo2), hi2)
+            b1 = hi1
+            b2 = (b - eta1 * hi1) / eta2
+            b2 = lo2 if lo2 > b2 else b2
+            b2 = hi2 if hi2 < b2 else b2
         # candidates (F1, F2, power) in the order P1, P2, F1 = 0, F2 = 0; p_min their least power
         pa = lam1 * abs(a1) + lam2 * abs(a2)
         pb = lam1 * abs(b1) + lam2 * abs(b2)
         candidates = [(a1, a2, pa), (b1, b2, pb)]
         p_min = pb if pb < pa else pa
         if a1 <= 0.0 <= b1:
-            f2 = min(max(b / eta2, lo2), hi2)
+            f2 = b / eta2
+            f2 = lo2 if lo2 > f2 else f2
+            f2 = hi2 if hi2 < f2 else f2
             p = lam1 * 0.0 + lam2 * abs(f2)
             candidates.append((0.0, f2, p))
             if p < p_min:
                 p_min = p
         if b2 <= 0.0 <= a2:
-            f1 = min(max(b / eta1, lo1), hi1)
+            f1 = b / eta1
+            f1 = lo1 if lo1 > f1 else f1
+            f1 = hi1 if hi1 < f1 else f1
             p = lam1 * abs(f1) + lam2 * 0.0
             candidates.append((f1, 0.0, p))
             if p < p_min:
@@ -246,12 +302,16 @@ class DRTC(ControllerBase):
         best_u = math.inf
         tied_lo = math.inf  # F1 range spanned by the tied candidates
         tied_hi = -math.inf
+        by_utilisation = self._by_utilisation
         for f1, f2, p in candidates:
             if p - p_min > TIE_RTOL * p:
                 continue
-            if not self._by_utilisation:
+            if not by_utilisation:
                 return f1, f2, p_min
-            u = utilisation(f1, f2, lo1, hi1, lo2, hi2)
+            # utilisation(f1, f2, lo1, hi1, lo2, hi2), max(u1, u2) as "u2 if u2 > u1 else u1"
+            u1 = f1 / hi1 if f1 > 0.0 else (f1 / lo1 if f1 < 0.0 else 0.0)
+            u2 = f2 / hi2 if f2 > 0.0 else (f2 / lo2 if f2 < 0.0 else 0.0)
+            u = u2 if u2 > u1 else u1
             if u < best_u:
                 best1, best2, best_u = f1, f2, u
             if f1 < tied_lo:
