@@ -29,9 +29,9 @@ import csv
 import ctypes
 import math
 import operator
+import struct
 import time
 from dataclasses import dataclass, field
-from itertools import chain
 from pathlib import Path
 from typing import Any, Callable, Protocol, Sequence
 
@@ -402,7 +402,7 @@ def run(
 
     # The plant's hot path (a Plant: values_reader, stepper): the FMU writes the Real outputs of a
     # recorded row straight into buf and the Boolean ones into flags; time, torques and diagnostics
-    # go to heads and diags, copied into buf's columns when a chunk is complete. Other plants go
+    # are packed per row, copied into buf's columns when a chunk is complete. Other plants go
     # through an adapter.
     kind = type(plant)
     fast = all(callable(getattr(kind, a, None)) for a in ("values_reader", "stepper")) and hasattr(
@@ -424,7 +424,8 @@ def run(
         math.nan,
         math.nan,
     ]  # torques of a command whose diagnostics were bad (kept in its row)
-    if fast and wanted and type(controller).__call__ is ControllerBase.__call__:
+    solver = bool(fast and wanted and type(controller).__call__ is ControllerBase.__call__)
+    if solver:
         measure = plant.values_reader(wanted)
         compute = controller.solve
     else:
@@ -442,35 +443,38 @@ def run(
             return T1, T2, tuple(map(float, get_diag(cmd.diag)))
 
     writer: ResultWriter | None = open_writer(out, columns) if out is not None else None
-    # per recorded row: (t, T1, T2) in heads and the diagnostics tuple in diags (the controller's
-    # own tuple, no copy); a list append is the cheapest per-step record
-    heads: list[tuple[float, float, float]] = []
-    diags: list[tuple[float, ...]] = []
-    head_append, diag_append = heads.append, diags.append
-    no_diag = tuple(math.nan for _ in diag_names)
+    # Per recorded row, time, torques and diagnostics packed as C doubles (bytes: no object the
+    # garbage collector tracks, and a chunk becomes an array in one join).
+    n_pack = 3 + n_diag
+    if n_diag == len(all_diag):
+        pack_row = struct.Struct(f"{n_pack}d").pack
+    else:
+        pack_head = struct.Struct("3d").pack
+
+        def pack_row(t: float, T1: float, T2: float, *diag: float) -> bytes:
+            return pack_head(t, T1, T2)
+
+    packed: list[bytes] = []
+    record = packed.append
+    no_diag = tuple(math.nan for _ in all_diag)
     row = start = 0  # next row of buf; first row of the chunk not yet completed
     flush_at = min(cap, chunk_rows)
     last: np.ndarray | None = None
 
     def flush() -> None:
-        """Complete rows [start, row) from heads, diags and flags; write; free them unless kept."""
+        """Complete rows [start, row) from packed and flags; write; free them unless kept."""
         nonlocal row, start, flush_at, last
         n = row - start
         if n:
             block = buf[start:row]
-            head = np.fromiter(chain.from_iterable(heads), dtype=float, count=3 * n).reshape(n, 3)
+            head = np.frombuffer(b"".join(packed), dtype=float).reshape(n, n_pack)
             block[:, 0] = head[:, 0]
             if n_bool:
                 block[:, 1 + n_real : 1 + n_real + n_bool] = flags[start:row] != 0
-            block[:, 1 + n_real + n_bool : 3 + n_real + n_bool] = head[:, 1:]
-            if n_diag:
-                block[:, 3 + n_real + n_bool :] = np.fromiter(
-                    chain.from_iterable(diags), dtype=float, count=n_diag * n
-                ).reshape(n, n_diag)
+            block[:, 1 + n_real + n_bool :] = head[:, 1:]
             if writer is not None:
                 writer.write(block)
-            heads.clear()
-            diags.clear()
+            packed.clear()
             last = block[-1:].copy()
         if keep:
             start = row
@@ -481,15 +485,34 @@ def run(
     def put(t: float, meas: dict[str, float], T1: float, T2: float) -> None:
         """A row from an outputs dictionary, without diagnostics (the final rows)."""
         nonlocal row
-        buf[row] = [t, *(float(meas[n]) for n in out_names), T1, T2, *no_diag]
-        head_append((t, T1, T2))
-        diag_append(no_diag)
+        buf[row, 1 : 1 + n_real] = [float(meas[n]) for n in out_names[:n_real]]
+        record(pack_row(t, T1, T2, *no_diag))
         if n_bool:
             flags[row] = [1 if meas[n] else 0 for n in bool_names]
         row += 1
         if row == flush_at:
             flush()
 
+    def controller_stop(t: float, T1: float, T2: float, exc: Exception | None) -> str:
+        """Record the final row of a run the controller ended (``exc`` raised, or a non-finite
+        torque); the end reason."""
+        put(t, plant.outputs(), T1, T2)
+        if exc is not None:
+            return f"controller_error: {type(exc).__name__}: {exc}"
+        return f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
+
+    def plant_stop() -> str:
+        """Record the final row of a run the plant ended; the end reason."""
+        put(plant.time, plant.outputs(), math.nan, math.nan)
+        return plant.end_reason or "terminated"
+
+    # The common case in a loop of its own: the plant's and the controller's hot paths, the
+    # controller every step, no delay, every step recorded, no pacer or progress callback. Each
+    # step does what the general loop below does for these options, in the same order.
+    hot = (
+        solver and n_ctrl == 1 and not lag and output_every == 1
+        and pacer is None and progress is None
+    )
     pacer_wait = pacer.wait if pacer is not None else None
     # Commands on their way to the plant (delay line of ``lag`` steps), each (T1, T2, diagnostics).
     line: collections.deque[tuple[float, float, tuple[float, ...]]] = collections.deque()
@@ -506,7 +529,30 @@ def run(
         pacer.start(h)
     k = 0
     try:
-        while True:
+        if hot:
+            for k in range(n_steps):
+                t = t0 + k * h
+                try:
+                    T1, T2, diag = compute(t, measure())
+                except Exception as exc:  # as in the general loop
+                    reason = controller_stop(t, *partial, exc)
+                    break
+                if not isfinite(T1 + T2) and not (isfinite(T1) and isfinite(T2)):
+                    reason = controller_stop(t, T1, T2, None)
+                    break
+                ok = advance(T1, T2, h, real_p + row * real_stride, flag_p + row * flag_stride)
+                record(pack_row(t, T1, T2, *diag))
+                row += 1
+                if row == flush_at:
+                    flush()
+                if not ok:
+                    k += 1
+                    reason = plant_stop()
+                    break
+            else:
+                k = n_steps
+                put(t0 + k * h, plant.outputs(), math.nan, math.nan)
+        while not hot:
             t = t0 + k * h  # communication points from the step count: no drift
             if pacer_wait is not None:
                 pacer_wait(k)
@@ -515,22 +561,13 @@ def run(
                 break
             if not to_call:
                 to_call = n_ctrl
-                stop = None
                 try:
                     T1, T2, diag = compute(t, measure())
-                except (
-                    Exception
-                ) as exc:  # a user controller may raise anything: stop and keep the results
-                    T1, T2 = partial
-                    stop = f"controller_error: {type(exc).__name__}: {exc}"
-                else:
-                    if not (isfinite(T1) and isfinite(T2)):
-                        stop = (
-                            f"controller_error: non-finite torque (T1={T1}, T2={T2}) at t={t:.6g} s"
-                        )
-                if stop is not None:
-                    put(t, plant.outputs(), T1, T2)
-                    reason = stop
+                except Exception as exc:  # a user controller may raise anything: stop, keep results
+                    reason = controller_stop(t, *partial, exc)
+                    break
+                if not (isfinite(T1) and isfinite(T2)):
+                    reason = controller_stop(t, T1, T2, None)
                     break
             to_call -= 1
             if lag:
@@ -546,8 +583,7 @@ def run(
                 # Recorded after the torques are set: the row holds y(x_k, u_k), consistent with
                 # T1, T2.
                 ok = advance(uT1, uT2, h, real_p + row * real_stride, flag_p + row * flag_stride)
-                head_append((t, uT1, uT2))
-                diag_append(udiag)
+                record(pack_row(t, uT1, uT2, *udiag))
                 row += 1
                 if row == flush_at:
                     flush()
@@ -555,8 +591,7 @@ def run(
             to_record -= 1
             k += 1
             if not ok:
-                reason = plant.end_reason or "terminated"
-                put(plant.time, plant.outputs(), math.nan, math.nan)
+                reason = plant_stop()
                 break
             if progress is not None and k % every_progress == 0:
                 progress(t + h)
