@@ -16,6 +16,7 @@ import os
 import platform
 import shutil
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -561,20 +562,18 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
         measure = p.values_reader(ctrl.inputs)
         values = measure()
         T1, T2, diag = ctrl.solve(0.0, values)
-        heads: list[tuple[float, float, float]] = []
-        diags: list[tuple[float, ...]] = []
+        pack_row = struct.Struct(f"{3 + len(diag)}d").pack
+        packed: list[bytes] = []
 
         def rows() -> None:
-            heads.append((0.0, T1, T2))
-            diags.append(diag)
-            if len(heads) > 4096:
-                heads.clear()
-                diags.clear()
+            packed.append(pack_row(0.0, T1, T2, *diag))
+            if len(packed) > 4096:
+                packed.clear()
 
         parts = {
             "values_reader(DRTC.inputs) (controller input: 2 FMI calls, one unpack)": measure,
             "DRTC.solve": lambda: ctrl.solve(0.0, values),
-            "time, torques, diagnostics of the row (2 list appends)": rows,
+            "time, torques, diagnostics of the row (one struct pack, one append)": rows,
         }
         out = {name: _q(_per_call_ns(fn, n), 0.5) / 1e3 for name, fn in parts.items()}
         advance = p.stepper()

@@ -246,8 +246,10 @@ def render(r: dict[str, Any]) -> str:
             "sets the "
             "torques, records the row and steps in one Python call through untyped ctypes calls "
             "on prebuilt "
-            f"ctypes arguments; each row appends two references to lists, completed per chunk with "
-            "`numpy.fromiter` into a buffer whose structured view is the result (no copy). "
+            "ctypes arguments; each row's time, torques and diagnostics are packed as C doubles "
+            "(one `struct` call), joined per chunk into a buffer whose structured view is the "
+            "result (no copy); the common case (controller and row every step, no delay) has a "
+            "loop of its own; DRTC's law is one Python frame. "
             "Results are "
             f"bit-identical (pinned sha256 of runs in tests/test_master_options.py).")
         add("")

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+from controllers.drtc import DRTC
 from her_cosim.cli import main
 from her_cosim.errors import HerError, ScenarioError
 from her_cosim.master import run
@@ -224,3 +225,49 @@ def test_generic_path_equals_the_hot_path(her_fmu, opts):
             _Proxy(plant), _Proxy(make_controller("drtc", s.Vd)), s.t_end, s.h, **s.master_options
         )
     assert res.data.tobytes() == ref.data.tobytes()
+
+
+class _FailingDRTC(DRTC):
+    """DRTC whose law raises, or commands a non-finite torque, from a given time on."""
+
+    def __init__(self, vd, how, at):
+        super().__init__(vd)
+        self.how, self.at = how, at
+
+    def solve(self, t, values):
+        T1, T2, diag = super().solve(t, values)
+        if t >= self.at:
+            if self.how == "raise":
+                raise ZeroDivisionError("model inverse failed")
+            T1 = math.nan if self.how == "nan" else T1
+            T2 = -math.inf if self.how == "inf" else T2
+        return T1, T2, diag
+
+
+@pytest.mark.parametrize(
+    "case", ["t_end", "end_of_terrain", "raise", "nan", "inf", "no_diag", "no_keep"]
+)
+def test_common_case_loop_equals_the_general_loop(her_fmu, case):
+    """The loop of the common case (controller and row every step, no delay, no pacer or progress)
+    and the general loop (taken here because of the progress callback) give the same rows, end
+    reason and step count, also when the plant or the controller ends the run."""
+    s = get_scenario("flat")
+    params = s.fmu_parameters()
+    kw = {"diagnostics": case != "no_diag", "keep": case != "no_keep", "chunk_rows": 97}
+    if case == "end_of_terrain":
+        params["terrain.x_max"] = 1.5
+    results = []
+    for progress in (None, lambda t: None):
+        ctrl = (
+            _FailingDRTC(s.Vd, case, 0.3) if case in ("raise", "nan", "inf") else DRTC(s.Vd)
+        )
+        with Plant(params, fmu=her_fmu) as plant:
+            results.append(run(plant, ctrl, 1.0, s.h, progress=progress, **kw))
+    hot, general = results
+    assert (hot.end_reason, hot.steps) == (general.end_reason, general.steps)
+    assert hot.data.dtype == general.data.dtype and hot.data.tobytes() == general.data.tobytes()
+    expected = {"end_of_terrain": ("end_of_terrain", 781), "raise": ("controller_error", 300),
+                "nan": ("controller_error", 300), "inf": ("controller_error", 300)}
+    reason, steps = expected.get(case, ("t_end", 1000))
+    assert hot.end_reason.startswith(reason) and hot.steps == steps
+    assert len(hot.data) == (1 if case == "no_keep" else steps + 1)
