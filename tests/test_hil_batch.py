@@ -31,16 +31,19 @@ def _table(res) -> np.ndarray:
 
 
 def test_restored_plant_gives_a_fresh_plants_results(hil_batch):
-    """Runs 2-4 share run 1's plant configuration, so her-hil restores the plant's FMU state taken
-    after its initialization instead of instantiating it (the terrain and the static equilibrium
-    are not rebuilt). Each table equals, bit for bit, the one of a her-hil process that
-    instantiates everything afresh (``run_hil``); that includes a restore after a run the plant
-    ended with a discard (no successful last step) and a change of law and speed in between."""
+    """A run with the plant configuration of a recent run (the same terrain and plant
+    parameters; law, speed and controller model may differ) makes her-hil restore that plant's
+    FMU state taken after its initialization instead of instantiating it (the terrain and the
+    static equilibrium are not rebuilt). Each table equals, bit for bit, the one of a her-hil
+    process that instantiates everything afresh (``run_hil``); that includes restores after a run
+    the plant ended with a discard (no successful last step), and a return to a configuration
+    after another one ran."""
     runs = [(SHORT, "drtc-native"), (SHORT.with_overrides(Vd=0.8), "tvc-native"),
-            (SHORT, "drtc-native"), (ROUGH, "drtc-native"), (ROUGH, "tvc-native")]
+            (ROUGH, "drtc-native"), (SHORT, "drtc-native"), (ROUGH, "tvc-native"),
+            (ROUGH.with_overrides(plant={"mu": 0.4}), "drtc-native")]
     got = [hil_batch.run(s, c, diag=True) for s, c in runs]
-    assert [g.report["plant"] for g in got] == ["instantiated", "restored", "restored",
-                                                "instantiated", "restored"]
+    assert [g.report["plant"] for g in got] == ["instantiated", "restored", "instantiated",
+                                                "restored", "restored", "instantiated"]
     assert got[0].report["end_reason"] == "end_of_terrain"
     for (s, c), g in zip(runs, got):
         fresh = run_hil(s, c)

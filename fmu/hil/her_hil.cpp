@@ -8,8 +8,8 @@
 //                                         stdin and prints one JSON line per run, flushed; a run that fails prints
 //                                         {"error": "<the one-line message>"} and the next one goes on. EOF ends.
 //                                         A run whose plant configuration (folder, binary, plant.* keys, stop_time)
-//                                         is the previous run's restores the plant's FMU state taken after its
-//                                         initialization (fmi2SetFMUstate) instead of instantiating it again:
+//                                         is one of the last 4 runs' restores that plant's FMU state taken after
+//                                         its initialization (fmi2SetFMUstate) instead of instantiating it again:
 //                                         the terrain and the static equilibrium are not rebuilt, the results
 //                                         are the same bit for bit (reuse_plant = 0 turns this off).
 //
@@ -34,7 +34,7 @@
 //                          time, T1 and T2 are always recorded
 //   timing = 0|1           measure each step's execution time (default 1; exec_* are null with 0; paced runs
 //                          always measure)
-//   reuse_plant = 0|1      --batch: reuse the plant instance of the previous run with the same plant
+//   reuse_plant = 0|1      --batch: reuse the plant instance of a recent run with the same plant
 //                          configuration (default 1)
 //   plant.NAME = VALUE     a plant parameter (or input start) by name; the type comes from its model description
 //   controller.NAME = VALUE  a controller parameter or input by name (law, tie_break, mu, Vd, ...)
@@ -452,12 +452,29 @@ struct FileGuard {
     }
 };
 
-/// What --batch keeps from one run to the next: the plant instance of the last run (with its FMU state taken
-/// right after initialization) and the recording buffer.
+/// What --batch keeps from one run to the next: the plant instances of the last runs of different plant
+/// configurations (each with its FMU state taken right after initialization), and the recording buffer.
 struct Batch {
-    std::string plant_key;  // plant_key() of the cached instance
-    std::unique_ptr<Fmu> plant;
+    static constexpr std::size_t kPlants = 4;  // enough for a sweep axis of the plant inside one of the controller
+    std::vector<std::pair<std::string, std::unique_ptr<Fmu>>> plants;  // plant_key(), instance; most recent first
     std::vector<double> rows;
+
+    /// The cached instance of this configuration (taken out of the cache), or null.
+    std::unique_ptr<Fmu> take(const std::string& key) {
+        for (auto it = plants.begin(); it != plants.end(); ++it)
+            if (it->first == key) {
+                std::unique_ptr<Fmu> f = std::move(it->second);
+                plants.erase(it);
+                return f;
+            }
+        return nullptr;
+    }
+
+    /// Keeps an initialized instance for the next run of its configuration; the least recent one goes.
+    void keep(const std::string& key, std::unique_ptr<Fmu> f) {
+        plants.emplace(plants.begin(), key, std::move(f));
+        if (plants.size() > kPlants) plants.pop_back();
+    }
 };
 
 /// Everything that makes an initialized plant instance: its folder, binary, experiment and parameters.
@@ -498,8 +515,8 @@ std::string run(const Config& cfg, Batch* batch = nullptr) {
     const std::string key = reuse ? plant_key(cfg) : std::string();
     std::unique_ptr<Fmu> plant_owner;
     if (batch) {
-        if (reuse && batch->plant && batch->plant_key == key) plant_owner = std::move(batch->plant);
-        batch->plant.reset();  // another plant: free the cached one (and its terrain) first
+        if (reuse) plant_owner = batch->take(key);
+        else batch->plants.clear();
     }
     const bool restored = plant_owner != nullptr;
     if (!restored) {
@@ -776,8 +793,7 @@ std::string run(const Config& cfg, Batch* batch = nullptr) {
                 realtime ? std::to_string(overruns).c_str() : "null", locked ? "true" : "false", fifo ? "true" : "false",
                 cpu_s, cpu_s > 0 ? sim_s / cpu_s : 0.0);
     if (reuse && plant.initialized) {  // the next run with this plant configuration restores it
-        batch->plant_key = key;
-        batch->plant = std::move(plant_owner);
+        batch->keep(key, std::move(plant_owner));
     }
     return std::string(head) + extra + "}";
 }

@@ -3,12 +3,12 @@
 A :class:`HilBatch` keeps one ``her-hil --batch`` process. Each run writes a configuration into a
 private folder, sends its path on the process's stdin and reads one JSON line back. The process
 starts once, the FMU folders are extracted once per Python process (:func:`her_cosim.fmu.unpack`),
-and her-hil dlopens each binary once; a run with the previous run's plant configuration (the same
-terrain and plant parameters) restores the plant's initialized FMU state instead of instantiating
-it again, so such a run costs its loop plus the controller's set-up. :func:`batch` gives each thread
-of a process its own :class:`HilBatch`, which suits ``ProcessPoolExecutor`` workers and
-``dask.distributed`` worker threads alike. The working folder is in ``/dev/shm`` where there is one
-(the per-run files never touch a disk).
+and her-hil dlopens each binary once; a run with the plant configuration of one of the last four
+(the same terrain and plant parameters) restores that plant's initialized FMU state instead of
+instantiating it again, so such a run costs its loop plus the controller's set-up. :func:`batch`
+gives each thread of a process its own :class:`HilBatch`, which suits ``ProcessPoolExecutor``
+workers and ``dask.distributed`` worker threads alike. The working folder is in ``/dev/shm`` where
+there is one (the per-run files never touch a disk).
 """
 
 from __future__ import annotations
