@@ -271,7 +271,8 @@ def render(r: dict[str, Any]) -> str:
         add(f"Not measured: {ba.get('error')}")
     add("")
     L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
-    L += sweep_bench.render(r.get("sweep", {"error": "not run"}))
+    L += sweep_bench.render(r.get("sweep", {"error": "not run"}),
+                            r.get("native_loop", {}).get("loop"))
     return "\n".join(L)
 
 

@@ -48,6 +48,12 @@ def test_report_gives_both_ratios_and_both_targets():
     rows = targets(s)
     assert [r["met"] for r in rows] == [True, False]
     assert "`6c8b0a4`" in rows[0]["target"] and "today's" in rows[1]["target"]
+    # The loop's share: 760,000 steps at 2.5 µs of CPU each are 1.9 s of the native side's 2.75 s.
+    s["native"]["steps"] = 760_000
+    loop = {"rough/drtc": {"rec_cpu_per_step_us": 2.4}, "rough/tvc": {"rec_cpu_per_step_us": 2.6}}
+    text = "\n".join(render(s, loop))
+    assert "her-hil's loop is about 1.9 s (760000 steps at 2.50 µs" in text
+    assert "would reach 5.8× today's Python and 28.9× the baseline per CPU second" in text
     # An older results.json (no baseline side) still renders, with today's ratio only.
     old = {k: v for k, v in s.items() if "baseline" not in k}
     assert "today's Python controllers" in "\n".join(render(old))

@@ -99,7 +99,8 @@ def sweep_section(fmu: Path, work: Path, terrains: int = 20, baseline: str | Non
     Returns
     -------
     dict
-        Per side (``baseline``, ``python``, ``native``): ``runs``, ``errors``, ``wall_s`` and
+        Per side (``baseline``, ``python``, ``native``): ``runs``, ``errors``, ``steps`` (of
+        every run), ``wall_s`` and
         ``cpu_s`` (medians; CPU is the sweep process's, its worker's and her-hil's),
         ``runs_per_s`` (one worker: per core) and ``runs_per_cpu_s``; ``ratio_wall``,
         ``ratio_cpu`` (native over today's Python), ``ratio_wall_baseline``,
@@ -150,7 +151,8 @@ def sweep_section(fmu: Path, work: Path, terrains: int = 20, baseline: str | Non
         cpu = statistics.median(r["cpu_s"] for r in got)
         ran = got[-1]["ran"]
         out[kind] = {"runs": ran, "errors": sum(1 for r in rows[kind] if r.get("error")),
-                     "wall_s": wall, "runs_per_s": ran / wall, "cpu_s": cpu,
+                     "steps": sum(r.get("steps") or 0 for r in rows[kind]), "wall_s": wall,
+                     "runs_per_s": ran / wall, "cpu_s": cpu,
                      "runs_per_cpu_s": ran / cpu if cpu > 0 else None,
                      "wall_samples": [r["wall_s"] for r in got],
                      "cpu_samples": [r["cpu_s"] for r in got]}
@@ -217,8 +219,31 @@ def _ratio(v: float | None) -> str:
     return f"{v:.1f}×" if v else "–"
 
 
-def render(s: dict[str, Any]) -> list[str]:
-    """The report's sweep section (markdown lines)."""
+def _loop_bound(s: dict[str, Any], loop: dict[str, Any] | None) -> str:
+    """The share of the native side's CPU time that is her-hil's loop, from the steps it ran and
+    the loop's CPU time per step on rough (the bench's *Native bench loop* section, recording every
+    output), and the ratios a native sweep of nothing but that loop would reach."""
+    per_step = [loop[k]["rec_cpu_per_step_us"] for k in ("rough/drtc", "rough/tvc")
+                if k in (loop or {}) and "rec_cpu_per_step_us" in loop[k]]
+    nat = s["native"]
+    if not per_step or not nat.get("steps"):
+        return ""
+    us = sum(per_step) / len(per_step)
+    loop_s = nat["steps"] * us * 1e-6
+    bound = [f"{s[kind]['cpu_s'] / loop_s:.1f}× {label}"
+             for kind, label in (("python", "today's Python"), ("baseline", "the baseline"))
+             if "cpu_s" in s.get(kind, {})]
+    return (f"Of the native side's {nat['cpu_s']:.1f} s of CPU, her-hil's loop is about "
+            f"{loop_s:.1f} s ({nat['steps']} steps at {us:.2f} µs, the CPU time per step on rough "
+            f"in *Native bench loop*); the rest is the per-sweep start (the worker process and its "
+            f"imports, her-hil, the FMUs' extraction), the terrain tables generated in Python, and "
+            f"per run the configuration, the `.npy` hand-over and the metrics in Python. A native "
+            f"sweep of nothing but its loop would reach {' and '.join(bound)} per CPU second.")
+
+
+def render(s: dict[str, Any], loop: dict[str, Any] | None = None) -> list[str]:
+    """The report's sweep section (markdown lines); ``loop`` is the bench's native-loop
+    figures per scenario/law (its ``rec_cpu_per_step_us`` bounds the ratio)."""
     L = ["## Sweeps: Python controllers against the native loop", ""]
     if "ratio_wall" not in s:
         return L + [f"Not measured: {s.get('error')}", ""]
@@ -230,9 +255,10 @@ def render(s: dict[str, Any]) -> list[str]:
           f"(the packages `her_cosim` and `controllers` at `{rev}`, from `git archive`), today's "
           "Python controllers, and `drtc-native`/`tvc-native` (the C++ laws on her-hil in batch "
           "mode: one her-hil process per worker, FMUs extracted once, the plant instance kept "
-          "across runs on the same terrain, only the signals the metrics read recorded). Each "
-          "sweep runs in a fresh interpreter on the same FMU and times `run_sweep` only; CPU time "
-          "is the sweep process's, its worker's and her-hil's. Medians of "
+          "across runs on the same terrain and plant parameters, only the signals the metrics "
+          "read recorded). Each sweep runs in a fresh interpreter on the same FMU and times "
+          "`run_sweep` only; CPU time is the sweep process's, its worker's and her-hil's. "
+          "Medians of "
           f"{s.get('repeat', 1)} interleaved rounds, measured {s['when']}, load average "
           f"{s['load_avg_start'][0]:.1f} at the start and {s['load_avg_end'][0]:.1f} at the end "
           "(2 cores).", "",
@@ -259,10 +285,9 @@ def render(s: dict[str, Any]) -> list[str]:
           f"Native against today's Python, {s['points']} points: {_agreement(s)}."
           + (f" Baseline against today's Python: {_agreement(s['baseline_vs_python'])}."
              if "baseline_vs_python" in s else ""), "",
-          "What bounds the ratio against today's Python: a native run is now mostly its loop, "
-          "and most of the loop is the plant's step (*Native bench loop*: her-hil's time per "
-          "step against the Python master's), while both kinds still pay the same per-terrain "
-          "and per-sweep costs (the terrain table generated in Python, the worker's start).", ""]
+          "What bounds the ratio: a native run is now mostly its loop, and most of the loop is "
+          "the plant's step (*Native bench loop*: her-hil's time per step against the Python "
+          "master's). " + _loop_bound(s, loop), ""]
     return L
 
 
