@@ -11,7 +11,8 @@ from her_cosim.errors import HerError
 from her_cosim.metrics import SIGNALS, metrics
 from her_cosim.native import run_hil
 from her_cosim.native.batch import HilBatch
-from her_cosim.scenarios import BUILTIN
+from her_cosim.scenarios import BUILTIN, Terrain
+from her_cosim.terrain import rough_profile, write_table
 
 #: 0.8 s on the paper's rough terrain: every step has contact, traction and suspension motion.
 ROUGH = BUILTIN["rough"].with_overrides(t_end=0.8)
@@ -51,6 +52,22 @@ def test_restored_plant_gives_a_fresh_plants_results(hil_batch):
         assert g.result.names == fresh.result.names
         assert np.array_equal(_table(g), _table(fresh), equal_nan=True)
         assert g.report["end_reason"] == fresh.report["end_reason"]
+
+
+def test_a_terrain_table_rewritten_under_its_name_is_read_again(hil_batch, tmp_path):
+    """The plant's configuration includes the version (inode, size, time) of a file it names: the
+    same ``terrain.file`` with other contents gets a new instance, not the kept one."""
+    table = tmp_path / "terrain.csv"
+    scen = ROUGH.with_overrides(terrain=Terrain(kind="table", file=str(table)))
+    write_table(table, *rough_profile(1, 0.2))
+    a = hil_batch.run(scen, "drtc-native")
+    write_table(table, *rough_profile(2, 0.2))  # atomic replace: a new file under the old name
+    b = hil_batch.run(scen, "drtc-native")
+    assert [a.report["plant"], b.report["plant"]] == ["instantiated", "instantiated"]
+    fresh = run_hil(scen, "drtc-native")
+    assert np.array_equal(b.result["x"], fresh.result["x"])
+    assert not np.array_equal(a.result["wheel1.y"], b.result["wheel1.y"])
+    assert hil_batch.run(scen, "tvc-native").report["plant"] == "restored"
 
 
 def test_recorded_subset_gives_the_full_records_metrics(hil_batch):

@@ -7,8 +7,8 @@
 //   her-hil --batch [KEY=VALUE ...]       many runs in one process (sweeps): reads one CONFIG path per line on
 //                                         stdin and prints one JSON line per run, flushed; a run that fails prints
 //                                         {"error": "<the one-line message>"} and the next one goes on. EOF ends.
-//                                         A run whose plant configuration (folder, binary, plant.* keys, stop_time)
-//                                         is one of the last 4 runs' restores that plant's FMU state taken after
+//                                         A run whose plant configuration (folder, binary, plant.* keys and the
+//                                         version of a file they name, stop_time) is one of the last 4 runs' restores that plant's FMU state taken after
 //                                         its initialization (fmi2SetFMUstate) instead of instantiating it again:
 //                                         the terrain and the static equilibrium are not rebuilt, the results
 //                                         are the same bit for bit (reuse_plant = 0 turns this off).
@@ -50,6 +50,7 @@
 #include <dlfcn.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #include <algorithm>
@@ -477,10 +478,19 @@ struct Batch {
     }
 };
 
-/// Everything that makes an initialized plant instance: its folder, binary, experiment and parameters.
+/// Everything that makes an initialized plant instance: its folder, binary, experiment and parameters; for a
+/// parameter that names a file (terrain.file), that file's inode, size and modification time, so a table
+/// rewritten under the same name is read again.
 std::string plant_key(const Config& cfg) {
     std::string key = cfg.get("plant") + '\n' + cfg.get("plant_binary") + '\n' + cfg.get("stop_time") + '\n';
-    for (const auto& [name, value] : cfg.plant) key += name + '=' + value + '\n';
+    for (const auto& [name, value] : cfg.plant) {
+        key += name + '=' + value;
+        struct stat st {};
+        if (!value.empty() && ::stat(value.c_str(), &st) == 0 && S_ISREG(st.st_mode))
+            key += " @" + std::to_string(st.st_ino) + ':' + std::to_string(st.st_size) + ':' +
+                   std::to_string(static_cast<long long>(st.st_mtime));
+        key += '\n';
+    }
     return key;
 }
 
