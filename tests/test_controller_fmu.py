@@ -220,14 +220,16 @@ print("survived")
 """
 
 
-def _run_child(setup: str, body: str):
+def _run_child(setup: str, body: str, env: dict[str, str] | None = None):
+    import os
     import subprocess
     import sys
 
     from her_cosim.fmu import repo_root
 
     code = _REPEATED_FAILURES.format(root=str(repo_root()), setup=setup, body=body)
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **(env or {})})
 
 
 def test_failing_initialisations_do_not_corrupt_the_process():
@@ -240,6 +242,7 @@ def test_failing_initialisations_do_not_corrupt_the_process():
         f"fmu = {str(controller_fmu_path('drtc'))!r}",
         "try:\n        ControllerFMU(fmu, parameters={'sf': -2.0})\n"
         "    except FMUError:\n        pass",
+        env={"PYTHONMALLOC": "debug"},  # a double release would crash at once (next test)
     )
     assert proc.returncode == 0 and "survived" in proc.stdout, proc.stderr[-2000:]
 
@@ -278,9 +281,12 @@ def test_pythonfmu_double_release_after_an_exception(tmp_path):
         "    s.instantiate()\n    s.setupExperiment(startTime=0)\n    s.enterInitializationMode()\n"
         "    try:\n        s.exitInitializationMode()\n    except Exception:\n        pass\n"
         "    s.freeInstance()",
+        # Python's debug allocator fills freed blocks, so the second release touches garbage on the
+        # first instance: the crash does not depend on what the heap happens to hold.
+        env={"PYTHONMALLOC": "debug"},
     )
     # If this starts passing, pythonfmu fixed cleanPyObject and the slave may raise again.
-    assert proc.returncode in (-11, -6), (proc.returncode, proc.stderr[-500:])  # SIGSEGV or SIGABRT
+    assert proc.returncode in (-11, -6), (proc.returncode, proc.stdout[-300:], proc.stderr[-500:])
 
 
 def test_export_fmu_command(tmp_path, capsys):
