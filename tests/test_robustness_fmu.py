@@ -12,7 +12,7 @@ import threading
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from her_cosim.errors import FMUError
@@ -137,9 +137,18 @@ def tables(draw):
 
 _table_stats = {"cases": 0, "loaded": 0, "refused": 0}
 
+# One table the strategy draws that loads (400 uniform points from x = -1 m) and one it draws
+# that is refused (unsorted), so that both outcomes are always covered: the random draws load
+# about 1 table in 10 (23 of 240 in four runs), and a run of 60 draws without one was seen under
+# ASan.
+_GOOD_TABLE = "x,y\n" + "\n".join(f"{-1.0 + k * 0.01!r},{0.01 * math.sin(k)!r}" for k in range(400))
+_UNSORTED_TABLE = "x,y\n0.0,0.0\n0.02,0.0\n0.01,0.0\n"
+
 
 @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 @given(text=tables())
+@example(text=_GOOD_TABLE + "\n")
+@example(text=_UNSORTED_TABLE)
 def test_random_terrain_tables_load_or_are_refused_with_the_file_named(her_fmu, tmp_path_factory,
                                                                        text):
     path = tmp_path_factory.mktemp("tables") / "fuzz_table.csv"
