@@ -530,22 +530,27 @@ def run(
     k = 0
     try:
         if hot:
+            # the plant reads the controller's inputs at the end of each step: one call fewer
+            step_read = plant.stepper(wanted)
+            values = measure() if n_steps else ()
             for k in range(n_steps):
                 t = t0 + k * h
                 try:
-                    T1, T2, diag = compute(t, measure())
+                    T1, T2, diag = compute(t, values)
                 except Exception as exc:  # as in the general loop
                     reason = controller_stop(t, *partial, exc)
                     break
                 if not isfinite(T1 + T2) and not (isfinite(T1) and isfinite(T2)):
                     reason = controller_stop(t, T1, T2, None)
                     break
-                ok = advance(T1, T2, h, real_p + row * real_stride, flag_p + row * flag_stride)
+                values = step_read(
+                    T1, T2, h, real_p + row * real_stride, flag_p + row * flag_stride
+                )
                 record(pack_row(t, T1, T2, *diag))
                 row += 1
                 if row == flush_at:
                     flush()
-                if not ok:
+                if values is None:
                     k += 1
                     reason = plant_stop()
                     break
@@ -561,8 +566,9 @@ def run(
                 break
             if not to_call:
                 to_call = n_ctrl
+                meas = measure()
                 try:
-                    T1, T2, diag = compute(t, measure())
+                    T1, T2, diag = compute(t, meas)
                 except Exception as exc:  # a user controller may raise anything: stop, keep results
                     reason = controller_stop(t, *partial, exc)
                     break

@@ -361,6 +361,37 @@ class Plant(FMUInstance):
         ParameterError
             A name that is not an output of the FMU.
         """
+        get_real, r_vr, n_real, r_val, get_bool, b_vr, n_bool, b_val, nb, values, unpack, order = (
+            self._values_calls(names))
+        comp, check = self._component_arg(), self._check
+
+        def read() -> Sequence[Any]:
+            n0 = self._nlog
+            status = get_real(comp, r_vr, n_real, r_val)
+            if status >= fmi2Error:
+                check("fmi2GetReal(measurement)", status, n0)
+            if nb:
+                status = get_bool(comp, b_vr, n_bool, b_val)
+                if status >= fmi2Error:
+                    check("fmi2GetBoolean(measurement)", status, n0)
+            return order(unpack(values))
+
+        return read
+
+    def _values_calls(self, names: Sequence[str]) -> tuple[Any, ...]:
+        """The untyped fmi2GetReal/fmi2GetBoolean callers and their prebuilt ctypes arguments that
+        read ``names`` into one structure; ``order(unpack(structure))`` gives the values in
+        ``names`` order.
+
+        Returns ``(get_real, real_vrs, n_real, real_ptr, get_bool, bool_vrs, n_bool, bool_ptr,
+        nb, structure, unpack, order)``; ``nb`` is the number of Boolean names (0: skip the
+        call).
+
+        Raises
+        ------
+        ParameterError
+            A name that is not an output of the FMU.
+        """
         real, boolean = self._split_outputs(names)
         nr, nb = len(real), len(boolean)
 
@@ -374,53 +405,57 @@ class Plant(FMUInstance):
                                                          n in enumerate(boolean)}
         index = [position[n] for n in names]
         order = operator.itemgetter(*index) if len(index) > 1 else (lambda v, i=index[0]: (v[i],))
-        r_vr = (ctypes.c_uint * max(1, nr))(*[self._vr[n][0] for n in real])
-        b_vr = (ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean])
-        r_val = ctypes.c_void_p(ctypes.addressof(values) + Values.real.offset)
-        b_val = ctypes.c_void_p(ctypes.addressof(values) + Values.boolean.offset)
-        n_real, n_bool = ctypes.c_size_t(nr), ctypes.c_size_t(nb)
-        get_real, get_bool = self._untyped("get_real"), self._untyped("get_boolean")
-        comp, check = ctypes.c_void_p(self.component), self._check
+        r_vr = self._ref((ctypes.c_uint * max(1, nr))(*[self._vr[n][0] for n in real]))
+        b_vr = self._ref((ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean]))
+        r_val = self._ref(values, Values.real.offset)
+        b_val = self._ref(values, Values.boolean.offset)
+        return (self._untyped("get_real"), r_vr, ctypes.c_size_t(nr), r_val,
+                self._untyped("get_boolean"), b_vr, ctypes.c_size_t(nb), b_val, nb, values,
+                unpack, order)
 
-        def read() -> Sequence[Any]:
-            n0 = self._nlog
-            status = get_real(comp, r_vr, n_real, r_val)
-            if status >= fmi2Error:
-                check("fmi2GetReal(measurement)", status, n0)
-            if nb:
-                status = get_bool(comp, b_vr, n_bool, b_val)
-                if status >= fmi2Error:
-                    check("fmi2GetBoolean(measurement)", status, n0)
-            return order(unpack(values))
-
-        read.arrays = (values, r_vr, b_vr)  # what the pointers point into lives as long as read
-        return read
-
-    def stepper(self) -> Callable[..., bool]:
+    def stepper(self, names: Sequence[str] | None = None) -> Callable[..., Any]:
         """A master's hot path: set torques, record the outputs and step, from one Python call.
+
+        Parameters
+        ----------
+        names : sequence of str, optional
+            Outputs to read after the step (the next controller inputs, as :meth:`values_reader`).
 
         Returns
         -------
         callable
-            ``advance(T1, T2, h, real_address=0, bool_address=0) -> bool`` makes the FMI calls of
+            ``advance(T1, T2, h, real_address=0, bool_address=0)`` makes the FMI calls of
             :meth:`set_torques`, then (with addresses) :meth:`outputs_into`, then :meth:`step`, in
-            that order; it returns what :meth:`step` returns. Valid while the plant is open.
+            that order, and returns what :meth:`step` returns. With ``names``, a step taken is
+            followed by the calls of :meth:`values_reader`'s ``read`` and ``advance`` returns the
+            values it read, or None when the step was not taken. Valid while the plant is open.
+
+        Raises
+        ------
+        ParameterError
+            A name that is not an output of the FMU.
         """
-        torque, torque_vr, two = self._torque, self._torque_vr, ctypes.c_size_t(2)
-        out_vr, out_bvr = self._out_real_vr, self._out_bool_vr
+        torque, two = self._torque, ctypes.c_size_t(2)
+        torque_ref, torque_vr = self._ref(torque), self._ref(self._torque_vr)
+        out_vr, out_bvr = self._ref(self._out_real_vr), self._ref(self._out_bool_vr)
         n_real, n_bool = ctypes.c_size_t(self._nr), ctypes.c_size_t(self._nb)
         real_ptr, bool_ptr = ctypes.c_void_p(), ctypes.c_void_p()
         set_real, get_real = self._untyped("set_real"), self._untyped("get_real")
         get_bool, do_step = self._untyped("get_boolean"), self._untyped("do_step")
-        comp, check = ctypes.c_void_p(self.component), self._check
+        comp, check = self._component_arg(), self._check
         now, step = ctypes.c_double(), ctypes.c_double()  # doStep's currentCommunicationPoint and h
+        reading = names is not None
+        if reading:
+            _, m_vr, m_real, m_val, _, m_bvr, m_bool, m_bval, m_nb, values, unpack, order = (
+                self._values_calls(names))
+        stopped = None if reading else False
 
         def advance(T1: float, T2: float, h: float, real_address: int = 0,
-                    bool_address: int = 0) -> bool:
+                    bool_address: int = 0) -> Any:
             torque[0] = T1
             torque[1] = T2
             n0 = self._nlog
-            status = set_real(comp, torque_vr, two, torque)
+            status = set_real(comp, torque_vr, two, torque_ref)
             if status >= fmi2Error:
                 check("fmi2SetReal(T1, T2)", status, n0)
             if real_address:
@@ -433,20 +468,48 @@ class Plant(FMUInstance):
                 if status >= fmi2Error:
                     check("fmi2GetBoolean(outputs)", status, n0)
             if self.terminated:
-                return False
+                return stopped
             now.value = self.time
             step.value = h
             status = do_step(comp, now, step, 0)
             if status < fmi2Discard:
                 self.time += h
-                return True
+                if not reading:
+                    return True
+                n0 = self._nlog
+                status = get_real(comp, m_vr, m_real, m_val)
+                if status >= fmi2Error:
+                    check("fmi2GetReal(measurement)", status, n0)
+                if m_nb:
+                    status = get_bool(comp, m_bvr, m_bool, m_bval)
+                    if status >= fmi2Error:
+                        check("fmi2GetBoolean(measurement)", status, n0)
+                return order(unpack(values))
             if status == fmi2Discard:
                 self._on_discard()
-                return False
+                return stopped
             check("fmi2DoStep", status, n0)
-            return False  # not reached
+            return stopped  # not reached
 
         return advance
+
+    def _ref(self, obj: Any, offset: int = 0) -> Any:
+        """A pointer to ``obj``'s buffer plus ``offset`` bytes for the :meth:`_untyped` callers: for
+        FMI 2.0 a prebuilt ``ctypes.byref`` (passed as is, where a ctypes instance is converted on
+        every call), which keeps ``obj`` alive. For the FMI 3.0 wrappers an array itself, otherwise
+        a ``c_void_p`` (the caller keeps ``obj``)."""
+        if self._std.version == 2:
+            return ctypes.byref(obj, offset)
+        if isinstance(obj, ctypes.Array) and not offset:
+            return obj
+        return ctypes.c_void_p(ctypes.addressof(obj) + offset)
+
+    def _component_arg(self) -> Any:
+        """The instance's fmi2Component for the :meth:`_untyped` callers (as :meth:`_ref`: a
+        reference to the byte at that address for FMI 2.0)."""
+        if self._std.version == 2:
+            return ctypes.byref(ctypes.c_char.from_address(self.component))
+        return ctypes.c_void_p(self.component)
 
     def _untyped(self, role: str) -> Any:
         """The FMU function of ``role`` (:meth:`her_cosim.fmi_standard.Standard.hot`) without
