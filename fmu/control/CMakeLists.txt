@@ -18,8 +18,10 @@ target_compile_options(her_control PRIVATE ${HER_CONTROL_FLAGS})
 set_target_properties(her_control PROPERTIES POSITION_INDEPENDENT_CODE ON
                                              CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 
-add_library(HERControl SHARED fmi2/fmi2_control.cpp)
-target_include_directories(HERControl PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/../include")
+# The glue runs on the project's model-independent instance layer (fmu/src/fmu_base.*, fmi2_common.hpp).
+add_library(HERControl SHARED fmi2/fmi2_control.cpp $<TARGET_OBJECTS:her_fmu_base>)
+target_include_directories(HERControl PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/../include"
+                                              "${HER_SRC_DIR}")
 target_link_libraries(HERControl PRIVATE her_control)
 target_compile_options(HERControl PRIVATE ${HER_CONTROL_FLAGS})
 set_target_properties(HERControl PROPERTIES PREFIX "" CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
@@ -38,10 +40,12 @@ target_compile_options(gen_control_description PRIVATE ${HER_WARNINGS})
 # ---- HERControl.fmu: modelDescription.xml, the binary, the sources -------------------------------------------
 set(HER_CONTROL_SOURCES her_control.cpp fmi2/fmi2_control.cpp)
 set(HER_CONTROL_HEADERS her_control.hpp fmi2/variables.hpp)
+# From fmu/src, at the top of sources/ (compile with -I sources).
+set(HER_CONTROL_BASE_FILES "${HER_SRC_DIR}/fmu_base.cpp" "${HER_SRC_DIR}/fmu_base.hpp" "${HER_SRC_DIR}/fmi2_common.hpp")
 set(HER_CONTROL_MD "${CMAKE_CURRENT_BINARY_DIR}/modelDescription.xml")
 add_custom_command(
   OUTPUT "${HER_CONTROL_MD}"
-  COMMAND gen_control_description "${HER_CONTROL_MD}" ${HER_CONTROL_SOURCES}
+  COMMAND gen_control_description "${HER_CONTROL_MD}" ${HER_CONTROL_SOURCES} fmu_base.cpp
   DEPENDS gen_control_description
   COMMENT "Generating HERControl modelDescription.xml from fmu/control/fmi2/variables.hpp"
   VERBATIM)
@@ -61,6 +65,9 @@ endforeach()
 foreach(f IN LISTS HER_FMI2_FILES)
   string(APPEND HER_CONTROL_SCRIPT_CONTENT "file(COPY \"${f}\" DESTINATION \"${HER_CONTROL_STAGE}/sources/fmi2\")\n")
 endforeach()
+foreach(f IN LISTS HER_CONTROL_BASE_FILES)
+  string(APPEND HER_CONTROL_SCRIPT_CONTENT "file(COPY \"${f}\" DESTINATION \"${HER_CONTROL_STAGE}/sources\")\n")
+endforeach()
 set(HER_CONTROL_SCRIPT "${CMAKE_CURRENT_BINARY_DIR}/stage_control_fmu.cmake")
 file(GENERATE OUTPUT "${HER_CONTROL_SCRIPT}" CONTENT "${HER_CONTROL_SCRIPT_CONTENT}")
 
@@ -75,7 +82,7 @@ add_custom_command(
   COMMAND "${CMAKE_COMMAND}" -E rename "${HER_CONTROL_FMU}.tmp" "${HER_CONTROL_FMU}"
   WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/fmu_stage"
   DEPENDS HERControl "${HER_CONTROL_MD}" "${HER_CONTROL_SCRIPT}" ${HER_CONTROL_SOURCE_PATHS}
-          ${HER_CONTROL_HEADER_PATHS} ${HER_FMI2_FILES}
+          ${HER_CONTROL_HEADER_PATHS} ${HER_FMI2_FILES} ${HER_CONTROL_BASE_FILES}
   COMMENT "Packing ${HER_CONTROL_FMU}"
   VERBATIM)
 add_custom_target(control_fmu ALL DEPENDS "${HER_CONTROL_FMU}")

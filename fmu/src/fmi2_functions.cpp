@@ -3,14 +3,17 @@
 // against the call's mask (the FMI 2.0 state tables), runs inside one try/catch (nothing crosses the C
 // boundary), and leaves through one exit that records the worst status.
 #include <cstdint>
-#include <cstring>
 #include <type_traits>
 #include <utility>
 
-#include "fmi2/fmi2Functions.h"
+#include "fmi2_common.hpp"
 #include "instance.hpp"
 
+using her::fmi::Answered;
+using her::fmi::enum_bits;
 using her::fmi::Instance;
+using her::fmi::kNone;
+using her::fmi::to_fmi2;
 using her::fmi::Status;
 using her::fmi::VarType;
 
@@ -56,36 +59,8 @@ inline constexpr unsigned GetNominalsOfContinuousStates = kInstantiated | kModel
 const her::fmi::Standard kFmi2{2, her::fmi::kGuid, {"Real", "Integer", "Boolean", "String"},
                                "fmi2SerializedFMUstateSize", "GUID"};
 
-static_assert(static_cast<int>(fmi2OK) == her::fmi::kOK && static_cast<int>(fmi2Warning) == her::fmi::kWarning &&
-              static_cast<int>(fmi2Discard) == her::fmi::kDiscard && static_cast<int>(fmi2Error) == her::fmi::kError &&
-              static_cast<int>(fmi2Fatal) == her::fmi::kFatal, "fmi2Status values");
 static_assert(std::is_same_v<fmi2ValueReference, unsigned int> && sizeof(unsigned int) == sizeof(std::uint32_t));
 static_assert(std::is_same_v<fmi2Real, double> && std::is_same_v<fmi2Integer, int> && std::is_same_v<fmi2Boolean, int>);
-
-fmi2Status to_fmi2(Status s) { return static_cast<fmi2Status>(s); }
-
-/// The FMI 2.0 logger takes a printf format: every '%' of our text is doubled.
-void emit(const her::fmi::LogSink& sink, const char* name, Status status, const char* category, const char* message) {
-    char escaped[2048];
-    std::size_t j = 0;
-    for (std::size_t i = 0; message[i] != '\0' && j + 2 < sizeof escaped; ++i) {
-        escaped[j++] = message[i];
-        if (message[i] == '%') escaped[j++] = '%';
-    }
-    escaped[j] = '\0';
-    const auto logger = reinterpret_cast<fmi2CallbackLogger>(sink.callback);
-    logger(sink.env, name, to_fmi2(status), category, escaped);
-}
-
-her::fmi::LogSink sink_of(const fmi2CallbackFunctions* f) {
-    her::fmi::LogSink sink;
-    if (f != nullptr && f->logger != nullptr) {
-        sink.emit = emit;
-        sink.callback = reinterpret_cast<her::fmi::LogSink::Callback>(f->logger);
-        sink.env = f->componentEnvironment;
-    }
-    return sink;
-}
 
 /// Runs body(instance) for a live instance in a legal state (her::fmi::instance_call).
 template <class Body>
@@ -105,39 +80,11 @@ fmi2Status cs_call(fmi2Component c, const char* fn, unsigned legal, Body&& body)
     return to_fmi2(her::fmi::interface_call(false, c, fn, legal, std::forward<Body>(body)));
 }
 
-/// The int value of an enum argument. Importers (C code, Python ctypes) may pass any int; reading an
-/// out-of-range value through the C++ enum type is undefined behaviour (UBSan: "not a valid value for
-/// type 'fmi2StatusKind'"), so enum arguments are copied out as their int bits and only compared as int.
-template <class E>
-int enum_bits(const E& e) noexcept {
-    static_assert(sizeof(E) == sizeof(int), "FMI enums are int-sized");
-    int v = 0;
-    std::memcpy(&v, &e, sizeof v);
-    return v;
-}
-
-/// A status kind a fmi2Get*Status function answers, or none (`known` false: every kind is refused).
-struct Answered {
-    bool known;
-    int kind;
-};
-constexpr Answered kNone{false, 0};
-
-/// One fmi2Get*Status query: `answered` is the status kind this function answers, with `answer`; every
-/// other kind (any int: an importer may pass -1 or 99) is fmi2Discard with the reason `why`.
+/// One fmi2Get*Status query of a Co-Simulation instance (her::fmi::status_answer).
 template <class T>
-fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind_arg, T* value,
-                        Answered answered, T answer, const char* why) noexcept {
-    const int kind = enum_bits(kind_arg);
-    return cs_call(c, fn, mask::GetStatus, [&](Instance& in) {
-        if (in.null_pointer(value, fn, "value")) return her::fmi::kError;
-        if (answered.known && kind == answered.kind) {
-            *value = answer;
-            return her::fmi::kOK;
-        }
-        in.log(her::fmi::kDiscard, "%s: status kind %d is not available%s", fn, kind, why);
-        return her::fmi::kDiscard;
-    });
+fmi2Status status_query(fmi2Component c, const char* fn, const fmi2StatusKind& kind, T* value, Answered answered,
+                        T answer, const char* why) noexcept {
+    return cs_call(c, fn, mask::GetStatus, her::fmi::status_answer(fn, kind, value, answered, answer, why));
 }
 
 }  // namespace
@@ -162,7 +109,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     (void)visible;
     if (functions == nullptr) return nullptr;
-    const her::fmi::LogSink sink = sink_of(functions);
+    const her::fmi::LogSink sink = her::fmi::fmi2_sink(functions);
     const int type = enum_bits(fmuType);
     if (type != static_cast<int>(fmi2CoSimulation) && type != static_cast<int>(fmi2ModelExchange)) {
         emit_message(sink, instanceName ? instanceName : "HER", her::fmi::kError,

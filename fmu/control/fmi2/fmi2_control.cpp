@@ -1,27 +1,30 @@
-// HERControl.so: the FMI 2.0 Co-Simulation API around her::control::Drtc and Tvc (her_control.hpp).
+// HERControl.so: the FMI 2.0 Co-Simulation API around her::control::Drtc and Tvc (her_control.hpp), on the
+// project's model-independent instance layer (fmu_base.hpp: logging, the state machine, argument checks; and
+// fmi2_common.hpp: the FMI 2.0 logger adapter, status queries).
 //
 // The laws are memoryless and their outputs are direct feedthrough: T1, T2 and ctrl.* are a function of the
 // inputs set at t_k, computed on the first fmi2GetReal after an input changed (valid before fmi2DoStep, as a
 // Gauss-Seidel master needs them); fmi2DoStep only advances the time. Built with -fno-exceptions: no call
-// throws, and after fmi2Instantiate no call allocates. Errors go through the importer's logger and the
-// status codes; an instance that returned fmi2Error accepts only fmi2Reset, fmi2Terminate and
-// fmi2FreeInstance (and the getters of its last values).
+// throws, and after fmi2Instantiate no call allocates (messages are formatted on the stack). Errors go
+// through the importer's logger and the status codes; an instance that returned fmi2Error accepts only
+// fmi2Reset, fmi2Terminate and fmi2FreeInstance (and the getters of its last values).
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
 #include <cstring>
 #include <new>
+#include <utility>
 
-#include "fmi2/fmi2Functions.h"
 #include "fmi2/variables.hpp"
+#include "fmi2_common.hpp"
+#include "fmu_base.hpp"
 #include "her_control.hpp"
 
 namespace {
 
 using namespace her::control;
 using namespace her::control::fmi;
-
-enum class State { instantiated, initialization, step_complete, terminated, error };
+using her::fmi::kError;
+using her::fmi::kOK;
+using her::fmi::Status;
 
 /// The Model field of each Real parameter row, in table order.
 constexpr double Model::*kModelFields[] = {&Model::m,  &Model::I,  &Model::r,     &Model::L1,    &Model::L2,
@@ -31,25 +34,35 @@ static_assert(sizeof(kModelFields) / sizeof(kModelFields[0]) == kTieBreakVr, "on
 
 enum class Law { drtc, tvc };
 
-struct Instance {
-    fmi2CallbackFunctions cb;
-    char* name;
-    bool logging_on;
-    State state;
+class Instance : public her::fmi::InstanceBase {
+public:
+    static constexpr std::uint64_t kTag = 0x48455243'544c3230ull;  // "HERCTL20"
+
+    Instance(const char* name, her::fmi::LogSink sink, bool logging_on, fmi2CallbackFreeMemory free_memory)
+        : InstanceBase(kTag, name, sink, logging_on, 2), free_memory(free_memory) {
+        reset();
+    }
+
+    /// The instance behind an importer's handle, or nullptr when it is null or not a live instance.
+    static Instance* from(void* c) noexcept {
+        return is_instance(c, kTag) ? static_cast<Instance*>(static_cast<InstanceBase*>(c)) : nullptr;
+    }
+
+    fmi2CallbackFreeMemory free_memory;  ///< releases this instance's memory (the importer's allocator)
     Model model;
-    TieBreak tie_break;
-    Law law;
+    TieBreak tie_break = TieBreak::utilisation;
+    Law law = Law::drtc;
     Drtc drtc{Model{}};
     Tvc tvc{Model{}};
-    bool laws_stale;   ///< a parameter changed since drtc/tvc were built
-    bool outputs_stale;  ///< an input or parameter changed since the outputs were computed
+    bool laws_stale = true;     ///< a parameter changed since drtc/tvc were built
+    bool outputs_stale = true;  ///< an input or parameter changed since the outputs were computed
     Measurement y;
-    double vd;
+    double vd = 0.0;
     Command cmd;
-    double time;
+    double time = 0.0;
 
     void reset() noexcept {
-        state = State::instantiated;
+        phase_ = her::fmi::kInstantiated;
         model = Model{};
         tie_break = TieBreak::utilisation;
         law = Law::drtc;
@@ -60,14 +73,15 @@ struct Instance {
         time = 0.0;
     }
 
-    void log(fmi2Status status, const char* fmt, ...) noexcept __attribute__((format(printf, 3, 4)));
+    /// Moves to state `phase` (one of her::fmi::Phase).
+    void enter(unsigned phase) noexcept { phase_ = phase; }
 
     /// Recomputes the outputs when an input or parameter changed; false (logged) for an invalid model.
     bool update() noexcept {
         if (!outputs_stale) return true;
         if (laws_stale) {
             if (const char* why = validate(model)) {
-                log(fmi2Error, "parameter %s", why);
+                log(kError, "parameter %s", why);
                 return false;
             }
             drtc = Drtc(model, tie_break);
@@ -80,64 +94,36 @@ struct Instance {
     }
 };
 
-void Instance::log(fmi2Status status, const char* fmt, ...) noexcept {
-    if (cb.logger == nullptr) return;
-    if (status == fmi2OK && !logging_on) return;
-    char text[512];
-    std::va_list args;
-    va_start(args, fmt);
-    std::vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    char escaped[2 * sizeof text];  // the logger formats its message: a literal % must be %%
-    std::size_t j = 0;
-    for (std::size_t i = 0; text[i] != '\0'; ++i) {
-        escaped[j++] = text[i];
-        if (text[i] == '%') escaped[j++] = '%';
-    }
-    escaped[j] = '\0';
-    const char* category = status >= fmi2Error ? "logStatusError" : (status == fmi2Warning ? "logStatusWarning" : "logAll");
-    cb.logger(cb.componentEnvironment, name, status, category, escaped);
+// ---- legal states of every call ------------------------------------------------------------------------
+using her::fmi::kErrorState;
+using her::fmi::kInitializationMode;
+using her::fmi::kInstantiated;
+using her::fmi::kStepComplete;
+using her::fmi::kTerminated;
+constexpr unsigned kSetup = kInstantiated | kInitializationMode;
+constexpr unsigned kRunning = kInitializationMode | kStepComplete;
+constexpr unsigned kAny = kSetup | kStepComplete | kTerminated | kErrorState;
+constexpr unsigned kGet = kRunning | kTerminated | kErrorState;
+
+/// Runs body(instance) for a live instance in a legal state (her::fmi::guarded_call): an illegal call and
+/// every fmi2Error leave the instance in the Error state.
+template <class Body>
+fmi2Status call(fmi2Component c, const char* fn, unsigned legal, Body&& body) noexcept {
+    return her::fmi::to_fmi2(her::fmi::guarded_call(Instance::from(c), fn, legal, std::forward<Body>(body)));
 }
 
-constexpr unsigned bit(State s) { return 1u << static_cast<unsigned>(s); }
-constexpr unsigned kSetup = bit(State::instantiated) | bit(State::initialization);
-constexpr unsigned kRunning = bit(State::initialization) | bit(State::step_complete);
-constexpr unsigned kAny = kSetup | bit(State::step_complete) | bit(State::terminated) | bit(State::error);
-constexpr unsigned kGet = kRunning | bit(State::terminated) | bit(State::error);
-
-const char* state_name(State s) {
-    switch (s) {
-        case State::instantiated: return "instantiated";
-        case State::initialization: return "initialization mode";
-        case State::step_complete: return "step complete";
-        case State::terminated: return "terminated";
-        case State::error: return "error";
-    }
-    return "";
-}
-
-/// The instance of c when it may call fn in its state, else nullptr (logged; the state becomes error).
-Instance* enter(fmi2Component c, const char* fn, unsigned legal) noexcept {
-    auto* in = static_cast<Instance*>(c);
-    if (in == nullptr) return nullptr;
-    if ((bit(in->state) & legal) == 0) {
-        in->log(fmi2Error, "%s: not allowed in state %s", fn, state_name(in->state));
-        if (in->state != State::error) in->state = State::error;
-        return nullptr;
-    }
-    return in;
-}
-
-fmi2Status fail(Instance* in) noexcept {
-    in->state = State::error;
-    return fmi2Error;
-}
-
+/// A function HERControl does not provide (its capability flags say so): fmi2Error, in any state.
 fmi2Status unsupported(fmi2Component c, const char* fn) noexcept {
-    auto* in = static_cast<Instance*>(c);
+    Instance* in = Instance::from(c);
     if (in == nullptr) return fmi2Error;
-    in->log(fmi2Error, "%s: not supported by HERControl", fn);
+    in->log(kError, "%s: not supported by HERControl", fn);
     return fmi2Error;
+}
+
+/// True (after logging) when n > 0 values are passed through a null array.
+bool null_arrays(const Instance& in, const fmi2ValueReference vr[], std::size_t n, const void* value,
+                 const char* fn) noexcept {
+    return n > 0 && (in.null_pointer(vr, fn, "vr[]") || in.null_pointer(value, fn, "value[]"));
 }
 
 bool is(std::uint32_t vr, Type type, Causality causality) {
@@ -161,7 +147,20 @@ double* real_input(Instance& in, std::uint32_t vr) noexcept {
     }
 }
 
+/// fmi2GetInteger / fmi2SetInteger: HERControl has no Integer variable.
+fmi2Status no_integers(fmi2Component c, const char* fn, const fmi2ValueReference vr[], size_t nvr) noexcept {
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (nvr == 0) return kOK;
+        in.log(kError, "%s: HERControl has no Integer variable (value reference %u)", fn, vr ? vr[0] : 0u);
+        return kError;
+    });
+}
+
 }  // namespace
+
+using her::fmi::Answered;
+using her::fmi::kNone;
+using her::fmi::status_answer;
 
 extern "C" {
 
@@ -175,303 +174,281 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     if (functions == nullptr || functions->allocateMemory == nullptr || functions->freeMemory == nullptr)
         return nullptr;
+    const her::fmi::LogSink sink = her::fmi::fmi2_sink(functions);
     const char* who = instanceName ? instanceName : "HERControl";
-    auto refuse = [&](const char* message, const char* a, const char* b) -> fmi2Component {
-        if (functions->logger != nullptr)
-            functions->logger(functions->componentEnvironment, who, fmi2Error, "logStatusError", message, a, b);
+    if (her::fmi::enum_bits(fmuType) != static_cast<int>(fmi2CoSimulation)) {
+        emit_message(sink, who, kError, "fmi2Instantiate: HERControl implements Co-Simulation only");
         return nullptr;
-    };
-    int type = 0;
-    std::memcpy(&type, &fmuType, sizeof type);  // any int may arrive; compare bits, not the enum
-    if (type != static_cast<int>(fmi2CoSimulation))
-        return refuse("fmi2Instantiate: HERControl implements Co-Simulation only%s%s", "", "");
-    if (fmuGUID == nullptr || std::strcmp(fmuGUID, kGuid) != 0)
-        return refuse("fmi2Instantiate: GUID %s does not match HERControl's %s", fmuGUID ? fmuGUID : "(null)", kGuid);
-    void* mem = functions->allocateMemory(1, sizeof(Instance));
-    const std::size_t n = std::strlen(who) + 1;
-    void* name = functions->allocateMemory(n, 1);
-    if (mem == nullptr || name == nullptr) {
-        if (mem) functions->freeMemory(mem);
-        if (name) functions->freeMemory(name);
-        return refuse("fmi2Instantiate: out of memory%s%s", "", "");
     }
-    auto* in = new (mem) Instance{};
-    in->cb = *functions;
-    in->name = static_cast<char*>(std::memcpy(name, who, n));
-    in->logging_on = loggingOn != fmi2False;
-    in->reset();
-    return in;
+    if (fmuGUID == nullptr || std::strcmp(fmuGUID, kGuid) != 0) {
+        emit_message(sink, who, kError, "fmi2Instantiate: GUID %s does not match HERControl's %s",
+                     fmuGUID ? fmuGUID : "(null)", kGuid);
+        return nullptr;
+    }
+    void* mem = functions->allocateMemory(1, sizeof(Instance));
+    if (mem == nullptr) {
+        emit_message(sink, who, kError, "fmi2Instantiate: out of memory");
+        return nullptr;
+    }
+    auto* in = new (mem) Instance(who, sink, loggingOn != fmi2False, functions->freeMemory);
+    return static_cast<her::fmi::InstanceBase*>(in);
 }
 
 void fmi2FreeInstance(fmi2Component c) {
-    auto* in = static_cast<Instance*>(c);
+    Instance* in = Instance::from(c);
     if (in == nullptr) return;
-    const fmi2CallbackFunctions cb = in->cb;
-    char* name = in->name;
+    const fmi2CallbackFreeMemory free_memory = in->free_memory;
     in->~Instance();
-    cb.freeMemory(name);
-    cb.freeMemory(in);
+    free_memory(in);
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    Instance* in = enter(c, "fmi2SetDebugLogging", kAny);
-    if (in == nullptr) return fmi2Error;
-    for (size_t i = 0; i < nCategories; ++i) {
-        const char* cat = categories ? categories[i] : nullptr;
-        if (cat == nullptr || (std::strcmp(cat, "logStatusError") != 0 && std::strcmp(cat, "logStatusWarning") != 0 &&
-                               std::strcmp(cat, "logAll") != 0)) {
-            in->log(fmi2Error, "fmi2SetDebugLogging: unknown log category %s", cat ? cat : "(null)");
-            return fmi2Error;
+    const char* fn = "fmi2SetDebugLogging";
+    return call(c, fn, kAny, [&](Instance& in) {
+        // Only HERControl's own categories; errors are always logged, so none is switched off.
+        for (size_t i = 0; i < nCategories; ++i) {
+            const char* cat = categories ? categories[i] : nullptr;
+            if (cat == nullptr || (std::strcmp(cat, "logStatusError") != 0 &&
+                                   std::strcmp(cat, "logStatusWarning") != 0 && std::strcmp(cat, "logAll") != 0)) {
+                in.log(kError, "%s: unknown log category %s", fn, cat ? cat : "(null)");
+                return kError;
+            }
         }
-    }
-    in->logging_on = loggingOn != fmi2False;
-    return fmi2OK;
+        return in.set_debug_logging(loggingOn != fmi2False, 0, nullptr, fn);
+    });
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
-    Instance* in = enter(c, "fmi2SetupExperiment", bit(State::instantiated));
-    if (in == nullptr) return fmi2Error;
-    if (!std::isfinite(startTime)) {
-        in->log(fmi2Error, "fmi2SetupExperiment: startTime must be finite");
-        return fail(in);
-    }
-    in->time = startTime;
-    return fmi2OK;
+    const char* fn = "fmi2SetupExperiment";
+    return call(c, fn, kInstantiated, [&](Instance& in) {
+        if (in.invalid_number(startTime, fn, "startTime")) return kError;
+        in.time = startTime;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    Instance* in = enter(c, "fmi2EnterInitializationMode", bit(State::instantiated));
-    if (in == nullptr) return fmi2Error;
-    in->state = State::initialization;
-    return fmi2OK;
+    return call(c, "fmi2EnterInitializationMode", kInstantiated, [](Instance& in) {
+        in.enter(kInitializationMode);
+        return kOK;
+    });
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    Instance* in = enter(c, "fmi2ExitInitializationMode", bit(State::initialization));
-    if (in == nullptr) return fmi2Error;
-    if (const char* why = validate(in->model)) {
-        in->log(fmi2Error, "fmi2ExitInitializationMode: parameter %s", why);
-        return fail(in);
-    }
-    in->state = State::step_complete;
-    return fmi2OK;
+    return call(c, "fmi2ExitInitializationMode", kInitializationMode, [](Instance& in) {
+        if (const char* why = validate(in.model)) {
+            in.log(kError, "fmi2ExitInitializationMode: parameter %s", why);
+            return kError;
+        }
+        in.enter(kStepComplete);
+        return kOK;
+    });
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    Instance* in = enter(c, "fmi2Terminate", bit(State::step_complete) | bit(State::error));
-    if (in == nullptr) return fmi2Error;
-    in->state = State::terminated;
-    return fmi2OK;
+    return call(c, "fmi2Terminate", kStepComplete | kErrorState, [](Instance& in) {
+        in.enter(kTerminated);
+        return kOK;
+    });
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
-    Instance* in = enter(c, "fmi2Reset", kAny);
-    if (in == nullptr) return fmi2Error;
-    in->reset();
-    return fmi2OK;
+    return call(c, "fmi2Reset", kAny, [](Instance& in) {
+        in.reset();
+        return kOK;
+    });
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Instance* in = enter(c, "fmi2GetReal", kGet | bit(State::instantiated));
-    if (in == nullptr) return fmi2Error;
-    if (nvr > 0 && (vr == nullptr || value == nullptr)) {
-        in->log(fmi2Error, "fmi2GetReal: null array");
-        return fail(in);
-    }
-    for (size_t i = 0; i < nvr; ++i) {
-        const std::uint32_t r = vr[i];
-        if (r < kTieBreakVr) {
-            value[i] = in->model.*kModelFields[r];
-        } else if (is(r, Type::Real, Causality::input)) {
-            value[i] = *real_input(*in, r);
-        } else if (is(r, Type::Real, Causality::output)) {
-            if (in->state == State::instantiated) {
-                in->log(fmi2Error, "fmi2GetReal: outputs are computed from initialization mode on");
-                return fail(in);
+    const char* fn = "fmi2GetReal";
+    return call(c, fn, kGet | kInstantiated, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            const std::uint32_t r = vr[i];
+            if (r < kTieBreakVr) {
+                value[i] = in.model.*kModelFields[r];
+            } else if (is(r, Type::Real, Causality::input)) {
+                value[i] = *real_input(in, r);
+            } else if (is(r, Type::Real, Causality::output)) {
+                if (in.phase() == kInstantiated) {
+                    in.log(kError, "%s: outputs are computed from initialization mode on", fn);
+                    return kError;
+                }
+                if (in.phase() != kErrorState && in.phase() != kTerminated && !in.update()) return kError;
+                value[i] = r == kT1Vr ? in.cmd.T1
+                         : r == kT2Vr ? in.cmd.T2
+                                      : in.cmd.diag.*kDiagnosticFields[r - kFirstDiagnostic];
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a Real variable", fn, r);
+                return kError;
             }
-            if (in->state != State::error && in->state != State::terminated && !in->update()) return fail(in);
-            value[i] = r == kT1Vr ? in->cmd.T1
-                     : r == kT2Vr ? in->cmd.T2
-                                  : in->cmd.diag.*kDiagnosticFields[r - kFirstDiagnostic];
-        } else {
-            in->log(fmi2Error, "fmi2GetReal: %u is not the value reference of a Real variable", r);
-            return fail(in);
         }
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance* in = enter(c, "fmi2SetReal", kSetup | bit(State::step_complete));
-    if (in == nullptr) return fmi2Error;
-    if (nvr > 0 && (vr == nullptr || value == nullptr)) {
-        in->log(fmi2Error, "fmi2SetReal: null array");
-        return fail(in);
-    }
-    for (size_t i = 0; i < nvr; ++i) {
-        const std::uint32_t r = vr[i];
-        if (r < kTieBreakVr) {
-            if (in->state == State::step_complete) {
-                in->log(fmi2Error, "fmi2SetReal: parameter %s is fixed after initialization", kVariables[r].name);
-                return fail(in);
+    const char* fn = "fmi2SetReal";
+    return call(c, fn, kSetup | kStepComplete, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            const std::uint32_t r = vr[i];
+            if (r < kTieBreakVr) {
+                if (in.phase() == kStepComplete) {
+                    in.log(kError, "%s: parameter %s is fixed after initialization", fn, kVariables[r].name);
+                    return kError;
+                }
+                in.model.*kModelFields[r] = value[i];
+                in.laws_stale = true;
+            } else if (is(r, Type::Real, Causality::input)) {
+                if (r == kVdVr && in.invalid_number(value[i], fn, "Vd")) return kError;
+                *real_input(in, r) = value[i];  // a non-finite measurement is the law's sensor fault
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a Real parameter or input", fn, r);
+                return kError;
             }
-            in->model.*kModelFields[r] = value[i];
-            in->laws_stale = true;
-        } else if (is(r, Type::Real, Causality::input)) {
-            if (r == kVdVr && !std::isfinite(value[i])) {
-                in->log(fmi2Error, "fmi2SetReal: Vd must be finite, got %g", value[i]);
-                return fail(in);
-            }
-            *real_input(*in, r) = value[i];  // a non-finite measurement is the law's sensor fault
-        } else {
-            in->log(fmi2Error, "fmi2SetReal: %u is not the value reference of a Real parameter or input", r);
-            return fail(in);
+            in.outputs_stale = true;
         }
-        in->outputs_stale = true;
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    Instance* in = enter(c, "fmi2GetBoolean", kGet | bit(State::instantiated));
-    if (in == nullptr) return fmi2Error;
-    for (size_t i = 0; i < nvr; ++i) {
-        if (vr[i] == 23 || vr[i] == 27) {
-            value[i] = in->y.wheel[vr[i] == 23 ? 0 : 1].contact ? fmi2True : fmi2False;
-        } else {
-            in->log(fmi2Error, "fmi2GetBoolean: %u is not the value reference of a Boolean variable", vr[i]);
-            return fail(in);
+    const char* fn = "fmi2GetBoolean";
+    return call(c, fn, kGet | kInstantiated, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            if (vr[i] == 23 || vr[i] == 27) {
+                value[i] = in.y.wheel[vr[i] == 23 ? 0 : 1].contact ? fmi2True : fmi2False;
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a Boolean variable", fn, vr[i]);
+                return kError;
+            }
         }
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    Instance* in = enter(c, "fmi2SetBoolean", kSetup | bit(State::step_complete));
-    if (in == nullptr) return fmi2Error;
-    for (size_t i = 0; i < nvr; ++i) {
-        if (vr[i] == 23 || vr[i] == 27) {
-            in->y.wheel[vr[i] == 23 ? 0 : 1].contact = value[i] != fmi2False;
-            in->outputs_stale = true;
-        } else {
-            in->log(fmi2Error, "fmi2SetBoolean: %u is not the value reference of a Boolean input", vr[i]);
-            return fail(in);
+    const char* fn = "fmi2SetBoolean";
+    return call(c, fn, kSetup | kStepComplete, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            if (vr[i] == 23 || vr[i] == 27) {
+                in.y.wheel[vr[i] == 23 ? 0 : 1].contact = value[i] != fmi2False;
+                in.outputs_stale = true;
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a Boolean input", fn, vr[i]);
+                return kError;
+            }
         }
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     (void)value;
-    Instance* in = enter(c, "fmi2GetInteger", kAny);
-    if (in == nullptr) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    in->log(fmi2Error, "fmi2GetInteger: HERControl has no Integer variable (value reference %u)", vr ? vr[0] : 0u);
-    return fail(in);
+    return no_integers(c, "fmi2GetInteger", vr, nvr);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     (void)value;
-    Instance* in = enter(c, "fmi2SetInteger", kAny);
-    if (in == nullptr) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    in->log(fmi2Error, "fmi2SetInteger: HERControl has no Integer variable (value reference %u)", vr ? vr[0] : 0u);
-    return fail(in);
+    return no_integers(c, "fmi2SetInteger", vr, nvr);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    Instance* in = enter(c, "fmi2GetString", kAny);
-    if (in == nullptr) return fmi2Error;
-    for (size_t i = 0; i < nvr; ++i) {
-        if (vr[i] == kTieBreakVr) {
-            value[i] = in->tie_break == TieBreak::utilisation ? "utilisation" : "paper";
-        } else if (vr[i] == kLawVr) {
-            value[i] = in->law == Law::drtc ? "drtc" : "tvc";
-        } else {
-            in->log(fmi2Error, "fmi2GetString: %u is not the value reference of a String variable", vr[i]);
-            return fail(in);
+    const char* fn = "fmi2GetString";
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            if (vr[i] == kTieBreakVr) {
+                value[i] = in.tie_break == TieBreak::utilisation ? "utilisation" : "paper";
+            } else if (vr[i] == kLawVr) {
+                value[i] = in.law == Law::drtc ? "drtc" : "tvc";
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a String variable", fn, vr[i]);
+                return kError;
+            }
         }
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    Instance* in = enter(c, "fmi2SetString", kSetup);
-    if (in == nullptr) return fmi2Error;
-    for (size_t i = 0; i < nvr; ++i) {
-        const char* v = value[i] ? value[i] : "";
-        if (vr[i] == kTieBreakVr && (std::strcmp(v, "utilisation") == 0 || std::strcmp(v, "paper") == 0)) {
-            in->tie_break = v[0] == 'u' ? TieBreak::utilisation : TieBreak::paper;
-        } else if (vr[i] == kLawVr && (std::strcmp(v, "drtc") == 0 || std::strcmp(v, "tvc") == 0)) {
-            in->law = v[0] == 'd' ? Law::drtc : Law::tvc;
-        } else if (vr[i] == kTieBreakVr || vr[i] == kLawVr) {
-            in->log(fmi2Error, "fmi2SetString: %s must be %s, got \"%s\"", kVariables[vr[i]].name,
-                    vr[i] == kLawVr ? "drtc or tvc" : "utilisation or paper", v);
-            return fail(in);
-        } else {
-            in->log(fmi2Error, "fmi2SetString: %u is not the value reference of a String parameter", vr[i]);
-            return fail(in);
+    const char* fn = "fmi2SetString";
+    return call(c, fn, kSetup, [&](Instance& in) {
+        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        for (size_t i = 0; i < nvr; ++i) {
+            const char* v = value[i] ? value[i] : "";
+            if (vr[i] == kTieBreakVr && (std::strcmp(v, "utilisation") == 0 || std::strcmp(v, "paper") == 0)) {
+                in.tie_break = v[0] == 'u' ? TieBreak::utilisation : TieBreak::paper;
+            } else if (vr[i] == kLawVr && (std::strcmp(v, "drtc") == 0 || std::strcmp(v, "tvc") == 0)) {
+                in.law = v[0] == 'd' ? Law::drtc : Law::tvc;
+            } else if (vr[i] == kTieBreakVr || vr[i] == kLawVr) {
+                in.log(kError, "%s: %s must be %s, got \"%s\"", fn, kVariables[vr[i]].name,
+                       vr[i] == kLawVr ? "drtc or tvc" : "utilisation or paper", v);
+                return kError;
+            } else {
+                in.log(kError, "%s: %u is not the value reference of a String parameter", fn, vr[i]);
+                return kError;
+            }
+            in.laws_stale = in.outputs_stale = true;
         }
-        in->laws_stale = in->outputs_stale = true;
-    }
-    return fmi2OK;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    Instance* in = enter(c, "fmi2DoStep", bit(State::step_complete));
-    if (in == nullptr) return fmi2Error;
-    if (!(communicationStepSize > 0.0) || !std::isfinite(communicationStepSize) ||
-        !std::isfinite(currentCommunicationPoint)) {
-        in->log(fmi2Error, "fmi2DoStep: step size %g at %g must be positive and finite", communicationStepSize,
-                currentCommunicationPoint);
-        return fail(in);
-    }
-    in->time = currentCommunicationPoint + communicationStepSize;
-    return fmi2OK;
+    const char* fn = "fmi2DoStep";
+    return call(c, fn, kStepComplete, [&](Instance& in) {
+        if (!(communicationStepSize > 0.0) || !std::isfinite(communicationStepSize) ||
+            !std::isfinite(currentCommunicationPoint)) {
+            in.log(kError, "%s: step size %g at %g must be positive and finite", fn, communicationStepSize,
+                   currentCommunicationPoint);
+            return kError;
+        }
+        in.time = currentCommunicationPoint + communicationStepSize;
+        return kOK;
+    });
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
 
+// Status queries: fmi2LastSuccessfulTime (the time after the last step) and fmi2Terminated (a control law
+// never ends the simulation); every other kind is fmi2Discard.
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* value) {
-    (void)s, (void)value;
-    return unsupported(c, "fmi2GetStatus");
+    const char* fn = "fmi2GetStatus";
+    return call(c, fn, kGet, status_answer(fn, s, value, kNone, fmi2OK, " (fmi2DoStep never returns fmi2Pending)"));
 }
+
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value) {
-    Instance* in = enter(c, "fmi2GetRealStatus", kGet);
-    if (in == nullptr) return fmi2Error;
-    int kind = 0;
-    std::memcpy(&kind, &s, sizeof kind);
-    if (kind != static_cast<int>(fmi2LastSuccessfulTime) || value == nullptr) {
-        in->log(fmi2Error, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is provided");
-        return fmi2Error;
-    }
-    *value = in->time;
-    return fmi2OK;
+    const char* fn = "fmi2GetRealStatus";
+    const Instance* in = Instance::from(c);
+    return call(c, fn, kGet,
+                status_answer(fn, s, value, Answered{true, static_cast<int>(fmi2LastSuccessfulTime)},
+                              in ? in->time : 0.0, " (only fmi2LastSuccessfulTime)"));
 }
+
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* value) {
-    (void)s, (void)value;
-    return unsupported(c, "fmi2GetIntegerStatus");
+    const char* fn = "fmi2GetIntegerStatus";
+    return call(c, fn, kGet, status_answer(fn, s, value, kNone, 0, ""));
 }
+
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value) {
-    Instance* in = enter(c, "fmi2GetBooleanStatus", kGet);
-    if (in == nullptr) return fmi2Error;
-    int kind = 0;
-    std::memcpy(&kind, &s, sizeof kind);
-    if (kind != static_cast<int>(fmi2Terminated) || value == nullptr) {
-        in->log(fmi2Error, "fmi2GetBooleanStatus: only fmi2Terminated is provided");
-        return fmi2Error;
-    }
-    *value = fmi2False;  // a control law never ends the simulation
-    return fmi2OK;
+    const char* fn = "fmi2GetBooleanStatus";
+    return call(c, fn, kGet,
+                status_answer(fn, s, value, Answered{true, static_cast<int>(fmi2Terminated)}, fmi2False,
+                              " (only fmi2Terminated)"));
 }
+
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* value) {
-    (void)s, (void)value;
-    return unsupported(c, "fmi2GetStringStatus");
+    const char* fn = "fmi2GetStringStatus";
+    return call(c, fn, kGet, status_answer<fmi2String>(fn, s, value, kNone, nullptr, " (fmi2DoStep is synchronous)"));
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {

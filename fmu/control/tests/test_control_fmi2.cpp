@@ -94,6 +94,48 @@ void test_refusals() {
     fmi2FreeInstance(c);
 }
 
+/// The instance layer's checks (fmu_base): foreign handles, null arrays, non-finite numbers, illegal calls,
+/// the status queries; a call that returns fmi2Error leaves the instance in the Error state.
+void test_base_checks() {
+    unsigned char not_an_instance[64] = {};
+    expect(fmi2Reset(not_an_instance) == fmi2Error && fmi2Reset(nullptr) == fmi2Error,
+           "a foreign or null handle is refused");
+    fmi2Component c = make("checks");
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2Error &&
+               last_message == "fmi2DoStep: illegal call in state Instantiated",
+           "doStep before initialization is illegal: " + last_message);
+    expect(fmi2EnterInitializationMode(c) == fmi2Error, "and leaves the instance in the Error state");
+    fmi2Reset(c);
+    expect(fmi2SetupExperiment(c, fmi2False, 0.0, NAN, fmi2False, 0.0) == fmi2Error &&
+               last_message.find("startTime = nan is not finite") != std::string::npos,
+           "a NaN start time is refused: " + last_message);
+    fmi2Reset(c);
+    const fmi2ValueReference vd = her::control::fmi::kVdVr;
+    const fmi2Real inf = INFINITY;
+    expect(fmi2SetReal(c, &vd, 1, &inf) == fmi2Error && last_message.find("Vd = inf is not finite") != std::string::npos,
+           "a non-finite Vd is refused: " + last_message);
+    fmi2Reset(c);
+    fmi2Boolean b = fmi2False;
+    expect(fmi2GetBoolean(c, nullptr, 1, &b) == fmi2Error &&
+               last_message.find("vr[] is a null pointer") != std::string::npos,
+           "a null value-reference array is refused: " + last_message);
+    fmi2Reset(c);
+    fmi2EnterInitializationMode(c);
+    fmi2ExitInitializationMode(c);
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2OK, "a step");
+    fmi2Real t = 0.0;
+    expect(fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t) == fmi2OK && t == 1e-3, "last successful time 1 ms");
+    fmi2Boolean terminated = fmi2True;
+    expect(fmi2GetBooleanStatus(c, fmi2Terminated, &terminated) == fmi2OK && terminated == fmi2False,
+           "a control law never terminates the run");
+    fmi2Status st = fmi2OK;
+    expect(fmi2GetStatus(c, fmi2DoStepStatus, &st) == fmi2Discard &&
+               last_message.find("is not available") != std::string::npos,
+           "another status kind is not available: " + last_message);
+    expect(fmi2DoStep(c, 1e-3, 1e-3, fmi2True) == fmi2OK, "fmi2Discard leaves the instance usable");
+    fmi2FreeInstance(c);
+}
+
 void test_instances_independent() {
     fmi2Component a = make("a"), b = make("b");
     const fmi2ValueReference tb = her::control::fmi::kTieBreakVr;
@@ -152,6 +194,7 @@ void test_step_does_not_allocate() {
 int main() {
     test_feedthrough_and_laws();
     test_refusals();
+    test_base_checks();
     test_instances_independent();
     test_step_does_not_allocate();
     if (failures) std::printf("%d check(s) failed\n", failures);
