@@ -68,7 +68,22 @@ ENGINES: dict[str, Engine] = {
 
 
 def get_engine(name: str) -> Engine:
-    """The engine called ``name``; an unknown one is an :class:`EngineError` naming the others."""
+    """The engine called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`ENGINES`.
+
+    Returns
+    -------
+    Engine
+
+    Raises
+    ------
+    EngineError
+        An unknown name (the message lists the known ones).
+    """
     try:
         return ENGINES[name]
     except KeyError:
@@ -80,7 +95,27 @@ def simulate_system(
 ) -> RunResult:
     """Run a loaded ``system`` in this process with ``eng``'s adapter (what the worker does).
 
-    ``coupling`` None: for ``her`` the SSP's her-cosim annotation, else the engine's own.
+    Parameters
+    ----------
+    eng : Engine
+        The engine.
+    system : System
+        The closed loop read from the SSP.
+    coupling : {"gauss-seidel", "jacobi"} or None
+        None: for ``her`` the SSP's her-cosim annotation, else the engine's own.
+    t_end : float or None
+        Stop time (s); None: the SSP's stop time.
+
+    Returns
+    -------
+    RunResult
+        The run; ``meta["Vd"]`` is the desired speed (m/s).
+
+    Raises
+    ------
+    EngineError
+        A coupling the engine lacks, her-cosim master options (delay, controller period) for an
+        engine other than ``her``, a bad ``t_end`` or a failing engine.
     """
     default = system.master.get("coupling") if eng.name == "her" else None
     coupling = eng.check_coupling(coupling or default)

@@ -51,13 +51,48 @@ class Engine:
     summary: str
 
     def version(self) -> str:
+        """The installed version of the engine's package (``"not installed"`` when missing).
+
+        Returns
+        -------
+        str
+        """
         return package_version(self.package)
 
     def adapter(self) -> Any:
+        """The engine's adapter module (imported on first use).
+
+        Every adapter module has ``simulate(system, coupling, n_steps) -> RunResult``:
+        ``system`` the closed loop read from an SSP (:func:`~her_cosim.engines.system.load_system`),
+        ``coupling`` ``"gauss-seidel"`` or ``"jacobi"`` (one the engine implements,
+        :meth:`check_coupling`), ``n_steps`` communication steps of ``system.step`` s from t = 0;
+        the result has rows at ``t_k = k h``, the columns :meth:`System.columns` and ``meta``
+        naming the engine and coupling. A failing engine is an :class:`EngineError`.
+
+        Returns
+        -------
+        module
+        """
         return importlib.import_module(f"{__package__}.{self.module}")
 
     def check_coupling(self, coupling: str | None) -> str:
-        """``coupling`` (default: the engine's own) if the engine has it, else EngineError."""
+        """The coupling to use.
+
+        Parameters
+        ----------
+        coupling : {"gauss-seidel", "jacobi"} or None
+            The requested coupling; None: the engine's own (the first of :attr:`couplings`).
+
+        Returns
+        -------
+        str
+            ``coupling``, or the default.
+
+        Raises
+        ------
+        EngineError
+            The engine does not implement ``coupling``.
+        """
         if coupling is None:
             return self.couplings[0]
         if coupling not in self.couplings:
@@ -69,7 +104,18 @@ class Engine:
 
 
 def package_version(dist: str) -> str:
-    """Installed version of a distribution, or ``"not installed"``."""
+    """Installed version of a distribution.
+
+    Parameters
+    ----------
+    dist : str
+        The distribution's name (``libcosimpy``...).
+
+    Returns
+    -------
+    str
+        Its version, or ``"not installed"``.
+    """
     try:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
@@ -92,11 +138,38 @@ class Recording:
         self.rows = 0  # rows written so far
 
     def index(self, names: list[str]) -> np.ndarray:
-        """Column indices of ``names``."""
+        """Column indices of ``names``.
+
+        Parameters
+        ----------
+        names : list of str
+            Recorded column names.
+
+        Returns
+        -------
+        numpy.ndarray
+            Their indices into :attr:`data`'s columns (intp).
+        """
         return np.array([self.col[n] for n in names], dtype=np.intp)
 
     def result(self, end_reason: str, steps: int, wall_s: float, meta: dict[str, Any]) -> RunResult:
-        """The recorded rows as a RunResult: ``time = k h``; no command in the final row."""
+        """The recorded rows as a RunResult: ``time = k h``; no command in the final row.
+
+        Parameters
+        ----------
+        end_reason : str
+            Why the run ended (``t_end``, ``flipped``, ``end_of_terrain``, ``engine_error: ...``).
+        steps : int
+            Steps made.
+        wall_s : float
+            Wall time of the run (s).
+        meta : dict
+            Engine, coupling and what else the adapter records.
+
+        Returns
+        -------
+        RunResult
+        """
         n = self.rows
         data = self.data[:n].copy()
         data[:, 0] = np.arange(n) * self.system.step
@@ -118,7 +191,18 @@ class Recording:
 
 
 def end_reason_of(rec: Recording) -> str | None:
-    """``flipped`` / ``end_of_terrain`` when the last row's plant flags say so, else None."""
+    """The end reason the plant's flags in the last recorded row give.
+
+    Parameters
+    ----------
+    rec : Recording
+        A recording with ``rec.rows`` rows written.
+
+    Returns
+    -------
+    str or None
+        ``flipped`` / ``end_of_terrain`` when the last row's plant flag says so, else None.
+    """
     if not rec.rows:
         return None
     row = rec.data[rec.rows - 1]

@@ -41,7 +41,27 @@ def _text(value: Any) -> str:
 
 
 def build_container(system: System, coupling: str, folder: Path) -> Path:
-    """Write ``folder/loop.fmu``: the plant and the controller FMUs in one container."""
+    """Write ``folder/loop.fmu``: the plant and the controller FMUs in one container.
+
+    Parameters
+    ----------
+    system : System
+        The closed loop: its FMUs, connections and parameters (start values of the embedded FMUs).
+    coupling : {"gauss-seidel", "jacobi"}
+        Gauss-Seidel: the container's sequential mode; Jacobi: its parallel mode.
+    folder : Path
+        Where the FMUs are copied and the container is written.
+
+    Returns
+    -------
+    Path
+        ``folder/loop.fmu``.
+
+    Raises
+    ------
+    EngineError
+        fmu_manipulation_toolbox could not build the container.
+    """
     from fmu_manipulation_toolbox.assembly import AssemblyNode
 
     logging.getLogger("fmu_manipulation_toolbox").setLevel(logging.ERROR)
@@ -76,7 +96,15 @@ def build_container(system: System, coupling: str, folder: Path) -> Path:
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` as a container: a RunResult."""
+    """Run ``system`` as one container FMU in ``fmpy.simulate_fmu``: a RunResult.
+
+    The adapter interface: :meth:`~her_cosim.engines.base.Engine.adapter`.
+
+    Raises
+    ------
+    EngineError
+        The container could not be built or its run failed.
+    """
     import fmpy
 
     rec = Recording(system, n_steps)

@@ -28,7 +28,15 @@ __all__ = ["simulate"]
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` in Ecos; returns a RunResult."""
+    """Run ``system`` in Ecos (ecospy): a RunResult.
+
+    The adapter interface: :meth:`~her_cosim.engines.base.Engine.adapter`.
+
+    Raises
+    ------
+    EngineError
+        ecospy is missing, or Ecos refused the system or failed during the run.
+    """
     try:
         from ecospy import EcosLib, EcosSimulation
     except OSError as exc:  # libecosc.so needs libtbb.so.12
@@ -102,6 +110,18 @@ def simulate(system: System, coupling: str, n_steps: int) -> Any:
 
 
 def end_reason_of_row(rec: Recording, k: int) -> bool:
-    """True when the plant flagged a flip-over or the end of the terrain in row ``k``."""
+    """True when the plant flagged a flip-over or the end of the terrain in row ``k``.
+
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+    k : int
+        A written row.
+
+    Returns
+    -------
+    bool
+    """
     row = rec.data[k]
     return any(f in rec.col and row[rec.col[f]] > 0.5 for f in ("flipped", "end_of_terrain"))

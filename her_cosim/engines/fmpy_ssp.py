@@ -78,7 +78,15 @@ def _with_all_outputs(system: System, dest: Path) -> Path:
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` in ``simulate_ssp``: a RunResult."""
+    """Run ``system`` in fmpy's ``simulate_ssp``: a RunResult.
+
+    The adapter interface: :meth:`~her_cosim.engines.base.Engine.adapter`.
+
+    Raises
+    ------
+    EngineError
+        fmpy failed on the SSP.
+    """
     import fmpy
     import fmpy.ssp.simulation as sim
     from fmpy.fmi2 import FMU2Slave

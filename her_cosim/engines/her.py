@@ -14,7 +14,10 @@ __all__ = ["simulate"]
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` with our master: a RunResult."""
+    """Run ``system`` with our master (:func:`her_cosim.ssp.run_ssp`): a RunResult.
+
+    The adapter interface: :meth:`~her_cosim.engines.base.Engine.adapter`.
+    """
     from ..ssp import run_ssp
 
     loaded = dataclasses.replace(system.loaded, stop=n_steps * system.step, owns_directory=False)

@@ -48,7 +48,15 @@ def _log_config(path: Path, names: list[str]) -> Path:
 
 
 def simulate(system: System, coupling: str, n_steps: int) -> Any:
-    """Run ``system`` for ``n_steps`` steps of ``system.step`` in libcosim; returns a RunResult."""
+    """Run ``system`` in libcosim (libcosimpy), the step in integer nanoseconds: a RunResult.
+
+    The adapter interface: :meth:`~her_cosim.engines.base.Engine.adapter`.
+
+    Raises
+    ------
+    EngineError
+        libcosim refused the system or failed during the run.
+    """
     from libcosimpy._internal import libcosimc, wrap_function
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution

@@ -74,6 +74,19 @@ FEEDTHROUGH = (
 
 
 def label(engine: str, coupling: str) -> str:
+    """The report's label of one run, e.g. ``"libcosim (GS)"``.
+
+    Parameters
+    ----------
+    engine : str
+        The engine's name.
+    coupling : {"gauss-seidel", "jacobi"}
+        The coupling.
+
+    Returns
+    -------
+    str
+    """
     return f"{engine} ({'GS' if coupling == 'gauss-seidel' else 'Jacobi'})"
 
 
@@ -89,11 +102,24 @@ class Case:
 
     @property
     def name(self) -> str:
+        """The case's name, ``SCENARIO_LAW``."""
         return f"{self.scenario}_{self.law}"
 
 
 def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
-    """max |a - b| over the rows where both are finite, over max |a| (0 when a is all zero)."""
+    """Largest relative difference of two signals.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        The same signal from two runs (``a`` the reference), same length.
+
+    Returns
+    -------
+    float
+        max |a - b| over the rows where both are finite, over max |a| (the absolute difference when
+        ``a`` is all zero; nan when no row is finite in both).
+    """
     ok = np.isfinite(a) & np.isfinite(b)
     if not ok.any():
         return math.nan
@@ -103,12 +129,42 @@ def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def abs_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest absolute difference of two signals.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        The same signal from two runs, same length.
+
+    Returns
+    -------
+    float
+        max |a - b| over the rows where both are finite, in the signal's unit (nan when none is).
+    """
     ok = np.isfinite(a) & np.isfinite(b)
     return float(np.max(np.abs(a[ok] - b[ok]))) if ok.any() else math.nan
 
 
 def run_case(scenario_id: str, law: str, folder: Path, t_end: float | None = None) -> Case:
-    """Export ``scenario_id`` with ``law`` as SSP and run it in every engine of :data:`RUNS`."""
+    """Export ``scenario_id`` with ``law`` as SSP and run it in every engine of :data:`RUNS`.
+
+    Parameters
+    ----------
+    scenario_id : str
+        A built-in scenario.
+    law : {"drtc", "tvc"}
+        The controller.
+    folder : Path
+        Where the SSP is written.
+    t_end : float, optional
+        Stop time (s); default the scenario's.
+
+    Returns
+    -------
+    Case
+        The full-length runs, the cost per step of each (fastest of :data:`COST_ROUNDS` interleaved
+        rounds) and the stability prediction.
+    """
     from ..scenarios import get_scenario
     from ..ssp import export_ssp
 
@@ -130,11 +186,25 @@ def run_case(scenario_id: str, law: str, folder: Path, t_end: float | None = Non
 def stability_prediction(
     scenario: Any, law: str, runs: dict[tuple[str, str], RunResult]
 ) -> dict[str, Any]:
-    """The stability analysis at the scenario's h and Kp with 0 and 1 sample of delay, beside the
-    runs.
+    """The stability analysis at the scenario's h and Kp with 0 and 1 sample of delay.
 
     The linear step response of the first operating point's loop (a Vd step from rest, as the runs
     start) with and without the extra sample gives a predicted largest |V_L(Jacobi) - V_L(GS)|.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario run.
+    law : {"drtc", "tvc"}
+        The controller.
+    runs : dict
+        The case's runs by (engine, coupling); our master's two are compared.
+
+    Returns
+    -------
+    dict
+        Margins (deg, s), spectral radius, largest stable Kp per delay; the predicted and the run
+        largest ΔV_L (m/s); until when a wheel slipped (s) and the operating point.
     """
     from ..stability import analyse
 
@@ -170,10 +240,25 @@ def stability_prediction(
 
 
 def step_from_rest(loop: Any, n: int, dv: float) -> np.ndarray:
-    """V_L (deviation, m/s) of a sampled loop answering a Vd step ``dv`` from sample 0, the delay
-    line filled with the first command, as :func:`her_cosim.master.run` fills it (the robot was at
-    rest,
-    issuing that command, before t = 0)."""
+    """V_L of a sampled loop answering a Vd step ``dv`` from sample 0.
+
+    The delay line is filled with the first command, as :func:`her_cosim.master.run` fills it (the
+    robot was at rest, issuing that command, before t = 0).
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The stability analysis's sampled loop (matrices A, B, C, D; ``delay`` samples).
+    n : int
+        Samples.
+    dv : float
+        The Vd step (m/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        V_L deviation (m/s) at samples 0..n-1.
+    """
     X = np.zeros(loop.A.shape[0])
     nz = np.flatnonzero(
         np.any(loop.B != 0.0, axis=1)
@@ -190,9 +275,20 @@ def step_from_rest(loop: Any, n: int, dv: float) -> np.ndarray:
 
 
 def agreement(case: Case) -> dict[str, dict[str, float]]:
-    """Per signal: the largest relative difference within the Jacobi engines, within the
-    Gauss-Seidel
-    engines, and between our master's two couplings."""
+    """How closely the engines agree, per recorded signal.
+
+    Parameters
+    ----------
+    case : Case
+        The case's runs.
+
+    Returns
+    -------
+    dict
+        Signal -> ``{"jacobi", "gauss-seidel", "gs_vs_jacobi"}``: the largest relative difference
+        within the Jacobi engines, within the Gauss-Seidel engines (each against our master), and
+        between our master's two couplings.
+    """
     jac = [r for (e, c), r in case.runs.items() if c == "jacobi"]
     gs = [r for (e, c), r in case.runs.items() if c == "gauss-seidel"]
     ref_j, ref_g = case.runs[("her", "jacobi")], case.runs[("her", "gauss-seidel")]
@@ -207,7 +303,18 @@ def agreement(case: Case) -> dict[str, dict[str, float]]:
 
 
 def costs(case: Case) -> dict[str, float]:
-    """Wall time per step of each run over our master's (Gauss-Seidel), fastest of the rounds."""
+    """Wall time per step of each run over our master's (Gauss-Seidel), fastest of the rounds.
+
+    Parameters
+    ----------
+    case : Case
+        The case's runs and costs.
+
+    Returns
+    -------
+    dict
+        :func:`label` -> ratio (1 for our master).
+    """
     per = case.step_s[RUNS[0]]
     return {label(e, c): v / per for (e, c), v in case.step_s.items()}
 
@@ -322,7 +429,22 @@ def _g(v: float, digits: int = 2) -> str:
 def write_report(
     out: str | Path, t_end: float | None = None, cases: tuple[tuple[str, str], ...] = CASES
 ) -> Path:
-    """Run every case of :data:`CASES` in every engine and write the report folder ``out``."""
+    """Run every case in every engine and write the report folder ``out``.
+
+    Parameters
+    ----------
+    out : path
+        The folder (README.md, results.json, one figure per case).
+    t_end : float, optional
+        Stop time of every run (s); default each scenario's.
+    cases : tuple of (str, str)
+        (scenario, law) pairs; default :data:`CASES`.
+
+    Returns
+    -------
+    Path
+        The README written.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())

@@ -51,13 +51,30 @@ class Component:
 
     @property
     def model_description(self) -> Any:
-        """The FMU's model description (fmpy), read once."""
+        """The FMU's model description (fmpy), read once.
+
+        Returns
+        -------
+        fmpy.model_description.ModelDescription
+        """
         if self._md is None:
             self._md = fmpy.read_model_description(str(self.fmu), validate=False)
         return self._md
 
     def variables(self, causality: str, type_: str | None = None) -> list[Any]:
-        """The FMU's variables of one causality (and type: ``Real``, ``Boolean``...), FMU order."""
+        """The FMU's variables of one causality, in FMU order.
+
+        Parameters
+        ----------
+        causality : str
+            ``input``, ``output``, ``parameter``...
+        type_ : str, optional
+            Only this type (``Real``, ``Boolean``...).
+
+        Returns
+        -------
+        list of fmpy.model_description.ScalarVariable
+        """
         return [
             v
             for v in self.model_description.modelVariables
@@ -101,29 +118,58 @@ class System:
 
     @property
     def plant(self) -> Component:
+        """The ``plant`` component."""
         return self.components[PLANT]
 
     @property
     def controller(self) -> Component:
+        """The ``controller`` component."""
         return self.components[CONTROLLER]
 
     @property
     def Vd(self) -> float:
-        """Desired speed (m/s): the controller's ``Vd`` from the SSP, else the FMU's start value."""
+        """Desired speed (m/s): the controller's ``Vd`` from the SSP, else the FMU's start value.
+
+        Returns
+        -------
+        float
+        """
         if "Vd" in self.controller.parameters:
             return float(self.controller.parameters["Vd"])
         (v,) = [v for v in self.controller.variables("input") if v.name == "Vd"]
         return float(v.start)
 
     def n_steps(self, t_end: float | None = None) -> int:
-        """Communication steps to ``t_end`` (default: the SSP's stop time), as our master counts."""
+        """Communication steps to ``t_end``, as our master counts them.
+
+        Parameters
+        ----------
+        t_end : float, optional
+            Stop time (s); default the SSP's.
+
+        Returns
+        -------
+        int
+            floor(t_end / step + 1e-9).
+
+        Raises
+        ------
+        EngineError
+            ``t_end`` is not positive and finite.
+        """
         t = self.stop if t_end is None else t_end
         if not (t > 0 and math.isfinite(t)):
             raise EngineError(f"t_end must be positive and finite, not {t!r}")
         return math.floor(t / self.step + 1e-9)
 
     def columns(self) -> list[str]:
-        """Recorded columns, as ``her-cosim run --out`` writes them."""
+        """Recorded columns, as ``her-cosim run --out`` writes them.
+
+        Returns
+        -------
+        list of str
+            ``time``, the plant's Real then Boolean outputs, T1, T2, the controller's ``ctrl.*``.
+        """
         p, c = self.plant, self.controller
         outs = [v.name for v in p.variables("output", "Real")] + [
             v.name for v in p.variables("output", "Boolean")
@@ -132,7 +178,18 @@ class System:
         return ["time", *outs, *INPUT_COLUMNS, *diags]
 
     def feeds(self, element: str) -> list[tuple[str, str, str]]:
-        """Connections into ``element``: ``(its connector, source element, source connector)``."""
+        """Connections into ``element``.
+
+        Parameters
+        ----------
+        element : str
+            ``plant`` or ``controller``.
+
+        Returns
+        -------
+        list of (str, str, str)
+            ``(its connector, source element, source connector)`` per connection.
+        """
         return [(ec, se, sc) for se, sc, ee, ec in self.connections if ee == element]
 
 
@@ -151,13 +208,27 @@ def _check_controllers_package(fmu: Path, ssp: Path) -> None:
 
 
 def load_system(ssp: str | Path, workdir: str | Path) -> System:
-    """Extract ``ssp`` into ``workdir`` and read its closed loop (:func:`her_cosim.ssp.load_ssp`:
-    safe extraction, connectors, connections and parameters checked against the FMUs).
+    """Extract ``ssp`` into ``workdir`` and read its closed loop.
+
+    :func:`her_cosim.ssp.load_ssp` does the safe extraction and checks connectors, connections and
+    parameters against the FMUs.
+
+    Parameters
+    ----------
+    ssp : path
+        The ``.ssp`` archive.
+    workdir : path
+        An empty folder to extract into (it must outlive the System).
+
+    Returns
+    -------
+    System
 
     Raises
     ------
     EngineError
-        Any problem :func:`~her_cosim.ssp.load_ssp` finds, as its one line.
+        Any problem :func:`~her_cosim.ssp.load_ssp` finds, as its one line, or a controller FMU
+        built from another version of ``controllers/``.
     """
     from ..ssp import SspError, load_ssp
 

@@ -34,8 +34,23 @@ def _last_line(text: str) -> str:
 
 
 def check_child(engine: str, ssp: Path, proc: subprocess.CompletedProcess) -> None:
-    """Nothing if the child exited with 0; else one :class:`EngineError` line: the child's own error
-    line, or the signal that killed it (SIGSEGV, SIGABRT...) with its last output line."""
+    """Check a worker child's exit.
+
+    Parameters
+    ----------
+    engine : str
+        The engine's name (for the message).
+    ssp : Path
+        The SSP it ran.
+    proc : subprocess.CompletedProcess
+        The finished child, with its captured output.
+
+    Raises
+    ------
+    EngineError
+        A non-zero exit: the child's own error line, or the signal that killed it (SIGSEGV,
+        SIGABRT...) with its last output line.
+    """
     if proc.returncode == 0:
         return
     detail = _last_line(proc.stderr or "") or _last_line(proc.stdout or "")
@@ -51,8 +66,28 @@ def check_child(engine: str, ssp: Path, proc: subprocess.CompletedProcess) -> No
 
 
 def run_isolated(engine: Engine, ssp: Path, coupling: str | None, t_end: float | None) -> RunResult:
-    """Run ``engine`` on ``ssp`` in a child Python process and return its result (``coupling`` None:
-    the engine's default, see :func:`her_cosim.engines.simulate_system`)."""
+    """Run ``engine`` on ``ssp`` in a child Python process and return its result.
+
+    Parameters
+    ----------
+    engine : Engine
+        The engine.
+    ssp : Path
+        The SSP.
+    coupling : {"gauss-seidel", "jacobi"} or None
+        None: the engine's default (see :func:`her_cosim.engines.simulate_system`).
+    t_end : float or None
+        Stop time (s); None: the SSP's.
+
+    Returns
+    -------
+    RunResult
+
+    Raises
+    ------
+    EngineError
+        The child failed, crashed or did not finish within :data:`TIMEOUT_S`.
+    """
     with tempfile.TemporaryDirectory(prefix=f"her-{engine.name}-") as tmp:
         out = Path(tmp) / "result.npz"
         cmd = [sys.executable, "-m", __name__, engine.name, str(ssp.resolve()), str(out)]
@@ -88,6 +123,18 @@ def run_isolated(engine: Engine, ssp: Path, coupling: str | None, t_end: float |
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The child process: run one engine on one SSP and write the result to an ``.npz``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        ``ENGINE SSP OUT [--coupling C] [--t-end T]`` (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0, or 2 after printing ``her-cosim: error: ...`` on stderr.
+    """
     from . import get_engine, simulate_system
 
     ap = argparse.ArgumentParser(prog="python -m her_cosim.engines.worker")
