@@ -60,7 +60,14 @@ class BusStats:
     ecu: dict[str, int] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready counts and figures (latency in periods, round trip in µs)."""
+        """JSON-ready counts and figures of the run.
+
+        Returns
+        -------
+        dict
+            Frames sent/lost/received per frame, latency (periods: min, mean, max), round trip
+            (µs: p50, p99, max), the ECU's status counts and the drive's hold/timeout counts.
+        """
         lat = np.asarray(self.latency, dtype=float)
         rtt = np.asarray(self.rtt_s, dtype=float) * 1e6
         status = np.asarray(self.ecu_status, dtype=int)
@@ -110,7 +117,21 @@ class BusController:
         self.error: BusError | None = None
 
     def ecu_gone(self, t: float, k: int) -> BusError:
-        """The one-line error for an ECU that exited or stopped answering."""
+        """The one-line error for an ECU that exited or stopped answering.
+
+        Parameters
+        ----------
+        t : float
+            Simulation time (s) of the period.
+        k : int
+            The period.
+
+        Returns
+        -------
+        BusError
+            Says whether the ECU exited (status or signal, with its last stderr line) or did not
+            answer within :data:`ECU_ANSWER_S`.
+        """
         rc = self._proc.poll()
         last = ""
         try:
@@ -128,7 +149,25 @@ class BusController:
                         + (f": {last}" if last else ""))
 
     def receive(self, t: float, k: int) -> tuple[int, int, list[Frame]]:
-        """The ECU's datagram of period ``k`` (checks that the ECU is alive while waiting)."""
+        """The ECU's datagram of period ``k`` (checks that the ECU is alive while waiting).
+
+        Parameters
+        ----------
+        t : float
+            Simulation time (s) of the period.
+        k : int
+            The period; older datagrams are skipped.
+
+        Returns
+        -------
+        tuple of (int, int, list of Frame)
+            The period, flags and frames of the datagram (or of the ECU's STOP).
+
+        Raises
+        ------
+        BusError
+            The ECU exited or did not answer within :data:`ECU_ANSWER_S`.
+        """
         deadline = time.monotonic() + ECU_ANSWER_S
         while True:
             try:
@@ -141,6 +180,27 @@ class BusController:
                 return kk, flags, frames
 
     def __call__(self, t: float, meas: dict[str, float]) -> Any:
+        """One controller call: send the sensor frame of period k, receive the ECU's answer, apply
+        the torque frame sent ``latency`` periods ago (hold, then zero after ``timeout`` missing
+        ones).
+
+        Parameters
+        ----------
+        t : float
+            Simulation time (s).
+        meas : dict
+            Plant outputs by FMU name (SI units).
+
+        Returns
+        -------
+        Command
+            T1, T2 (N.m) and the diagnostics ``latency``, ``ecu_status``, ``rx``.
+
+        Raises
+        ------
+        BusError
+            The ECU is gone, or a frame cannot be encoded or decoded (kept in :attr:`error`).
+        """
         from controllers.base import Command
 
         k = self._k

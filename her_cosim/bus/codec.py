@@ -63,8 +63,22 @@ DBC_FILE = _dbc_path()
 
 @lru_cache(maxsize=4)
 def load_database(path: str | None = None) -> Any:
-    """``cantools.database.Database`` of ``path`` (default :data:`DBC_FILE`); a clear error if
-    cantools is missing."""
+    """The signal database.
+
+    Parameters
+    ----------
+    path : str, optional
+        A DBC file (default :data:`DBC_FILE`).
+
+    Returns
+    -------
+    cantools.database.Database
+
+    Raises
+    ------
+    BusError
+        cantools is not installed or the file cannot be read.
+    """
     try:
         import cantools
     except ImportError:
@@ -117,7 +131,22 @@ class CanCodec:
         self._names = [(n, _dbc_name(n)) for n in SENSOR_SIGNALS]
 
     def signal(self, name: str) -> SignalSpec:
-        """The :class:`SignalSpec` of a DBC signal (or FMU output name) in either frame."""
+        """One signal's DBC definition.
+
+        Parameters
+        ----------
+        name : str
+            A DBC signal name or FMU output name, in either frame.
+
+        Returns
+        -------
+        SignalSpec
+
+        Raises
+        ------
+        BusError
+            No such signal.
+        """
         dbc = _dbc_name(name)
         for msg in (self.sensors, self.torque):
             for s in msg.signals:
@@ -134,8 +163,25 @@ class CanCodec:
             raise BusError(f"cannot encode {msg.name}: {exc}") from None
 
     def encode_sensors(self, meas: Mapping[str, float], counter: int) -> bytes:
-        """``Bench_Sensors`` payload from the plant outputs (SI, by FMU name) and the rolling
-        counter."""
+        """``Bench_Sensors`` payload.
+
+        Parameters
+        ----------
+        meas : mapping
+            Plant outputs by FMU name, SI units (m/s, rad, rad/s, m).
+        counter : int
+            The bench's rolling counter (taken mod 256).
+
+        Returns
+        -------
+        bytes
+            20 bytes, each value scaled and range-checked by the DBC.
+
+        Raises
+        ------
+        BusError
+            A non-finite value, or one outside its DBC range.
+        """
         values: dict[str, float] = {}
         for fmu, dbc in self._names:
             v = float(meas[fmu])
@@ -146,7 +192,23 @@ class CanCodec:
         return self._encode(self.sensors, values)
 
     def decode_sensors(self, data: bytes) -> tuple[dict[str, float], int]:
-        """``(meas by FMU name, BenchCounter)`` from a ``Bench_Sensors`` payload."""
+        """The measurements in a ``Bench_Sensors`` payload.
+
+        Parameters
+        ----------
+        data : bytes
+            20 bytes received from the bench.
+
+        Returns
+        -------
+        tuple of (dict, int)
+            Values by FMU name (SI units, quantised by the DBC's resolution) and ``BenchCounter``.
+
+        Raises
+        ------
+        BusError
+            The payload cannot be decoded.
+        """
         try:
             d = self.sensors.decode(data, decode_choices=False)
         except Exception as exc:
@@ -154,12 +216,49 @@ class CanCodec:
         return {fmu: float(d[dbc]) for fmu, dbc in self._names}, int(d["BenchCounter"])
 
     def encode_torque(self, T1: float, T2: float, echo: int, alive: int, status: int) -> bytes:
-        """``ECU_Torque`` payload."""
+        """``ECU_Torque`` payload.
+
+        Parameters
+        ----------
+        T1, T2 : float
+            Rear and front wheel torques (N.m; resolution 0.01 N.m).
+        echo : int
+            The bench counter of the sensor frame the command answers (mod 256).
+        alive : int
+            The ECU's alive counter (mod 256).
+        status : int
+            ``EcuStatus``: fresh, hold or timeout.
+
+        Returns
+        -------
+        bytes
+            8 bytes.
+
+        Raises
+        ------
+        BusError
+            A torque outside its DBC range.
+        """
         return self._encode(self.torque, {"T1": T1, "T2": T2, "EchoCounter": echo & 0xFF,
                                           "EcuCounter": alive & 0xFF, "EcuStatus": status})
 
     def decode_torque(self, data: bytes) -> Torque:
-        """:class:`Torque` from an ``ECU_Torque`` payload."""
+        """The command in an ``ECU_Torque`` payload.
+
+        Parameters
+        ----------
+        data : bytes
+            8 bytes received from the ECU.
+
+        Returns
+        -------
+        Torque
+
+        Raises
+        ------
+        BusError
+            The payload cannot be decoded.
+        """
         try:
             d = self.torque.decode(data, decode_choices=False)
         except Exception as exc:
@@ -176,21 +275,41 @@ class FloatCodec:
     _torque = struct.Struct("<ddBBB")
 
     def encode_sensors(self, meas: Mapping[str, float], counter: int) -> bytes:
+        """As :meth:`CanCodec.encode_sensors`, with IEEE doubles (no scaling or range check)."""
         return self._sensor.pack(*(float(meas[n]) for n in SENSOR_SIGNALS), counter & 0xFF)
 
     def decode_sensors(self, data: bytes) -> tuple[dict[str, float], int]:
+        """As :meth:`CanCodec.decode_sensors`: the values exactly as sent."""
         *values, counter = self._sensor.unpack(data)
         return dict(zip(SENSOR_SIGNALS, values)), counter
 
     def encode_torque(self, T1: float, T2: float, echo: int, alive: int, status: int) -> bytes:
+        """As :meth:`CanCodec.encode_torque`, with IEEE doubles."""
         return self._torque.pack(T1, T2, echo & 0xFF, alive & 0xFF, status)
 
     def decode_torque(self, data: bytes) -> Torque:
+        """As :meth:`CanCodec.decode_torque`: the torques exactly as sent."""
         return Torque(*self._torque.unpack(data))
 
 
 def make_codec(kind: str) -> CanCodec | FloatCodec:
-    """``"can"`` -> :class:`CanCodec`, ``"float"`` -> :class:`FloatCodec`."""
+    """The codec of one signal encoding.
+
+    Parameters
+    ----------
+    kind : {"can", "float"}
+        ``can``: the DBC's scaled signals (:class:`CanCodec`); ``float``: doubles, the ideal bus
+        (:class:`FloatCodec`).
+
+    Returns
+    -------
+    CanCodec or FloatCodec
+
+    Raises
+    ------
+    BusError
+        Another ``kind``.
+    """
     if kind == "can":
         return CanCodec()
     if kind == "float":

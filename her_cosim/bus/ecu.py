@@ -28,7 +28,39 @@ IDLE_S = 10.0
 
 
 def serve(bench_port: int, spec: dict, signals: str, timeout: int, loss: float, seed: int) -> dict:
-    """Run the ECU until the bench's STOP; return its counts."""
+    """Run the ECU until the bench's STOP.
+
+    Each period: decode the sensor frame (or count it missing: hold the last command, zero after
+    ``timeout`` missing periods), call the controller, send the torque frame (unless lost).
+
+    Parameters
+    ----------
+    bench_port : int
+        The bench's UDP port on 127.0.0.1.
+    spec : dict
+        ``controller``, ``Vd`` (m/s), ``control`` (controller options), ``h`` (s).
+    signals : {"can", "float"}
+        The signal encoding (:func:`make_codec`).
+    timeout : int
+        Periods without a sensor frame before the ECU commands zero torque.
+    loss : float
+        Probability that a torque frame is lost, in [0, 1).
+    seed : int
+        Seed of the loss draws.
+
+    Returns
+    -------
+    dict
+        The ECU's counts (sensor frames received and missed, torque frames sent and lost, hold,
+        timeout periods).
+
+    Raises
+    ------
+    SystemExit
+        Status 3 when the bench sent nothing for :data:`IDLE_S`.
+    BusError
+        A frame that cannot be decoded or encoded.
+    """
     from ..simulate import make_controller
 
     ctrl = make_controller(spec["controller"], float(spec["Vd"]), spec.get("control") or {})
@@ -77,7 +109,19 @@ def serve(bench_port: int, spec: dict, signals: str, timeout: int, loss: float, 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; arguments are set by :class:`her_cosim.bus.bench.BusBench`."""
+    """Entry point of the ECU child process (arguments set by :func:`her_cosim.bus.bench.run_bus`).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        ``--bench-port P --spec JSON --timeout N [--signals can|float] [--loss P] [--seed S]``
+        (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0, or 2 after printing ``ECU: error: ...`` on stderr.
+    """
     ap = argparse.ArgumentParser(prog="her-cosim-ecu")
     ap.add_argument("--bench-port", type=int, required=True)
     ap.add_argument("--spec", required=True, help="JSON: controller, Vd, control, h")

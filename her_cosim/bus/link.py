@@ -48,7 +48,12 @@ class LossModel:
         self._rng = random.Random(seed)
 
     def lost(self) -> bool:
-        """Draw: is the next frame lost?"""
+        """Draw: is the next frame lost?
+
+        Returns
+        -------
+        bool
+        """
         return self.p > 0.0 and self._rng.random() < self.p
 
 
@@ -68,21 +73,54 @@ class Link:
         self.port: int = self.sock.getsockname()[1]
 
     def connect(self, port: int) -> None:
-        """Send to and receive only from ``127.0.0.1:port``."""
+        """Send to and receive only from ``127.0.0.1:port``.
+
+        Parameters
+        ----------
+        port : int
+            The peer's UDP port.
+
+        Raises
+        ------
+        BusError
+            A port outside 1..65535.
+        """
         if not 0 < int(port) < 65536:
             raise BusError(f"bad peer port {port!r}")
         self.sock.connect((LOOPBACK, int(port)))
 
     def send(self, k: int, frames: list[Frame], flags: int = 0) -> None:
-        """Send period ``k``'s frames."""
+        """Send period ``k``'s frames in one datagram.
+
+        Parameters
+        ----------
+        k : int
+            The period (mod 2**32).
+        frames : list of Frame
+            The CAN frames of the period (may be empty).
+        flags : int
+            ``HELLO``, ``STOP`` or 0.
+        """
         parts = [_HEADER.pack(_MAGIC, k & 0xFFFFFFFF, len(frames), flags)]
         for f in frames:
             parts += [_FRAME.pack(f.can_id, len(f.data)), f.data]
         self.sock.send(b"".join(parts))
 
     def recv(self) -> tuple[int, int, list[Frame], tuple[str, int]]:
-        """``(k, flags, frames, sender)`` of the next datagram; ``socket.timeout`` after the
-        timeout."""
+        """The next datagram.
+
+        Returns
+        -------
+        tuple of (int, int, list of Frame, tuple of (str, int))
+            ``(k, flags, frames, sender)``.
+
+        Raises
+        ------
+        socket.timeout
+            Nothing arrived within the link's timeout.
+        BusError
+            A short, truncated or malformed datagram.
+        """
         data, sender = self.sock.recvfrom(65536)
         if len(data) < _HEADER.size:
             raise BusError(f"short datagram ({len(data)} bytes) from {sender}")
@@ -102,4 +140,5 @@ class Link:
         return k, flags, frames, sender
 
     def close(self) -> None:
+        """Close the socket."""
         self.sock.close()

@@ -47,8 +47,24 @@ class FrameTime:
 
 
 def classic_bits(n: int, stuffing: bool = True) -> int:
-    """Bits of a classic CAN data frame with ``n`` (0..8) data bytes, worst-case stuffing if
-    ``stuffing``."""
+    """Bits of a classic CAN data frame (11-bit identifier).
+
+    Parameters
+    ----------
+    n : int
+        Data bytes, 0..8.
+    stuffing : bool
+        Add the worst-case stuff bits.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        ``n`` outside 0..8.
+    """
     if not 0 <= n <= 8:
         raise ValueError(f"a classic CAN frame has 0..8 data bytes, not {n}")
     bits = 47 + 8 * n
@@ -56,7 +72,25 @@ def classic_bits(n: int, stuffing: bool = True) -> int:
 
 
 def fd_bits(n: int, stuffing: bool = True) -> tuple[int, int]:
-    """``(nominal-phase bits, data-phase bits)`` of a CAN FD frame with ``n`` data bytes."""
+    """Bits of a CAN FD frame (11-bit identifier), by bit-rate phase.
+
+    Parameters
+    ----------
+    n : int
+        Data bytes, one of :data:`FD_LENGTHS`.
+    stuffing : bool
+        With the worst-case dynamic stuff bits (the fixed ones of the CRC field are always counted).
+
+    Returns
+    -------
+    tuple of (int, int)
+        ``(nominal-phase bits, data-phase bits)``.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not a CAN FD length.
+    """
     if n not in FD_LENGTHS:
         raise ValueError(f"a CAN FD frame has one of {FD_LENGTHS} data bytes, not {n}")
     crc = 17 if n <= 16 else 21
@@ -70,8 +104,26 @@ def fd_bits(n: int, stuffing: bool = True) -> tuple[int, int]:
 
 def frame_time(n: int, nominal_rate: float, data_rate: float | None = None, fd: bool = False,
                stuffing: bool = True) -> FrameTime:
-    """Duration of one frame (s): classic at ``nominal_rate`` or FD with ``data_rate`` (bit/s) after
-    BRS."""
+    """Duration of one frame on the bus.
+
+    Parameters
+    ----------
+    n : int
+        Data bytes.
+    nominal_rate : float
+        Nominal (arbitration) bit rate (bit/s).
+    data_rate : float, optional
+        CAN FD data-phase bit rate after BRS (bit/s); default ``nominal_rate`` (no switch).
+    fd : bool
+        A CAN FD frame (else classic CAN).
+    stuffing : bool
+        Worst-case bit stuffing.
+
+    Returns
+    -------
+    FrameTime
+        Bits per phase and the duration (s).
+    """
     if not fd:
         bits = classic_bits(n, stuffing)
         return FrameTime(bits, 0, bits / nominal_rate)
@@ -81,7 +133,21 @@ def frame_time(n: int, nominal_rate: float, data_rate: float | None = None, fd: 
 
 def bus_load(frames: list[int], period: float, nominal_rate: float, data_rate: float | None = None,
              fd: bool = False, stuffing: bool = True) -> float:
-    """Fraction of the bus time taken by ``frames`` (data lengths, bytes) sent once every ``period``
-    s."""
+    """Fraction of the bus time taken by ``frames`` sent once every ``period`` s.
+
+    Parameters
+    ----------
+    frames : list of int
+        Data lengths (bytes) of the frames of one period.
+    period : float
+        The period (s).
+    nominal_rate, data_rate, fd, stuffing
+        As :func:`frame_time`.
+
+    Returns
+    -------
+    float
+        Bus load (1.0 = the bus is busy the whole period).
+    """
     return sum(frame_time(n, nominal_rate, data_rate, fd, stuffing).seconds
                for n in frames) / period

@@ -54,7 +54,13 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> list[str]:
 
 
 def load_rows() -> list[dict[str, Any]]:
-    """Worst-case (and unstuffed) load of the bench <-> ECU traffic at 1 kHz for each bus option."""
+    """Worst-case (and unstuffed) load of the bench <-> ECU traffic at 1 kHz for each bus option.
+
+    Returns
+    -------
+    list of dict
+        One row per option: frames, load with and without stuffing, frame durations (µs).
+    """
     options = [
         ("classic CAN 500 kbit/s", "3 x 8 B sensors + 8 B torque", [8, 8, 8, 8], 500e3, None,
          False),
@@ -119,7 +125,21 @@ def _kp_limit_runs(pred: dict[int, dict[str, Any]], log=print) -> list[dict[str,
 
 
 def collect(t_end: float | None = None, log=print) -> dict[str, Any]:
-    """Every run of the report (two-process bus runs; about a minute on two cores)."""
+    """Every run of the report (two-process bus runs; about a minute on two cores).
+
+    Parameters
+    ----------
+    t_end : float, optional
+        Stop time of every run (s); default each scenario's.
+    log : callable
+        Progress messages go here (default ``print``).
+
+    Returns
+    -------
+    dict
+        Signal table, bus load, quantisation, latency and frame-loss results (what
+        :func:`write_report` renders).
+    """
     codec = CanCodec()
     res: dict[str, Any] = {"machine": {"python": sys.version.split()[0],
                                        "platform": platform.platform()},
@@ -239,7 +259,20 @@ def _figures(res: dict[str, Any], out: Path) -> list[str]:
 
 
 def write_report(res: dict[str, Any], out: Path) -> Path:
-    """README.md, results.json and the figures in ``out``."""
+    """README.md, results.json and the figures in ``out``.
+
+    Parameters
+    ----------
+    res : dict
+        :func:`collect`'s results.
+    out : Path
+        The report folder (created).
+
+    Returns
+    -------
+    Path
+        The README written.
+    """
     out.mkdir(parents=True, exist_ok=True)
     figs = _figures(res, out)
     data = {k: v for k, v in res.items() if not k.startswith("_")}
