@@ -33,7 +33,18 @@ DIAG_PREFIX = "ctrl."
 
 
 def controllers_digest(package_dir: Path) -> str:
-    """SHA-256 over the ``*.py`` files of a ``controllers`` package folder (sorted)."""
+    """SHA-256 over the ``*.py`` files of a ``controllers`` package folder (sorted by name).
+
+    Parameters
+    ----------
+    package_dir : Path
+        The folder (the repository's ``controllers/`` or the copy bundled in a controller FMU).
+
+    Returns
+    -------
+    str
+        The hex digest; equal digests mean the same laws.
+    """
     h = hashlib.sha256()
     for path in sorted(package_dir.glob("*.py")):
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -198,37 +209,59 @@ class ControllerSlave(Fmi2Slave):
         return self._cmd
 
     def exit_initialization_mode(self) -> None:
+        """Build the law from the parameters; bad parameters are logged (fmi2Error), outputs nan."""
         self._law = self._logged(self._make_law)  # bad parameters: logged here, outputs nan
         self._cmd = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        """Accept the step (the laws are memoryless); refused (fmi2Discard) after a logged error."""
+        """Accept the step (the laws are memoryless); refused (fmi2Discard) after a logged error.
+
+        Parameters
+        ----------
+        current_time : float
+            Communication point (s).
+        step_size : float
+            Step (s).
+
+        Returns
+        -------
+        bool
+            True: step accepted.
+        """
         return self._error is None and math.isfinite(current_time) and step_size > 0
 
     # pythonfmu's accessors raise TypeError/KeyError for a wrong type or value reference: logged
     # instead.
     def get_real(self, vrs: list[int]) -> list[float]:
+        """pythonfmu's accessor, logged: values of ``vrs``, nan after an error."""
         return self._logged(super().get_real, vrs, fallback=[math.nan] * len(vrs))
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
+        """pythonfmu's accessor, logged: values of ``vrs``, False after an error."""
         return self._logged(super().get_boolean, vrs, fallback=[False] * len(vrs))
 
     def get_integer(self, vrs: list[int]) -> list[int]:
+        """pythonfmu's accessor, logged: values of ``vrs``, 0 after an error."""
         return self._logged(super().get_integer, vrs, fallback=[0] * len(vrs))
 
     def get_string(self, vrs: list[int]) -> list[str]:
+        """pythonfmu's accessor, logged: values of ``vrs``, "" after an error."""
         return self._logged(super().get_string, vrs, fallback=[""] * len(vrs))
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        """pythonfmu's accessor, logged: set ``vrs`` to ``values``."""
         self._logged(super().set_real, vrs, values)
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        """pythonfmu's accessor, logged: set Boolean ``vrs``."""
         self._logged(super().set_boolean, vrs, values)
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        """pythonfmu's accessor, logged (the FMU has no Integer variable)."""
         self._logged(super().set_integer, vrs, values)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
+        """pythonfmu's accessor, logged: set String ``vrs`` (``tie_break``)."""
         self._logged(super().set_string, vrs, values)
 
     # -- FMU state: inputs and parameters (the laws are memoryless) --------------------------------
@@ -260,6 +293,19 @@ class ControllerSlave(Fmi2Slave):
     # -- model description: units, dependencies, InitialUnknowns (pythonfmu writes none of these) --
 
     def to_xml(self, model_options: dict[str, str] = dict()) -> Any:  # noqa: B006 - pythonfmu's signature
+        """pythonfmu's model description plus what it writes none of: units, output dependencies
+        (direct feedthrough) and InitialUnknowns.
+
+        Parameters
+        ----------
+        model_options : dict
+            pythonfmu's options (``needsExecutionTool``...).
+
+        Returns
+        -------
+        xml.etree.ElementTree.Element
+            The ``fmiModelDescription`` root.
+        """
         from xml.etree.ElementTree import Element, SubElement
 
         root = super().to_xml(model_options)

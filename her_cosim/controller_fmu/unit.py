@@ -202,7 +202,20 @@ class ControllerFMU:
             self._slave.setString([v.valueReference], [str(value)])
 
     def __call__(self, t: float, meas: Mapping[str, Any]) -> Command:
-        """Step the FMU to ``t`` (s), set its inputs from ``meas`` and return its outputs."""
+        """Step the FMU to ``t``, set its inputs from ``meas`` and return its outputs.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        meas : mapping
+            Plant outputs by name (SI; contacts as bool).
+
+        Returns
+        -------
+        Command
+            T1, T2 (N.m) and the ``ctrl.*`` diagnostics by name.
+        """
         s = self._slave
         if t > self._t:
             s.doStep(self._t, t - self._t)

@@ -84,8 +84,11 @@ def built_file(var: str, path: Path) -> Path:
 
 
 def control_fmu_path() -> Path:
-    """``build/fmu/HERControl.fmu`` (or ``$HER_CONTROL_FMU``), built with CMake when missing or
-    stale.
+    """``build/fmu/HERControl.fmu`` (or ``$HER_CONTROL_FMU``), built when missing or stale.
+
+    Returns
+    -------
+    Path
 
     Raises
     ------
@@ -203,7 +206,13 @@ class NativeController(FMUInstance):
         return FMUError(f"{self.instance_name}: {fname} failed: {detail}", fname)
 
     def desired_speed(self, t: float) -> float:
-        """Vd at time ``t`` (s), m/s; ``ValueError`` if a time-dependent Vd is not finite."""
+        """Vd (m/s) at time ``t`` (s): the constant, or ``vd(t)``.
+
+        Raises
+        ------
+        ValueError
+            ``vd(t)`` is not finite.
+        """
         if self._vd_of_t is None:
             return self._vd
         vd = float(self._vd_of_t(t))
@@ -212,7 +221,27 @@ class NativeController(FMUInstance):
         return vd
 
     def __call__(self, t: float, meas: Mapping[str, Any]) -> Command:
-        """Torques for time ``t`` (s) from the FMU outputs ``meas`` (by name, SI)."""
+        """Torques for time ``t`` from the plant outputs ``meas``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        meas : mapping
+            Plant outputs by FMU name (SI; contacts 0/1).
+
+        Returns
+        -------
+        Command
+            T1, T2 (N.m) and the diagnostics by ``diag_names``.
+
+        Raises
+        ------
+        ValueError
+            A non-finite contact flag, or a non-finite Vd.
+        FMUError
+            The FMU refused a call (the message holds its log).
+        """
         values = self._in_val
         for i, name in enumerate(self._real_in):
             values[i] = meas[name]

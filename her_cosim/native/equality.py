@@ -35,8 +35,19 @@ _TIMING = ("wall_s",)
 
 
 def rel_diff(a: float, b: float) -> float:
-    """``|a - b| / max(|a|, |b|)``; 0 when both are equal (nan == nan included), inf for nan
-    against a number."""
+    """Relative difference of two numbers.
+
+    Parameters
+    ----------
+    a, b : float
+        The Python and the native value.
+
+    Returns
+    -------
+    float
+        ``|a - b| / max(|a|, |b|)``; 0 when both are equal (nan == nan included), inf for nan
+        against a number.
+    """
     if a == b or (math.isnan(a) and math.isnan(b)):
         return 0.0
     if math.isnan(a) or math.isnan(b):
@@ -47,8 +58,20 @@ def rel_diff(a: float, b: float) -> float:
 def recorded_measurements(
     res: RunResult, names: Sequence[str]
 ) -> Iterator[tuple[float, dict[str, float]]]:
-    """``(t, {name: value})`` for every recorded row that carried a command (the final row is
-    skipped)."""
+    """The measurements of every recorded row that carried a command (the final row is skipped).
+
+    Parameters
+    ----------
+    res : RunResult
+        A recorded run.
+    names : sequence of str
+        The controller's inputs.
+
+    Yields
+    ------
+    tuple of (float, dict)
+        ``(t, {name: value})``, t in s.
+    """
     cols = [res[n] for n in names]
     has_cmd = np.isfinite(res["T1"])
     for k in np.nonzero(has_cmd)[0]:
@@ -59,6 +82,17 @@ def compare_on_records(
     res: RunResult, scenario: Scenario, law: str, control: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """Call the Python ``law`` and its native twin on every measurement recorded in ``res``.
+
+    Parameters
+    ----------
+    res : RunResult
+        A recorded run (its inputs at every step are replayed).
+    scenario : Scenario
+        The run's scenario (Vd, controller model).
+    law : {"drtc", "tvc"}
+        The law.
+    control : mapping, optional
+        Controller options (``tie_break``, model fields); default the scenario's.
 
     Returns
     -------
@@ -97,6 +131,13 @@ def compare_on_records(
 
 def compare_closed_loop(scenario: Scenario, law: str) -> dict[str, Any]:
     """The closed loop with the Python ``law`` and with ``<law>-native``: metrics side by side.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+    law : {"drtc", "tvc"}
+        The law.
 
     Returns
     -------

@@ -34,8 +34,14 @@ __all__ = ["HilResult", "hil_config", "hil_path", "hil_result", "run_hil", "writ
 
 
 def hil_path() -> Path:
-    """``build/hil/her-hil`` (or ``$HER_HIL``), built with CMake when missing or older than
-    ``fmu/``."""
+    """The bench loop: ``build/hil/her-hil`` (or ``$HER_HIL``), built when missing or stale.
+
+    Returns
+    -------
+    Path
+        The her-hil executable; :func:`~her_cosim.native.controller.built_file` raises
+        ``FMUBuildError`` when it is missing and cannot be built, or ``$HER_HIL`` names no file.
+    """
     return built_file("HER_HIL", default_fmu_file().parent.parent / "hil" / "her-hil")
 
 
@@ -65,8 +71,13 @@ class HilResult:
     notices: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON object of ``her-cosim hil --json``: the metrics, then real_time_factor,
-        timing and rt."""
+        """The JSON object of ``her-cosim hil --json``.
+
+        Returns
+        -------
+        dict
+            The metrics, then ``real_time_factor``, ``timing`` and ``rt``.
+        """
         return {
             **self.metrics,
             "real_time_factor": self.report["real_time_factor"],
@@ -101,12 +112,25 @@ def hil_config(
 ) -> str:
     """her-hil's configuration text for ``scenario`` with the native ``controller``.
 
-    ``plant_dir`` and ``control_dir`` are extracted FMU folders (default: this process's extraction
-    of ``build/fmu/HER.fmu`` and ``HERControl.fmu``, removed when the process exits). With
-    ``diag=False`` no ``ctrl.*`` column is recorded (the metrics need none). ``record`` names the
-    plant outputs to record (default: every one; ``time``, ``T1`` and ``T2`` are always recorded,
-    e.g. :data:`her_cosim.metrics.SIGNALS` for the metrics). ``timing=False`` skips the per-step
-    execution times (``exec_*`` are None).
+    Parameters
+    ----------
+    scenario, controller, realtime, out, spin_us
+        As :func:`run_hil`.
+    plant_dir, control_dir : Path, optional
+        Extracted FMU folders (default: this process's extraction of ``build/fmu/HER.fmu`` and
+        ``HERControl.fmu``, removed when the process exits).
+    diag : bool
+        Record the ``ctrl.*`` columns (the metrics need none).
+    record : sequence of str, optional
+        The plant outputs to record (default: every one; ``time``, ``T1`` and ``T2`` always are),
+        e.g. :data:`her_cosim.metrics.SIGNALS` for the metrics.
+    timing : bool
+        Measure the per-step execution times (False: ``exec_*`` are None).
+
+    Returns
+    -------
+    str
+        ``KEY = VALUE`` lines.
 
     Raises
     ------
@@ -176,16 +200,27 @@ def write_bundle(
     out: Path | str | None = None,
     spin_us: float = 0.0,
 ) -> Path:
-    """Write her-hil's configuration ``config`` and the extracted FMUs beside it
-    (``<config>.fmus/``).
+    """Write her-hil's configuration ``config`` and the extracted FMUs in ``<config>.fmus/``.
 
     The bundle runs without Python: ``her-hil CONFIG`` (or on a bench target with its own build of
     the binaries, given as ``plant_binary=`` and ``controller_binary=``).
+
+    Parameters
+    ----------
+    config : path
+        The configuration file to write (its folder must exist).
+    scenario, controller, realtime, out, spin_us
+        As :func:`run_hil`.
 
     Returns
     -------
     Path
         The configuration file.
+
+    Raises
+    ------
+    HerError
+        The folder does not exist, or :func:`hil_config` refuses the scenario or controller.
     """
     config = Path(config).resolve()
     if not config.parent.is_dir():
@@ -242,6 +277,11 @@ def run_hil(
         Seconds before her-hil is stopped.
     fmu : path, optional
         The plant FMU (default :func:`her_cosim.fmu.fmu_path`).
+
+    Returns
+    -------
+    HilResult
+        Metrics, her-hil's report (timing, real-time factor) and the recorded signals.
 
     Raises
     ------
@@ -301,7 +341,25 @@ def hil_result(
     controller: str,
     notices: list[str] | None = None,
 ) -> HilResult:
-    """A :class:`HilResult` from her-hil's JSON ``report`` and its ``out_npy`` ``table``."""
+    """A :class:`HilResult` from her-hil's JSON ``report`` and its ``out_npy`` ``table``.
+
+    Parameters
+    ----------
+    report : dict
+        her-hil's JSON report (with ``columns``).
+    table : numpy.ndarray
+        The recorded rows x columns (float64).
+    scenario : Scenario
+        The run's scenario (Vd for the metrics, ids for ``meta``).
+    controller : str
+        ``drtc-native`` or ``tvc-native``.
+    notices : list of str, optional
+        her-hil's notices.
+
+    Returns
+    -------
+    HilResult
+    """
     names = report["columns"]
     dtype = [(n, table.dtype) for n in names]
     if len(table):  # the rows as records, without a copy (the .npy is C-ordered rows x columns)

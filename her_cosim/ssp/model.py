@@ -87,8 +87,8 @@ class SspSystem:
     @property
     def law(self) -> str:
         """The controller: ``"drtc"`` / ``"tvc"`` (DRTC.fmu / TVC.fmu), ``"drtc-native"`` /
-        ``"tvc-native"``
-        (HERControl.fmu and its ``law`` parameter)."""
+        ``"tvc-native"`` (HERControl.fmu and its ``law`` parameter).
+        """
         comp = self.components[CONTROLLER]
         if comp.model_identifier == NATIVE_FMU:
             return f"{comp.parameters.get('law', 'drtc')}-native"
