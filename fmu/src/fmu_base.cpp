@@ -69,10 +69,6 @@ InstanceBase::InstanceBase(std::uint64_t tag, const char* name, LogSink sink, bo
 
 InstanceBase::~InstanceBase() { tag_ = 0; }
 
-bool InstanceBase::is_instance(const void* p, std::uint64_t tag) noexcept {
-    return p != nullptr && static_cast<const InstanceBase*>(p)->tag_ == tag;
-}
-
 // ---- logging --------------------------------------------------------------------------------------
 
 void InstanceBase::vlog(Status status, const char* fmt, std::va_list args) const noexcept {
@@ -177,15 +173,9 @@ const char* InstanceBase::phase_name(unsigned phase) const noexcept {
     }
 }
 
-bool InstanceBase::allowed(unsigned legal, const char* fn) const noexcept {
-    if (phase_ & legal) return true;
+bool InstanceBase::refuse_illegal_call(const char* fn) const noexcept {
     log(kError, "%s: illegal call in state %s", fn, phase_name(phase_));
     return false;
-}
-
-void InstanceBase::after_call(Status status) noexcept {
-    if (status == kFatal) phase_ = kFatalState;
-    else if (status == kError && phase_ != kFatalState) phase_ = kErrorState;
 }
 
 // ---- resource location ----------------------------------------------------------------------------

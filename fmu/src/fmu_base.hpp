@@ -75,7 +75,9 @@ public:
     InstanceBase& operator=(const InstanceBase&) = delete;
 
     /// True when `p` points to a live instance of a model tagged `tag` (non-null and tagged).
-    static bool is_instance(const void* p, std::uint64_t tag) noexcept;
+    static bool is_instance(const void* p, std::uint64_t tag) noexcept {
+        return p != nullptr && static_cast<const InstanceBase*>(p)->tag_ == tag;
+    }
 
     const char* name() const noexcept { return name_.c_str(); }
     int fmi_version() const noexcept { return fmi_version_; }
@@ -102,9 +104,14 @@ public:
     // --- state machine -----------------------------------------------------------------------------
     unsigned phase() const noexcept { return phase_; }
     /// Checks the current state against `legal`; logs "fn: illegal call in state X" and returns false otherwise.
-    bool allowed(unsigned legal, const char* fn) const noexcept;
+    bool allowed(unsigned legal, const char* fn) const noexcept {
+        return (phase_ & legal) != 0 || refuse_illegal_call(fn);
+    }
     /// Records the outcome of a call: Error moves to the Error state, Fatal to Fatal.
-    void after_call(Status status) noexcept;
+    void after_call(Status status) noexcept {
+        if (status == kFatal) phase_ = kFatalState;
+        else if (status == kError && phase_ != kFatalState) phase_ = kErrorState;
+    }
     /// The state's name in this instance's standard (FMI 3.0 calls StepComplete "StepMode").
     const char* phase_name(unsigned phase) const noexcept;
 
@@ -116,6 +123,8 @@ protected:
 
 private:
     void vlog(Status status, const char* fmt, std::va_list args) const noexcept;
+    /// Logs "fn: illegal call in state X"; returns false.
+    bool refuse_illegal_call(const char* fn) const noexcept;
 
     std::string name_;
     LogSink sink_;
