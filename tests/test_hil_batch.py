@@ -11,7 +11,8 @@ from her_cosim.errors import HerError
 from her_cosim.metrics import SIGNALS, metrics
 from her_cosim.native import run_hil
 from her_cosim.native.batch import HilBatch
-from her_cosim.scenarios import BUILTIN
+from her_cosim.scenarios import BUILTIN, Terrain
+from her_cosim.terrain import rough_profile, write_table
 
 #: 0.8 s on the paper's rough terrain: every step has contact, traction and suspension motion.
 ROUGH = BUILTIN["rough"].with_overrides(t_end=0.8)
@@ -31,16 +32,19 @@ def _table(res) -> np.ndarray:
 
 
 def test_restored_plant_gives_a_fresh_plants_results(hil_batch):
-    """Runs 2-4 share run 1's plant configuration, so her-hil restores the plant's FMU state taken
-    after its initialization instead of instantiating it (the terrain and the static equilibrium
-    are not rebuilt). Each table equals, bit for bit, the one of a her-hil process that
-    instantiates everything afresh (``run_hil``); that includes a restore after a run the plant
-    ended with a discard (no successful last step) and a change of law and speed in between."""
+    """A run with the plant configuration of a recent run (the same terrain and plant
+    parameters; law, speed and controller model may differ) makes her-hil restore that plant's
+    FMU state taken after its initialization instead of instantiating it (the terrain and the
+    static equilibrium are not rebuilt). Each table equals, bit for bit, the one of a her-hil
+    process that instantiates everything afresh (``run_hil``); that includes restores after a run
+    the plant ended with a discard (no successful last step), and a return to a configuration
+    after another one ran."""
     runs = [(SHORT, "drtc-native"), (SHORT.with_overrides(Vd=0.8), "tvc-native"),
-            (SHORT, "drtc-native"), (ROUGH, "drtc-native"), (ROUGH, "tvc-native")]
+            (ROUGH, "drtc-native"), (SHORT, "drtc-native"), (ROUGH, "tvc-native"),
+            (ROUGH.with_overrides(plant={"mu": 0.4}), "drtc-native")]
     got = [hil_batch.run(s, c, diag=True) for s, c in runs]
-    assert [g.report["plant"] for g in got] == ["instantiated", "restored", "restored",
-                                                "instantiated", "restored"]
+    assert [g.report["plant"] for g in got] == ["instantiated", "restored", "instantiated",
+                                                "restored", "restored", "instantiated"]
     assert got[0].report["end_reason"] == "end_of_terrain"
     for (s, c), g in zip(runs, got):
         fresh = run_hil(s, c)
@@ -48,6 +52,22 @@ def test_restored_plant_gives_a_fresh_plants_results(hil_batch):
         assert g.result.names == fresh.result.names
         assert np.array_equal(_table(g), _table(fresh), equal_nan=True)
         assert g.report["end_reason"] == fresh.report["end_reason"]
+
+
+def test_a_terrain_table_rewritten_under_its_name_is_read_again(hil_batch, tmp_path):
+    """The plant's configuration includes the version (inode, size, time) of a file it names: the
+    same ``terrain.file`` with other contents gets a new instance, not the kept one."""
+    table = tmp_path / "terrain.csv"
+    scen = ROUGH.with_overrides(terrain=Terrain(kind="table", file=str(table)))
+    write_table(table, *rough_profile(1, 0.2))
+    a = hil_batch.run(scen, "drtc-native")
+    write_table(table, *rough_profile(2, 0.2))  # atomic replace: a new file under the old name
+    b = hil_batch.run(scen, "drtc-native")
+    assert [a.report["plant"], b.report["plant"]] == ["instantiated", "instantiated"]
+    fresh = run_hil(scen, "drtc-native")
+    assert np.array_equal(b.result["x"], fresh.result["x"])
+    assert not np.array_equal(a.result["wheel1.y"], b.result["wheel1.y"])
+    assert hil_batch.run(scen, "tvc-native").report["plant"] == "restored"
 
 
 def test_recorded_subset_gives_the_full_records_metrics(hil_batch):
