@@ -36,6 +36,12 @@ __all__ = ["Plant", "FMUInstance", "PlantState", "END_REASONS", "convert_value",
 #: Values of :attr:`Plant.end_reason` (``None`` while the run can go on).
 END_REASONS = ("flipped", "end_of_terrain", "discard")
 
+#: Prototype of the hot-path FMI 2.0 callers (:meth:`Plant._untyped`): no argument types, an int
+#: result, and the GIL kept during the call. A call takes about a microsecond; releasing the GIL and
+#: taking it back cost a sizeable share of that, and the FMU's logger callback takes the GIL again
+#: from the same thread.
+_HOT = ctypes.PYFUNCTYPE(ctypes.c_int)
+
 
 # --------------------------------------------------------------------------------------------------
 
@@ -514,8 +520,11 @@ class Plant(FMUInstance):
     def _untyped(self, role: str) -> Any:
         """The FMU function of ``role`` (:meth:`her_cosim.fmi_standard.Standard.hot`) without
         argument types (returning int): called with ctypes objects (c_void_p, c_double, c_size_t,
-        arrays) and small ints (fmi2Boolean) only, which skips the per-argument conversion of typed
-        prototypes."""
+        arrays, byref) and small ints (fmi2Boolean) only, which skips the per-argument conversion
+        of typed prototypes. FMI 2.0: through :data:`_HOT`, which keeps the GIL."""
+        if self._std.version == 2:
+            f = self._f[self._std.names[role]]
+            return _HOT(ctypes.cast(f, ctypes.c_void_p).value)
         return self._std.hot(self._f, role, typed=False, out=self._step_out)
 
     @property
