@@ -415,8 +415,8 @@ class Plant(FMUInstance):
         b_vr = self._ref((ctypes.c_uint * max(1, nb))(*[self._vr[n][0] for n in boolean]))
         r_val = self._ref(values, Values.real.offset)
         b_val = self._ref(values, Values.boolean.offset)
-        return (self._untyped("get_real"), r_vr, ctypes.c_size_t(nr), r_val,
-                self._untyped("get_boolean"), b_vr, ctypes.c_size_t(nb), b_val, nb, values,
+        return (self._untyped("get_real"), r_vr, self._size(nr), r_val,
+                self._untyped("get_boolean"), b_vr, self._size(nb), b_val, nb, values,
                 unpack, order)
 
     def stepper(self, names: Sequence[str] | None = None) -> Callable[..., Any]:
@@ -441,10 +441,10 @@ class Plant(FMUInstance):
         ParameterError
             A name that is not an output of the FMU.
         """
-        torque, two = self._torque, ctypes.c_size_t(2)
+        torque, two = self._torque, self._size(2)
         torque_ref, torque_vr = self._ref(torque), self._ref(self._torque_vr)
         out_vr, out_bvr = self._ref(self._out_real_vr), self._ref(self._out_bool_vr)
-        n_real, n_bool = ctypes.c_size_t(self._nr), ctypes.c_size_t(self._nb)
+        n_real, n_bool = self._size(self._nr), self._size(self._nb)
         real_ptr, bool_ptr = ctypes.c_void_p(), ctypes.c_void_p()
         set_real, get_real = self._untyped("set_real"), self._untyped("get_real")
         get_bool, do_step = self._untyped("get_boolean"), self._untyped("do_step")
@@ -510,6 +510,12 @@ class Plant(FMUInstance):
             return obj
         return ctypes.c_void_p(ctypes.addressof(obj) + offset)
 
+    def _size(self, n: int) -> Any:
+        """The count ``n`` (size_t) for the :meth:`_untyped` callers: for FMI 2.0 the argument
+        that ``c_size_t.from_param(n)`` builds, passed as is on every call; a ``c_size_t`` for the
+        FMI 3.0 wrappers."""
+        return ctypes.c_size_t.from_param(n) if self._std.version == 2 else ctypes.c_size_t(n)
+
     def _component_arg(self) -> Any:
         """The instance's fmi2Component for the :meth:`_untyped` callers (as :meth:`_ref`: a
         reference to the byte at that address for FMI 2.0)."""
@@ -519,9 +525,10 @@ class Plant(FMUInstance):
 
     def _untyped(self, role: str) -> Any:
         """The FMU function of ``role`` (:meth:`her_cosim.fmi_standard.Standard.hot`) without
-        argument types (returning int): called with ctypes objects (c_void_p, c_double, c_size_t,
-        arrays, byref) and small ints (fmi2Boolean) only, which skips the per-argument conversion
-        of typed prototypes. FMI 2.0: through :data:`_HOT`, which keeps the GIL."""
+        argument types (returning int): called with ctypes objects (c_void_p, c_double, arrays,
+        byref, ``from_param`` arguments) and small ints (fmi2Boolean) only, which skips the
+        per-argument conversion of typed prototypes. FMI 2.0: through :data:`_HOT`, which keeps
+        the GIL."""
         if self._std.version == 2:
             f = self._f[self._std.names[role]]
             return _HOT(ctypes.cast(f, ctypes.c_void_p).value)
