@@ -81,6 +81,12 @@ class ContractMachine(RuleBasedStateMachine):
     LEGAL: dict[str, set[str]] = {}
     ME_ONLY: frozenset[str] = frozenset()
     stats: Counter = Counter()
+    #: The standard's function-name prefix (``fmi2``, ``fmi3``) of the shared lifecycle rules.
+    PREFIX = "fmi2"
+
+    def _running_phase(self, i: int) -> str:
+        """The phase of instance ``i`` after a successful ExitInitializationMode."""
+        raise NotImplementedError
 
     def call(self, i: int, fname: str, *args, legal: str | None = None, expect=None):
         """Call fname on instance i and check the contract; ``expect``: the statuses allowed when
@@ -114,13 +120,25 @@ class ContractMachine(RuleBasedStateMachine):
 
     @rule(i=st.integers(0, 1))
     def enter(self, i):
-        if self.call(i, "fmi2EnterInitializationMode", legal="enter", expect={OK}) == OK:
+        if self.call(i, f"{self.PREFIX}EnterInitializationMode", legal="enter", expect={OK}) == OK:
             self.models[i].phase = INIT
 
     @rule(i=st.integers(0, 1))
+    def exit(self, i):
+        # OK, or Error when the parameters set are invalid (the plant's message is logged).
+        if self.call(i, f"{self.PREFIX}ExitInitializationMode", legal="exit",
+                     expect={OK, ERROR}) == OK:
+            self.models[i].phase, self.models[i].ready = self._running_phase(i), True
+
+    @rule(i=st.integers(0, 1))
     def terminate(self, i):
-        if self.call(i, "fmi2Terminate", legal="terminate", expect={OK}) == OK:
+        if self.call(i, f"{self.PREFIX}Terminate", legal="terminate", expect={OK}) == OK:
             self.models[i].phase = TERM
+
+    @rule(i=st.integers(0, 1))
+    def reset(self, i):
+        if self.call(i, f"{self.PREFIX}Reset", legal="reset", expect={OK}) == OK:
+            self.models[i].reset()
 
     @invariant()
     def never_fatal(self):

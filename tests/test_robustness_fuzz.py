@@ -93,6 +93,10 @@ class Model:
     def restore(self, snap: tuple) -> None:
         self.phase, self.time, self.stop, self.ready = snap
 
+    def reset(self) -> None:
+        """After fmi2Reset."""
+        self.phase, self.time, self.stop, self.ready = INST, 0.0, None, False
+
 
 def make_machine(fmu, reference: np.ndarray, stats: Counter):
     variables_ = variables(fmu)
@@ -115,6 +119,9 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                            "free": "fmi2FreeFMUstate", "size": "fmi2SerializedFMUstateSize",
                            "serialize": "fmi2SerializeFMUstate",
                            "deserialize": "fmi2DeSerializeFMUstate"}
+
+        def _running_phase(self, i):
+            return STEP_OK
 
         @initialize()
         def start(self) -> None:
@@ -141,18 +148,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                           expect={OK} if good else {ERROR})
             if s == OK:
                 m.time, m.stop = start, (stop if stop_defined else None)
-
-        @rule(i=st.integers(0, 1))
-        def exit(self, i):
-            # OK, or Error when the parameters set are invalid (the plant's message is logged).
-            if self.call(i, "fmi2ExitInitializationMode", legal="exit", expect={OK, ERROR}) == OK:
-                self.models[i].phase, self.models[i].ready = STEP_OK, True
-
-        @rule(i=st.integers(0, 1))
-        def reset(self, i):
-            if self.call(i, "fmi2Reset", legal="reset", expect={OK}) == OK:
-                m = self.models[i]
-                m.phase, m.time, m.stop, m.ready = INST, 0.0, None, False
 
         @rule(i=st.integers(0, 1))
         def reset_then_well_formed_run(self, i):

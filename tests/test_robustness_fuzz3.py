@@ -146,6 +146,10 @@ class Model:
     def restore(self, snap: tuple) -> None:
         self.phase, self.time, self.stop, self.ready = snap
 
+    def reset(self) -> None:
+        """After fmi3Reset."""
+        self.phase, self.time, self.stop, self.ready = INST, 0.0, None, False
+
 
 def make_machine(
     fmu,
@@ -187,6 +191,10 @@ def make_machine(
                            "serialize": "fmi3SerializeFMUState",
                            "deserialize": "fmi3DeserializeFMUState"}
         BYTE = ctypes.c_uint8
+        PREFIX = "fmi3"
+
+        def _running_phase(self, i):
+            return EVENT if self.models[i].me else STEP
 
         @initialize()
         def start(self) -> None:
@@ -235,23 +243,6 @@ def make_machine(
             )
             if s == OK:
                 m.phase, m.time, m.stop = INIT, start, (stop if stop_defined else None)
-
-        @rule(i=st.integers(0, 1))
-        def exit(self, i):
-            m = self.models[i]
-            if self.call(i, "fmi3ExitInitializationMode", legal="exit", expect={OK, ERROR}) == OK:
-                m.phase, m.ready = (EVENT if m.me else STEP), True
-
-        @rule(i=st.integers(0, 1))
-        def terminate(self, i):
-            if self.call(i, "fmi3Terminate", legal="terminate", expect={OK}) == OK:
-                self.models[i].phase = TERM
-
-        @rule(i=st.integers(0, 1))
-        def reset(self, i):
-            if self.call(i, "fmi3Reset", legal="reset", expect={OK}) == OK:
-                m = self.models[i]
-                m.phase, m.time, m.stop, m.ready = INST, 0.0, None, False
 
         @rule(i=st.integers(0, 1))
         def reset_then_well_formed_run(self, i):

@@ -114,6 +114,10 @@ class Model:
     def restore(self, snap: tuple) -> None:
         self.phase, self.ready, self.wild = snap
 
+    def reset(self) -> None:
+        """After fmi2Reset."""
+        self.phase, self.ready, self.wild = INST, False, False
+
 
 def make_machine(fmu, reference: np.ndarray, stats: Counter):
     variables_ = variables(fmu)
@@ -141,6 +145,9 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         LEGAL = LEGAL
         stats = stats_
+
+        def _running_phase(self, i):
+            return EVENT
 
         @initialize()
         def start(self) -> None:
@@ -171,18 +178,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def setup(self, i, start):
             self.call(i, "fmi2SetupExperiment", 0, 0.0, start, 0, 0.0, legal="setup",
                       expect={OK} if math.isfinite(start) else {ERROR})
-
-        @rule(i=st.integers(0, 1))
-        def exit(self, i):
-            # OK, or Error when the parameters set are invalid (the plant's message is logged).
-            if self.call(i, "fmi2ExitInitializationMode", legal="exit", expect={OK, ERROR}) == OK:
-                self.models[i].phase, self.models[i].ready = EVENT, True
-
-        @rule(i=st.integers(0, 1))
-        def reset(self, i):
-            if self.call(i, "fmi2Reset", legal="reset", expect={OK}) == OK:
-                m = self.models[i]
-                m.phase, m.ready, m.wild = INST, False, False
 
         @rule(i=st.integers(0, 1))
         def enter_event_mode(self, i):
