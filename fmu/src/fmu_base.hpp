@@ -95,6 +95,10 @@ public:
     Status error(const char* fn, const char* what) const noexcept;
     /// True (after logging "fn: what is a null pointer") when p is null.
     bool null_pointer(const void* p, const char* fn, const char* what) const noexcept;
+    /// True (after logging which) when the value-reference array or the value array of a get/set is null.
+    bool null_arrays(const void* vr, const void* value, const char* fn) const noexcept {
+        return null_pointer(vr, fn, "vr[]") || null_pointer(value, fn, "value[]");
+    }
     /// True (after logging "fn: what = v is not finite") when v is NaN or infinite.
     bool invalid_number(double v, const char* fn, const char* what) const noexcept;
     /// True (after logging) when an array argument of n elements has n != expected.

@@ -197,7 +197,7 @@ bool read_binding(std::uint32_t vr, Bindings& b, Out& out) {
 template <VarType V, class Out>
 Status Instance::get(const ValueRef vr[], std::size_t n, Out value[], const char* fn) {
     if (n == 0) return kOK;
-    if (null_pointer(vr, fn, "vr[]") || null_pointer(value, fn, "value[]")) return kError;
+    if (null_arrays(vr, value, fn)) return kError;
     const Status s = prepare_read(vr, n, fn);
     if (s != kOK) return s;
     const double F_hold = plant_ready_ ? plant_.holding_force_N() : 0.0;
@@ -220,7 +220,7 @@ Status Instance::get(const ValueRef vr[], std::size_t n, Out value[], const char
 template <VarType V, class In>
 Status Instance::set(const ValueRef vr[], std::size_t n, const In value[], const char* fn) {
     if (n == 0) return kOK;
-    if (null_pointer(vr, fn, "vr[]") || null_pointer(value, fn, "value[]")) return kError;
+    if (null_arrays(vr, value, fn)) return kError;
     Bindings b = bindings(nullptr);
     bool inputs_changed = false;
     for (std::size_t i = 0; i < n; ++i) {

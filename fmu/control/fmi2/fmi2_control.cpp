@@ -120,12 +120,6 @@ fmi2Status unsupported(fmi2Component c, const char* fn) noexcept {
     return fmi2Error;
 }
 
-/// True (after logging) when n > 0 values are passed through a null array.
-bool null_arrays(const Instance& in, const fmi2ValueReference vr[], std::size_t n, const void* value,
-                 const char* fn) noexcept {
-    return n > 0 && (in.null_pointer(vr, fn, "vr[]") || in.null_pointer(value, fn, "value[]"));
-}
-
 bool is(std::uint32_t vr, Type type, Causality causality) {
     return vr < kNumVariables && kVariables[vr].type == type && kVariables[vr].causality == causality;
 }
@@ -265,7 +259,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     const char* fn = "fmi2GetReal";
     return call(c, fn, kGet | kInstantiated, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             const std::uint32_t r = vr[i];
             if (r < kTieBreakVr) {
@@ -293,7 +287,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     const char* fn = "fmi2SetReal";
     return call(c, fn, kSetup | kStepComplete, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             const std::uint32_t r = vr[i];
             if (r < kTieBreakVr) {
@@ -319,7 +313,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     const char* fn = "fmi2GetBoolean";
     return call(c, fn, kGet | kInstantiated, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             if (vr[i] == 23 || vr[i] == 27) {
                 value[i] = in.y.wheel[vr[i] == 23 ? 0 : 1].contact ? fmi2True : fmi2False;
@@ -335,7 +329,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     const char* fn = "fmi2SetBoolean";
     return call(c, fn, kSetup | kStepComplete, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             if (vr[i] == 23 || vr[i] == 27) {
                 in.y.wheel[vr[i] == 23 ? 0 : 1].contact = value[i] != fmi2False;
@@ -362,7 +356,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     const char* fn = "fmi2GetString";
     return call(c, fn, kAny, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             if (vr[i] == kTieBreakVr) {
                 value[i] = in.tie_break == TieBreak::utilisation ? "utilisation" : "paper";
@@ -380,7 +374,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     const char* fn = "fmi2SetString";
     return call(c, fn, kSetup, [&](Instance& in) {
-        if (null_arrays(in, vr, nvr, value, fn)) return kError;
+        if (nvr > 0 && in.null_arrays(vr, value, fn)) return kError;
         for (size_t i = 0; i < nvr; ++i) {
             const char* v = value[i] ? value[i] : "";
             if (vr[i] == kTieBreakVr && (std::strcmp(v, "utilisation") == 0 || std::strcmp(v, "paper") == 0)) {
