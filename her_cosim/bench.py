@@ -571,7 +571,8 @@ def breakdown(fmu: Path, n: int) -> dict[str, Any]:
                 packed.clear()
 
         parts = {
-            "values_reader(DRTC.inputs) (controller input: 2 FMI calls, one unpack)": measure,
+            "values_reader(DRTC.inputs) (controller input: 2 FMI calls, one unpack; in the loop "
+            "the stepper makes them after the step)": measure,
             "DRTC.solve": lambda: ctrl.solve(0.0, values),
             "time, torques, diagnostics of the row (one struct pack, one append)": rows,
         }

@@ -249,7 +249,9 @@ def render(r: dict[str, Any]) -> str:
             "ctypes arguments; each row's time, torques and diagnostics are packed as C doubles "
             "(one `struct` call), joined per chunk into a buffer whose structured view is the "
             "result (no copy); the common case (controller and row every step, no delay) has a "
-            "loop of its own; DRTC's law is one Python frame. "
+            "loop of its own, where the step also reads the next controller inputs; the FMI 2.0 "
+            "hot calls keep the GIL and take prebuilt arguments (`byref`, `from_param`); DRTC's "
+            "law is one Python frame. "
             "Results are "
             f"bit-identical (pinned sha256 of runs in tests/test_master_options.py).")
         add("")

@@ -271,3 +271,21 @@ def test_common_case_loop_equals_the_general_loop(her_fmu, case):
     reason, steps = expected.get(case, ("t_end", 1000))
     assert hot.end_reason.startswith(reason) and hot.steps == steps
     assert len(hot.data) == (1 if case == "no_keep" else steps + 1)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_stepper_with_names_reads_what_values_reader_reads(her_fmu, fmi):
+    """Plant.stepper(names): after each step taken, the values values_reader(names) would read (the
+    same FMI calls); None once the step is not taken (end of the terrain)."""
+    from her_cosim.fmu import fmu_path
+
+    s = get_scenario("flat")
+    params = {**s.fmu_parameters(), "terrain.x_max": 1.5}
+    with Plant(params, fmu=her_fmu if fmi == 2 else fmu_path(fmi=3)) as plant:
+        names = DRTC.inputs
+        read, step_read = plant.values_reader(names), plant.stepper(names)
+        steps = 0
+        while (values := step_read(60.0, 60.0, s.h)) is not None:
+            steps += 1
+            assert values == read() and values[-1] in (0, 1) and values[0] > 0.0
+        assert plant.end_reason == "end_of_terrain" and 100 < steps < 2000
