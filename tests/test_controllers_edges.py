@@ -128,6 +128,12 @@ def test_utilisation_of_forces_below_one_newton(F1, F2, u):
     assert utilisation(F1, F2, -1.0, 2.0, -3.0, 4.0) == u  # one exact or correctly rounded division
 
 
+def test_utilisation_with_a_wheel_whose_interval_is_zero():
+    # D_i = [0, 0] (an unloaded wheel in contact): its zero force counts 0, not 0/0
+    assert utilisation(0.0, 0.5, 0.0, 0.0, -1.0, 2.0) == 0.25
+    assert utilisation(-0.5, 0.0, -1.0, 2.0, 0.0, 0.0) == 0.5
+
+
 TAN_HALF = 0.4636476090008061  # atan(0.5), a double with cos == 2 sin exactly (searched)
 
 
@@ -176,6 +182,29 @@ def test_singular_front_contact_rear_wheel_does_the_work(V_L):
     assert math.isnan(d["N2_pred"]) and d["ratio2"] == 0.0
 
 
+@pytest.mark.parametrize("delta", [0.0, 1.2, -1.2])
+@pytest.mark.parametrize("unloaded", [1, 2])
+def test_unloaded_wheel_gets_no_traction_at_any_contact_angle(unloaded, delta):
+    """In contact with Fs_i = 0 (xi = 0, at rest): D_i = [0, 0] however steep the contact, also
+    where one friction condition gives no bound (|delta| = 1.2 rad > atan(1/mu)); the other
+    wheel (delta = 0) does the work, F = m a_des."""
+    assert traction_interval(0.0, delta, 0.5, 320.0) == (0.0, 0.0)
+    Fs = (0.0, 588.0) if unloaded == 1 else (588.0, 0.0)
+    deltas = (delta, 0.0) if unloaded == 1 else (0.0, -delta)
+    d = DRTC(1.0)(0.0, meas(V_L=0.5, Fs=Fs, delta=deltas)).diag
+    i, j = unloaded, 3 - unloaded
+    assert (d[f"lo{i}"], d[f"hi{i}"], d[f"F{i}"], d[f"Fs{i}"]) == (0.0, 0.0, 0.0, 0.0)
+    assert d["case"] == CASE_SEGMENT and d["sensor_fault"] == 0.0
+    assert d[f"F{j}"] == pytest.approx(M * KP * 0.5, rel=REL)
+
+
+def test_one_metre_per_second_squared_level_tie_splits_equally():
+    # Kp = 2 1/s and Vd - V_L = 0.5 m/s: b = 1 m/s^2 exactly; equal bounds, omega = 0: a tie
+    d = DRTC(1.0, RobotModel(Kp=2.0))(0.0, meas(V_L=0.5)).diag
+    assert d["a_des"] == 1.0
+    assert (d["F1"], d["F2"]) == pytest.approx((M / 2, M / 2), rel=REL)
+
+
 # --- DRTC: the least-power search ------------------------------------------------------------
 
 
@@ -217,10 +246,11 @@ def test_nothing_wanted_means_no_traction(tie_break, omega):
     assert (d["F1"], d["F2"], d["P_pred"], d["P_min"]) == (0.0, 0.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize("V_L", [0.2, -0.2])
+@pytest.mark.parametrize("V_L", [0.2, -0.2, 0.0])
 def test_holding_still_every_point_is_free_and_least_utilisation_wins(V_L):
     """Vd = 0 and omega = 0: lambda_i = 0, every point of Gamma is least-power; DRTC takes the
-    least-utilisation one, the equal split (equal bounds), braking or driving."""
+    least-utilisation one, the equal split (equal bounds), braking or driving, and no traction at
+    all when nothing is wanted (V_L = 0: the origin, utilisation 0)."""
     d = DRTC(0.0)(0.0, meas(V_L=V_L)).diag
     half = M * KP * -V_L / 2
     assert (d["F1"], d["F2"]) == pytest.approx((half, half), rel=REL)
@@ -248,7 +278,7 @@ def test_valley_contacts_load_each_wheel_to_its_own_bound(V_L):
     eta = 1.0 / (M * math.cos(0.1))
     B1, B2 = (hi1, hi2) if b > 0 else (-lo1, -lo2)
     F = (b * B1 / (eta * (B1 + B2)), b * B2 / (eta * (B1 + B2)))
-    assert d["case"] == CASE_SEGMENT
+    assert d["case"] == CASE_SEGMENT and d["sensor_fault"] == 0.0
     assert (d["F1"], d["F2"]) == pytest.approx(F, rel=REL)
     # (7): N_i = (Fs_i - F_i sin delta_i) / cos delta_i, and ratio_i = |F_i| / N_i
     for i, delta in ((1, 0.1), (2, -0.1)):
