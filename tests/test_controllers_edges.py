@@ -337,14 +337,15 @@ def test_sub_newton_rectangles_keep_the_command_on_s_in_d(Fs1, Fs2, d1, d2, V_L,
 @pytest.mark.parametrize("corner", [(1, 1), (-1, -1)])
 def test_s_through_a_corner_of_d_gives_that_corner_exactly_in_d(corner, tie_break):
     """V_L chosen so that S passes through the corner (hi1, hi2) or (lo1, lo2) of D, where Gamma
-    is that one point (eta_i > 0): whether the rounding of b puts S just inside or just outside D,
+    is that one point (eta_i >= 0): whether the rounding of b puts S just inside or just outside D,
     the command is that corner (to 1e-13 relative, ~100x the 1.2e-15 measured: b's rounding
     moves S by a few ulps), and it never leaves D, not even by one ulp."""
     from controllers import traction_model as tm
 
     model = RobotModel()
-    for d1 in (0.0, 0.1, -0.35, 0.7):
-        for d2 in (0.0, -0.1, 0.45, -0.36364760900080606):
+    # a singular contact (delta = +-pi/2) has D_i = {0}: then Gamma is one point on the other axis
+    for d1 in (0.0, 0.1, -0.35, 0.7, math.pi / 2):
+        for d2 in (0.0, -0.1, 0.45, -0.36364760900080606, -math.pi / 2, 1.1, -1.3):
             Fs = (400.0, 520.0)
             lo1, hi1 = tm.traction_interval(Fs[0], d1, model.mu_eff, model.Fsat1_eff)
             lo2, hi2 = tm.traction_interval(Fs[1], d2, model.mu_eff, model.Fsat2_eff)
