@@ -239,3 +239,58 @@ def test_bad_parameter_and_missing_fmu_are_one_clear_error(tmp_path):
     with pytest.raises(ValueError, match="contact flag"):
         with NativeController("drtc", 1.0) as c:
             c(0.0, {n: math.nan if n.endswith("contact") else 0.0 for n in DRTC.inputs})
+
+
+def _edge_cases():
+    """The hand-computed corner states of tests/test_controllers_edges.py: ``(vd, model, state)``
+    (friction-cone edge on the chassis normal, singular and unloaded contacts, exact ties, the
+    cheaper end of Gamma, S through a corner of D, barely loaded wheels, valleys, Vd = 0)."""
+    from test_controllers_edges import TAN_HALF, meas
+
+    from controllers import traction_model as tm
+
+    pi2 = math.pi / 2
+    cases = [(1.0, RobotModel(mu=2.0), meas(V_L=0.5, delta=(-s * TAN_HALF, s * TAN_HALF)))
+             for s in (1.0, -1.0)]
+    cases.append((1.0, RobotModel(), meas(V_L=1.0, delta=(pi2, -pi2))))
+    cases += [(1.0, RobotModel(), meas(V_L=v, delta=(0.0, pi2))) for v in (1.0, 0.5, 1.5)]
+    for delta in (0.0, 1.2, -1.2):
+        cases.append((1.0, RobotModel(), meas(V_L=0.5, Fs=(0.0, 588.0), delta=(delta, 0.0))))
+        cases.append((1.0, RobotModel(), meas(V_L=0.5, Fs=(588.0, 0.0), delta=(0.0, -delta))))
+    cases.append((1.0, RobotModel(Kp=2.0), meas(V_L=0.5)))
+    cases += [(1.0, RobotModel(), meas(V_L=-0.36, omega=w, Fs=(400.0, 600.0))) for w in (1.0, -1.0)]
+    cases.append((1.0, RobotModel(), meas(V_L=-0.0017)))
+    cases += [(1.0, RobotModel(), meas(V_L=1.0, omega=w)) for w in (0.0, 0.5)]
+    cases += [(0.0, RobotModel(), meas(V_L=v)) for v in (0.2, -0.2, 0.0)]
+    cases += [(1.0, RobotModel(), meas(V_L=v, delta=(0.1, -0.1))) for v in (0.8, 1.2, 0.99)]
+    cases += [(1.0, RobotModel(), meas(V_L=v, Fs=fs)) for v in (0.8, 1.2)
+              for fs in ((0.02, 588.0), (588.0, 0.02))]
+    model = RobotModel()
+    for d1 in (0.0, 0.1, -0.35, 0.7, pi2):
+        for d2 in (0.0, -0.1, 0.45, -0.36364760900080606, -pi2, 1.1, -1.3):
+            for corner in (1, -1):
+                Fs = (400.0, 520.0)
+                lo1, hi1 = tm.traction_interval(Fs[0], d1, model.mu_eff, model.Fsat1_eff)
+                lo2, hi2 = tm.traction_interval(Fs[1], d2, model.mu_eff, model.Fsat2_eff)
+                c1, c2 = (hi1, hi2) if corner > 0 else (lo1, lo2)
+                a0 = tm.drift_acceleration(Fs[0], d1, Fs[1], d2, 0.1, model.m, model.g)
+                b = tm.eta(d1, model.m) * c1 + tm.eta(d2, model.m) * c2
+                cases.append((1.0, model, meas(V_L=1.0 - (b + a0) / model.Kp, omega=-1.7, Fs=Fs,
+                                               delta=(d1, d2), alpha=0.1)))
+    return cases
+
+
+def test_edge_states_give_identical_commands(native):
+    """The C++ laws on the Python laws' hand-computed corner cases (exact ties, S through a corner
+    of D, singular and unloaded contacts, a friction-cone edge on the chassis normal): every torque
+    and diagnostic is bit-identical, both tie-breaks (module docstring: exact)."""
+    cases = _edge_cases()
+    for vd, model, meas in cases:
+        for law, tb in (("drtc", "utilisation"), ("drtc", "paper"), ("tvc", "utilisation")):
+            py = DRTC(vd, model, tie_break=tb) if law == "drtc" else TVC(vd, model)
+            a = py(0.0, meas)
+            b = native(law, vd, model, tb)(0.0, meas)
+            assert same(a.T1, b.T1) and same(a.T2, b.T2), (law, tb, meas, a, b)
+            bad = {k: (a.diag[k], b.diag[k]) for k in a.diag if not same(a.diag[k], b.diag[k])}
+            assert not bad, (law, tb, meas, bad)
+    assert len(cases) == 98
