@@ -1,7 +1,8 @@
 """What the API fuzzers (FMI 2.0 Co-Simulation: test_robustness_fuzz.py, FMI 2.0 Model Exchange:
 test_robustness_fuzz_me.py, FMI 3.0: test_robustness_fuzz3.py) share: status codes, special values,
 the FMU-state handle, the variables probe, value-reference strategies, the contract checked after
-every call, the shared lifecycle rules, the FMU-state rules and the campaign runner."""
+every call, the shared lifecycle rules, the set rules, the FMU-state rules and the campaign
+runner."""
 
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ from her_cosim.plant import Plant
 N_STEPS = int(os.environ.get("HER_FUZZ_STEPS", "40"))
 
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
-INIT, TERM, ERR, FATAL_STATE = "InitializationMode", "Terminated", "Error", "Fatal"
+INST, INIT, TERM, ERR, FATAL_STATE = (
+    "Instantiated", "InitializationMode", "Terminated", "Error", "Fatal")
 
 SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, -1.0, 1e308, -1e308, 5e-324]
 #: Parameters whose small positive values make a step or the terrain build arbitrarily slow (not a
@@ -144,6 +146,38 @@ class ContractMachine(RuleBasedStateMachine):
     def never_fatal(self):
         for m in getattr(self, "models", []):
             assert m.phase != FATAL_STATE
+
+
+class SetRules:
+    """Which value sets are legal, mixed into a :class:`ContractMachine` of the Co-Simulation and
+    FMI 3.0 fuzzers: a set is legal when every value reference names a variable of type ``t`` (FMI
+    2.0 names: Real, Integer, Boolean, String) that is an input, or a parameter before the end of
+    initialization; a legal set of a parameter makes the model not ready. Subclasses set
+    :attr:`VR_INFO` (value reference -> model variable) and override :meth:`_type_of` where their
+    standard names types otherwise."""
+
+    VR_INFO: dict = {}
+
+    def _type_of(self, vr):
+        """The variable's type in FMI 2.0 names (None for an unknown value reference)."""
+        v = self.VR_INFO.get(vr)
+        return None if v is None else v.type
+
+    def _settable(self, i, vrs, t) -> bool:
+        m = self.models[i]
+        for vr in vrs:
+            v = self.VR_INFO.get(vr)
+            if v is None or self._type_of(vr) != t:
+                return False
+            if v.causality == "parameter" and m.phase not in (INST, INIT):
+                return False
+            if v.causality not in ("parameter", "input"):
+                return False
+        return True
+
+    def _after_set(self, i, vrs, status):
+        if status == OK and any(self.VR_INFO[vr].causality == "parameter" for vr in vrs):
+            self.models[i].ready = False
 
 
 class FMUStateRules:

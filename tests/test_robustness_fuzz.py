@@ -41,12 +41,14 @@ from fuzz_common import (
     ERROR,
     FATAL_STATE,
     INIT,
+    INST,
     OK,
     SPECIAL,
     TERM,
     ContractMachine,
     FMUStateRules,
     Handle,
+    SetRules,
     n_examples,
     run_campaign,
     tame,
@@ -59,7 +61,7 @@ N_EXAMPLES = n_examples(40)
 
 # FMI 2.0 Co-Simulation states (standard, section 4.2.4); the FMU never enters
 # StepInProgress/Canceled.
-INST, STEP_OK, STEP_FAILED = "Instantiated", "StepComplete", "StepFailed"
+STEP_OK, STEP_FAILED = "StepComplete", "StepFailed"
 ALL = {INST, INIT, STEP_OK, STEP_FAILED, TERM, ERR}
 LEGAL = {
     "setup": {INST},
@@ -110,11 +112,12 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
     def vrs_of(typ):
         return vrs_strategy(variables_, typ)
 
-    class FMIMachine(FMUStateRules, ContractMachine):
+    class FMIMachine(SetRules, FMUStateRules, ContractMachine):
         """Two HER instances and a pool of FMU state handles, driven at random."""
 
         LEGAL = LEGAL
         stats = stats_
+        VR_INFO = vr_info
         STATE_FUNCTIONS = {"get": "fmi2GetFMUstate", "set": "fmi2SetFMUstate",
                            "free": "fmi2FreeFMUstate", "size": "fmi2SerializedFMUstateSize",
                            "serialize": "fmi2SerializeFMUstate",
@@ -174,22 +177,6 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         # ---- variables
         # ----------------------------------------------------------------------------
-
-        def _settable(self, i, vrs, typ) -> bool:
-            m = self.models[i]
-            for vr in vrs:
-                v = vr_info.get(vr)
-                if v is None or v.type != typ:
-                    return False
-                if v.causality == "parameter" and m.phase not in (INST, INIT):
-                    return False
-                if v.causality not in ("parameter", "input"):
-                    return False
-            return True
-
-        def _after_set(self, i, vrs, status):
-            if status == OK and any(vr_info[vr].causality == "parameter" for vr in vrs):
-                self.models[i].ready = False
 
         @rule(i=st.integers(0, 1), vrs=vrs_of("Real"), data=st.data())
         def set_real(self, i, vrs, data):

@@ -47,12 +47,14 @@ from fuzz_common import (
     ERROR,
     FATAL_STATE,
     INIT,
+    INST,
     OK,
     SPECIAL,
     TERM,
     ContractMachine,
     FMUStateRules,
     Handle,
+    SetRules,
     n_examples,
     run_campaign,
     tame,
@@ -69,8 +71,7 @@ N_EXAMPLES = n_examples(20)  # 20 in make test: ~3000 calls
 # made.
 MIN_CALLS = int(os.environ.get("HER_FUZZ_CALLS", "0"))
 
-INST, STEP, STEP_FAILED, EVENT, CONT = (
-    "Instantiated",
+STEP, STEP_FAILED, EVENT, CONT = (
     "StepMode",
     "StepMode(discarded)",
     "EventMode",
@@ -179,13 +180,14 @@ def make_machine(
     def vrs_of(t):
         return vrs_strategy(variables_, fmi3_type.get(t, t))
 
-    class FMI3Machine(FMUStateRules, ContractMachine):
+    class FMI3Machine(SetRules, FMUStateRules, ContractMachine):
         """A CS instance (0), an ME instance (1) of the FMI 3.0 FMU, a pool of FMU state handles
         (a state is set only into an instance of the interface that made it)."""
 
         LEGAL = LEGAL
         ME_ONLY = ME_ONLY
         stats = stats_
+        VR_INFO = vr_info
         STATE_FUNCTIONS = {"get": "fmi3GetFMUState", "set": "fmi3SetFMUState",
                            "free": "fmi3FreeFMUState", "size": "fmi3SerializedFMUStateSize",
                            "serialize": "fmi3SerializeFMUState",
@@ -301,21 +303,8 @@ def make_machine(
         # ---- variables
         # ----------------------------------------------------------------------------
 
-        def _settable(self, i, vrs, t):
-            m = self.models[i]
-            for vr in vrs:
-                v = vr_info.get(vr)
-                if v is None or type_of(vr) != t:
-                    return False
-                if v.causality == "parameter" and m.phase not in (INST, INIT):
-                    return False
-                if v.causality not in ("parameter", "input"):
-                    return False
-            return True
-
-        def _after_set(self, i, vrs, status):
-            if status == OK and any(vr_info[vr].causality == "parameter" for vr in vrs):
-                self.models[i].ready = False
+        def _type_of(self, vr):
+            return type_of(vr)
 
         @rule(
             i=st.integers(0, 1),

@@ -44,6 +44,7 @@ from fuzz_common import (
     ERR,
     ERROR,
     INIT,
+    INST,
     OK,
     SPECIAL,
     TERM,
@@ -63,7 +64,7 @@ EPS = sys.float_info.epsilon  # 2^-52
 N_EXAMPLES = n_examples(30)
 
 # FMI 2.0 Model Exchange states (standard, section 3.2.3).
-INST, EVENT, CT = "Instantiated", "EventMode", "ContinuousTimeMode"
+EVENT, CT = "EventMode", "ContinuousTimeMode"
 ALL = {INST, INIT, EVENT, CT, TERM, ERR}
 RUNNING = {EVENT, CT}
 LEGAL = {
