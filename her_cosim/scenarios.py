@@ -120,6 +120,12 @@ class Scenario:
         Controller period (s), a multiple of ``h``; None: every master step.
     delay : int
         Actuation delay (master steps).
+    algorithm : str
+        Master algorithm (:data:`her_cosim.algorithms.ALGORITHMS`, default ``"fixed"``).
+    tolerance, h_min, h_max : float or None
+        The algorithm's tolerance and adaptive step bounds (s); None: its defaults.
+    order : int or None
+        Degree of the torque extrapolation (``"extrapolated"``).
     """
 
     id: str
@@ -135,6 +141,11 @@ class Scenario:
     coupling: str = "gauss-seidel"
     controller_period: float | None = None
     delay: int = 0
+    algorithm: str = "fixed"
+    tolerance: float | None = None
+    h_min: float | None = None
+    h_max: float | None = None
+    order: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("x0", "Vd", "t_end", "h"):
@@ -153,15 +164,25 @@ class Scenario:
             check_coupling(self.coupling)
             check_delay(self.delay)
             controller_steps(self.controller_period, self.h)
+            from .algorithms import check_options
+
+            check_options(self.algorithm, self.tolerance, self.h_min, self.h_max, self.order,
+                          self.h)
         except HerError as exc:
             raise ScenarioError(f"scenario {self.id!r}: {exc}") from None
 
     @property
     def master_options(self) -> dict[str, Any]:
         """The master options of :func:`her_cosim.master.run`: coupling, controller_period,
-        delay."""
-        return {"coupling": self.coupling, "controller_period": self.controller_period,
-                "delay": int(self.delay)}
+        delay, and the algorithm's when it is not the default (``fixed``)."""
+        options: dict[str, Any] = {"coupling": self.coupling,
+                                   "controller_period": self.controller_period,
+                                   "delay": int(self.delay)}
+        if self.algorithm != "fixed":
+            options["algorithm"] = self.algorithm
+            options.update({k: getattr(self, k) for k in ("tolerance", "h_min", "h_max", "order")
+                            if getattr(self, k) is not None})
+        return options
 
     def fmu_parameters(self) -> dict[str, Any]:
         """All FMU parameters this scenario sets: terrain, x0, then the plant overrides.
@@ -266,6 +287,8 @@ def load_toml(path: str | Path) -> Scenario:
         coupling = "jacobi"      # or "gauss-seidel" (default)
         controller_period = 0.01 # s, a multiple of h (default: h)
         delay = 2                # actuation delay, master steps (default 0)
+        algorithm = "adaptive-doubling"  # master algorithm (default "fixed")
+        tolerance = 1e-4         # the algorithm's tolerance; h_min, h_max (s); order
         [terrain]                # kind = "slope" | "sine" | "table"; file relative to this file
         kind = "sine"
         amplitude = 0.2

@@ -30,7 +30,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     options = {k: v for k, v in (("coupling", args.coupling),
                                  ("controller_period", args.controller_period),
-                                 ("delay", args.delay)) if v is not None}
+                                 ("delay", args.delay), ("algorithm", args.algorithm),
+                                 ("tolerance", args.tolerance), ("h_min", args.h_min),
+                                 ("h_max", args.h_max), ("order", args.order)) if v is not None}
     if str(args.scenario).endswith(".ssp"):
         from .cosim_export import load_ssp_for_run
 
@@ -219,4 +221,20 @@ def register(subparsers: Any) -> None:
     p.add_argument("--delay", type=int, default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
+    from ..algorithms import ALGORITHMS
+
+    p.add_argument("--algorithm", choices=tuple(ALGORITHMS), default=None,
+                   help="master algorithm (default: the scenario's, fixed): adaptive steps with "
+                        "rollback (adaptive-doubling, adaptive-energy), torque extrapolation, "
+                        "iterative coupling (docs/master-algorithms.md)")
+    p.add_argument("--tolerance", type=float, default=None,
+                   help="the algorithm's tolerance (adaptive-doubling: relative state error, "
+                        "default 1e-4; adaptive-energy: relative energy residual, 1e-2; "
+                        "iterative: torque change in N.m, 1e-6)")
+    p.add_argument("--h-min", type=float, default=None, metavar="SECONDS",
+                   help="smallest adaptive step (default h/10)")
+    p.add_argument("--h-max", type=float, default=None, metavar="SECONDS",
+                   help="largest adaptive step (default 10 h; at most the controller period)")
+    p.add_argument("--order", type=int, default=None,
+                   help="degree of the torque extrapolation (extrapolated, 0..3, default 1)")
     p.set_defaults(func=_cmd_run)

@@ -152,6 +152,8 @@ class ControllerFMU:
         self._real_vr = [vr for _, vr in self._real]
         self._bool_vr = [vr for _, vr in self._bool]
         self._out_vr = [by_name[n].valueReference for n in outs]
+        self.can_save_state = bool(md.coSimulation.canGetAndSetFMUstate)
+        """Whether the FMU declares canGetAndSetFMUstate (rollback algorithms need it)."""
         self._slave = FMU2Slave(
             guid=md.guid,
             unzipDirectory=self._dir,
@@ -226,6 +228,19 @@ class ControllerFMU:
             s.setBoolean(self._bool_vr, [bool(meas[n]) for n, _ in self._bool])
         out = s.getReal(self._out_vr)
         return Command(out[0], out[1], dict(zip(self.diag_names, out[2:])))
+
+    def get_state(self) -> tuple[Any, float]:
+        """The FMU's state (fmi2GetFMUstate) and the time it was stepped to (s)."""
+        return self._slave.getFMUstate(), self._t
+
+    def set_state(self, state: tuple[Any, float]) -> None:
+        """Restore a state of :meth:`get_state` (kept: it can be restored again)."""
+        self._slave.setFMUstate(state[0])
+        self._t = state[1]
+
+    def free_state(self, state: tuple[Any, float]) -> None:
+        """Release a state of :meth:`get_state`."""
+        self._slave.freeFMUstate(state[0])
 
     def reset(self) -> None:
         """Nothing to forget: the laws are memoryless (the FMU keeps only its inputs)."""

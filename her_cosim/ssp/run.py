@@ -20,6 +20,7 @@ def run_ssp(
     delay: int | None = None,
     output_every: int = 1,
     progress: Callable[[float], None] | None = None,
+    **algorithm: Any,
 ) -> RunResult:
     """Co-simulate an SSP's plant and controller FMUs with :func:`her_cosim.master.run`.
 
@@ -31,6 +32,9 @@ def run_ssp(
         Master options; default: the SSP's her-cosim annotation, else Gauss-Seidel, h, 0.
     output_every : int
     progress : callable, optional
+    **algorithm
+        :func:`her_cosim.master.run`'s ``algorithm``, ``tolerance``, ``h_min``, ``h_max`` and
+        ``order`` (None: the default).
 
     Returns
     -------
@@ -52,6 +56,7 @@ def run_ssp(
         ):
             if value is not None:
                 options[key] = value
+        options.update({k: v for k, v in algorithm.items() if v is not None})
         plant_c, ctrl_c = system.components[PLANT], system.components[CONTROLLER]
         params = dict(ctrl_c.parameters)
         vd = params.pop("Vd", None)

@@ -6,7 +6,8 @@
 // inputs set at t_k, computed on the first fmi2GetReal after an input changed (valid before fmi2DoStep, as a
 // Gauss-Seidel master needs them); fmi2DoStep only advances the time. Built with -fno-exceptions: no call
 // throws, and after fmi2Instantiate no call allocates (messages are formatted on the stack). Errors go
-// through the importer's logger and the status codes; an instance that returned fmi2Error accepts only
+// through the importer's logger and the status codes; only fmi2GetFMUstate and fmi2DeSerializeFMUstate
+// allocate (a new state, with the importer's allocator); an instance that returned fmi2Error accepts only
 // fmi2Reset, fmi2Terminate and fmi2FreeInstance (and the getters of its last values).
 #include <cmath>
 #include <cstring>
@@ -38,8 +39,9 @@ class Instance : public her::fmi::InstanceBase {
 public:
     static constexpr std::uint64_t kTag = 0x48455243'544c3230ull;  // "HERCTL20"
 
-    Instance(const char* name, her::fmi::LogSink sink, bool logging_on, fmi2CallbackFreeMemory free_memory)
-        : InstanceBase(kTag, name, sink, logging_on, 2), free_memory(free_memory) {
+    Instance(const char* name, her::fmi::LogSink sink, bool logging_on, fmi2CallbackAllocateMemory allocate_memory,
+             fmi2CallbackFreeMemory free_memory)
+        : InstanceBase(kTag, name, sink, logging_on, 2), allocate_memory(allocate_memory), free_memory(free_memory) {
         reset();
     }
 
@@ -48,6 +50,7 @@ public:
         return is_instance(c, kTag) ? static_cast<Instance*>(static_cast<InstanceBase*>(c)) : nullptr;
     }
 
+    fmi2CallbackAllocateMemory allocate_memory;  ///< the importer's allocator (FMU states)
     fmi2CallbackFreeMemory free_memory;  ///< releases this instance's memory (the importer's allocator)
     Model model;
     TieBreak tie_break = TieBreak::utilisation;
@@ -150,6 +153,51 @@ fmi2Status no_integers(fmi2Component c, const char* fn, const fmi2ValueReference
     });
 }
 
+/// A saved HERControl state: what the outputs are a function of (the laws are memoryless).
+struct HerControlState {
+    std::uint64_t tag;   ///< kStateTag while live; 0 once freed
+    std::uint32_t size;  ///< sizeof(HerControlState): a state of another build is refused
+    unsigned phase;
+    Model model;
+    TieBreak tie_break;
+    Law law;
+    Measurement y;
+    double vd;
+    double time;
+};
+constexpr std::uint64_t kStateTag = 0x48455243'53544131ull;  // "HERCSTA1"
+
+bool is_state(const HerControlState* s) noexcept {
+    return s != nullptr && s->tag == kStateTag && s->size == sizeof(HerControlState);
+}
+
+bool valid_phase(unsigned phase) noexcept {
+    return phase == kInitializationMode || phase == kStepComplete || phase == kTerminated;
+}
+
+void save_state(const Instance& in, HerControlState& s) noexcept {
+    s.tag = kStateTag;
+    s.size = sizeof(HerControlState);
+    s.phase = in.phase();
+    s.model = in.model;
+    s.tie_break = in.tie_break;
+    s.law = in.law;
+    s.y = in.y;
+    s.vd = in.vd;
+    s.time = in.time;
+}
+
+void restore_state(Instance& in, const HerControlState& s) noexcept {
+    in.enter(s.phase);
+    in.model = s.model;
+    in.tie_break = s.tie_break;
+    in.law = s.law;
+    in.y = s.y;
+    in.vd = s.vd;
+    in.time = s.time;
+    in.laws_stale = in.outputs_stale = true;  // drtc/tvc and cmd are rebuilt from what was restored
+}
+
 }  // namespace
 
 using her::fmi::Answered;
@@ -184,7 +232,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         emit_message(sink, who, kError, "fmi2Instantiate: out of memory");
         return nullptr;
     }
-    auto* in = new (mem) Instance(who, sink, loggingOn != fmi2False, functions->freeMemory);
+    auto* in = new (mem) Instance(who, sink, loggingOn != fmi2False, functions->allocateMemory, functions->freeMemory);
     return static_cast<her::fmi::InstanceBase*>(in);
 }
 
@@ -445,29 +493,106 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     return call(c, fn, kGet, status_answer<fmi2String>(fn, s, value, kNone, nullptr, " (fmi2DoStep is synchronous)"));
 }
 
+// FMU state (canGetAndSetFMUstate, canSerializeFMUstate): the laws are memoryless, so a state is the
+// instance's settings and inputs (HerControlState, plain data), allocated with the importer's allocator. Its
+// serialised form is the same bytes; the header's tag and size refuse bytes of another FMU or version.
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state) {
-    (void)state;
-    return unsupported(c, "fmi2GetFMUstate");
+    const char* fn = "fmi2GetFMUstate";
+    return call(c, fn, kRunning | kTerminated, [&](Instance& in) {
+        if (in.null_pointer(state, fn, "FMUstate")) return kError;
+        auto* s = static_cast<HerControlState*>(*state);
+        if (s == nullptr) {
+            s = static_cast<HerControlState*>(in.allocate_memory(1, sizeof(HerControlState)));
+            if (s == nullptr) {
+                in.log(kError, "%s: out of memory", fn);
+                return kError;
+            }
+        } else if (!is_state(s)) {
+            in.log(kError, "%s: *FMUstate is not a HERControl state", fn);
+            return kError;
+        }
+        save_state(in, *s);
+        *state = s;
+        return kOK;
+    });
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    (void)state;
-    return unsupported(c, "fmi2SetFMUstate");
+    const char* fn = "fmi2SetFMUstate";
+    return call(c, fn, kRunning | kTerminated, [&](Instance& in) {
+        const auto* s = static_cast<const HerControlState*>(state);
+        if (!is_state(s)) {
+            in.log(kError, "%s: not a HERControl state", fn);
+            return kError;
+        }
+        restore_state(in, *s);
+        return kOK;
+    });
 }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state) {
-    (void)state;
-    return unsupported(c, "fmi2FreeFMUstate");
+    const char* fn = "fmi2FreeFMUstate";
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (state == nullptr || *state == nullptr) return kOK;
+        if (!is_state(static_cast<const HerControlState*>(*state))) {
+            in.log(kError, "%s: not a HERControl state", fn);
+            return kError;
+        }
+        static_cast<HerControlState*>(*state)->tag = 0;
+        in.free_memory(*state);
+        *state = nullptr;
+        return kOK;
+    });
 }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* size) {
-    (void)state, (void)size;
-    return unsupported(c, "fmi2SerializedFMUstateSize");
+    const char* fn = "fmi2SerializedFMUstateSize";
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (in.null_pointer(size, fn, "size")) return kError;
+        if (!is_state(static_cast<const HerControlState*>(state))) {
+            in.log(kError, "%s: not a HERControl state", fn);
+            return kError;
+        }
+        *size = sizeof(HerControlState);
+        return kOK;
+    });
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    (void)state, (void)bytes, (void)size;
-    return unsupported(c, "fmi2SerializeFMUstate");
+    const char* fn = "fmi2SerializeFMUstate";
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (in.null_pointer(bytes, fn, "serializedState")) return kError;
+        if (!is_state(static_cast<const HerControlState*>(state))) {
+            in.log(kError, "%s: not a HERControl state", fn);
+            return kError;
+        }
+        if (size < sizeof(HerControlState)) {
+            in.log(kError, "%s: size %zu is smaller than the state's %zu bytes", fn, size, sizeof(HerControlState));
+            return kError;
+        }
+        std::memcpy(bytes, state, sizeof(HerControlState));
+        return kOK;
+    });
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate* state) {
-    (void)bytes, (void)size, (void)state;
-    return unsupported(c, "fmi2DeSerializeFMUstate");
+    const char* fn = "fmi2DeSerializeFMUstate";
+    return call(c, fn, kAny, [&](Instance& in) {
+        if (in.null_pointer(bytes, fn, "serializedState") || in.null_pointer(state, fn, "FMUstate")) return kError;
+        HerControlState s;
+        if (size != sizeof s) {
+            in.log(kError, "%s: %zu bytes are not a HERControl state (%zu bytes)", fn, size, sizeof s);
+            return kError;
+        }
+        std::memcpy(&s, bytes, sizeof s);
+        if (!is_state(&s) || !valid_phase(s.phase)) {
+            in.log(kError, "%s: the bytes are not a HERControl state of this version", fn);
+            return kError;
+        }
+        void* mem = in.allocate_memory(1, sizeof s);
+        if (mem == nullptr) {
+            in.log(kError, "%s: out of memory", fn);
+            return kError;
+        }
+        std::memcpy(mem, &s, sizeof s);
+        *state = mem;
+        return kOK;
+    });
 }
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
                                         const fmi2ValueReference vKnown[], size_t nKnown, const fmi2Real dvKnown[],

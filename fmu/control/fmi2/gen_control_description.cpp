@@ -80,8 +80,8 @@ void write(std::ostream& o, const std::vector<std::string>& sources) {
       << "  generationTool=\"HER gen_control_description (CMake)\"\n"
       << "  variableNamingConvention=\"structured\"\n  numberOfEventIndicators=\"0\">\n\n"
       << "  <CoSimulation\n    modelIdentifier=\"HERControl\"\n"
-      << "    canHandleVariableCommunicationStepSize=\"true\"\n    canGetAndSetFMUstate=\"false\"\n"
-      << "    canSerializeFMUstate=\"false\"\n    canNotUseMemoryManagementFunctions=\"false\"\n"
+      << "    canHandleVariableCommunicationStepSize=\"true\"\n    canGetAndSetFMUstate=\"true\"\n"
+      << "    canSerializeFMUstate=\"true\"\n    canNotUseMemoryManagementFunctions=\"false\"\n"
       << "    canBeInstantiatedOnlyOncePerProcess=\"false\">\n    <SourceFiles>\n";
     for (const std::string& s : sources) o << "      <File name=\"" << esc(s) << "\"/>\n";
     o << "    </SourceFiles>\n  </CoSimulation>\n\n  <UnitDefinitions>\n";

@@ -1,6 +1,6 @@
 // HERControl.so through its FMI 2.0 API (linked directly): direct feedthrough before fmi2DoStep, both laws,
 // parameters, refusals (wrong GUID, bad law, fixed parameter after initialization, Model out of range), two
-// independent instances, and no heap allocation on the step path (set inputs, get outputs, doStep).
+// independent instances, FMU state and its serialisation, and no heap allocation on the step path (set inputs, get outputs, doStep).
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -189,6 +189,54 @@ void test_step_does_not_allocate() {
     }
 }
 
+
+/// FMU state: a saved state restores the inputs and the time exactly (the outputs are recomputed from them),
+/// its serialised bytes restore it in another instance, and foreign states or bytes are refused.
+void test_fmu_state() {
+    fmi2Component c = make("state");
+    fmi2EnterInitializationMode(c);
+    fmi2ExitInitializationMode(c);
+    set_level(c);
+    const fmi2ValueReference out[] = {29, 30};
+    fmi2Real before[2] = {}, after[2] = {}, other[2] = {};
+    fmi2GetReal(c, out, 2, before);
+    fmi2FMUstate s = nullptr;
+    expect(fmi2GetFMUstate(c, &s) == fmi2OK && s != nullptr, "get the state");
+    expect(fmi2DoStep(c, 0.0, 1e-3, fmi2True) == fmi2OK, "doStep");
+    const fmi2ValueReference vd = her::control::fmi::kVdVr;
+    const fmi2Real fast = 3.0;
+    fmi2SetReal(c, &vd, 1, &fast);
+    fmi2GetReal(c, out, 2, other);
+    expect(other[0] != before[0], "another Vd gives other torques");
+    expect(fmi2SetFMUstate(c, s) == fmi2OK, "set the state");
+    fmi2GetReal(c, out, 2, after);
+    fmi2Real t = -1;
+    fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &t);
+    expect(after[0] == before[0] && after[1] == before[1] && t == 0.0, "the torques and time of the state");
+    size_t n = 0;
+    expect(fmi2SerializedFMUstateSize(c, s, &n) == fmi2OK && n > 0, "serialised size");
+    std::string bytes(n, '\0');
+    expect(fmi2SerializeFMUstate(c, s, bytes.data(), n) == fmi2OK, "serialise");
+    fmi2Component d = make("copy");
+    fmi2EnterInitializationMode(d);
+    fmi2ExitInitializationMode(d);
+    fmi2FMUstate s2 = nullptr;
+    expect(fmi2DeSerializeFMUstate(d, bytes.data(), n, &s2) == fmi2OK && fmi2SetFMUstate(d, s2) == fmi2OK,
+           "deserialise into another instance");
+    fmi2GetReal(d, out, 2, other);
+    expect(other[0] == before[0] && other[1] == before[1], "the other instance gives the same torques");
+    bytes[0] ^= 1;
+    fmi2FMUstate bad = nullptr;
+    expect(fmi2DeSerializeFMUstate(d, bytes.data(), n, &bad) == fmi2Error && bad == nullptr,
+           "altered bytes are refused: " + last_message);
+    fmi2Reset(d);
+    expect(fmi2DeSerializeFMUstate(d, bytes.data(), n - 1, &bad) == fmi2Error, "short bytes are refused");
+    fmi2Reset(d);
+    expect(fmi2FreeFMUstate(c, &s) == fmi2OK && s == nullptr && fmi2FreeFMUstate(d, &s2) == fmi2OK, "free");
+    fmi2FreeInstance(c);
+    fmi2FreeInstance(d);
+}
+
 }  // namespace
 
 int main() {
@@ -197,6 +245,7 @@ int main() {
     test_base_checks();
     test_instances_independent();
     test_step_does_not_allocate();
+    test_fmu_state();
     if (failures) std::printf("%d check(s) failed\n", failures);
     return failures ? 1 : 0;
 }
