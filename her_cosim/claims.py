@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .metrics import desired_ratio
+from .metrics import desired_ratio, shaft_power
 
 __all__ = ["Claim", "ClaimRow", "CLAIMS", "VERDICTS", "evaluate", "run_quantities",
            "steep_argument",
@@ -138,7 +138,7 @@ def run_quantities(d: np.ndarray, Vd: float, params: Mapping[str, float]) -> dic
     fin = lambda v: float(v) if math.isfinite(float(v)) else None  # noqa: E731
     return {**_unload(d, float(params.get("g", 9.8))),
         "t99": _first_time(t, V >= 0.99 * Vd) if Vd > 0 else None,
-        "t_P_peak": float(t[int(np.argmax(d["power"]))]) if len(t) else None,
+        "t_P_peak": float(t[int(np.argmax(shaft_power(d)))]) if len(t) else None,
         "frac_ratio_above_mu": float(np.mean(above[ok])) if np.any(ok) else 0.0,
         "F_cmd_max": fin(np.max(np.fmax(np.abs(F1[ok]), np.abs(F2[ok])))) if np.any(ok) else None,
         "motor_off_events": _intervals(one_off, t, MOTOR_OFF_MIN_S),

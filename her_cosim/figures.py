@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from .metrics import desired_ratio  # noqa: E402
+from .metrics import desired_ratio, shaft_power  # noqa: E402
 from .scenarios import Terrain  # noqa: E402
 from .terrain import ROUGH_TABLE, read_table  # noqa: E402
 
@@ -226,7 +226,7 @@ def speed_power_figure(runs: Mapping[str, np.ndarray], Vd: float, path: Path, ti
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
         ax = axes[1][j]
-        ax.plot(d["time"], d["power"], color="tab:red", lw=1.1, label="power Σ|F_i V_i|")
+        ax.plot(d["time"], shaft_power(d), color="tab:red", lw=1.1, label="power Σ|T_i ω_i|")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     axes[0][0].set_ylabel("V_L [m/s]")

@@ -58,6 +58,16 @@ def _f(v: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def shaft_power(res: RunResult | np.ndarray) -> np.ndarray:
+    """The paper's power P = sum |T_i w_i| at the wheel shafts (W), per row of a run or its data.
+
+    The FMU's ``power_shaft``; for massless wheels it equals ``power`` (sum |F_i V_i|) bit for bit,
+    and runs recorded before ``power_shaft`` existed have ``power`` only.
+    """
+    data = res.data if isinstance(res, RunResult) else res
+    return data["power_shaft"] if "power_shaft" in (data.dtype.names or ()) else data["power"]
+
+
 def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
     """Metrics of a run at a desired speed; steady-state quantities over the last ``window``.
 
@@ -84,7 +94,8 @@ def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
     reached = np.nonzero(V >= 0.95 * Vd)[0] if Vd > 0 else np.nonzero(V <= 0.95 * Vd)[0]
     late = t >= 2.0
     ss = (t >= t_last - window) & has_cmd
-    P = res["power"]
+    shaft = "power_shaft" in res.names
+    P = shaft_power(res)
     r1, r2 = desired_ratio(res, 1), desired_ratio(res, 2)
     both = np.fmax(r1, r2)
     first = t <= 1.0
@@ -102,7 +113,7 @@ def metrics(res: RunResult, Vd: float, window: float = 2.0) -> dict[str, Any]:
         "P_ss": _f(np.mean(P[ss])) if np.any(ss) else None,
         "P_peak": _f(np.max(P)) if len(P) else None,
         "P_mean": _f(np.mean(P[has_cmd])) if np.any(has_cmd) else None,
-        "E": _f(res["energy"][-1]) if len(t) else None,
+        "E": _f(res["energy_shaft" if shaft else "energy"][-1]) if len(t) else None,
         "ratio_max": nanmax(both),
         "ratio2_max_1s": nanmax(r2[first]),
         "N1_min": _f(np.min(res["wheel1.N"])) if len(t) else None,

@@ -111,16 +111,16 @@ def first_difference(ref: RunResult, new: RunResult, rtol: float = 0.0) -> str |
     None if none. Values agree when both are NaN, or when ``|new - ref| <= rtol |ref|``
     (``rtol = 0``: bit for bit).
     """
-    if ref.names != new.names:
-        gone = [n for n in ref.names if n not in new.names]
-        added = [n for n in new.names if n not in ref.names]
-        return (
-            f"signals differ: missing {gone}, new {added}"
-            if gone or added
-            else "signal order differs"
-        )
+    gone = [n for n in ref.names if n not in new.names]
+    if gone:
+        return f"signals differ: missing {gone}"
+    # New outputs may add columns (the extended plant's, docs/model.md); the reference's keep their values.
+    if [n for n in new.names if n in ref.names] != list(ref.names):
+        return "signal order differs"
     if len(ref.data) != len(new.data):
         return f"{len(new.data)} rows, the reference has {len(ref.data)}"
+    if new.names != ref.names:
+        new = RunResult(new.data[list(ref.names)], new.end_reason)
     for k, (a_row, b_row) in enumerate(zip(ref.data.tolist(), new.data.tolist())):
         for name, a, b in zip(ref.names, a_row, b_row):
             if np.isnan(a) and np.isnan(b):

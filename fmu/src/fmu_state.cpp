@@ -27,11 +27,12 @@ namespace {
 //               (flag 2: 1 for a Model Exchange instance's state; flag 3 is the stop reason: 0 none, else
 //               the StepStatus of the discarded step),
 //               f64 time, start_time, stop_time, last_successful_time, T1, T2,
-//               HerState f64 time_s, q[6], energy_J, energy_cmd_J, damper_J, d_guess_m[2],
+//               HerState f64 time_s, q[6], energy_J, energy_cmd_J, damper_J, d_guess_m[2], z[4],
+//               shaft_J, electric_J, joule_J, friction_J, gear_J (format 2: the extended plant's drive states),
 //               every parameter in table order: Real f64, Integer i32, Boolean u8, String u32 length + bytes
 // end-8    8    FNV-1a checksum of all preceding bytes
 constexpr char kMagic[8] = {'H', 'E', 'R', 'F', 'M', 'U', 'S', 'T'};
-constexpr std::uint32_t kFormatVersion = 1;
+constexpr std::uint32_t kFormatVersion = 2;
 constexpr std::uint32_t kByteOrderMark = 0x01020304u;
 constexpr std::size_t kHeaderSize = 32;
 
@@ -41,6 +42,8 @@ struct HerStateLayout {
     Eigen::Matrix<double, 6, 1> q;
     double energy_J, energy_cmd_J, damper_J;
     double d_guess_m[2];
+    Eigen::Matrix<double, 4, 1> z;
+    double shaft_J, electric_J, joule_J, friction_J, gear_J;
 };
 static_assert(sizeof(HerState) == sizeof(HerStateLayout),
               "HerState changed: update the FMU state serializer in fmu_state.cpp");
@@ -131,6 +134,8 @@ std::size_t write_snapshot(const Snapshot& s, const char* token, unsigned char* 
     w.put(st.time_s);
     for (int i = 0; i < 6; ++i) w.put(st.q[i]);
     for (double v : {st.energy_J, st.energy_cmd_J, st.damper_J, st.d_guess_m[0], st.d_guess_m[1]}) w.put(v);
+    for (int i = 0; i < 4; ++i) w.put(st.z[i]);
+    for (double v : {st.shaft_J, st.electric_J, st.joule_J, st.friction_J, st.gear_J}) w.put(v);
     HerParams params = s.params;
     TerrainSpec terrain = s.terrain;
     double torque[2] = {0.0, 0.0};
@@ -243,6 +248,9 @@ std::string deserialize(const unsigned char* in, std::size_t size, const char* t
     for (int i = 0; i < 6 && ok; ++i) ok = p.real(st.q[i]);
     ok = ok && p.real(st.energy_J) && p.real(st.energy_cmd_J) && p.real(st.damper_J) && p.real(st.d_guess_m[0]) &&
          p.real(st.d_guess_m[1]);
+    for (int i = 0; i < 4 && ok; ++i) ok = p.real(st.z[i]);
+    ok = ok && p.real(st.shaft_J) && p.real(st.electric_J) && p.real(st.joule_J) && p.real(st.friction_J) &&
+         p.real(st.gear_J);
     if (!ok) return "the serialized state is corrupted (a time, input or plant state is missing or not finite)";
     double torque[2] = {0.0, 0.0};
     const double F_hold = 0.0;

@@ -71,6 +71,10 @@ Status Instance::ensure_plant(const char* fn) {
     if (plant_ready_) return kOK;
     std::string bad = validate(params_);
     if (bad.empty()) bad = validate(terrain_);
+    Models models;
+    if (bad.empty() && model_exchange_ && (resolve(params_, models), !models.paper()))
+        bad = "Model Exchange integrates the paper's model only (wheel.model = \"massless\", motor.model = "
+              "\"ideal\"): the inertial wheel and the DC drive run in Co-Simulation";
     if (!bad.empty()) {
         log(kError, "%s: %s", fn, bad.c_str());
         return kError;

@@ -4,8 +4,9 @@
 //
 // Rules of the table:
 // - the value reference is the row number (0-based); the ModelVariables index is vr + 1;
-// - rows are grouped parameters, calculated parameters, inputs, outputs (Model Exchange states and
-//   derivatives are appended after the outputs as locals, keeping every existing value reference);
+// - rows were grouped parameters, calculated parameters, inputs, outputs, then the Model Exchange derivatives
+//   as locals; rows added since (the extended plant's parameters and outputs, docs/model.md) are appended at
+//   the end, whatever their causality, so that every existing value reference stays what it was;
 // - the continuous states of Model Exchange are the outputs x, y, alpha, vx, vy, omega (Plant's HerState::q);
 //   their derivative rows are the locals der(...) bound with HER_DER(i); HER_STATES below pairs them;
 // - `start` is the XML start value as text ("" = none); for parameters and inputs the generator checks that
@@ -28,14 +29,14 @@
 namespace her::fmi {
 
 /// GUID of the model description; fmi2Instantiate refuses any other. Change it when the table changes.
-inline constexpr const char* kGuid = "{c3d6a2e1-7b4f-4e0a-9d15-6f2b8a1c4e73}";
+inline constexpr const char* kGuid = "{8e1f4c27-5a9d-4b36-a0e2-3d7c61f9b548}";
 /// FMI 3.0 instantiationToken: fmi3Instantiate* refuses any other. Change it with the GUID.
-inline constexpr const char* kInstantiationToken = "{5d0b2f8e-3c41-4a77-b6e2-9a1f0c7d3e58}";
+inline constexpr const char* kInstantiationToken = "{b2a7d9e4-6c13-4f58-8e01-c5f4a3b26d97}";
 inline constexpr const char* kModelName = "HER";
 inline constexpr const char* kModelDescription =
-    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 2.0 Model Exchange and Co-Simulation)";
+    "HER: planar chassis on two suspended, driven wheels (massless by default; inertial wheels and DC drives as options) over a 2D terrain (FMI 2.0 Model Exchange and Co-Simulation)";
 inline constexpr const char* kModelDescription3 =
-    "HER: planar chassis on two suspended, driven, massless wheels over a 2D terrain (FMI 3.0 Model Exchange and Co-Simulation)";
+    "HER: planar chassis on two suspended, driven wheels (massless by default; inertial wheels and DC drives as options) over a 2D terrain (FMI 3.0 Model Exchange and Co-Simulation)";
 
 // clang-format off
 //                vr  name                     type     causality            variability  initial     unit     start    description                                                        bind
@@ -91,7 +92,40 @@ inline constexpr const char* kModelDescription3 =
     X(70, "der(alpha)",            Real,    local,               continuous, calculated, "rad/s", "",      "state derivative dalpha/dt (Model Exchange)",                     HER_DER(2)) \
     X(71, "der(vx)",               Real,    local,               continuous, calculated, "m/s2",  "",      "state derivative dvx/dt (Model Exchange)",                        HER_DER(3)) \
     X(72, "der(vy)",               Real,    local,               continuous, calculated, "m/s2",  "",      "state derivative dvy/dt (Model Exchange)",                        HER_DER(4)) \
-    X(73, "der(omega)",            Real,    local,               continuous, calculated, "rad/s2", "",     "state derivative domega/dt (Model Exchange)",                     HER_DER(5))
+    X(73, "der(omega)",            Real,    local,               continuous, calculated, "rad/s2", "",     "state derivative domega/dt (Model Exchange)",                     HER_DER(5)) \
+    X(74, "wheel.model",           String,  parameter,           fixed,      exact,      "",      "massless", "wheel model: massless (the paper's) or inertial (spin state, slip friction law)", HER_PAR(wheel_model)) \
+    X(75, "wheel.J1",              Real,    parameter,           fixed,      exact,      "kg.m2", "0.35",  "rear wheel spin inertia incl. the rotor reflected through the gear (inertial wheel)", HER_PAR(J1_kgm2)) \
+    X(76, "wheel.J2",              Real,    parameter,           fixed,      exact,      "kg.m2", "0.35",  "front wheel spin inertia incl. the rotor reflected through the gear (inertial wheel)", HER_PAR(J2_kgm2)) \
+    X(77, "friction.model",        String,  parameter,           fixed,      exact,      "",      "coulomb", "friction law of the inertial wheel: coulomb (regularised, Stribeck), burckhardt or janosi", HER_PAR(friction_model)) \
+    X(78, "friction.mu_k",         Real,    parameter,           fixed,      exact,      "1",     "0.5",   "kinetic friction coefficient of the coulomb law (<= mu, the static one)", HER_PAR(mu_k)) \
+    X(79, "friction.v_window",     Real,    parameter,           fixed,      exact,      "m/s",   "0.01",  "regularisation window of the coulomb law: F = mu N tanh(v_slip / v_window)", HER_PAR(v_window_m_per_s)) \
+    X(80, "friction.v_stribeck",   Real,    parameter,           fixed,      exact,      "m/s",   "0.1",   "Stribeck velocity of the coulomb law's drop from mu to mu_k", HER_PAR(v_stribeck_m_per_s)) \
+    X(81, "friction.c1",           Real,    parameter,           fixed,      exact,      "1",     "1.2801", "Burckhardt c1 of c1 (1 - exp(-c2 lambda)) - c3 lambda (shape, scaled to peak mu)", HER_PAR(burckhardt_c1)) \
+    X(82, "friction.c2",           Real,    parameter,           fixed,      exact,      "1",     "23.99", "Burckhardt c2", HER_PAR(burckhardt_c2)) \
+    X(83, "friction.c3",           Real,    parameter,           fixed,      exact,      "1",     "0.52",  "Burckhardt c3", HER_PAR(burckhardt_c3)) \
+    X(84, "friction.janosi_K",     Real,    parameter,           fixed,      exact,      "1",     "0.1",   "Janosi-Hanamoto slip modulus: mu (1 - exp(-lambda / K))", HER_PAR(janosi_K)) \
+    X(85, "friction.slip_eps",     Real,    parameter,           fixed,      exact,      "m/s",   "0.1",   "speed floor of the slip ratio (r w - V) / max(|r w|, |V|, eps)", HER_PAR(slip_eps_m_per_s)) \
+    X(86, "motor.model",           String,  parameter,           fixed,      exact,      "",      "ideal", "motor model: ideal (torque source limited to Fsat r) or dc (DC drive, motor.*)", HER_PAR(motor_model)) \
+    X(87, "motor.R",               Real,    parameter,           fixed,      exact,      "Ohm",   "0.1",   "armature resistance (dc)", HER_PAR(motor.R)) \
+    X(88, "motor.L",               Real,    parameter,           fixed,      exact,      "H",     "5e-05", "armature inductance (dc; 0: the current follows at once)", HER_PAR(motor.L)) \
+    X(89, "motor.k_t",             Real,    parameter,           fixed,      exact,      "N.m/A", "0.12",  "torque constant = back-EMF constant (dc)", HER_PAR(motor.k_t)) \
+    X(90, "motor.gear",            Real,    parameter,           fixed,      exact,      "1",     "25",    "gear ratio motor : wheel (dc)", HER_PAR(motor.gear)) \
+    X(91, "motor.efficiency",      Real,    parameter,           fixed,      exact,      "1",     "0.8",   "gear efficiency, motoring (back-driven: torque / efficiency) (dc)", HER_PAR(motor.efficiency)) \
+    X(92, "motor.V_supply",        Real,    parameter,           fixed,      exact,      "V",     "48",    "supply voltage of the driver (dc)", HER_PAR(motor.V_supply)) \
+    X(93, "motor.i_max",           Real,    parameter,           fixed,      exact,      "A",     "40",    "current limit of the driver (dc)", HER_PAR(motor.i_max)) \
+    X(94, "motor.bandwidth",       Real,    parameter,           fixed,      exact,      "rad/s", "2000",  "current-loop bandwidth of the driver (dc)", HER_PAR(motor.bandwidth)) \
+    HER_DRIVE_VARIABLES(X, 95, 1, 0) \
+    HER_DRIVE_VARIABLES(X, 104, 2, 1) \
+    X(113, "power_shaft",          Real,    output,              continuous, calculated, "W",     "",      "shaft power sum abs(T_i w_i) (the paper's P; massless: sum abs(F_i V_i))", HER_OUT(power_shaft_W)) \
+    X(114, "power_el",             Real,    output,              continuous, calculated, "W",     "",      "electrical power sum V_i i_i (ideal motor: sum T_i w_i)", HER_OUT(power_el_W)) \
+    X(115, "power_joule",          Real,    output,              continuous, calculated, "W",     "",      "Joule loss sum R i_i^2 (dc)", HER_OUT(power_joule_W)) \
+    X(116, "energy_shaft",         Real,    output,              continuous, calculated, "J",     "",      "integral of power_shaft (the paper's E; massless: equals energy)", HER_OUT(shaft_J)) \
+    X(117, "energy_el",            Real,    output,              continuous, calculated, "J",     "",      "integral of power_el (extended models; 0 for the paper's)", HER_OUT(electric_J)) \
+    X(118, "energy_joule",         Real,    output,              continuous, calculated, "J",     "",      "integral of power_joule (dc)", HER_OUT(joule_J)) \
+    X(119, "energy_friction",      Real,    output,              continuous, calculated, "J",     "",      "slip dissipation, integral of sum F_i (r w_i - V_i) (extended models)", HER_OUT(friction_J)) \
+    X(120, "energy_gear",          Real,    output,              continuous, calculated, "J",     "",      "gear losses, integral (dc)", HER_OUT(gear_J)) \
+    X(121, "energy_spin",          Real,    output,              continuous, calculated, "J",     "",      "wheel spin kinetic energy sum 1/2 J_i w_i^2 (inertial wheel)", HER_OUT(spin_energy_J)) \
+    X(122, "energy_magnetic",      Real,    output,              continuous, calculated, "J",     "",      "armature magnetic energy sum 1/2 L i_i^2 (dc)", HER_OUT(magnetic_energy_J))
 
 /// Value reference of the terrain kind (an Integer parameter with the range 1..3 in FMI 3.0).
 inline constexpr std::uint32_t kTerrainKindVr = 17;
@@ -99,6 +133,18 @@ inline constexpr std::uint32_t kTerrainKindVr = 17;
 /// Model Exchange continuous states: X(i, state vr, derivative vr), i the index in HerState::q.
 #define HER_STATES(X) \
     X(0, 29, 68) X(1, 30, 69) X(2, 31, 70) X(3, 32, 71) X(4, 33, 72) X(5, 34, 73)
+
+/// The nine drive outputs of wheel I and its motor from value reference V0 on (extended plant, docs/model.md).
+#define HER_DRIVE_VARIABLES(X, V0, I, W) \
+    X(V0 + 0, "wheel" #I ".omega",      Real, output, continuous, calculated, "rad/s", "", "spin rate of wheel " #I " (massless: the rolling rate V/r)", HER_OUT(wheel[W].omega_rad_per_s)) \
+    X(V0 + 1, "wheel" #I ".slip_ratio", Real, output, continuous, calculated, "1",     "", "slip ratio of wheel " #I ", (r w - V) / max(|r w|, |V|, eps) (massless: 0)", HER_OUT(wheel[W].slip_ratio)) \
+    X(V0 + 2, "wheel" #I ".v_slip",     Real, output, continuous, calculated, "m/s",   "", "slip velocity r w - V of wheel " #I " (massless: 0)", HER_OUT(wheel[W].v_slip_m_per_s)) \
+    X(V0 + 3, "wheel" #I ".T",          Real, output, continuous, calculated, "N.m",   "", "shaft torque at wheel " #I " (massless, ideal motor: r F)", HER_OUT(wheel[W].T_Nm)) \
+    X(V0 + 4, "wheel" #I ".P_mech",     Real, output, continuous, calculated, "W",     "", "shaft power T w of wheel " #I, HER_OUT(wheel[W].P_mech_W)) \
+    X(V0 + 5, "motor" #I ".i",          Real, output, continuous, calculated, "A",     "", "armature current of motor " #I " (dc)", HER_OUT(wheel[W].i_A)) \
+    X(V0 + 6, "motor" #I ".V",          Real, output, continuous, calculated, "V",     "", "terminal voltage of motor " #I " (dc)", HER_OUT(wheel[W].V_V)) \
+    X(V0 + 7, "motor" #I ".P_el",       Real, output, continuous, calculated, "W",     "", "electrical power V i of motor " #I " (ideal: T w)", HER_OUT(wheel[W].P_el_W)) \
+    X(V0 + 8, "motor" #I ".P_joule",    Real, output, continuous, calculated, "W",     "", "Joule loss R i^2 of motor " #I " (dc)", HER_OUT(wheel[W].P_joule_W))
 
 /// The twelve outputs of wheel I (1 rear, 2 front) from value reference V0 on; W is HerOutputs::wheel's index.
 #define HER_WHEEL_VARIABLES(X, V0, I, W) \

@@ -26,10 +26,10 @@ namespace {
 using namespace her;
 using namespace her::fmi;
 
-/// A unit and its SI base-unit exponents (kg, m, s, rad).
+/// A unit and its SI base-unit exponents (kg, m, s, A, rad).
 struct Unit {
     const char* name;
-    int kg, m, s, rad;
+    int kg, m, s, rad, A = 0;
 };
 
 constexpr Unit kUnits[] = {
@@ -37,6 +37,8 @@ constexpr Unit kUnits[] = {
     {"N", 1, 1, -2, 0},    {"N.m", 1, 2, -2, 0},  {"N/m", 1, 0, -2, 0},  {"N.s/m", 1, 0, -1, 0},
     {"kg.m2", 1, 2, 0, 0}, {"m/s", 0, 1, -1, 0},  {"m/s2", 0, 1, -2, 0}, {"rad/s", 0, 0, -1, 1},
     {"W", 1, 2, -3, 0},    {"J", 1, 2, -2, 0},    {"1", 0, 0, 0, 0},    {"rad/s2", 0, 0, -2, 1},
+    {"A", 0, 0, 0, 0, 1},  {"V", 1, 2, -3, 0, -1}, {"Ohm", 1, 2, -3, 0, -2}, {"H", 1, 2, -2, 0, -2},
+    {"N.m/A", 1, 2, -2, 0, -1},
 };
 
 std::string xml_escape(const std::string& s) {
@@ -121,7 +123,6 @@ std::vector<std::string> check_table() {
     HerOutputs outputs;
     const double F_hold = 0.0;
     Bindings b{&params, &terrain, torque, &outputs, &F_hold};
-    bool seen_output = false, seen_local = false;
     for (const VarInfo& v : kVariables) {
         const std::string name = v.name;
         if (!names.insert(name).second) problems.push_back(name + ": duplicate name");
@@ -136,14 +137,6 @@ std::vector<std::string> check_table() {
                                  v.causality == Causality::input;
         if (needs_start) check_start(v, b, problems);
         else if (*v.start) problems.push_back(name + ": initial=calculated must not have a start value");
-        if (v.causality == Causality::output) {
-            if (seen_local) problems.push_back(name + ": outputs must come before the locals (state derivatives)");
-            seen_output = true;
-        } else if (v.causality == Causality::local) {
-            seen_local = true;
-        } else if (seen_output || seen_local) {
-            problems.push_back(name + ": outputs and locals must come last in the table");
-        }
         if (v.causality == Causality::local && derivative_index(v.vr) < 0)
             problems.push_back(name + ": a local that is not a state derivative (HER_STATES)");
     }
@@ -167,6 +160,7 @@ void write_units_and_categories(std::ostream& o) {
         if (u.kg) o << " kg=\"" << u.kg << '"';
         if (u.m) o << " m=\"" << u.m << '"';
         if (u.s) o << " s=\"" << u.s << '"';
+        if (u.A) o << " A=\"" << u.A << '"';
         if (u.rad) o << " rad=\"" << u.rad << '"';
         o << "/></Unit>\n";
     }

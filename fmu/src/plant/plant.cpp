@@ -29,6 +29,55 @@ std::string validate(const HerParams& p) {
         if (!(it.v >= 0.0 && std::isfinite(it.v))) return std::string("parameter ") + it.name + " must be >= 0 and finite";
     if (!(p.L1_m + p.L2_m > 0.0)) return "parameters L1 + L2 must be positive (wheelbase)";
     if (!std::isfinite(p.x0_m)) return "parameter x0 must be finite";
+    const DcMotor& mo = p.motor;
+    const Item positive_ext[] = {
+        {"wheel.J1", p.J1_kgm2}, {"wheel.J2", p.J2_kgm2}, {"friction.v_window", p.v_window_m_per_s},
+        {"friction.v_stribeck", p.v_stribeck_m_per_s}, {"friction.c1", p.burckhardt_c1},
+        {"friction.c2", p.burckhardt_c2}, {"friction.janosi_K", p.janosi_K}, {"friction.slip_eps", p.slip_eps_m_per_s},
+        {"motor.R", mo.R}, {"motor.k_t", mo.k_t}, {"motor.gear", mo.gear}, {"motor.efficiency", mo.efficiency},
+        {"motor.V_supply", mo.V_supply}, {"motor.i_max", mo.i_max}, {"motor.bandwidth", mo.bandwidth}};
+    for (const auto& it : positive_ext)
+        if (!positive(it.v)) return std::string("parameter ") + it.name + " must be positive and finite";
+    const Item non_negative_ext[] = {{"friction.mu_k", p.mu_k}, {"friction.c3", p.burckhardt_c3}, {"motor.L", mo.L}};
+    for (const auto& it : non_negative_ext)
+        if (!(it.v >= 0.0 && std::isfinite(it.v))) return std::string("parameter ") + it.name + " must be >= 0 and finite";
+    if (mo.efficiency > 1.0) return "parameter motor.efficiency must be <= 1";
+    Models m;
+    return resolve(p, m);
+}
+
+std::string resolve(const HerParams& p, Models& m) {
+    if (p.wheel_model == "massless") m.wheel = WheelModel::Massless;
+    else if (p.wheel_model == "inertial") m.wheel = WheelModel::Inertial;
+    else return "parameter wheel.model must be \"massless\" or \"inertial\", not \"" + p.wheel_model + "\"";
+    if (p.motor_model == "ideal") m.motor = MotorModel::Ideal;
+    else if (p.motor_model == "dc") m.motor = MotorModel::Dc;
+    else return "parameter motor.model must be \"ideal\" or \"dc\", not \"" + p.motor_model + "\"";
+    FrictionLaw& f = m.friction;
+    if (p.friction_model == "coulomb") f.model = FrictionModel::Coulomb;
+    else if (p.friction_model == "burckhardt") f.model = FrictionModel::Burckhardt;
+    else if (p.friction_model == "janosi") f.model = FrictionModel::Janosi;
+    else
+        return "parameter friction.model must be \"coulomb\", \"burckhardt\" or \"janosi\", not \"" +
+               p.friction_model + "\"";
+    if (m.wheel == WheelModel::Inertial) {
+        if (f.model == FrictionModel::Coulomb && p.mu_k > p.mu)
+            return "parameter friction.mu_k (" + std::to_string(p.mu_k) + ") must not exceed the static mu (" +
+                   std::to_string(p.mu) + ")";
+        if (p.ideal_grip) return "parameter ideal_grip applies to the massless wheel only (wheel.model = \"massless\")";
+    }
+    f.mu_k_ratio = p.mu > 0.0 ? p.mu_k / p.mu : 1.0;
+    f.v_window = p.v_window_m_per_s;
+    f.v_stribeck = p.v_stribeck_m_per_s;
+    f.c1 = p.burckhardt_c1;
+    f.c2 = p.burckhardt_c2;
+    f.c3 = p.burckhardt_c3;
+    f.burckhardt_slip = burckhardt_peak_slip(f.c1, f.c2, f.c3);
+    f.burckhardt_peak = burckhardt(f.c1, f.c2, f.c3, f.burckhardt_slip);
+    if (f.model == FrictionModel::Burckhardt && !(f.burckhardt_peak > 0.0))
+        return "parameters friction.c1, c2, c3 give a Burckhardt curve without a positive peak on [0, 1]";
+    f.slip_K = p.janosi_K;
+    f.eps = p.slip_eps_m_per_s;
     return "";
 }
 
@@ -63,12 +112,15 @@ std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrai
     if (bad.empty()) bad = validate(terrain);
     if (!bad.empty()) return bad;
     p_ = params;
+    resolve(p_, models_);
     const std::string terr = terrain_.build(terrain, p_.wheel_radius_m, resource_dir);
     if (!terr.empty()) return terr;
     T_Nm_[0] = T_Nm_[1] = 0.0;
     state_ = HerState{};
     geo_ok_ = eval_ok_ = false;  // the caches belong to the previous parameters and terrain
-    return solve_equilibrium();
+    const std::string eq = solve_equilibrium();
+    if (!eq.empty() || models_.paper()) return eq;
+    return initial_drive_state(state_);
 }
 
 void Plant::set_torques(double T1, double T2) {
@@ -175,6 +227,7 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
             // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
             // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
             const double mu = terrain_.friction(xw + r * sg, mu_param);
+            w.mu = mu;
             const double dp = cd + mu * sd, dm = cd - mu * sd;
             wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
             wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
@@ -245,9 +298,17 @@ const Plant::Geometry& Plant::cached_geometry(const HerState& s) const {
 
 const Plant::Eval& Plant::cached_evaluation(const HerState& s) const {
     const Geometry& g = cached_geometry(s);
-    if (!eval_ok_ || std::memcmp(eval_T_, T_Nm_, sizeof(T_Nm_)) != 0) {
-        forces(g, eval_, nullptr);
+    if (models_.paper()) {
+        if (!eval_ok_ || std::memcmp(eval_T_, T_Nm_, sizeof(T_Nm_)) != 0) {
+            forces(g, eval_, nullptr);
+            std::memcpy(eval_T_, T_Nm_, sizeof(T_Nm_));
+            eval_ok_ = true;
+        }
+    } else if (!eval_ok_ || std::memcmp(eval_T_, T_Nm_, sizeof(T_Nm_)) != 0 ||
+               std::memcmp(eval_z_, s.z.data(), sizeof(eval_z_)) != 0) {
+        forces_extended(g, s.z, eval_);
         std::memcpy(eval_T_, T_Nm_, sizeof(T_Nm_));
+        std::memcpy(eval_z_, s.z.data(), sizeof(eval_z_));
         eval_ok_ = true;
     }
     return eval_;
@@ -279,12 +340,33 @@ void Plant::refresh_outputs() const {
                       0.5 * p_.inertia_kgm2 * s.q[5] * s.q[5] + p_.mass_kg * p_.gravity_m_per_s2 * s.q[1] + spring;
     o.flipped = std::fabs(s.q[2]) > kHalfPi;
     o.end_of_terrain = !e.valid;
+    const double r = p_.wheel_radius_m, J[2] = {p_.J1_kgm2, p_.J2_kgm2};
+    o.power_shaft_W = o.power_el_W = o.power_joule_W = o.spin_energy_J = o.magnetic_energy_J = 0.0;
+    for (int i = 0; i < 2; ++i) {
+        WheelOutputs& w = o.wheel[i];
+        if (models_.paper()) {  // massless wheel, ideal motor: it rolls, and the shaft passes r F
+            w.omega_rad_per_s = w.V_m_per_s / r;
+            w.T_Nm = r * w.F_N;
+            w.P_mech_W = w.P_el_W = w.F_N * w.V_m_per_s;
+        }
+        o.power_shaft_W += std::fabs(w.P_mech_W);
+        o.power_el_W += w.P_el_W;
+        o.power_joule_W += w.P_joule_W;
+        if (models_.wheel == WheelModel::Inertial) o.spin_energy_J += 0.5 * J[i] * w.omega_rad_per_s * w.omega_rad_per_s;
+        if (models_.motor == MotorModel::Dc) o.magnetic_energy_J += 0.5 * p_.motor.L * w.i_A * w.i_A;
+    }
+    o.shaft_J = models_.paper() ? s.energy_J : s.shaft_J;  // the paper's: sum |F V| = sum |T w| exactly
+    o.electric_J = s.electric_J;
+    o.joule_J = s.joule_J;
+    o.friction_J = s.friction_J;
+    o.gear_J = s.gear_J;
     dirty_ = false;
 }
 
 Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const { return cached_evaluation(s).qdot; }
 
 StepStatus Plant::step(double h) {
+    if (!models_.paper()) return step_extended(h);
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n;

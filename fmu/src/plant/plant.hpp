@@ -1,11 +1,13 @@
-// HER plant: planar chassis on two suspended, driven, massless wheels over a 2D terrain.
-// This is the physics of the FMU and knows nothing of FMI (see ../../../../shared/MODEL.md).
+// HER plant: planar chassis on two suspended, driven wheels over a 2D terrain: the paper's massless wheels
+// with ideal torque motors (the default), or inertial wheels with slip-curve friction and DC drives.
+// This is the physics of the FMU and knows nothing of FMI (../../../../shared/MODEL.md, docs/model.md).
 // Frames: global x forward, y up; angles counter-clockwise positive; SI units throughout.
 #pragma once
 
 #include <Eigen/Dense>
 #include <string>
 
+#include "drive.hpp"
 #include "terrain.hpp"
 
 namespace her {
@@ -28,8 +30,33 @@ struct HerParams {
     double x0_m = 0.0;                ///< initial CM abscissa (start at rest in equilibrium)
     bool motor_reaction_torque = false;  ///< add r*F_i to the chassis pitch moment (lever h + r)
     bool ideal_grip = false;             ///< wheels transmit the saturated command, no friction limit
-    double max_substep_s = 1e-3;         ///< largest RK4 sub-step inside a communication step
+    double max_substep_s = 1e-3;         ///< largest RK4 (or ROS2) sub-step inside a communication step
+    // --- beyond the paper (docs/model.md); the defaults are the paper's model ---
+    std::string wheel_model = "massless";  ///< "massless" (the paper's) or "inertial" (spin state, slip law)
+    double J1_kgm2 = 0.35;                 ///< rear wheel + reflected rotor spin inertia (inertial wheel)
+    double J2_kgm2 = 0.35;                 ///< front wheel + reflected rotor spin inertia (inertial wheel)
+    std::string friction_model = "coulomb";  ///< inertial wheel: "coulomb", "burckhardt" or "janosi"
+    double mu_k = 0.5;                     ///< kinetic friction coefficient (coulomb, <= mu)
+    double v_window_m_per_s = 0.01;        ///< regularisation window of the Coulomb law
+    double v_stribeck_m_per_s = 0.1;       ///< Stribeck velocity of the mu -> mu_k drop
+    double burckhardt_c1 = 1.2801, burckhardt_c2 = 23.99, burckhardt_c3 = 0.52;  ///< curve shape (dry asphalt)
+    double janosi_K = 0.1;                 ///< Janosi-Hanamoto slip modulus (shear modulus / patch length)
+    double slip_eps_m_per_s = 0.1;         ///< speed floor of the slip ratio's denominator
+    std::string motor_model = "ideal";     ///< "ideal" (torque source, Fsat) or "dc" (DcMotor below)
+    DcMotor motor;                         ///< DC drive parameters (both wheels)
 };
+
+/// The models selected by the parameters' names (resolve() checks them).
+struct Models {
+    WheelModel wheel = WheelModel::Massless;
+    MotorModel motor = MotorModel::Ideal;
+    FrictionLaw friction;
+    /// The paper's model: massless wheels and ideal motors (RK4 on the chassis states only).
+    bool paper() const { return wheel == WheelModel::Massless && motor == MotorModel::Ideal; }
+};
+
+/// Resolves the model names and friction coefficients of p into m; returns "" or what is wrong.
+std::string resolve(const HerParams& p, Models& m);
 
 /// Checks the parameters; returns an empty string or a sentence naming the bad one and why.
 std::string validate(const HerParams& p);
@@ -42,6 +69,13 @@ struct HerState {
     double energy_cmd_J = 0.0;     ///< integral of commanded power sum |F_cmd,i V_ci|
     double damper_J = 0.0;         ///< integral of damper dissipation sum c xi_dot_i^2
     double d_guess_m[2] = {0.0, 0.0};  ///< warm start of the wheel-position solve, CM -> wheel centre
+    /// Drive states: w1, w2 wheel spin rates (rad/s, inertial wheel), i1, i2 armature currents (A, DC drive).
+    Eigen::Matrix<double, 4, 1> z = Eigen::Matrix<double, 4, 1>::Zero();
+    double shaft_J = 0.0;     ///< integral of sum |T_i w_i| at the wheel shafts (the paper's energy)
+    double electric_J = 0.0;  ///< integral of sum V_i i_i (DC drive; ideal motor: the shaft power)
+    double joule_J = 0.0;     ///< integral of sum R i_i^2
+    double friction_J = 0.0;  ///< integral of the slip dissipation sum F_i (r w_i - V_i)
+    double gear_J = 0.0;      ///< integral of the gear losses
 };
 
 /// Per-wheel quantities at the current state and inputs.
@@ -57,7 +91,17 @@ struct WheelOutputs {
     double y_m = 0.0;
     double V_m_per_s = 0.0;    ///< wheel-centre speed along the centers curve
     bool contact = false;      ///< wheel touches the terrain
-    bool slip = false;         ///< friction limit active (transmits mu N)
+    bool slip = false;         ///< friction limit active (transmits mu N); inertial: |lambda| past the grip zone
+    double mu = 0.0;           ///< friction coefficient at the contact (loaded wheels, state-only)
+    double omega_rad_per_s = 0.0;  ///< wheel spin rate (massless: the rolling rate V / r)
+    double slip_ratio = 0.0;   ///< (r w - V) / max(|r w|, |V|, eps) (massless: 0)
+    double v_slip_m_per_s = 0.0;  ///< r w - V (massless: 0)
+    double T_Nm = 0.0;         ///< shaft torque at the wheel (massless: r F)
+    double P_mech_W = 0.0;     ///< shaft power T w
+    double i_A = 0.0;          ///< armature current (DC drive)
+    double V_V = 0.0;          ///< terminal voltage (DC drive)
+    double P_el_W = 0.0;       ///< electrical power V i (ideal motor: T w)
+    double P_joule_W = 0.0;    ///< Joule loss R i^2
 };
 
 /// Everything the FMU reports at the current state and inputs.
@@ -72,6 +116,12 @@ struct HerOutputs {
     double energy_J = 0.0;
     double damper_J = 0.0;
     double mech_energy_J = 0.0;    ///< 1/2 m v^2 + 1/2 I omega^2 + m g yc + sum 1/2 K xi^2
+    double power_shaft_W = 0.0;    ///< sum |T_i w_i| (the paper's P)
+    double power_el_W = 0.0;       ///< sum V_i i_i
+    double power_joule_W = 0.0;    ///< sum R i_i^2
+    double shaft_J = 0.0, electric_J = 0.0, joule_J = 0.0, friction_J = 0.0, gear_J = 0.0;  ///< HerState's
+    double spin_energy_J = 0.0;    ///< sum 1/2 J_i w_i^2
+    double magnetic_energy_J = 0.0;  ///< sum 1/2 L i_i^2
     bool flipped = false;
     bool end_of_terrain = false;
 };
@@ -102,6 +152,7 @@ public:
     /// Outputs at the current state and inputs (recomputed lazily; reading them never changes the state).
     const HerOutputs& outputs() const;
     const HerParams& params() const { return p_; }
+    const Models& models() const { return models_; }
     double holding_force_N() const { return F_hold_N_; }
     double torque(int i) const { return T_Nm_[i]; }
 
@@ -135,6 +186,8 @@ private:
     /// Everything one evaluation of the model produces.
     struct Eval {
         Eigen::Matrix<double, 6, 1> qdot = Eigen::Matrix<double, 6, 1>::Zero();
+        Eigen::Matrix<double, 4, 1> zdot = Eigen::Matrix<double, 4, 1>::Zero();  ///< drive states' rates
+        double aux[5] = {};  ///< rates of shaft_J, electric_J, joule_J, friction_J, gear_J
         double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
         WheelOutputs w[2];
         bool valid = true;  ///< false when a wheel left the terrain's valid range
@@ -144,8 +197,22 @@ private:
     /// The torque part: commands, friction limit, contact forces, accelerations, power. F_hold forces
     /// F1 = F2 = *F_hold, no friction limit.
     void forces(const Geometry& g, Eval& e, const double* F_hold) const;
+    /// The torque part of the extended models (inertial wheel and/or DC drive) at drive states z.
+    void forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>& z, Eval& e) const;
+    /// One wheel of forces_extended(): its spin and current rates, force and powers.
+    struct WheelDrive {
+        double F = 0.0, N = 0.0, T = 0.0, w = 0.0, lambda = 0.0, v_slip = 0.0, F_cmd = 0.0;
+        double w_dot = 0.0, i_dot = 0.0;
+        bool slip = false;
+        MotorState motor;
+    };
+    WheelDrive drive_wheel(const WheelGeometry& wg, int i, double w, double current) const;
     /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
+    /// Steps the extended models by h in linearly implicit ROS2 sub-steps (docs/model.md "Integration").
+    StepStatus step_extended(double h);
+    /// Rest state of the drive: the spin slip that transmits the holding force, the current that holds it.
+    std::string initial_drive_state(HerState& s) const;
     /// geometry() at s, from the cache when it holds the same q and warm starts (bit for bit).
     const Geometry& cached_geometry(const HerState& s) const;
     /// The evaluation at s with the stored torques, from the caches when they hold the same q, warm
@@ -155,6 +222,7 @@ private:
     std::string solve_equilibrium();
 
     HerParams p_;
+    Models models_;
     Terrain terrain_;
     HerState state_;
     mutable HerOutputs out_;
@@ -166,6 +234,7 @@ private:
     mutable bool geo_ok_ = false;
     mutable Eval eval_;
     mutable double eval_T_[2] = {0.0, 0.0};
+    mutable double eval_z_[4] = {0.0, 0.0, 0.0, 0.0};
     mutable bool eval_ok_ = false;
     double T_Nm_[2] = {0.0, 0.0};
     double F_hold_N_ = 0.0;
