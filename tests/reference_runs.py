@@ -173,3 +173,20 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+#: The extended plant's outputs (docs/model.md), recorded after the pinned and reference runs were made.
+EXTENDED_OUTPUTS = frozenset(
+    [f"wheel{i}.{n}" for i in (1, 2) for n in ("omega", "slip_ratio", "v_slip", "T", "P_mech")]
+    + [f"motor{i}.{n}" for i in (1, 2) for n in ("i", "V", "P_el", "P_joule")]
+    + ["power_shaft", "power_el", "power_joule"]
+    + [f"energy_{n}" for n in ("shaft", "el", "joule", "friction", "gear", "spin", "magnetic")]
+)
+
+
+def paper_data(res: RunResult) -> np.ndarray:
+    """``res.data`` without :data:`EXTENDED_OUTPUTS`, packed: the bytes a run had before them."""
+    from numpy.lib import recfunctions
+
+    keep = [n for n in res.names if n not in EXTENDED_OUTPUTS]
+    return recfunctions.repack_fields(res.data[keep])

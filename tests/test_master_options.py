@@ -22,6 +22,7 @@ from her_cosim.master import run
 from her_cosim.plant import Plant
 from her_cosim.scenarios import get_scenario, load_toml
 from her_cosim.simulate import make_controller, simulate
+from reference_runs import paper_data
 
 #: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master
 #: options and the speed work). A change here means a run's results changed: this must never happen
@@ -36,7 +37,8 @@ SHORT = get_scenario("rough").with_overrides(t_end=1.5)
 
 
 def _digest(res) -> str:
-    return hashlib.sha256(res.data.tobytes()).hexdigest()
+    # The columns the hashes were pinned with: the extended plant's outputs came later.
+    return hashlib.sha256(paper_data(res).tobytes()).hexdigest()
 
 
 def _replayed(res, name: str, Vd: float) -> np.ndarray:

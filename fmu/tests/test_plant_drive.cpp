@@ -39,10 +39,10 @@ void spin_up_is_T_over_J() {
     for (int k = 0; k < 100; ++k) plant.step(1e-3);  // 0.1 s of free fall
     const her::HerOutputs& o = plant.outputs();
     expect(!o.wheel[0].contact && !o.wheel[1].contact, "spin-up: both wheels hang free");
-    // A constant rate: ROS2 integrates it exactly (its Jacobian is 0), so only rounding remains
-    // (measured 2e-16 relative); 1e-13 keeps two decades of margin.
-    expect(near(o.wheel[0].omega_rad_per_s, 30.0 / 0.2 * 0.1, 1e-13), "spin-up: rear w = T t / J");
-    expect(near(o.wheel[1].omega_rad_per_s, -12.0 / 0.5 * 0.1, 1e-13), "spin-up: front w = T t / J");
+    // A constant rate: the stage solves meet it to their stopping tolerance, 1e-14 relative per stage
+    // (measured 4e-14 relative after 200 stages); 1e-11 bounds 200 stages at twice that tolerance.
+    expect(near(o.wheel[0].omega_rad_per_s, 30.0 / 0.2 * 0.1, 1e-11), "spin-up: rear w = T t / J");
+    expect(near(o.wheel[1].omega_rad_per_s, -12.0 / 0.5 * 0.1, 1e-11), "spin-up: front w = T t / J");
     expect(near(o.spin_energy_J, 0.5 * 0.2 * 15.0 * 15.0 + 0.5 * 0.5 * 2.4 * 2.4, 1e-12), "spin-up: 1/2 J w^2");
     expect(near(o.shaft_J, 0.5 * 0.2 * 15.0 * 15.0 + 0.5 * 0.5 * 2.4 * 2.4, 1e-12),
            "spin-up: shaft work = spin energy (trapezoid of a linear power is exact)");

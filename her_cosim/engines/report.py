@@ -70,6 +70,16 @@ FEEDTHROUGH = (
     "power_cmd",
     "wheel1.slip",
     "wheel2.slip",
+    # the extended plant's (docs/model.md): the shaft torque follows the command at once for the ideal
+    # motor and massless wheels, and so do the powers made of it
+    "wheel1.T",
+    "wheel2.T",
+    "wheel1.P_mech",
+    "wheel2.P_mech",
+    "motor1.P_el",
+    "motor2.P_el",
+    "power_shaft",
+    "power_el",
 )
 
 

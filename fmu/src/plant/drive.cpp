@@ -67,4 +67,14 @@ MotorState dc_motor(const DcMotor& m, double i, double w, double T_cmd) {
     return s;
 }
 
+double dc_implicit_current(const DcMotor& m, double rhs, double a, double w, double T_cmd) {
+    const double emf = m.k_t * m.gear * w, wc = m.bandwidth;
+    const double i_cmd = std::clamp(T_cmd / (m.gear * m.k_t * m.efficiency), -m.i_max, m.i_max);
+    const double i_loop = (rhs + a * wc * i_cmd) / (1.0 + a * wc);
+    const double V_loop = m.R * i_loop + emf + m.L * wc * (i_cmd - i_loop);
+    if (std::fabs(V_loop) <= m.V_supply) return i_loop;
+    const double V = std::copysign(m.V_supply, V_loop);
+    return (rhs + a * (V - emf) / m.L) / (1.0 + a * m.R / m.L);
+}
+
 }  // namespace her

@@ -66,4 +66,9 @@ struct MotorState {
 /// proportional voltage V = R i + k_e w_m + L bandwidth (i_cmd - i) limited to +-V_supply.
 MotorState dc_motor(const DcMotor& m, double i, double w, double T_cmd);
 
+/// The current i = rhs + a di/dt(i, w, T_cmd) of an implicit stage of step a (s) at wheel speed w (L > 0):
+/// di/dt is piecewise linear and decreasing in i (the loop, or the supply's limit), so the root is unique
+/// and each piece has it in closed form; the piece whose voltage is consistent is the one.
+double dc_implicit_current(const DcMotor& m, double rhs, double a, double w, double T_cmd);
+
 }  // namespace her

@@ -30,7 +30,7 @@ struct HerParams {
     double x0_m = 0.0;                ///< initial CM abscissa (start at rest in equilibrium)
     bool motor_reaction_torque = false;  ///< add r*F_i to the chassis pitch moment (lever h + r)
     bool ideal_grip = false;             ///< wheels transmit the saturated command, no friction limit
-    double max_substep_s = 1e-3;         ///< largest RK4 (or ROS2) sub-step inside a communication step
+    double max_substep_s = 1e-3;         ///< largest RK4 (or ROS2) sub-step inside a communication step (extended: IMEX)
     // --- beyond the paper (docs/model.md); the defaults are the paper's model ---
     std::string wheel_model = "massless";  ///< "massless" (the paper's) or "inertial" (spin state, slip law)
     double J1_kgm2 = 0.35;                 ///< rear wheel + reflected rotor spin inertia (inertial wheel)
@@ -209,8 +209,12 @@ private:
     WheelDrive drive_wheel(const WheelGeometry& wg, int i, double w, double current) const;
     /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
-    /// Steps the extended models by h in linearly implicit ROS2 sub-steps (docs/model.md "Integration").
+    /// Steps the extended models by h in IMEX ARS(2,2,2) sub-steps (docs/model.md "Integration").
     StepStatus step_extended(double h);
+    /// Solves the implicit stage z = rhs + a G(z) of the drive states at geometry g (z: the start guess in,
+    /// the root out); false when no root was bracketed.
+    bool implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
+                        Eigen::Matrix<double, 4, 1>& z) const;
     /// Rest state of the drive: the spin slip that transmits the holding force, the current that holds it.
     std::string initial_drive_state(HerState& s) const;
     /// geometry() at s, from the cache when it holds the same q and warm starts (bit for bit).

@@ -1,5 +1,5 @@
 // The plant beyond the paper (docs/model.md): inertial wheels with a slip friction law and DC motor drives,
-// their forces on the chassis and their linearly implicit integration (ROS2 with the drive block's Jacobian).
+// their forces on the chassis and their integration (IMEX: chassis explicit, drive states implicit).
 // The paper's model (massless wheels, ideal motors) never comes here: Plant::step keeps its RK4 for it.
 #include <algorithm>
 #include <cmath>
@@ -11,8 +11,6 @@ namespace her {
 namespace {
 
 constexpr double kHalfPi = 1.5707963267948966192313;
-/// ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999): gamma = 1 + 1/sqrt(2), L-stable, order 2 for any W.
-constexpr double kGamma = 1.7071067811865475244008;
 /// Smallest denominator cos(delta) + mu sin(delta) of N = Fs / (...): a wheel wedged against a wall.
 constexpr double kMinNormalDenominator = 1e-3;
 
@@ -156,84 +154,125 @@ std::string Plant::initial_drive_state(HerState& s) const {
     return "";
 }
 
+bool Plant::implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
+                           Eigen::Matrix<double, 4, 1>& z) const {
+    // Per wheel: z = rhs + a G(z) at the stage's frozen chassis state, where G = (w_dot, i_dot). The current
+    // has a closed form for each w (dc_implicit_current); the spin's residual
+    //   phi(w) = w - rhs_w - a (T(w, i(w)) - r F(w)) / J
+    // increases with w for monotonic friction laws (F grows with slip, T falls with speed), so a bracketed
+    // Newton iteration (bisection whenever Newton leaves the bracket) finds its root.
+    const bool inertial = models_.wheel == WheelModel::Inertial;
+    const bool current_state = models_.motor == MotorModel::Dc && p_.motor.L > 0.0;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        auto current = [&](double w) {
+            if (!current_state) return 0.0;
+            const double w_drive = inertial ? w : wg.w.V_m_per_s / p_.wheel_radius_m;
+            return dc_implicit_current(p_.motor, rhs[2 + i], a, w_drive, T_Nm_[i]);
+        };
+        if (!inertial) {
+            z[i] = 0.0;
+            z[2 + i] = current(0.0);
+            continue;
+        }
+        auto phi = [&](double w) { return w - rhs[i] - a * drive_wheel(wg, i, w, current(w)).w_dot; };
+        double w = z[i];
+        double f = phi(w);
+        if (f == 0.0) {
+            z[2 + i] = current(w);
+            continue;
+        }
+        // Bracket: step away from w against the sign of phi, doubling, until phi changes sign.
+        double lo = w, hi = w, flo = f, fhi = f;
+        double step = 1e-3 * std::max(1.0, std::fabs(w)) * (f > 0.0 ? -1.0 : 1.0);
+        bool bracketed = false;
+        for (int k = 0; k < 200 && !bracketed; ++k, step *= 2.0) {
+            const double x = w + step, fx = phi(x);
+            if (!std::isfinite(fx)) return false;
+            if ((fx > 0.0) != (f > 0.0)) {
+                if (step > 0.0) { hi = x; fhi = fx; } else { lo = x; flo = fx; }
+                bracketed = true;
+            } else if (step > 0.0) {
+                lo = x; flo = fx;
+            } else {
+                hi = x; fhi = fx;
+            }
+        }
+        if (!bracketed) return false;
+        if (flo > 0.0) { std::swap(lo, hi); std::swap(flo, fhi); }  // phi(lo) < 0 < phi(hi)
+        w = 0.5 * (lo + hi);
+        for (int k = 0; k < 200; ++k) {
+            f = phi(w);
+            if (f == 0.0) break;
+            (f < 0.0 ? lo : hi) = w;
+            const double dw = 1e-8 * std::max(1.0, std::fabs(w));
+            const double slope = (phi(w + dw) - f) / dw;
+            double next = slope > 0.0 ? w - f / slope : 0.5 * (lo + hi);
+            if (!((next > std::min(lo, hi)) && (next < std::max(lo, hi)))) next = 0.5 * (lo + hi);
+            const bool done = std::fabs(next - w) <= 1e-14 * (1.0 + std::fabs(w)) ||
+                              std::fabs(hi - lo) <= 1e-14 * (1.0 + std::fabs(w));
+            w = next;
+            if (done) break;
+        }
+        z[i] = w;
+        z[2 + i] = current(w);
+    }
+    return true;
+}
+
 StepStatus Plant::step_extended(double h) {
+    // A partitioned IMEX Runge-Kutta step, ARS(2,2,2) (Ascher, Ruuth, Spiteri 1997): the chassis states
+    // explicitly, the drive states (spin, current: stiff) implicitly with an L-stable, stiffly accurate
+    // SDIRK; order 2. Its last stage is the new state, whose evaluation is the next step's first stage.
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n, t0 = state_.time_s;
-    const bool inertial = models_.wheel == WheelModel::Inertial;
-    const bool current_state = models_.motor == MotorModel::Dc && p_.motor.L > 0.0;
-    Eval e2;
+    constexpr double g = 0.29289321881345247560;  // 1 - 1/sqrt(2)
+    constexpr double dl = -0.70710678118654752440;  // 1 - 1/(2 g)
+    Geometry g2, g3;
+    Eval e2, e3;
     for (int k = 0; k < n; ++k) {
         const Eval& e1 = cached_evaluation(state_);
-        const Geometry& g = cached_geometry(state_);
+        const Eigen::Matrix<double, 6, 1> F1 = e1.qdot;
         HerState s = state_;
-        s.d_guess_m[0] = g.d_guess_m[0];
-        s.d_guess_m[1] = g.d_guess_m[1];
-        // W = I - gamma dt J on the drive block: per wheel the 2x2 Jacobian of (w_dot, i_dot) in (w, i) at the
-        // frozen geometry, by forward differences (the chassis block of W is the identity).
-        Eigen::Matrix2d Winv[2];
-        for (int i = 0; i < 2; ++i) {
-            const WheelGeometry& wg = g.wheel[i];
-            const double w = s.z[i], c = s.z[2 + i];
-            const WheelDrive d0 = drive_wheel(wg, i, w, c);
-            Eigen::Matrix2d Jd = Eigen::Matrix2d::Zero();
-            if (inertial) {
-                const double dw = 1e-7 * std::max(1.0, std::fabs(w));
-                const WheelDrive d1 = drive_wheel(wg, i, w + dw, c);
-                Jd(0, 0) = (d1.w_dot - d0.w_dot) / dw;
-                Jd(1, 0) = (d1.i_dot - d0.i_dot) / dw;
-            }
-            if (current_state) {
-                const double dc = 1e-7 * std::max(1.0, std::fabs(c));
-                const WheelDrive d1 = drive_wheel(wg, i, w, c + dc);
-                Jd(0, 1) = inertial ? (d1.w_dot - d0.w_dot) / dc : 0.0;
-                Jd(1, 1) = (d1.i_dot - d0.i_dot) / dc;
-            }
-            Winv[i] = (Eigen::Matrix2d::Identity() - kGamma * dt * Jd).inverse();
-        }
-        auto solve = [&](const Eigen::Matrix<double, 4, 1>& rhs) {
-            Eigen::Matrix<double, 4, 1> x;
-            for (int i = 0; i < 2; ++i) {
-                const Eigen::Vector2d v = Winv[i] * Eigen::Vector2d(rhs[i], rhs[2 + i]);
-                x[i] = v[0];
-                x[2 + i] = v[1];
-            }
-            return x;
-        };
-        const Eigen::Matrix<double, 6, 1> kq1 = e1.qdot;
-        const Eigen::Matrix<double, 4, 1> kz1 = solve(e1.zdot);
-        double aux1[5];
-        std::copy(std::begin(e1.aux), std::end(e1.aux), aux1);
-        const double p1 = e1.power_W, pc1 = e1.power_cmd_W, dmp1 = e1.damper_W;
-        const bool valid1 = e1.valid;
-        HerState si = s;
-        si.q = s.q + dt * kq1;
-        si.z = s.z + dt * kz1;
-        Geometry gi;
-        geometry(si, gi);
-        si.d_guess_m[0] = gi.d_guess_m[0];
-        si.d_guess_m[1] = gi.d_guess_m[1];
-        forces_extended(gi, si.z, e2);
-        if (!(valid1 && e2.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        const Eigen::Matrix<double, 6, 1> kq2 = e2.qdot - 2.0 * kq1;
-        const Eigen::Matrix<double, 4, 1> kz2 = solve(e2.zdot - 2.0 * kz1);
-        s.q += dt * (1.5 * kq1 + 0.5 * kq2);
-        s.z += dt * (1.5 * kz1 + 0.5 * kz2);
-        // The quadratures are the chassis-like (non-stiff) components: the trapezoidal rule of the two stages.
-        s.energy_J += 0.5 * dt * (p1 + e2.power_W);
-        s.energy_cmd_J += 0.5 * dt * (pc1 + e2.power_cmd_W);
-        s.damper_J += 0.5 * dt * (dmp1 + e2.damper_W);
-        double* acc[5] = {&s.shaft_J, &s.electric_J, &s.joule_J, &s.friction_J, &s.gear_J};
-        for (int j = 0; j < 5; ++j) *acc[j] += 0.5 * dt * (aux1[j] + e2.aux[j]);
-        s.d_guess_m[0] = si.d_guess_m[0];
-        s.d_guess_m[1] = si.d_guess_m[1];
-        s.time_s = t0 + (k + 1) * dt;
-        // The geometry at the new state checks it and is the next sub-step's (and the outputs') own.
-        const Geometry& gn = cached_geometry(s);
-        if (!(s.q.allFinite() && s.z.allFinite())) { dirty_ = true; return StepStatus::Diverged; }
-        if (!gn.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        if (std::fabs(s.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
-        state_ = s;
+        const Geometry& g1 = cached_geometry(state_);
+        s.d_guess_m[0] = g1.d_guess_m[0];
+        s.d_guess_m[1] = g1.d_guess_m[1];
+        // Stage 2 at c = g.
+        HerState s2 = s;
+        s2.q = s.q + g * dt * F1;
+        geometry(s2, g2);
+        if (!g2.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (!implicit_drive(g2, s.z, g * dt, s2.z)) { dirty_ = true; return StepStatus::Diverged; }
+        forces_extended(g2, s2.z, e2);
+        // Stage 3 at c = 1: the new state.
+        HerState s3 = s;
+        s3.q = s.q + dt * (dl * F1 + (1.0 - dl) * e2.qdot);
+        s3.d_guess_m[0] = g2.d_guess_m[0];
+        s3.d_guess_m[1] = g2.d_guess_m[1];
+        geometry(s3, g3);
+        if (!g3.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        const Eigen::Matrix<double, 4, 1> rhs = s.z + (1.0 - g) * dt * e2.zdot;
+        s3.z = s2.z;
+        if (!implicit_drive(g3, rhs, g * dt, s3.z)) { dirty_ = true; return StepStatus::Diverged; }
+        forces_extended(g3, s3.z, e3);
+        // The quadratures with the implicit weights (0, 1 - g, g) at the nodes (0, g, 1): order 2.
+        s3.time_s = t0 + (k + 1) * dt;
+        s3.energy_J = s.energy_J + dt * ((1.0 - g) * e2.power_W + g * e3.power_W);
+        s3.energy_cmd_J = s.energy_cmd_J + dt * ((1.0 - g) * e2.power_cmd_W + g * e3.power_cmd_W);
+        s3.damper_J = s.damper_J + dt * ((1.0 - g) * e2.damper_W + g * e3.damper_W);
+        double* acc[5] = {&s3.shaft_J, &s3.electric_J, &s3.joule_J, &s3.friction_J, &s3.gear_J};
+        for (int j = 0; j < 5; ++j) *acc[j] += dt * ((1.0 - g) * e2.aux[j] + g * e3.aux[j]);
+        if (!(s3.q.allFinite() && s3.z.allFinite())) { dirty_ = true; return StepStatus::Diverged; }
+        if (std::fabs(s3.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
+        state_ = s3;
+        // The last stage's geometry and evaluation are those of the new state (its warm starts are g2's).
+        geo_ = g3;
+        geo_ok_ = true;
+        eval_ = e3;
+        std::memcpy(eval_T_, T_Nm_, sizeof(T_Nm_));
+        std::memcpy(eval_z_, state_.z.data(), sizeof(eval_z_));
+        eval_ok_ = true;
     }
     state_.time_s = t0 + h;
     dirty_ = true;
