@@ -114,7 +114,8 @@ def first_difference(ref: RunResult, new: RunResult, rtol: float = 0.0) -> str |
     gone = [n for n in ref.names if n not in new.names]
     if gone:
         return f"signals differ: missing {gone}"
-    # New outputs may add columns (the extended plant's, docs/model.md); the reference's keep their values.
+    # New outputs may add columns (the extended plant's, docs/model.md); the reference's keep their
+    # values.
     if [n for n in new.names if n in ref.names] != list(ref.names):
         return "signal order differs"
     if len(ref.data) != len(new.data):
@@ -175,7 +176,8 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-#: The extended plant's outputs (docs/model.md), recorded after the pinned and reference runs were made.
+#: The extended plant's outputs (docs/model.md), recorded after the pinned and reference runs were
+#: made.
 EXTENDED_OUTPUTS = frozenset(
     [f"wheel{i}.{n}" for i in (1, 2) for n in ("omega", "slip_ratio", "v_slip", "T", "P_mech")]
     + [f"motor{i}.{n}" for i in (1, 2) for n in ("i", "V", "P_el", "P_joule")]

@@ -22,6 +22,7 @@ from her_cosim.master import run
 from her_cosim.plant import Plant
 from her_cosim.scenarios import get_scenario, load_toml
 from her_cosim.simulate import make_controller, simulate
+
 from reference_runs import paper_data
 
 #: sha256 of ``RunResult.data.tobytes()`` of today's default runs (recorded before the master

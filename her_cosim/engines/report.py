@@ -70,8 +70,8 @@ FEEDTHROUGH = (
     "power_cmd",
     "wheel1.slip",
     "wheel2.slip",
-    # the extended plant's (docs/model.md): the shaft torque follows the command at once for the ideal
-    # motor and massless wheels, and so do the powers made of it
+    # the extended plant's (docs/model.md): the shaft torque follows the command at once for the
+    # ideal motor and massless wheels, and so do the powers made of it
     "wheel1.T",
     "wheel2.T",
     "wheel1.P_mech",
