@@ -27,6 +27,7 @@ help:
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
+	@echo "make repro     build fmu/ again in build/repro and check that the FMUs and her-hil are byte-identical"
 	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
 	@echo "make fmu3-multi  build/fmu/fmi3-multi/HER.fmu: the FMI 3.0 FMU with x86_64-linux and aarch64-linux binaries"
@@ -223,6 +224,20 @@ FMU3_MULTI := $(CURDIR)/build/fmu/fmi3-multi/HER.fmu
 fmu3-multi: fmu cross venv
 	$(PY) tools/fmu_platforms.py build/fmu/fmi3/HER.fmu $(FMU3_MULTI) aarch64-linux=$(CROSS_DIR)/fmi3/HER.so
 	HER_FMU3_MULTI=$(FMU3_MULTI) $(PY) -m pytest -q -p no:cacheprovider tests/test_fmi3_platforms.py
+
+# ---- reproducible builds -------------------------------------------------------------------------------
+# A second CMake build in another folder (no C++ tests) must give FMUs and her-hil byte-identical to
+# build/'s: fixed zip timestamps and member order (her_cosim/fmu_archive.py), no paths or dates in the
+# binaries. tests/test_fmu_archive.py checks the packing, the controller FMUs and export-ssp.
+.PHONY: repro
+REPRO_DIR := build/repro
+repro: fmu
+	cmake -S fmu -B $(REPRO_DIR) -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DHER_BUILD_TESTS=OFF -DHER_FMU_DIR=$(CURDIR)/$(REPRO_DIR)/fmu
+	cmake --build $(REPRO_DIR) -j$(JOBS) --target HER_fmu HER3_fmu control_fmu her-hil
+	for f in fmu/HER.fmu fmu/fmi3/HER.fmu fmu/HERControl.fmu hil/her-hil; do \
+	  cmp build/$$f $(REPRO_DIR)/$$f || { echo "make repro: build/$$f differs from $(REPRO_DIR)/$$f" >&2; exit 1; }; \
+	done
+	@echo "make repro: the FMUs and her-hil of two builds are byte-identical"
 
 # ---- reference results and mutation testing ---------------------------------------------------------
 .PHONY: reference mutate

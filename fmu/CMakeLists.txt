@@ -12,6 +12,8 @@ project(HER_FMU LANGUAGES CXX)
 include("${CMAKE_CURRENT_SOURCE_DIR}/cmake/flags.cmake")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# tools/pack_fmu.py packs the FMUs (reproducible zip archives).
+find_package(Python3 3.8 REQUIRED COMPONENTS Interpreter)
 
 set(HER_FMU_DIR "${CMAKE_BINARY_DIR}/fmu" CACHE PATH "Folder that receives HER.fmu")
 option(HER_BUILD_TESTS "Build the C++ tests under fmu/tests and register them with ctest" ON)

@@ -6,7 +6,7 @@ e.g. ``python tools/fmu_platforms.py build/fmu/fmi3/HER.fmu build/fmu/fmi3-multi
 aarch64-linux=build/cross/aarch64/fmi3/HER.so`` (``make fmu3-multi``). Every entry of IN is copied;
 each LIBRARY becomes ``binaries/PLATFORM/<model identifier>.so`` after a check that it is an ELF
 shared object for that platform's architecture. OUT is written next to itself and renamed, so it is
-never half-written.
+never half-written, and reproducibly (:func:`her_cosim.fmu_archive.fixed_info` members).
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
+
+from her_cosim.fmu_archive import fixed_info
 
 #: ELF e_machine of the FMI 3.0 architectures we build for.
 ELF_MACHINE = {"x86_64": 62, "aarch64": 183, "x86": 3, "aarch32": 40}
@@ -62,7 +64,7 @@ def add_platforms(src: Path, dst: Path, binaries: dict[str, Path]) -> list[str]:
                 if info.filename not in new:
                     zout.writestr(info, zin.read(info.filename))
             for name, data in new.items():
-                zout.writestr(name, data)
+                zout.writestr(fixed_info(name, 0o755), data)
         os.replace(tmp, dst)
     with zipfile.ZipFile(dst) as z:
         return sorted(

@@ -2,8 +2,15 @@
 #             FMU <output .fmu> [OUTPUT_DIR <dir of the binary>] [EXTRA_BINARIES <platform>=<file>...])
 # Builds the FMU binary <target> (HER.so: the plant, the standard-neutral glue and the standard's C API, only
 # the fmi<version>* functions exported), generates its modelDescription.xml from src/variables.hpp, stages
-# binaries/<platform>/, sources/ (with a CMakeLists.txt), resources/ and zips them into <output .fmu>.
+# binaries/<platform>/, sources/ (with a CMakeLists.txt; FMI 3.0 also buildDescription.xml), resources/ and zips
+# them, documented, into <output .fmu>.
 # EXTRA_BINARIES adds binaries of other platforms (FMI 3.0 platform tuples) to the same archive.
+# her_cosim/fmu_archive.py (standard library only) writes documentation/index.html and the icon from the
+# generated modelDescription.xml, the sources and doc/<model>.txt (the assumptions), then zips the staging
+# folder reproducibly (sorted members, fixed timestamps and modes): the same files give the same bytes.
+set(HER_PACK_FMU "${CMAKE_CURRENT_LIST_DIR}/../../her_cosim/fmu_archive.py")
+set(HER_PACK_FMU_DEPENDS "${HER_PACK_FMU}")
+set(HER_ASSUMPTIONS "${CMAKE_CURRENT_LIST_DIR}/../doc/HER.txt")
 function(her_add_fmu target version)
   cmake_parse_arguments(ARG "" "GLUE;PLATFORM;FMU;OUTPUT_DIR" "HEADERS;EXTRA_BINARIES" ${ARGN})
   set(work "${CMAKE_CURRENT_BINARY_DIR}/${target}_fmu")
@@ -49,6 +56,17 @@ function(her_add_fmu target version)
   string(REPLACE ";" "\n    " HER_SOURCE_LIST "${source_names}")
   set(HER_FMI_VERSION ${version})
   configure_file("${CMAKE_CURRENT_SOURCE_DIR}/tools/sources_CMakeLists.txt.in" "${work}/sources_CMakeLists.txt" @ONLY)
+  # FMI 3.0: sources/buildDescription.xml, so that importers can compile the shipped sources
+  set(build_description "")
+  if(version EQUAL 3)
+    set(HER_SOURCE_FILES_XML "")
+    foreach(f IN LISTS source_names)
+      string(APPEND HER_SOURCE_FILES_XML "<SourceFile name=\"${f}\"/>\n      ")
+    endforeach()
+    string(STRIP "${HER_SOURCE_FILES_XML}" HER_SOURCE_FILES_XML)
+    set(build_description "${work}/buildDescription.xml")
+    configure_file("${CMAKE_CURRENT_SOURCE_DIR}/tools/buildDescription.xml.in" "${build_description}" @ONLY)
+  endif()
 
   set(stage "${work}/stage")
   file(MAKE_DIRECTORY "${stage}")
@@ -61,6 +79,9 @@ function(her_add_fmu target version)
     "file(COPY \"$<TARGET_FILE:${target}>\" DESTINATION \"${stage}/binaries/${ARG_PLATFORM}\")\n"
     "configure_file(\"${work}/sources_CMakeLists.txt\" \"${stage}/sources/CMakeLists.txt\" COPYONLY)\n"
     "configure_file(\"${CMAKE_CURRENT_SOURCE_DIR}/tools/sources_README.md\" \"${stage}/sources/README.md\" COPYONLY)\n")
+  if(build_description)
+    string(APPEND script "file(COPY \"${build_description}\" DESTINATION \"${stage}/sources\")\n")
+  endif()
   set(extra_files "")
   foreach(pair IN LISTS ARG_EXTRA_BINARIES)
     string(REPLACE "=" ";" pair "${pair}")
@@ -90,11 +111,11 @@ function(her_add_fmu target version)
     OUTPUT "${ARG_FMU}"
     COMMAND "${CMAKE_COMMAND}" -P "${work}/stage_fmu.cmake"
     COMMAND "${CMAKE_COMMAND}" -E make_directory "${fmu_dir}"
-    COMMAND "${CMAKE_COMMAND}" -E tar cf "${ARG_FMU}.tmp" --format=zip modelDescription.xml binaries sources resources
-    COMMAND "${CMAKE_COMMAND}" -E rename "${ARG_FMU}.tmp" "${ARG_FMU}"
+    COMMAND "${Python3_EXECUTABLE}" "${HER_PACK_FMU}" "${ARG_FMU}" "${stage}" --assumptions "${HER_ASSUMPTIONS}"
     WORKING_DIRECTORY "${stage}"
     DEPENDS ${target} "${md}" "${work}/stage_fmu.cmake" "${work}/sources_CMakeLists.txt"
-            "${CMAKE_CURRENT_SOURCE_DIR}/tools/sources_README.md"
+            "${CMAKE_CURRENT_SOURCE_DIR}/tools/sources_README.md" ${HER_PACK_FMU_DEPENDS} "${HER_ASSUMPTIONS}"
+            ${build_description}
             ${sources} ${headers} ${ARG_HEADERS} ${HER_RESOURCE_FILES} ${extra_files}
     COMMENT "Packing ${ARG_FMU}"
     VERBATIM)

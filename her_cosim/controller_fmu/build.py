@@ -3,23 +3,28 @@
 The archive holds the slave (``slave.py`` as ``resources/her_controller_slave.py``), the interface
 (``resources/her_controller.json``,
 :func:`~her_cosim.controller_fmu.interface.controller_interface`),
-the ``controllers`` package itself and pythonfmu's own Python files and loader library.
+the ``controllers`` package itself and pythonfmu's own Python files and loader library. It is
+repacked reproducibly (:func:`reproducible_members`): the same sources give the same bytes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
 import shutil
 import sys
 import tempfile
+import uuid
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 from ..errors import FMUBuildError
 from ..fmu import fmu_path, repo_root
+from ..fmu_archive import documentation_files, read_assumptions, source_files
+from ..ssp.archive import write_archive
 from .interface import CONTROLLERS_DIR, LAWS, MODEL_IDENTIFIERS, controller_interface
 from .slave import CONFIG_FILE
 
@@ -33,6 +38,8 @@ __all__ = [
 
 _SLAVE = Path(__file__).resolve().parent / "slave.py"
 _MODULE = "her_controller_slave"
+_MD = "modelDescription.xml"
+_ASSUMPTIONS = Path(__file__).resolve().parent / "assumptions.txt"
 
 
 def default_controller_fmu(law: str) -> Path:
@@ -177,10 +184,39 @@ def build_controller_fmu(
             sys.path[:] = saved_path
             if saved_module is None:
                 sys.modules.pop(_MODULE, None)
-        tmp_target = out_dir / f".{target.name}.{os.getpid()}.tmp"
-        shutil.copyfile(partial, tmp_target)
-        os.replace(tmp_target, target)
+        write_archive(target, reproducible_members(partial))
     return target
+
+
+def reproducible_members(fmu_file: Path) -> dict[str, bytes]:
+    """pythonfmu's FMU as members that do not depend on when it was built: sorted by name, without
+    ``generationDateAndTime``, with a GUID derived from the content (pythonfmu's is ``uuid1()``,
+    from the clock; its loader does not check it) and documented
+    (:func:`her_cosim.fmu_archive.documentation_files`, assumptions from ``assumptions.txt``).
+
+    Parameters
+    ----------
+    fmu_file : Path
+        The FMU pythonfmu wrote.
+
+    Returns
+    -------
+    dict of str to bytes
+        Member name -> content, ``modelDescription.xml`` first.
+    """
+    with zipfile.ZipFile(fmu_file) as z:
+        members = {n: z.read(n) for n in sorted(z.namelist()) if not n.endswith("/")}
+    root = ElementTree.fromstring(members.pop(_MD))
+    root.attrib.pop("generationDateAndTime", None)
+    root.set("guid", "")
+    digest = hashlib.sha256(ElementTree.tostring(root))
+    for name, data in members.items():
+        digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    root.set("guid", "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, digest.hexdigest())) + "}")
+    ElementTree.indent(root)
+    md = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+    docs = documentation_files(root, source_files(members), read_assumptions(_ASSUMPTIONS))
+    return {_MD: md, **dict(sorted({**members, **docs}.items()))}
 
 
 def controller_fmu_path(law: str, rebuild: bool | None = None) -> Path:

@@ -1,9 +1,12 @@
-"""SSP archives (zip): checked extraction of untrusted files and atomic writing.
+"""SSP archives (zip): checked extraction of untrusted files and atomic, reproducible writing.
 
 Every member is checked before anything is written: a member whose path leaves the extraction folder
 (absolute, ``..``: "zip slip"), a symbolic link, or a member whose declared size is far larger than
 the archive (a "zip bomb") is refused. Members are then read through :mod:`zipfile`, which never
 returns more than the declared size and checks each CRC.
+
+Archives are written reproducibly: the same members give the same bytes (every member dated
+1980-01-01 00:00, mode 0644, no extra fields: :func:`her_cosim.fmu_archive.fixed_info`).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import zipfile
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 
+from ..fmu_archive import fixed_info
 from .errors import SspError
 
 __all__ = ["MAX_RATIO", "MAX_SLACK", "check_members", "extract", "write_archive"]
@@ -21,8 +25,6 @@ __all__ = ["MAX_RATIO", "MAX_SLACK", "check_members", "extract", "write_archive"
 #: A member may expand to at most MAX_RATIO times the archive's size plus MAX_SLACK bytes.
 MAX_RATIO = 64
 MAX_SLACK = 1 << 20
-
-
 def check_members(archive: Path, zf: zipfile.ZipFile) -> list[zipfile.ZipInfo]:
     """The archive's members, after refusing unsafe ones (see the module docstring).
 
@@ -123,7 +125,8 @@ def extract(archive: str | Path, dest: str | Path) -> Path:
 
 
 def write_archive(path: str | Path, members: Mapping[str, bytes | Path]) -> Path:
-    """Write a zip archive (deflated) from ``{member name: bytes or file}``, atomically.
+    """Write a zip archive (deflated, :func:`fixed_info` members in the mapping's order) from
+    ``{member name: bytes or file}``, atomically.
 
     Parameters
     ----------
@@ -149,10 +152,8 @@ def write_archive(path: str | Path, members: Mapping[str, bytes | Path]) -> Path
     try:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             for name, content in members.items():
-                if isinstance(content, Path):
-                    zf.write(content, name)
-                else:
-                    zf.writestr(name, content)
+                data = content.read_bytes() if isinstance(content, Path) else content
+                zf.writestr(fixed_info(name), data)
         os.replace(tmp, path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)

@@ -22,6 +22,7 @@ from typing import Any
 from lxml import etree
 
 from ..controller_fmu.interface import plant_variables
+from ..fmu_archive import fixed_info
 from ..scenarios import Scenario
 from .archive import write_archive
 from .errors import SspError
@@ -113,7 +114,7 @@ def _plant_with_table(plant_fmu: Path, table: Path, member: str) -> bytes:
         for info in src.infolist():
             if info.filename != f"resources/{member}":
                 dst.writestr(info, src.read(info))
-        dst.write(table, f"resources/{member}")
+        dst.writestr(fixed_info(f"resources/{member}"), table.read_bytes())
     return out.getvalue()
 
 
