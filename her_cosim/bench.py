@@ -30,15 +30,13 @@ from controllers.base import Command, ControllerBase
 
 from .bench_report import render, targets
 from .errors import HerError
+from .names import BASELINE_REV
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
 
 __all__ = ["run_all", "revision_packages", "BASELINE_REV"]
 
 _ROOT = Path(__file__).resolve().parent.parent
-#: The commit before the Python path's second round (Command/dict per step, typed ctypes prototypes,
-#: a Python call per FMI call, rows converted at the end of the run).
-BASELINE_REV = "6c8b0a4"
 _NS = 1e-9
 
 

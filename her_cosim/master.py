@@ -40,6 +40,7 @@ import numpy as np
 from controllers.base import ControllerBase
 
 from .errors import HerError
+from .names import COUPLINGS
 from .recording import ResultWriter, open_writer, write_csv_rows
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "CTRL_PREFIX",
     "COUPLINGS",
     "controller_steps",
+    "check_steps",
     "check_delay",
     "check_coupling",
 ]
@@ -58,8 +60,6 @@ __all__ = [
 INPUT_COLUMNS = ("T1", "T2")
 #: Prefix of controller-diagnostic columns (``ctrl.a_des`` ...).
 CTRL_PREFIX = "ctrl."
-#: Values of ``coupling``: the default first.
-COUPLINGS = ("gauss-seidel", "jacobi")
 
 
 def check_coupling(coupling: Any) -> str:
@@ -143,6 +143,36 @@ def controller_steps(controller_period: float | None, h: float) -> int:
         raise HerError(
             f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s"
         )
+    return int(n)
+
+
+def check_steps(t_end: float, h: float) -> int:
+    """Master steps of a run: ``t_end / h``, which must be a whole number >= 1.
+
+    Parameters
+    ----------
+    t_end : float
+        Stop time (s), > 0.
+    h : float
+        Master step (s), > 0.
+
+    Returns
+    -------
+    int
+        The number of steps.
+
+    Raises
+    ------
+    HerError
+        ``h`` does not divide ``t_end`` (within 1e-9 relative) or is longer than ``t_end``: the run
+        would stop at another time than asked (refused, not rounded: a silently moved stop time
+        changes every end-of-run metric).
+    """
+    n = round(t_end / h)
+    if n < 1 or abs(n * h - t_end) > 1e-9 * t_end:
+        near = max(n, 1)
+        raise HerError(f"h = {h!r} s does not divide t_end = {t_end!r} s into whole steps "
+                       f"(t_end / h = {t_end / h:.6g}); use h = t_end / n, e.g. {t_end / near:.6g}")
     return int(n)
 
 
@@ -389,6 +419,7 @@ def run(
         raise HerError(f"output_every must be a positive integer, not {output_every!r}")
     if isinstance(chunk_rows, bool) or not (isinstance(chunk_rows, int) and chunk_rows >= 1):
         raise HerError(f"chunk_rows must be a positive integer, not {chunk_rows!r}")
+    n_steps = check_steps(t_end, h)
     n_ctrl = controller_steps(controller_period, h)
     lag = check_delay(delay) + (check_coupling(coupling) == "jacobi")
     out_names: Sequence[str] = plant.output_names
@@ -396,7 +427,6 @@ def run(
     diag_names = all_diag if diagnostics else ()
     n_diag = len(diag_names)
     columns = ["time", *out_names, *INPUT_COLUMNS, *(CTRL_PREFIX + n for n in diag_names)]
-    n_steps = int(math.floor(t_end / h + 1e-9))
     n_rows = n_steps // output_every + 2
     cap = n_rows if keep else min(n_rows, chunk_rows)
 

@@ -14,17 +14,13 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import HerError, ScenarioError
-from .master import check_coupling, check_delay, controller_steps
+from .master import check_coupling, check_delay, check_steps, controller_steps
+from .names import CONTROLLERS, RUNNABLE_CONTROLLERS
 from .terrain import ROUGH_TABLE
 
 __all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS",
            "RUNNABLE_CONTROLLERS"]
 
-#: The controllers (Python classes) that reports, studies and comparisons use by default.
-CONTROLLERS = ("drtc", "tvc")
-#: Every controller name a scenario or ``run --controller`` may ask for: also the C++ laws of
-#: fmu/control through HERControl.fmu.
-RUNNABLE_CONTROLLERS = (*CONTROLLERS, "drtc-native", "tvc-native")
 
 
 @dataclass(frozen=True)
@@ -152,6 +148,7 @@ class Scenario:
         try:
             check_coupling(self.coupling)
             check_delay(self.delay)
+            check_steps(self.t_end, self.h)
             controller_steps(self.controller_period, self.h)
         except HerError as exc:
             raise ScenarioError(f"scenario {self.id!r}: {exc}") from None

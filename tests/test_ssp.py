@@ -327,6 +327,22 @@ def test_not_a_zip_is_one_line(tmp_path):
     _one_line_error(tmp_path / "missing.ssp", "no such file")
 
 
+@pytest.mark.parametrize("argv", [["run"], ["cosim", "--engine", "ecos"]])
+def test_a_component_fmu_that_is_not_a_zip_is_one_line(rough_ssp, tmp_path, capsys, argv):
+    """``resources/HER.fmu`` replaced by text: one line naming the archive and the component (it
+    was an UnboundLocalError traceback, and ``cosim`` printed that internal error as its
+    message)."""
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(rough_ssp[1]) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = b"not a zip" if info.filename == "resources/HER.fmu" else zin.read(info)
+            zout.writestr(info.filename, data)
+    _one_line_error(bad, "resources/HER.fmu", "not a readable FMU")
+    assert main([argv[0], str(bad), *argv[1:]]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a readable FMU" in err and "Error" not in err, err
+
+
 def _zip(path: Path, members) -> Path:
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         for info, data in members:

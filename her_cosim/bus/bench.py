@@ -29,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..master import RunResult, run
+from ..names import BUS_TIMEOUT
 from ..plant import Plant
 from ..scenarios import Scenario
 from .codec import SENSOR_ID, SENSOR_SIGNALS, STATUS_TIMEOUT, TORQUE_ID, BusError, make_codec
@@ -36,7 +37,7 @@ from .link import HELLO, STOP, Frame, Link, LossModel
 
 __all__ = ["BusController", "BusRun", "BusStats", "run_bus", "DEFAULT_TIMEOUT", "ECU_ANSWER_S"]
 
-DEFAULT_TIMEOUT = 20
+DEFAULT_TIMEOUT = BUS_TIMEOUT
 """Periods without a frame after which the ECU (no sensors) and the drive (no torque) command
 zero."""
 ECU_ANSWER_S = 5.0

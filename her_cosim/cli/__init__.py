@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from .. import __version__
 from ..errors import HerError
 from .plant import drive
 from .runs import compare
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
         Each subcommand sets ``func(args) -> int`` as its default.
     """
     ap = _Parser(prog="her-cosim", description="HER plant FMU co-simulation toolkit")
+    ap.add_argument("--version", action="version", version=f"her-cosim {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in MODULES:
         importlib.import_module(f"{__name__}.{name}").register(sub)

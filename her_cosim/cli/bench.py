@@ -32,7 +32,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..bench import BASELINE_REV
+    from ..names import BASELINE_REV
 
     p = subparsers.add_parser("bench", help="time the plant (C++ and fmpy), controllers and "
                                             "co-simulation: README.md and results.json in --out")

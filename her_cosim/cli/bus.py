@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from .fmt import num
+
 __all__ = ["register"]
 
 
@@ -43,13 +45,14 @@ def _cmd_bus(args: argparse.Namespace) -> int:
         lat = m["bus"]["latency_samples"]
         print(f"{scenario.id} / {br.options['controller']} over the {args.bus} bus: "
               f"{m['end_reason']} at "
-              f"t = {m['t_end']:.3f} s, V_end = {m['V_end']:.3f} m/s, t95 = {m['t95']}; "
+              f"t = {m['t_end']:.3f} s, V_end = {m['V_end']:.3f} m/s, "
+              f"t95 = {num(m['t95'], '.3f', 's')}; "
               "Bench_Sensors "
               f"sent {f['Bench_Sensors']['sent']} lost {f['Bench_Sensors']['lost']}, ECU_Torque "
               "received "
               f"{f['ECU_Torque']['received']} lost {f['ECU_Torque']['lost']}; latency "
               f"{lat['min']}..{lat['max']} "
-              f"periods (mean {lat['mean']})")
+              f"periods (mean {num(lat['mean'], '.2f')})")
     return 0
 
 
@@ -83,7 +86,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..bus.bench import DEFAULT_TIMEOUT
+    from ..names import BUS_TIMEOUT as DEFAULT_TIMEOUT
 
     p = subparsers.choices["hil"]
     p.add_argument("--bus", choices=("can", "float"), default=None,

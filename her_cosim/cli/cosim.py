@@ -49,7 +49,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..engines import ENGINES
+    from ..names import ENGINE_TABLE
 
     p = subparsers.add_parser(
         "cosim",
@@ -61,9 +61,8 @@ def register(subparsers: Any) -> None:
         "--engine",
         default="her",
         metavar="NAME",
-        help="; ".join(
-            f"{e.name}: {e.summary} ({', '.join(e.couplings)})" for e in ENGINES.values()
-        )
+        help="; ".join(f"{name}: {summary} ({', '.join(couplings)})"
+                       for name, couplings, _, _, _, summary in ENGINE_TABLE)
         + " (default %(default)s)",
     )
     p.add_argument(

@@ -65,7 +65,8 @@ def register(subparsers: Any) -> None:
         "export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)"
     )
     p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: build/fmu)")
+    p.add_argument("--out", type=Path, default=Path("."),
+                   help="output folder (default: the current folder)")
     p.add_argument(
         "--set",
         action="append",
@@ -74,7 +75,7 @@ def register(subparsers: Any) -> None:
         "tie_break), or of the input Vd=VALUE (m/s); repeatable",
     )
     p.set_defaults(func=_cmd_export_fmu)
-    from ..scenarios import RUNNABLE_CONTROLLERS
+    from ..names import RUNNABLE_CONTROLLERS
 
     p = subparsers.add_parser(
         "export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0"

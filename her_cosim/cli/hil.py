@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from .fmt import num
+
 __all__ = ["register"]
 
 
@@ -41,7 +43,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     print(
         f"{scenario.id} / {args.controller} on her-hil: {m['end_reason']} at t = {m['t_end']:.3f} "
         "s, "
-        f"x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, P_ss = {m['P_ss']}, "
+        f"x = {m['x_end']:.3f} m, V_end = {m['V_end']:.3f} m/s, "
+        f"P_ss = {num(m['P_ss'], '.1f', 'W')}, "
         f"N2_min = {m['N2_min']:.1f} N"
     )
     line = (
@@ -80,7 +83,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..native import NATIVE_CONTROLLERS
+    from ..names import NATIVE_CONTROLLERS
 
     p = subparsers.add_parser(
         "hil",

@@ -34,11 +34,12 @@ def drive(T1: float = 60.0, T2: float = 60.0, t_end: float = 3.0, h: float = 1e-
     dict[str, float]
         The outputs at the end of the drive.
     """
+    from ..master import check_steps
     from ..plant import Plant
 
     out = out or sys.stdout
     n_every = max(1, int(round(every / h)))
-    n_steps = int(round(t_end / h))
+    n_steps = check_steps(t_end, h)
     with Plant({"terrain.kind": 1, "terrain.slope": slope}) as plant:
         plant.set_torques(T1, T2)
         print(f"slope {slope:g}, T1 = {T1:g} N.m, T2 = {T2:g} N.m, h = {h:g} s", file=out)

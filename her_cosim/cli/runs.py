@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ..errors import HerError
+from .fmt import num
 
 __all__ = ["register", "compare", "check_writable"]
 
@@ -58,8 +59,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_keep:
         return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
-    return _report(m, "V_end = {V_end:.3f} m/s, t95 = {t95}, P_ss = {P_ss}, "
-                      "ratio_max = {ratio_max}, N2_min = {N2_min:.1f} N", scenario, args, pacer)
+    tail = (f"V_end = {num(m['V_end'], '.3f', 'm/s')}, t95 = {num(m['t95'], '.3f', 's')}, "
+            f"P_ss = {num(m['P_ss'], '.1f', 'W')}, ratio_max = {num(m['ratio_max'], '.3f')}, "
+            f"N2_min = {num(m['N2_min'], '.1f', 'N')}")
+    return _report(m, tail, scenario, args, pacer)
 
 
 def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any) -> int:
@@ -70,14 +73,14 @@ def _report_unkept(res: Any, scenario: Any, args: argparse.Namespace, pacer: Any
     m = {"end_reason": res.end_reason, "t_end": float(last["time"]) if last is not None else 0.0,
          "x_end": float(last["x"]) if last is not None else None, "steps": res.steps,
          "wall_s": res.wall_s, "out": str(args.out) if args.out is not None else None}
-    return _report(m, "{steps} steps in {wall_s:.3f} s (rows not kept in memory)",
+    return _report(m, f"{res.steps} steps in {res.wall_s:.3f} s (rows not kept in memory)",
                    scenario, args, pacer)
 
 
 def _report(m: dict[str, Any], tail: str, scenario: Any, args: argparse.Namespace,
             pacer: Any) -> int:
     """Print a run's summary: ``m`` (with the pacer's report) as JSON with ``--json``, else one line
-    (its end, then ``tail.format(**m)``), the pacer's summary and the file written."""
+    (its end, then ``tail``), the pacer's summary and the file written."""
     import json
 
     if pacer is not None:
@@ -86,7 +89,7 @@ def _report(m: dict[str, Any], tail: str, scenario: Any, args: argparse.Namespac
         print(json.dumps(m))
     else:
         print(f"{scenario.id} / {args.controller or scenario.controller}: {m['end_reason']} at "
-              f"t = {m['t_end']:.3f} s, x = {m['x_end']:.3f} m, " + tail.format(**m))
+              f"t = {m['t_end']:.3f} s, x = {num(m['x_end'], '.3f', 'm')}, " + tail)
         if pacer is not None:
             print(pacer.report().summary())
         if args.out is not None:
@@ -176,7 +179,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..scenarios import RUNNABLE_CONTROLLERS
+    from ..names import RUNNABLE_CONTROLLERS
 
     p = subparsers.add_parser("demo",
                               help="every built-in scenario with DRTC and TVC: a comparison table")

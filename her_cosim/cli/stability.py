@@ -50,7 +50,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..stability import DEFAULT_H
+    from ..names import DEFAULT_H
 
     p = subparsers.add_parser("stability",
                               help="margins and largest stable Kp of the sampled speed loops",

@@ -27,12 +27,11 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..terrain import ROUGH_TABLE
-
     p = subparsers.add_parser("terrain", help="regenerate the rough terrain table "
                                               "(fmu/resources/rough_seed6.csv)")
-    p.add_argument("--out", type=Path, default=ROUGH_TABLE,
-                   help="output CSV (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("rough_seed6.csv"),
+                   help="output CSV (default: %(default)s in the current folder; the table the "
+                        "FMU ships is fmu/resources/rough_seed6.csv)")
     p.add_argument("--seed", type=int, default=6, help="random seed (default %(default)s)")
     p.add_argument("--amplitude", type=float, default=0.2,
                    help="amplitude, m (default %(default)s)")

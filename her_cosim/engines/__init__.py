@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 
 from ..master import RunResult
+from ..names import ENGINE_TABLE
 from .base import Engine, package_version
 from .system import EngineError, System, load_system
 
@@ -32,39 +33,7 @@ __all__ = [
 ]
 
 #: The engines, by ``--engine`` name.
-ENGINES: dict[str, Engine] = {
-    e.name: e
-    for e in (
-        Engine(
-            "her",
-            ("gauss-seidel", "jacobi"),
-            "her-cosim",
-            "her",
-            True,
-            "our master (her_cosim.master.run) with the Python controller the SSP parameterises",
-        ),
-        Engine(
-            "libcosim",
-            ("jacobi",),
-            "libcosimpy",
-            "libcosim",
-            True,
-            "libcosim's fixed-step algorithm (CosimExecution.from_ssp_file)",
-        ),
-        Engine("fmpy", ("jacobi",), "fmpy", "fmpy_ssp", True, "fmpy.ssp.simulation.simulate_ssp"),
-        Engine("ecos", ("jacobi",), "ecospy", "ecos", True, "Ecos (EcosSimulation from the SSP)"),
-        Engine(
-            "container",
-            ("jacobi", "gauss-seidel"),
-            "fmu_manipulation_toolbox",
-            "container",
-            True,
-            "an fmu_manipulation_toolbox FMU container of both FMUs (parallel, or sequential "
-            "mode), "
-            "run by fmpy",
-        ),
-    )
-}
+ENGINES: dict[str, Engine] = {row[0]: Engine(*row) for row in ENGINE_TABLE}
 
 
 def get_engine(name: str) -> Engine:

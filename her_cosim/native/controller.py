@@ -26,6 +26,7 @@ from controllers.tvc import TVC
 
 from ..errors import FMUBuildError, FMUError
 from ..fmu import build_fmu, default_fmu_file, is_stale
+from ..names import NATIVE_CONTROLLERS
 from ..plant import FMUInstance
 
 __all__ = [
@@ -36,8 +37,6 @@ __all__ = [
     "control_fmu_path",
 ]
 
-#: Controller names served by HERControl.fmu, and the law each selects.
-NATIVE_CONTROLLERS = {"drtc-native": "drtc", "tvc-native": "tvc"}
 #: The Python class of each law (its ``inputs`` and ``diag_names`` are the native controller's).
 LAW_CLASSES = {"drtc": DRTC, "tvc": TVC}
 _ARRAY = ctypes.CFUNCTYPE(

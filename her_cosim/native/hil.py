@@ -208,7 +208,7 @@ def write_bundle(
     Parameters
     ----------
     config : path
-        The configuration file to write (its folder must exist).
+        The configuration file to write (its folder is made when missing).
     scenario, controller, realtime, out, spin_us
         As :func:`run_hil`.
 
@@ -220,13 +220,13 @@ def write_bundle(
     Raises
     ------
     HerError
-        The folder does not exist, or :func:`hil_config` refuses the scenario or controller.
+        The folder cannot be made, or :func:`hil_config` refuses the scenario or controller.
     """
     config = Path(config).resolve()
-    if not config.parent.is_dir():
-        raise HerError(
-            f"cannot write {str(config)!r}: folder {str(config.parent)!r} does not exist"
-        )
+    try:  # a bundle is a folder's worth of files: its folder is made, as a report's is
+        config.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HerError(f"cannot write {str(config)!r}: {exc.strerror or exc}") from None
     fmus = config.with_name(config.name + ".fmus")
     dirs = {}
     for name, fmu in (("HER", fmu_path()), ("HERControl", control_fmu_path())):

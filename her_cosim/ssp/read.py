@@ -9,6 +9,7 @@ not have or of the wrong type, an SSP without a step size.
 from __future__ import annotations
 
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -98,11 +99,8 @@ def _component(el: etree._Element, base: Path, ssp: Path) -> Component:
         raise SspError(f"{where}: source {source!r} is not in the archive")
     try:
         variables, _ = plant_variables(fmu)
-        with open(fmu, "rb") as fh:
-            import zipfile
-
-            with zipfile.ZipFile(fh) as z:
-                md = etree.fromstring(z.read("modelDescription.xml"))
+        with zipfile.ZipFile(fmu) as z:
+            md = etree.fromstring(z.read("modelDescription.xml"))
     except (FMUError, OSError, KeyError, etree.XMLSyntaxError, zipfile.BadZipFile) as exc:
         raise SspError(f"{where}: {source!r} is not a readable FMU: {exc}") from None
     cs = md.find("CoSimulation")

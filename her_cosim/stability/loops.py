@@ -28,9 +28,8 @@ from ..errors import HerError
 from ..linearize import (
     label,
 )
+from ..names import DEFAULT_H  # noqa: F401 (re-exported: her_cosim.stability.DEFAULT_H)
 
-#: Master steps analysed by default (s).
-DEFAULT_H = (0.001, 0.005, 0.01, 0.02, 0.05)
 #: The controllers' speed gain when a scenario sets none (1/s).
 KP_NOMINAL = 2.45
 

@@ -17,8 +17,10 @@ from ..errors import ScenarioError
 from ..fmu import repo_root
 from ..scenarios import BUILTIN, CONTROLLERS, RUNNABLE_CONTROLLERS, Scenario, load_toml
 
-#: Default parent of a sweep's output folder.
-DEFAULT_OUT = repo_root() / "build" / "sweeps"
+#: Default parent of a sweep's output folder, under the current folder.
+DEFAULT_OUT = Path("build") / "sweeps"
+#: The built-in studies (``make studies``), which ``her-cosim sweep NAME`` finds by name.
+STUDIES = repo_root() / "studies"
 #: Sweeps larger than this are refused (a typo in a range, most likely).
 MAX_RUNS = 1_000_000
 
@@ -254,7 +256,8 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
     Parameters
     ----------
     path : str or Path, optional
-        The TOML file; relative paths in it are relative to its folder.
+        The TOML file; relative paths in it are relative to its folder. A bare name that is no
+        file is a built-in study (``studies/NAME.toml``: ``mu_mismatch``, ``rough_terrains``).
     text : str, optional
         The TOML text instead of a file (relative paths from the working directory).
 
@@ -272,10 +275,15 @@ def load_spec(path: str | Path | None = None, text: str | None = None) -> SweepS
         if path is None:
             raise ScenarioError("load_spec needs a path or a text")
         path = Path(path)
+        study = STUDIES / f"{path}.toml"
+        if not path.exists() and path.name == str(path) and not path.suffix and study.is_file():
+            path = study
         try:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
-            raise ScenarioError(f"sweep spec {str(path)!r} not found") from None
+            names = ", ".join(sorted(p.stem for p in STUDIES.glob("*.toml")))
+            raise ScenarioError(f"sweep spec {str(path)!r} not found (built-in studies by name: "
+                                f"{names})") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"sweep spec {str(path)!r} cannot be read: {exc}") from None
     where = str(path) if path is not None else "sweep spec"
