@@ -34,6 +34,7 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from .errors import HerError
+from .names import COUPLINGS
 from .recording import write_csv_rows
 
 __all__ = [
@@ -44,6 +45,7 @@ __all__ = [
     "CTRL_PREFIX",
     "COUPLINGS",
     "controller_steps",
+    "check_steps",
     "check_delay",
     "check_coupling",
 ]
@@ -52,8 +54,6 @@ __all__ = [
 INPUT_COLUMNS = ("T1", "T2")
 #: Prefix of controller-diagnostic columns (``ctrl.a_des`` ...).
 CTRL_PREFIX = "ctrl."
-#: Values of ``coupling``: the default first.
-COUPLINGS = ("gauss-seidel", "jacobi")
 
 
 def check_coupling(coupling: Any) -> str:
@@ -137,6 +137,36 @@ def controller_steps(controller_period: float | None, h: float) -> int:
         raise HerError(
             f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s"
         )
+    return int(n)
+
+
+def check_steps(t_end: float, h: float) -> int:
+    """Master steps of a run: ``t_end / h``, which must be a whole number >= 1.
+
+    Parameters
+    ----------
+    t_end : float
+        Stop time (s), > 0.
+    h : float
+        Master step (s), > 0.
+
+    Returns
+    -------
+    int
+        The number of steps.
+
+    Raises
+    ------
+    HerError
+        ``h`` does not divide ``t_end`` (within 1e-9 relative) or is longer than ``t_end``: the run
+        would stop at another time than asked (refused, not rounded: a silently moved stop time
+        changes every end-of-run metric).
+    """
+    n = round(t_end / h)
+    if n < 1 or abs(n * h - t_end) > 1e-9 * t_end:
+        near = max(n, 1)
+        raise HerError(f"h = {h!r} s does not divide t_end = {t_end!r} s into whole steps "
+                       f"(t_end / h = {t_end / h:.6g}); use h = t_end / n, e.g. {t_end / near:.6g}")
     return int(n)
 
 
@@ -401,11 +431,13 @@ def run(
     if isinstance(chunk_rows, bool) or not (isinstance(chunk_rows, int) and chunk_rows >= 1):
         raise HerError(f"chunk_rows must be a positive integer, not {chunk_rows!r}")
 
-    n_ctrl = controller_steps(controller_period, h)
-    lag = check_delay(delay) + (check_coupling(coupling) == "jacobi")
     from .algorithms import check_options, make_algorithm
 
     alg = make_algorithm(algorithm)
+    if not alg.adaptive:
+        check_steps(t_end, h)
+    n_ctrl = controller_steps(controller_period, h)
+    lag = check_delay(delay) + (check_coupling(coupling) == "jacobi")
     opts = check_options(algorithm, tolerance, h_min, h_max, order, h)
     common = dict(output_every=output_every, progress=progress, meta=meta,
                   diagnostics=diagnostics, out=out, keep=keep)

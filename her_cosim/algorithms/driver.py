@@ -177,7 +177,7 @@ def drive(
     t0 = t = plant.time
     reason = "t_end"
     h_cur = min(max(h, h_min), h_max)
-    n_steps = None if adaptive else int(math.floor((t_end - t0) / h + 1e-9))
+    n_steps = None if adaptive else round((t_end - t0) / h)
     used: list[float] = []
     at_h_min = 0
     k = 0

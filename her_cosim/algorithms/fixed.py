@@ -22,7 +22,7 @@ import numpy as np
 
 from controllers.base import ControllerBase
 
-from ..master import CTRL_PREFIX, INPUT_COLUMNS, RunResult
+from ..master import CTRL_PREFIX, INPUT_COLUMNS, RunResult, check_steps
 from ..recording import ResultWriter, open_writer
 from .base import HoldStep
 
@@ -65,7 +65,7 @@ def run_fixed(
     diag_names = all_diag if diagnostics else ()
     n_diag = len(diag_names)
     columns = ["time", *out_names, *INPUT_COLUMNS, *(CTRL_PREFIX + n for n in diag_names)]
-    n_steps = int(math.floor(t_end / h + 1e-9))
+    n_steps = check_steps(t_end, h)
     n_rows = n_steps // output_every + 2
     cap = n_rows if keep else min(n_rows, chunk_rows)
 

@@ -1,0 +1,282 @@
+// The plant beyond the paper (docs/model.md): inertial wheels with a slip friction law and DC motor drives,
+// their forces on the chassis and their integration (IMEX: chassis explicit, drive states implicit).
+// The paper's model (massless wheels, ideal motors) never comes here: Plant::step keeps its RK4 for it.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "plant.hpp"
+
+namespace her {
+namespace {
+
+constexpr double kHalfPi = 1.5707963267948966192313;
+/// Smallest denominator cos(delta) + mu sin(delta) of N = Fs / (...): a wheel wedged against a wall.
+constexpr double kMinNormalDenominator = 1e-3;
+
+}  // namespace
+
+Plant::WheelDrive Plant::drive_wheel(const WheelGeometry& wg, int i, double w, double current) const {
+    WheelDrive d;
+    const double r = p_.wheel_radius_m, Fsat = i == 0 ? p_.Fsat1_N : p_.Fsat2_N;
+    const double J = i == 0 ? p_.J1_kgm2 : p_.J2_kgm2;
+    const bool inertial = models_.wheel == WheelModel::Inertial;
+    const double V = wg.w.V_m_per_s;
+    d.w = inertial ? w : V / r;  // a massless wheel rolls (its spin is not a state)
+    if (models_.motor == MotorModel::Dc) {
+        d.motor = dc_motor(p_.motor, current, d.w, T_Nm_[i]);
+        d.T = d.motor.torque;
+        d.i_dot = d.motor.di_dt;
+    } else {
+        d.T = std::clamp(T_Nm_[i], -Fsat * r, Fsat * r);
+    }
+    d.F_cmd = d.T / r;
+    const double Fs = wg.w.Fs_N;
+    const bool loaded = wg.w.contact && Fs > 0.0;
+    if (inertial) {
+        if (loaded) {
+            d.v_slip = r * d.w - V;
+            d.lambda = slip_ratio(r * d.w, V, models_.friction.eps);
+            const double c = friction_coefficient(models_.friction, wg.w.mu, r * d.w, V);
+            d.N = Fs / std::max(wg.cd + c * wg.sd, kMinNormalDenominator);
+            d.F = c * d.N;
+            // Past the grip zone (docs/model.md): Coulomb beyond 3 windows (tanh > 0.995), Burckhardt beyond its
+            // peak slip, Janosi-Hanamoto beyond 3 K (95 % of mu).
+            const FrictionLaw& law = models_.friction;
+            d.slip = law.model == FrictionModel::Coulomb      ? std::fabs(d.v_slip) > 3.0 * law.v_window
+                     : law.model == FrictionModel::Burckhardt ? std::fabs(d.lambda) > law.burckhardt_slip
+                                                              : std::fabs(d.lambda) > 3.0 * law.slip_K;
+        }
+        d.w_dot = (d.T - r * d.F) / J;
+    } else if (loaded) {  // massless wheel on a DC drive: the paper's friction clip of the drive's force
+        d.F = d.F_cmd;
+        if (wg.limited) {
+            const double Fc = std::clamp(d.F, wg.loF, wg.hiF);
+            d.slip = std::fabs(Fc - d.F) > 1e-9 * (1.0 + std::fabs(d.F));
+            d.F = Fc;
+        }
+        d.N = (Fs - d.F * wg.sd) / wg.cd;
+    }
+    return d;
+}
+
+void Plant::forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>& z, Eval& e) const {
+    const double vx = g.key[3], vy = g.key[4], om = g.key[5], ca = g.ca, sa = g.sa;
+    const double sarr[2] = {-p_.L1_m, p_.L2_m};
+    double Fx = 0.0, Fy = 0.0, M = 0.0;
+    e.valid = g.valid;
+    e.power_W = e.power_cmd_W = 0.0;
+    e.damper_W = g.damper_W;
+    e.zdot.setZero();
+    std::fill(std::begin(e.aux), std::end(e.aux), 0.0);
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        WheelOutputs& w = e.w[i];
+        w = wg.w;
+        const WheelDrive d = drive_wheel(wg, i, z[i], z[2 + i]);
+        w.F_cmd_N = d.F_cmd;
+        w.F_N = d.F;
+        w.N_N = d.N;
+        w.slip = d.slip;
+        w.omega_rad_per_s = d.w;
+        w.slip_ratio = d.lambda;
+        w.v_slip_m_per_s = d.v_slip;
+        w.T_Nm = d.T;
+        w.P_mech_W = d.T * d.w;
+        w.i_A = d.motor.i;
+        w.V_V = d.motor.V;
+        w.P_el_W = models_.motor == MotorModel::Dc ? d.motor.P_el : w.P_mech_W;
+        w.P_joule_W = d.motor.P_joule;
+        if (models_.wheel == WheelModel::Inertial) e.zdot[i] = d.w_dot;
+        if (models_.motor == MotorModel::Dc && p_.motor.L > 0.0) e.zdot[2 + i] = d.i_dot;
+        e.aux[0] += std::fabs(w.P_mech_W);
+        e.aux[1] += w.P_el_W;
+        e.aux[2] += w.P_joule_W;
+        // Slip dissipation: inertial, F (r w - V); massless, the drive's work the clip takes (F_cmd - F) V.
+        e.aux[3] += models_.wheel == WheelModel::Inertial ? d.F * d.v_slip : (d.F_cmd - d.F) * w.V_m_per_s;
+        e.aux[4] += d.motor.P_gear;
+        e.power_cmd_W += std::fabs(d.F_cmd * w.V_m_per_s);
+        if (!w.contact) continue;
+        const double Fs = w.Fs_N, cd = wg.cd, sd = wg.sd;
+        const double A = d.F / cd - Fs * (sd / cd);  // (6)
+        Fx += A * ca - Fs * sa;
+        Fy += A * sa + Fs * ca;
+        M += sarr[i] * Fs + wg.d * A + (p_.motor_reaction_torque ? d.T : 0.0);
+        e.power_W += std::fabs(d.F * w.V_m_per_s);
+    }
+    const double ax = Fx / p_.mass_kg, ay = Fy / p_.mass_kg - p_.gravity_m_per_s2;
+    e.qdot << vx, vy, om, ax, ay, M / p_.inertia_kgm2;
+    e.a_L = ax * ca + ay * sa;
+}
+
+std::string Plant::initial_drive_state(HerState& s) const {
+    // At rest the wheels hold F_hold: the inertial wheel creeps at the spin slip whose friction is F_hold
+    // (bisection: the law is monotonic from 0 to its peak), and the DC drive carries the holding torque.
+    const Geometry& g = cached_geometry(s);
+    const double r = p_.wheel_radius_m;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        double w = 0.0;
+        if (models_.wheel == WheelModel::Inertial && wg.w.Fs_N > 0.0) {
+            auto force = [&](double v) {
+                const double c = friction_coefficient(models_.friction, wg.w.mu, v, 0.0);
+                return c * wg.w.Fs_N / std::max(wg.cd + c * wg.sd, kMinNormalDenominator);
+            };
+            // The first crossing of F_hold from below: expand from a creep of 1e-7 eps, then bisect.
+            const double target = std::fabs(F_hold_N_);
+            double hi = 1e-7 * models_.friction.eps;
+            for (int k = 0; k < 80 && force(hi) < target; ++k) hi *= 1.5;
+            if (force(hi) < target)
+                return "the inertial wheels cannot hold the robot at rest at x0 (holding force " +
+                       std::to_string(target) + " N exceeds the friction law's peak)";
+            double lo = hi / 1.5;
+            for (int k = 0; k < 200 && hi - lo > 1e-15 * (1.0 + hi); ++k) {
+                const double mid = 0.5 * (lo + hi);
+                (force(mid) < target ? lo : hi) = mid;
+            }
+            w = std::copysign(0.5 * (lo + hi), F_hold_N_) / r;
+        }
+        s.z[i] = models_.wheel == WheelModel::Inertial ? w : 0.0;
+        if (models_.motor == MotorModel::Dc && p_.motor.L > 0.0) {
+            const DcMotor& m = p_.motor;
+            const double wm = models_.wheel == WheelModel::Inertial ? w : 0.0;
+            double cur = r * F_hold_N_ / (m.gear * m.k_t);
+            for (int k = 0; k < 20; ++k) {  // torque(cur) = r F_hold: the efficiency blend depends on cur
+                const MotorState ms = dc_motor(m, cur, wm, 0.0);
+                if (ms.torque == 0.0) break;
+                cur *= r * F_hold_N_ / ms.torque;
+            }
+            s.z[2 + i] = cur;
+        }
+    }
+    dirty_ = true;
+    eval_ok_ = false;
+    return "";
+}
+
+bool Plant::implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
+                           Eigen::Matrix<double, 4, 1>& z) const {
+    // Per wheel: z = rhs + a G(z) at the stage's frozen chassis state, where G = (w_dot, i_dot). The current
+    // has a closed form for each w (dc_implicit_current); the spin's residual
+    //   phi(w) = w - rhs_w - a (T(w, i(w)) - r F(w)) / J
+    // increases with w for monotonic friction laws (F grows with slip, T falls with speed), so a bracketed
+    // Newton iteration (bisection whenever Newton leaves the bracket) finds its root.
+    const bool inertial = models_.wheel == WheelModel::Inertial;
+    const bool current_state = models_.motor == MotorModel::Dc && p_.motor.L > 0.0;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        auto current = [&](double w) {
+            if (!current_state) return 0.0;
+            const double w_drive = inertial ? w : wg.w.V_m_per_s / p_.wheel_radius_m;
+            return dc_implicit_current(p_.motor, rhs[2 + i], a, w_drive, T_Nm_[i]);
+        };
+        if (!inertial) {
+            z[i] = 0.0;
+            z[2 + i] = current(0.0);
+            continue;
+        }
+        auto phi = [&](double w) { return w - rhs[i] - a * drive_wheel(wg, i, w, current(w)).w_dot; };
+        double w = z[i];
+        double f = phi(w);
+        if (f == 0.0) {
+            z[2 + i] = current(w);
+            continue;
+        }
+        // Bracket: step away from w against the sign of phi, doubling, until phi changes sign.
+        double lo = w, hi = w, flo = f, fhi = f;
+        double step = 1e-3 * std::max(1.0, std::fabs(w)) * (f > 0.0 ? -1.0 : 1.0);
+        bool bracketed = false;
+        for (int k = 0; k < 200 && !bracketed; ++k, step *= 2.0) {
+            const double x = w + step, fx = phi(x);
+            if (!std::isfinite(fx)) return false;
+            if ((fx > 0.0) != (f > 0.0)) {
+                if (step > 0.0) { hi = x; fhi = fx; } else { lo = x; flo = fx; }
+                bracketed = true;
+            } else if (step > 0.0) {
+                lo = x; flo = fx;
+            } else {
+                hi = x; fhi = fx;
+            }
+        }
+        if (!bracketed) return false;
+        if (flo > 0.0) { std::swap(lo, hi); std::swap(flo, fhi); }  // phi(lo) < 0 < phi(hi)
+        w = 0.5 * (lo + hi);
+        for (int k = 0; k < 200; ++k) {
+            f = phi(w);
+            if (f == 0.0) break;
+            (f < 0.0 ? lo : hi) = w;
+            const double dw = 1e-8 * std::max(1.0, std::fabs(w));
+            const double slope = (phi(w + dw) - f) / dw;
+            double next = slope > 0.0 ? w - f / slope : 0.5 * (lo + hi);
+            if (!((next > std::min(lo, hi)) && (next < std::max(lo, hi)))) next = 0.5 * (lo + hi);
+            const bool done = std::fabs(next - w) <= 1e-14 * (1.0 + std::fabs(w)) ||
+                              std::fabs(hi - lo) <= 1e-14 * (1.0 + std::fabs(w));
+            w = next;
+            if (done) break;
+        }
+        z[i] = w;
+        z[2 + i] = current(w);
+    }
+    return true;
+}
+
+StepStatus Plant::step_extended(double h) {
+    // A partitioned IMEX Runge-Kutta step, ARS(2,2,2) (Ascher, Ruuth, Spiteri 1997): the chassis states
+    // explicitly, the drive states (spin, current: stiff) implicitly with an L-stable, stiffly accurate
+    // SDIRK; order 2. Its last stage is the new state, whose evaluation is the next step's first stage.
+    const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
+    const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
+    const double dt = h / n, t0 = state_.time_s;
+    constexpr double g = 0.29289321881345247560;  // 1 - 1/sqrt(2)
+    constexpr double dl = -0.70710678118654752440;  // 1 - 1/(2 g)
+    Geometry g2, g3;
+    Eval e2, e3;
+    for (int k = 0; k < n; ++k) {
+        const Eval& e1 = cached_evaluation(state_);
+        const Eigen::Matrix<double, 6, 1> F1 = e1.qdot;
+        HerState s = state_;
+        const Geometry& g1 = cached_geometry(state_);
+        s.d_guess_m[0] = g1.d_guess_m[0];
+        s.d_guess_m[1] = g1.d_guess_m[1];
+        // Stage 2 at c = g.
+        HerState s2 = s;
+        s2.q = s.q + g * dt * F1;
+        geometry(s2, g2);
+        if (!g2.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (!implicit_drive(g2, s.z, g * dt, s2.z)) { dirty_ = true; return StepStatus::Diverged; }
+        forces_extended(g2, s2.z, e2);
+        // Stage 3 at c = 1: the new state.
+        HerState s3 = s;
+        s3.q = s.q + dt * (dl * F1 + (1.0 - dl) * e2.qdot);
+        s3.d_guess_m[0] = g2.d_guess_m[0];
+        s3.d_guess_m[1] = g2.d_guess_m[1];
+        geometry(s3, g3);
+        if (!g3.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        const Eigen::Matrix<double, 4, 1> rhs = s.z + (1.0 - g) * dt * e2.zdot;
+        s3.z = s2.z;
+        if (!implicit_drive(g3, rhs, g * dt, s3.z)) { dirty_ = true; return StepStatus::Diverged; }
+        forces_extended(g3, s3.z, e3);
+        // The quadratures with the implicit weights (0, 1 - g, g) at the nodes (0, g, 1): order 2.
+        s3.time_s = t0 + (k + 1) * dt;
+        s3.energy_J = s.energy_J + dt * ((1.0 - g) * e2.power_W + g * e3.power_W);
+        s3.energy_cmd_J = s.energy_cmd_J + dt * ((1.0 - g) * e2.power_cmd_W + g * e3.power_cmd_W);
+        s3.damper_J = s.damper_J + dt * ((1.0 - g) * e2.damper_W + g * e3.damper_W);
+        double* acc[5] = {&s3.shaft_J, &s3.electric_J, &s3.joule_J, &s3.friction_J, &s3.gear_J};
+        for (int j = 0; j < 5; ++j) *acc[j] += dt * ((1.0 - g) * e2.aux[j] + g * e3.aux[j]);
+        if (!(s3.q.allFinite() && s3.z.allFinite())) { dirty_ = true; return StepStatus::Diverged; }
+        if (std::fabs(s3.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
+        state_ = s3;
+        // The last stage's geometry and evaluation are those of the new state (its warm starts are g2's).
+        geo_ = g3;
+        geo_ok_ = true;
+        eval_ = e3;
+        std::memcpy(eval_T_, T_Nm_, sizeof(T_Nm_));
+        std::memcpy(eval_z_, state_.z.data(), sizeof(eval_z_));
+        eval_ok_ = true;
+    }
+    state_.time_s = t0 + h;
+    dirty_ = true;
+    return StepStatus::Ok;
+}
+
+}  // namespace her
