@@ -11,7 +11,7 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test lint fmu controller-fmus masters deps venv clean distclean
+.PHONY: help demo bench report studies stability test lint fmu controller-fmus masters master-algorithms deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
@@ -23,6 +23,7 @@ help:
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make masters   flat and rough with DRTC and TVC as SSP in every engine: reports/masters/"
+	@echo "make master-algorithms  each master algorithm vs a converged reference: reports/master-algorithms/"
 	@echo "make controller-fmus  build build/fmu/DRTC.fmu and TVC.fmu from controllers/ (pythonfmu)"
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
@@ -97,6 +98,10 @@ fmu: deps
 # The same SSPs in every engine (her, libcosim, fmpy, Ecos, an FMU container): reports/masters/.
 masters: fmu venv controller-fmus
 	$(VENV)/bin/her-cosim masters-report --out reports/masters
+
+# Every master algorithm against a converged reference per scenario: reports/master-algorithms/.
+master-algorithms: fmu venv controller-fmus
+	$(VENV)/bin/her-cosim master-algorithms-report --out reports/master-algorithms
 
 controller-fmus: fmu venv
 	$(PY) -c 'from her_cosim.controller_fmu import controller_fmu_path as p; [print(p(law)) for law in ("drtc", "tvc")]'

@@ -179,3 +179,77 @@ def test_bad_algorithm_options_are_one_line(name, given, needle):
     with pytest.raises(HerError, match=needle) as err:
         check_options(name, h=1e-3, **args)
     assert "\n" not in str(err.value)
+
+
+def _richardson_reference(scenario, h):
+    """Gauss-Seidel at h and h/2 (first order): ``2 y(h/2) - y(h)`` on V_L, second order on a smooth
+    loop."""
+    from her_cosim.algorithms.report import one_run
+
+    coarse, fine = one_run(scenario, h), one_run(scenario, h / 2)
+    data = fine.data.copy()
+    data["V_L"] = 2 * fine["V_L"] - np.interp(fine["time"], coarse["time"], coarse["V_L"])
+    fine.data = data
+    return fine
+
+
+@pytest.mark.parametrize(("label", "options", "theory"), [
+    ("gauss-seidel", {}, 1.0),
+    ("jacobi", {"coupling": "jacobi"}, 1.0),
+    ("extrapolated k=1", {"algorithm": "extrapolated", "order": 1}, 2.0),
+    ("iterative", {"algorithm": "iterative"}, 2.0),
+])
+def test_measured_orders_match_theory_on_the_smooth_case(label, options, theory):
+    """flat with TVC (its torque is smooth: no contact, case or saturation switch) at Vd = 0.3 m/s,
+    0.5 s: the V_L error against a Richardson reference (h = 1/64 and 1/128 ms) halves (order 1)
+    or quarters (order 2) from h = 2 to 1 to 0.5 ms. Measured 1.00, 1.00, 1.99-2.00 and
+    2.00-2.01; margin 0.15 (the reference's own error is below 1e-9 m/s, the smallest error
+    compared 1.4e-8)."""
+    from her_cosim.algorithms.report import errors, one_run
+
+    s = get_scenario("flat").with_overrides(t_end=0.5, Vd=0.3, controller="tvc")
+    ref = _richardson_reference(s, 1e-3 / 64)
+    e = [errors(one_run(s, h, **options), ref, ("V_L",))["V_L"] for h in (2e-3, 1e-3, 5e-4)]
+    measured = [math.log2(a / b) for a, b in zip(e, e[1:])]
+    assert measured == pytest.approx([theory, theory], abs=0.15), (label, e)
+
+
+@pytest.mark.parametrize("sid", ["flat", "sine", "steep", "rough", "rough_fast"])
+def test_adaptive_master_meets_its_tolerance_against_the_reference(sid):
+    """adaptive-doubling at tolerance 1e-3 (per second of run) on the first second of every
+    built-in scenario: the largest V_L error against Gauss-Seidel at h = 1/64 ms is within the
+    tolerance (measured 0.9e-4 to 4.5e-4), and every state's within the tolerance plus 3x the
+    reference's own bound (its change from h = 1/32 ms: 7e-6 on flat to 1.7e-3 on rough_fast, where
+    steps at h_min meet switches; measured 1.05e-4 to 3.8e-3)."""
+    from her_cosim.algorithms.report import errors, one_run
+
+    s = get_scenario(sid).with_overrides(t_end=1.0)
+    ref = one_run(s, 1e-3 / 64)
+    bound = max(errors(one_run(s, 1e-3 / 32), ref).values())
+    res = one_run(s, 1e-3, algorithm="adaptive-doubling", tolerance=1e-3)
+    err = errors(res, ref)
+    assert err["V_L"] <= 1e-3
+    assert max(err.values()) <= 1e-3 + 3 * bound
+    assert res.meta["plant_steps"] >= 3 * res.steps  # three plant steps per attempt
+
+
+def test_cli_runs_an_algorithm_on_an_ssp_and_refuses_bad_options_in_one_line(tmp_path, her_fmu):
+    """``run FILE.ssp --algorithm ...`` drives the archive's FMUs (HERControl.fmu here) and reports
+    the algorithm's counts; a misplaced option is one line on stderr with exit status 2."""
+    import json
+    import subprocess
+    import sys
+
+    from her_cosim.ssp import export_ssp
+
+    ssp = export_ssp(get_scenario("rough").with_overrides(t_end=0.2, controller="drtc-native"),
+                     tmp_path / "r.ssp")
+    cli = [sys.executable, "-m", "her_cosim", "run"]
+    done = subprocess.run([*cli, str(ssp), "--algorithm", "iterative", "--json"],
+                          capture_output=True, text=True, check=True)
+    out = json.loads(done.stdout)
+    assert out["algorithm"] == "iterative" and out["end_reason"] == "t_end"
+    assert out["plant_steps"] == out["iterations"] >= out["steps"] == 200
+    bad = subprocess.run([*cli, "flat", "--h-max", "0.01"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+    assert "algorithm 'fixed' takes no h_max option" in bad.stderr

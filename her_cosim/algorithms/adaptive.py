@@ -16,14 +16,15 @@ __all__ = ["StepDoubling", "EnergyResidual", "wheel_speeds"]
 class StepDoubling(HoldStep):
     """Step doubling: one step of h and two of h/2 (the controller called in the middle) from the
     same saved state; the two-half-step result is kept. With zero-order hold the local error is
-    O(h^2), so the difference of the two estimates the kept one's error (``order = 2``); it is
-    measured on the plant's states (:func:`.base.state_error`: ``tolerance (1 + |x|)`` in SI
-    units). Cost: three plant steps per attempt."""
+    O(h^2), so the difference of the two estimates the kept one's error; it is measured on the
+    plant's states (:func:`.base.state_error`: ``tolerance (1 + |x|)`` in SI units) per unit step
+    (divided by h / 1 s), so that the errors of a run add up to about ``tolerance`` per second
+    whatever the steps (``order = 1``). Cost: three plant steps per attempt."""
 
     name = "adaptive-doubling"
     rollback = True
     adaptive = True
-    order = 2.0
+    order = 1.0
 
     def __init__(self) -> None:
         self._err = 0.0
@@ -40,7 +41,7 @@ class StepDoubling(HoldStep):
         mid = loop.command_at(t + half)
         if not loop.advance(mid[0], mid[1], half):
             return False
-        self._err = state_error(big, loop.plant.outputs(), loop.tolerance)
+        self._err = state_error(big, loop.plant.outputs(), loop.tolerance) / h
         loop.z_next = loop.command_at(t + h)
         return True
 

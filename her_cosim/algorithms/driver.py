@@ -74,8 +74,6 @@ class Loop:
         self.iterations: list[int] = []
         self.unconverged = 0
         self.history: list[tuple[float, float, float]] = []
-        self.ramps = callable(getattr(plant, "set_torque_derivatives", None)) and bool(
-            getattr(plant, "can_interpolate_inputs", False))
 
     def command(self, t: float) -> tuple[float, float, tuple[float, ...]]:
         """The controller's command at ``t`` from the plant's current outputs.
@@ -107,16 +105,11 @@ class Loop:
         """The command at ``t``: a new one at a tick, the held one in between."""
         return self.command(t) if self.is_tick(t) else self.z
 
-    def advance(self, T1: float, T2: float, h: float,
-                derivatives: tuple[tuple[float, float], ...] = ()) -> bool:
-        """Set the torques (N.m) and, on a plant that interpolates its inputs, their time
-        derivatives at the step's start (order 1, 2, ...: N.m/s^k), then step by ``h``."""
-        p = self.plant
-        p.set_torques(T1, T2)
-        if self.ramps:
-            p.set_torque_derivatives(derivatives)
+    def advance(self, T1: float, T2: float, h: float) -> bool:
+        """Set the torques (N.m), held over the step, and step the plant by ``h`` (s)."""
+        self.plant.set_torques(T1, T2)
         self.plant_steps += 1
-        return p.step(h)
+        return self.plant.step(h)
 
     def restore(self) -> None:
         """Every unit back to the state saved at the step's start."""

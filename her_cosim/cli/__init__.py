@@ -21,7 +21,8 @@ __all__ = ["main", "drive", "compare", "MODULES"]
 
 #: The subcommand modules (``her_cosim.cli.<name>``), each with ``register(subparsers) -> None``.
 MODULES = ["plant", "runs", "report", "stability", "sweep", "terrain", "bench", "cosim_export",
-           "hil", "cosim", "bus"]  # bus after hil: it adds --bus to the hil subcommand
+           "hil", "cosim", "bus",  # bus after hil: it adds --bus to the hil subcommand
+           "algorithms"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -12,6 +12,11 @@ from .fmt import num
 
 __all__ = ["register", "compare", "check_writable"]
 
+#: What a run of a variable-step algorithm adds to ``run --json`` (her_cosim.algorithms.driver).
+ALGORITHM_STATS = ("algorithm", "plant_steps", "rejected", "controller_calls", "at_h_min",
+                   "h_min_used", "h_max_used", "iterations", "iterations_max", "iterations_mean",
+                   "unconverged")
+
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from ..scenarios import BUILTIN
@@ -61,6 +66,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_keep:
         return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
+    m.update({k: res.meta[k] for k in ALGORITHM_STATS if k in res.meta})
     tail = (f"V_end = {num(m['V_end'], '.3f', 'm/s')}, t95 = {num(m['t95'], '.3f', 's')}, "
             f"P_ss = {num(m['P_ss'], '.1f', 'W')}, ratio_max = {num(m['ratio_max'], '.3f')}, "
             f"N2_min = {num(m['N2_min'], '.1f', 'N')}")

@@ -1,6 +1,7 @@
 // HERControl.so through its FMI 2.0 API (linked directly): direct feedthrough before fmi2DoStep, both laws,
 // parameters, refusals (wrong GUID, bad law, fixed parameter after initialization, Model out of range), two
-// independent instances, FMU state and its serialisation, and no heap allocation on the step path (set inputs, get outputs, doStep).
+// independent instances, FMU state and its serialisation, and no heap allocation on the step path (set
+// inputs, get outputs, doStep).
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
