@@ -189,11 +189,15 @@ def _figure(results: dict[str, Any], path: Path) -> Path:
             if pts:
                 x, y = zip(*pts)
                 ax.loglog(x, y, "o-" if "adaptive" not in label else "s--", label=label)
+        points: dict[tuple[int, str], list[str]] = {}  # engines on the same point: one label
         for name, e in sc["engines"].items():
             if "error" in e and math.isfinite(e["error"]["V_L"]):
-                ax.loglog(e["plant_steps"], e["error"]["V_L"], "k*", ms=11)
-                ax.annotate(f"{name} ({e['coupling']})", (e["plant_steps"], e["error"]["V_L"]),
-                            fontsize=8, xytext=(4, 4), textcoords="offset points")
+                points.setdefault((e["plant_steps"], f"{e['error']['V_L']:.3g}"), []).append(
+                    f"{name} ({e['coupling']})")
+        for (steps, err), names in points.items():
+            ax.loglog(steps, float(err), "k*", ms=11)
+            ax.annotate(", ".join(names), (steps, float(err)), fontsize=8, xytext=(4, 4),
+                        textcoords="offset points")
         ax.axhline(sc["reference_bound"], color="grey", lw=0.8, ls=":",
                    label="reference's bound")
         ax.set_xlabel("plant steps (fmi2DoStep calls)")
