@@ -179,6 +179,37 @@ class Plant(FMUInstance):
         if status >= fmi2Error:
             self._check("fmi2SetReal(T1, T2)", status, n0)
 
+    @property
+    def can_interpolate_inputs(self) -> bool:
+        """Whether the FMU takes torque derivatives (FMI 2.0 ``canInterpolateInputs``; FMI 3.0 has
+        no input derivatives)."""
+        cs = self.model_description.coSimulation
+        return self._std.version == 2 and bool(getattr(cs, "canInterpolateInputs", False))
+
+    def set_torque_derivatives(self, derivatives: Sequence[tuple[float, float]]) -> None:
+        """Set the torques' time derivatives for the next steps (fmi2SetRealInputDerivatives): over
+        a step from t0 the plant applies ``T_i + sum_k d_k,i (t - t0)^k / k!``; call after
+        :meth:`set_torques`, which resets them to zero.
+
+        Parameters
+        ----------
+        derivatives : sequence of (float, float)
+            ``(dT1, dT2)`` of order 1, 2, ... (N.m/s^k), at most 3 orders.
+
+        Raises
+        ------
+        FMUError
+            The FMU refused them (an order above 3, a non-finite value, a plant model other than
+            the paper's).
+        """
+        n = 2 * len(derivatives)
+        if not n:
+            return
+        vr = (ctypes.c_uint * n)(*[self._torque_vr[j % 2] for j in range(n)])
+        order = (ctypes.c_int * n)(*[j // 2 + 1 for j in range(n)])
+        value = (ctypes.c_double * n)(*[float(d[j % 2]) for d in derivatives for j in (0, 1)])
+        self._call("fmi2SetRealInputDerivatives", vr, n, order, value)
+
     def step(self, h: float) -> bool:
         """Advance by one communication step.
 

@@ -253,3 +253,31 @@ def test_cli_runs_an_algorithm_on_an_ssp_and_refuses_bad_options_in_one_line(tmp
     bad = subprocess.run([*cli, "flat", "--h-max", "0.01"], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
     assert "algorithm 'fixed' takes no h_max option" in bad.stderr
+
+
+def test_the_plant_applies_torque_derivatives(make_plant):
+    """fmi2SetRealInputDerivatives: a ramp over one 1 ms step matches 32 held sub-steps at the
+    ramp's midpoint values (measured 1.3e-12 m/s on vx; 3.7e-8 rad/s on the pitch rate, the one
+    RK4 step's own error: 512 sub-steps give 3.9e-8), differs from the held step (1.4e-5 m/s,
+    4.1e-5 rad/s), and set_torques resets it (the held step bit for bit)."""
+    s = get_scenario("flat")
+    ramped, fine, held, reset = (make_plant(s.fmu_parameters()) for _ in range(4))
+    assert ramped.can_interpolate_inputs
+    ramp = ((2000.0, -1000.0),)  # N.m/s
+    ramped.set_torques(40.0, 40.0)
+    ramped.set_torque_derivatives(ramp)
+    ramped.step(1e-3)
+    for j in range(32):
+        tau = (j + 0.5) * 1e-3 / 32
+        fine.set_torques(40.0 + 2000.0 * tau, 40.0 - 1000.0 * tau)
+        fine.step(1e-3 / 32)
+    held.set_torques(40.0, 40.0)
+    held.step(1e-3)
+    reset.set_torques(40.0, 40.0)
+    reset.set_torque_derivatives(ramp)
+    reset.set_torques(40.0, 40.0)
+    reset.step(1e-3)
+    a, b, c, d = (p.outputs() for p in (ramped, fine, held, reset))
+    assert abs(a["vx"] - b["vx"]) < 1e-10 and abs(a["omega"] - b["omega"]) < 1e-6
+    assert abs(a["vx"] - c["vx"]) > 1e-6 and abs(a["omega"] - c["omega"]) > 4e-6
+    assert d == c

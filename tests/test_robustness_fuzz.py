@@ -308,16 +308,32 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
 
         @rule(i=st.integers(0, 1),
               fn=st.sampled_from(["fmi2CancelStep", "fmi2GetDirectionalDerivative",
-                                                        "fmi2SetRealInputDerivatives",
                                                         "fmi2GetRealOutputDerivatives"]))
         def unsupported(self, i, fn):
             vr = (ctypes.c_uint * 1)(t_vr[0])
             order = (ctypes.c_int * 1)(1)
             val = (ctypes.c_double * 1)(1.0)
             args = {"fmi2CancelStep": (), "fmi2GetDirectionalDerivative": (vr, 1, vr, 1, val, val),
-                    "fmi2SetRealInputDerivatives": (vr, 1, order, val),
                     "fmi2GetRealOutputDerivatives": (vr, 1, order, val)}[fn]
             self.call(i, fn, *args, expect={ERROR})
+
+        @rule(i=st.integers(0, 1), which=st.integers(0, 1), k=st.integers(1, 4),
+              value=st.sampled_from([0.0, 250.0, -1e4, math.nan]))
+        def input_derivatives(self, i, which, k, value):
+            """canInterpolateInputs: torque derivatives of order 1..3 with a finite value are taken
+            (or refused, saying why, on a plant with other than the paper's models); order 4 and
+            NaN are refused."""
+            vr = (ctypes.c_uint * 1)(t_vr[which])
+            order = (ctypes.c_int * 1)(k)
+            val = (ctypes.c_double * 1)(value)
+            p = self.plants[i]
+            n0 = p.log_count
+            good = k <= 3 and math.isfinite(value)
+            legal = self.legal(i, "input_derivatives")
+            status = self.call(i, "fmi2SetRealInputDerivatives", vr, 1, order, val,
+                               legal="input_derivatives", expect={OK, ERROR} if good else {ERROR})
+            if status == ERROR and good and legal:
+                assert any("paper's models" in m for m in p.messages_since(n0))
 
         @rule(i=st.integers(0, 1), on=st.booleans(),
               cats=st.lists(st.sampled_from([b"logEvents", b"logStatusWarning", b"bogus", None]),

@@ -329,8 +329,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                 return her::fmi::kError;
             }
         }
-        return in.error(fn, "input derivatives are not supported (canInterpolateInputs=false): "
-                            "inputs are held constant over a step");
+        return in.set_input_derivatives(vr, nvr, order, value, fn);
     });
 }
 

@@ -2,6 +2,7 @@
 // the same for FMI 2.0 and 3.0. Nothing here allocates on the success path of do_step.
 #include "instance.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <new>
@@ -257,8 +258,13 @@ Status Instance::set(const ValueRef vr[], std::size_t n, const In value[], const
                 return kError;
             }
         }
-        if (v->causality == Causality::input) inputs_changed = true;
-        else plant_ready_ = false;
+        if (v->causality == Causality::input) {
+            inputs_changed = true;
+            const int ti = torque_index(vr[i]);
+            if (ti >= 0) std::fill(torque_der_[ti], torque_der_[ti] + Plant::kTorqueOrders, 0.0);
+        } else {
+            plant_ready_ = false;
+        }
     }
     if (inputs_changed && plant_ready_) plant_.set_torques(torque_[0], torque_[1]);
     return kOK;
@@ -296,6 +302,10 @@ Status Instance::do_step(double t, double h, const char* fn) {
         return kError;
     }
     plant_.set_torques(torque_[0], torque_[1]);
+    if (!plant_.set_torque_derivatives(torque_der_)) {
+        log(kError, "%s: input derivatives need the paper's models (massless wheels, ideal motors)", fn);
+        return kError;
+    }
     const double t0 = plant_.state().time_s;
     const StepStatus status = plant_.step(h);
     if (status == StepStatus::Ok) {
@@ -312,6 +322,35 @@ Status Instance::do_step(double t, double h, const char* fn) {
         log(kDiscard, "%s: %s after t = %.17g s; restore an FMU state or reduce solver.max_step", fn,
             describe(status), time_);
     return kDiscard;
+}
+
+int Instance::torque_index(ValueRef vr) noexcept {
+    const VarInfo* v = vr < kNumVariables ? &kVariables[vr] : nullptr;
+    if (v == nullptr || v->causality != Causality::input) return -1;
+    return std::strcmp(v->name, "T1") == 0 ? 0 : std::strcmp(v->name, "T2") == 0 ? 1 : -1;
+}
+
+Status Instance::set_input_derivatives(const ValueRef vr[], std::size_t n, const int order[], const double value[],
+                                       const char* fn) {
+    for (std::size_t i = 0; i < n; ++i) {
+        const int ti = torque_index(vr[i]);
+        if (ti < 0) {
+            log(kError, "%s: value reference %u is not a Real input (T1, T2)", fn, vr[i]);
+            return kError;
+        }
+        if (order[i] > Plant::kTorqueOrders) {
+            log(kError, "%s: order %d of %s is above %d, the highest this FMU interpolates", fn, order[i],
+                kVariables[vr[i]].name, Plant::kTorqueOrders);
+            return kError;
+        }
+        if (invalid_number(value[i], fn, kVariables[vr[i]].name)) return kError;
+    }
+    if (plant_ready_ && !plant_.models().paper()) {
+        log(kError, "%s: input derivatives need the paper's models (massless wheels, ideal motors)", fn);
+        return kError;
+    }
+    for (std::size_t i = 0; i < n; ++i) torque_der_[torque_index(vr[i])][order[i] - 1] = value[i];
+    return kOK;
 }
 
 void Instance::latch_stop(StepStatus reason) noexcept {

@@ -98,6 +98,10 @@ public:
 
     // --- co-simulation -----------------------------------------------------------------------------
     Status do_step(double t, double h, const char* fn);
+    /// fmi2SetRealInputDerivatives: derivatives of order 1..Plant::kTorqueOrders of T1 and T2 for the next
+    /// steps (a value set for T1/T2 resets that input's to zero); orders >= 1 are checked by the caller.
+    Status set_input_derivatives(const ValueRef vr[], std::size_t n, const int order[], const double value[],
+                                 const char* fn);
     double last_successful_time() const noexcept { return last_successful_time_; }
     /// The run ended (a step or an integrator step stopped it for a reason that ends a run).
     bool terminated() const noexcept { return ends_run(stop_reason_); }
@@ -163,6 +167,9 @@ private:
     HerParams params_;
     TerrainSpec terrain_;
     double torque_[2] = {0.0, 0.0};
+    double torque_der_[2][Plant::kTorqueOrders] = {};  ///< set_input_derivatives; applied at do_step
+    /// 0 for T1, 1 for T2, -1 for another value reference.
+    static int torque_index(ValueRef vr) noexcept;
     Plant plant_;
     const HerOutputs blank_outputs_{};  ///< bound instead of the plant's outputs before initialization
     const double blank_F_hold_ = 0.0;

@@ -157,8 +157,6 @@ void test_lifecycle_and_errors() {
     expect(fmi2EnterEventMode(c) == fmi2Error && log.has("Model Exchange"), "ME function refused by a CS instance");
     fmi2Reset(c);
     start(c);
-    const fmi2Integer order = 1;
-    expect(fmi2SetRealInputDerivatives(c, kT, 1, &order, &v) == fmi2Error, "input derivatives refused");
     fmi2FreeInstance(c);
     expect(fmi2DoStep(nullptr, 0.0, 1e-3, fmi2True) == fmi2Error, "null instance");
 }
@@ -483,6 +481,46 @@ void test_model_exchange() {
     fmi2FreeInstance(c);
 }
 
+/// canInterpolateInputs: zero derivatives step as held inputs (bit for bit), a ramp changes the step, a
+/// value set for T1 resets its derivatives, and bad orders, inputs and values are refused.
+void test_input_derivatives() {
+    Log log;
+    fmi2Component held = make(log), ramped = make(log);
+    start(held);
+    start(ramped);
+    const fmi2Real T[2] = {40.0, 40.0};
+    fmi2SetReal(held, kT, 2, T);
+    fmi2SetReal(ramped, kT, 2, T);
+    const fmi2ValueReference vr[6] = {kT[0], kT[1], kT[0], kT[1], kT[0], kT[1]};
+    const fmi2Integer order[6] = {1, 1, 2, 2, 3, 3};
+    const fmi2Real zero[6] = {}, ramp[6] = {2000.0, -1000.0, 0.0, 0.0, 0.0, 0.0};
+    expect(fmi2SetRealInputDerivatives(ramped, vr, 6, order, zero) == fmi2OK, "orders 1..3 taken");
+    expect(fmi2DoStep(held, 0.0, 1e-3, fmi2True) == fmi2OK && fmi2DoStep(ramped, 0.0, 1e-3, fmi2True) == fmi2OK,
+           "step");
+    expect(get(held, "vx") == get(ramped, "vx") && get(held, "omega") == get(ramped, "omega"),
+           "zero derivatives: the held step bit for bit");
+    expect(fmi2SetRealInputDerivatives(ramped, vr, 2, order, ramp) == fmi2OK, "a ramp");
+    fmi2DoStep(held, 1e-3, 1e-3, fmi2True);
+    fmi2DoStep(ramped, 1e-3, 1e-3, fmi2True);
+    expect(get(held, "vx") != get(ramped, "vx"), "a ramp changes the step");
+    expect(get(ramped, "T1") == 40.0, "the input keeps the value set");
+    const fmi2Integer four = 4;
+    expect(fmi2SetRealInputDerivatives(ramped, kT, 1, &four, ramp) == fmi2Error && log.has("highest"),
+           "order 4 refused");
+    fmi2FreeInstance(ramped);
+    ramped = make(log);
+    start(ramped);
+    const fmi2ValueReference m = vr_of("m");
+    expect(fmi2SetRealInputDerivatives(ramped, &m, 1, order, ramp) == fmi2Error && log.has("not a Real input"),
+           "a parameter refused");
+    fmi2Reset(ramped);
+    start(ramped);
+    const fmi2Real nan[1] = {NAN};
+    expect(fmi2SetRealInputDerivatives(ramped, kT, 1, order, nan) == fmi2Error, "a NaN derivative refused");
+    fmi2FreeInstance(ramped);
+    fmi2FreeInstance(held);
+}
+
 int main() {
     test_instantiate();
     test_resources_percent_decoded();
@@ -495,6 +533,7 @@ int main() {
     test_free_instance_frees_its_states();
     test_step_does_not_allocate();
     test_model_exchange();
+    test_input_derivatives();
     if (failures == 0) std::printf("all FMI glue checks passed\n");
     return failures == 0 ? 0 : 1;
 }

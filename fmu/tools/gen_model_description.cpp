@@ -202,6 +202,7 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
     o << "  <CoSimulation\n"
       << "    modelIdentifier=\"HER\"\n"
       << "    canHandleVariableCommunicationStepSize=\"true\"\n"
+      << "    canInterpolateInputs=\"true\"\n"
       << "    canGetAndSetFMUstate=\"true\"\n"
       << "    canSerializeFMUstate=\"true\"\n"
       << "    canNotUseMemoryManagementFunctions=\"true\"\n"

@@ -72,6 +72,8 @@ class Loop:
         self.t0 = plant.time
         self.plant_steps = self.rejected = self.controller_calls = 0
         self.iterations: list[int] = []
+        self.ramps = bool(getattr(plant, "can_interpolate_inputs", False))
+        """The plant takes torque derivatives (fmi2SetRealInputDerivatives)."""
         self.unconverged = 0
         self.history: list[tuple[float, float, float]] = []
 
@@ -105,9 +107,14 @@ class Loop:
         """The command at ``t``: a new one at a tick, the held one in between."""
         return self.command(t) if self.is_tick(t) else self.z
 
-    def advance(self, T1: float, T2: float, h: float) -> bool:
-        """Set the torques (N.m), held over the step, and step the plant by ``h`` (s)."""
+    def advance(self, T1: float, T2: float, h: float,
+                derivatives: tuple[tuple[float, float], ...] = ()) -> bool:
+        """Set the torques (N.m) and, when given (``ramps`` only), their time derivatives at the
+        step's start (order 1, 2, ...: N.m/s^k; setting the torques resets them), then step the
+        plant by ``h`` (s)."""
         self.plant.set_torques(T1, T2)
+        if derivatives:
+            self.plant.set_torque_derivatives(derivatives)
         self.plant_steps += 1
         return self.plant.step(h)
 

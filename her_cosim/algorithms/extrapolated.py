@@ -2,9 +2,13 @@
 
 Gauss-Seidel with polynomial extrapolation of order k: over ``[t, t + h]`` the plant receives the
 polynomial of degree k through the commands at the last k + 1 communication points (the one at
-``t`` included): order 0 is zero-order hold, order 1 a first-order hold (a ramp). The plant holds
-its inputs over a step (``canInterpolateInputs="false"``), so it gets the polynomial's mean over
-the step (the same integral): global order 2 for k >= 1 on a smooth loop. No rollback.
+``t`` included): order 0 is zero-order hold, order 1 a first-order hold (a ramp). A plant that
+interpolates its inputs (FMI 2.0 ``canInterpolateInputs``, fmi2SetRealInputDerivatives) gets the
+value and the derivatives at ``t``, so it applies the polynomial itself; another (the FMI 3.0
+plant: the standard has no input derivatives) gets the polynomial's mean over the step, held (the
+same integral, a local difference of O(h^3)). The first step has no past command and holds its
+torque (a local error of O(h^2)), so the global order on a smooth loop is 2 for every k >= 1
+(measured: k = 1, 2, 3 within 1e-6 of each other on flat with TVC). No rollback.
 """
 
 from __future__ import annotations
@@ -58,9 +62,11 @@ class Extrapolated(Algorithm):
             times = [p[0] for p in pts]
             d1 = taylor_coefficients(times, [p[1] for p in pts], t)
             d2 = taylor_coefficients(times, [p[2] for p in pts], t)
-            # the mean over [t, t + h] of sum_j d_j tau^j / j!
-            w = [h ** j / math.factorial(j + 1) for j in range(len(d1))]
-            ok = loop.advance(float(np.dot(d1, w)), float(np.dot(d2, w)), h)
+            if loop.ramps:
+                ok = loop.advance(T1, T2, h, tuple(zip(map(float, d1[1:]), map(float, d2[1:]))))
+            else:  # the mean over [t, t + h] of sum_j d_j tau^j / j!
+                w = [h ** j / math.factorial(j + 1) for j in range(len(d1))]
+                ok = loop.advance(float(np.dot(d1, w)), float(np.dot(d2, w)), h)
         else:
             ok = loop.advance(T1, T2, h)
         if not ok:

@@ -13,8 +13,8 @@ __all__ = ["Iterative"]
 class Iterative(Algorithm):
     """Fixed-point iteration of one step of h on the torques at its end.
 
-    Iteration i applies the mean of ``z(t)`` and ``z_i(t+h)`` (the integral of the ramp between
-    them: the plant holds its inputs over a step), steps, and calls the controller at
+    Iteration i applies the ramp from ``z(t)`` to ``z_i(t+h)`` (on a plant that interpolates its
+    inputs, else the ramp's mean held: the same integral), steps, and calls the controller at
     ``t + h``: ``z_{i+1}(t+h)``. It stops when ``max |z_{i+1} - z_i| <= tolerance`` (N.m) or after
     ``max_iterations`` (counted as unconverged); the first guess is the linear extrapolation of the
     last two commands. The input is then trapezoidal in time: second order where the loop is
@@ -40,7 +40,11 @@ class Iterative(Algorithm):
         for i in range(1, loop.max_iterations + 1):
             if i > 1:
                 loop.restore()
-            if not loop.advance(0.5 * (T1 + g1), 0.5 * (T2 + g2), h):
+            if loop.ramps:
+                ok = loop.advance(T1, T2, h, (((g1 - T1) / h, (g2 - T2) / h),))
+            else:
+                ok = loop.advance(0.5 * (T1 + g1), 0.5 * (T2 + g2), h)
+            if not ok:
                 return False
             z = loop.command(t + h)
             change = max(abs(z[0] - g1), abs(z[1] - g2))

@@ -30,7 +30,7 @@ FIXED = (
     ("gauss-seidel", 1, {}),
     ("jacobi", 1, {"coupling": "jacobi"}),
     ("extrapolated k=1", 2, {"algorithm": "extrapolated", "order": 1}),
-    ("extrapolated k=2", 2, {"algorithm": "extrapolated", "order": 2}),
+    ("extrapolated k=2", 2, {"algorithm": "extrapolated", "order": 2}),  # start-up step held
     ("iterative", 2, {"algorithm": "iterative"}),
 )
 STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
@@ -59,7 +59,7 @@ def errors(res: RunResult, ref: RunResult, names: tuple[str, ...] = COMPARED) ->
     return {n: float(np.max(np.abs(res[n] - np.interp(t, ref["time"], ref[n])))) for n in names}
 
 
-def reference(scenario: Any, bound: float = 1e-4, max_halvings: int = 6,
+def reference(scenario: Any, bound: float = 1e-5, max_halvings: int = 8,
               fmu: Path | None = None) -> tuple[RunResult, list[dict[str, Any]]]:
     """The converged reference (module docstring) and the halving table (h, change per signal)."""
     h = 1e-3
@@ -82,8 +82,8 @@ def _cost(res: RunResult) -> dict[str, Any]:
             "iterations_mean": res.meta.get("iterations_mean")}
 
 
-def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-4,
-             max_halvings: int = 6, engines: bool = True,
+def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5,
+             max_halvings: int = 8, engines: bool = True,
              log: Any = print) -> dict[str, Any]:
     """Every case on every scenario against its reference, plus the default runs of every built-in
     scenario against theirs; returns what ``results.json`` holds."""
@@ -227,7 +227,8 @@ def write_report(out: Path, results: dict[str, Any]) -> Path:
         "",
         "Reference: the fixed-step Gauss-Seidel loop at h = 1 ms / 2^j, halved until the largest "
         f"change of V_L and the states between two halvings is below {results['bound']:g} (or "
-        "six halvings); the last change is the reference's bound (first order: about its error). "
+        f"{results.get('halvings', 8)} halvings); the last change is the reference's bound "
+        "(first order: about its error). "
         "Distance: the default run (h = 1 ms, fixed, Gauss-Seidel) against the reference, largest "
         "difference over the run per signal (SI units).",
         "",

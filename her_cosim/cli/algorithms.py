@@ -16,6 +16,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     results = campaign(tuple(args.scenarios), bound=args.bound, max_halvings=args.halvings,
                        engines=not args.no_engines)
+    results["halvings"] = args.halvings
     results["date"] = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     results["host"] = f"{platform.node()}, {platform.machine()}"
     print(write_report(args.out, results))
@@ -31,9 +32,10 @@ def register(subparsers: Any) -> None:
                    help="scenarios of the convergence tables (default: flat rough)")
     p.add_argument("--out", type=Path, default=Path("reports/master-algorithms"),
                    help="report folder (default %(default)s)")
-    p.add_argument("--bound", type=float, default=1e-4,
+    p.add_argument("--bound", type=float, default=1e-5,
                    help="halve the reference's step until the change is below this (default "
                         "%(default)s)")
-    p.add_argument("--halvings", type=int, default=6, help="at most this many halvings of 1 ms")
+    p.add_argument("--halvings", type=int, default=8,
+                   help="at most this many halvings of 1 ms (default %(default)s)")
     p.add_argument("--no-engines", action="store_true", help="skip the other engines' runs")
     p.set_defaults(func=_cmd_report)

@@ -129,6 +129,27 @@ void Plant::set_torques(double T1, double T2) {
     dirty_ = true;
 }
 
+bool Plant::set_torque_derivatives(const double d[2][kTorqueOrders]) {
+    bool ramp = false;
+    for (int i = 0; i < 2; ++i)
+        for (int k = 0; k < kTorqueOrders; ++k) ramp = ramp || d[i][k] != 0.0;
+    if (ramp && !models_.paper()) return false;
+    std::memcpy(dT_, d, sizeof dT_);
+    ramp_ = ramp;
+    return true;
+}
+
+void Plant::torques_at(const double base[2], double tau) {
+    for (int i = 0; i < 2; ++i) {
+        double T = base[i], term = 1.0;
+        for (int k = 0; k < kTorqueOrders; ++k) {
+            term *= tau / (k + 1);  // tau^(k+1) / (k+1)!
+            T += dT_[i][k] * term;
+        }
+        T_Nm_[i] = T;
+    }
+}
+
 void Plant::set_state(const HerState& s) {
     state_ = s;
     dirty_ = true;
@@ -375,6 +396,13 @@ StepStatus Plant::step(double h) {
     const Eval* first = &cached_evaluation(state_);
     double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
     Eval e2, e3, e4;
+    // With torque derivatives each stage sees the torques at its time; the inputs' values come back after.
+    const double base[2] = {T_Nm_[0], T_Nm_[1]};
+    struct Restore {
+        double* T;
+        const double* base;
+        ~Restore() { T[0] = base[0], T[1] = base[1]; }
+    } restore{T_Nm_, base};
     for (int k = 0; k < n; ++k) {
         const Eval& e1 = *first;
         HerState s = state_;
@@ -382,10 +410,12 @@ StepStatus Plant::step(double h) {
         s.d_guess_m[1] = guess[1];
         HerState si = s;
         si.q = s.q + 0.5 * dt * e1.qdot;
+        if (ramp_) torques_at(base, (k + 0.5) * dt);
         evaluate(si, e2, nullptr);
         si.q = s.q + 0.5 * dt * e2.qdot;
         evaluate(si, e3, nullptr);
         si.q = s.q + dt * e3.qdot;
+        if (ramp_) torques_at(base, (k + 1) * dt);
         evaluate(si, e4, nullptr);
         if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
         s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);

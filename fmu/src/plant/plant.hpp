@@ -143,6 +143,13 @@ public:
     /// Motor torques T1 (rear), T2 (front) in N m, held until changed.
     void set_torques(double T1_Nm, double T2_Nm);
 
+    /// Highest order of the torque derivatives set_torque_derivatives takes.
+    static constexpr int kTorqueOrders = 3;
+    /// Time derivatives of T1, T2 at the start of each step (`d[i][k - 1]`: order k, N m / s^k): over a step
+    /// from t0 the torques are T_i + sum_k d[i][k - 1] (t - t0)^k / k! (fmi2SetRealInputDerivatives; all
+    /// zero: held). The paper's models only (massless wheels, ideal motors): false, nothing set, otherwise.
+    bool set_torque_derivatives(const double d[2][kTorqueOrders]);
+
     /// Advances by h_s in equal RK4 sub-steps of at most max_substep_s. Otherwise than Ok (|alpha| > 90 deg,
     /// a wheel at the end of the terrain, a non-finite state) the state stays at the last valid sub-step.
     StepStatus step(double h_s);
@@ -242,6 +249,10 @@ private:
     mutable bool eval_ok_ = false;
     double T_Nm_[2] = {0.0, 0.0};
     double F_hold_N_ = 0.0;
+    double dT_[2][kTorqueOrders] = {};  ///< set_torque_derivatives
+    bool ramp_ = false;                  ///< a derivative is not zero
+    /// The torques `tau` s into a step from `base` (N m), when ramp_.
+    void torques_at(const double base[2], double tau);
 };
 
 }  // namespace her
