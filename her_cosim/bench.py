@@ -28,9 +28,10 @@ from typing import Any, Callable, Sequence
 
 from controllers.base import Command, ControllerBase
 
+from . import bench_cli
 from .bench_report import render, targets
 from .errors import HerError
-from .names import BASELINE_REV
+from .names import BASELINE_REV, BENCH_SECTIONS
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
 
@@ -772,7 +773,9 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
                                                         baseline=baseline, repeat=repeat)),
             ("before_after", lambda: before_after(frozen, repeat, baseline, work) if baseline
              else {"error": "skipped"}),
+            ("cli", lambda: bench_cli.cli_section(work, repeat, _ROOT)),
         ]
+        assert tuple(name for name, _ in steps) == BENCH_SECTIONS  # --only's choices
         unknown = set(only or ()) - {name for name, _ in steps}
         if unknown:
             raise HerError(f"unknown bench section(s) {', '.join(sorted(unknown))} "
@@ -786,7 +789,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
     if not only:
         r["machine"]["load_avg_end"] = os.getloadavg()
     r["targets"] = (targets(r) + native_bench.targets(r["native_loop"])
-                    + sweep_bench.targets(r["sweep"]))
+                    + sweep_bench.targets(r["sweep"]) + bench_cli.targets(r.get("cli")))
     (out_dir / "results.json").write_text(json.dumps(r, indent=1) + "\n")
     (out_dir / "README.md").write_text(render(r))
     return r

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from . import bench_cli
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
 
@@ -215,8 +216,8 @@ def render(r: dict[str, Any]) -> str:
     add("## Paced run (`her-cosim run rough --realtime`)")
     add("")
     add(f"`rough`, DRTC, {pa['sim_s']:g} s at h = {pa['h_s']*1e3:g} ms paced to the wall clock "
-        "(sleep, then spin the "
-        f"last 300 µs): step-start jitter p50 {pa['jitter_p50_us']:.1f} µs, p99 "
+        f"(sleep, then spin the last {pa.get('spin_us', 300):g} µs): step-start jitter p50 "
+        f"{pa['jitter_p50_us']:.1f} µs, p99 "
         f"{pa['jitter_p99_us']:.1f} µs, "
         f"max {pa['jitter_max_us']:.1f} µs; {pa['overruns']} overruns in {pa['steps']:,} steps; "
         "work per step p99 "
@@ -275,6 +276,7 @@ def render(r: dict[str, Any]) -> str:
     L += native_bench.render(r.get("native_loop", {"error": "not run"}), r.get("paced"))
     L += sweep_bench.render(r.get("sweep", {"error": "not run"}),
                             r.get("native_loop", {}).get("loop"))
+    L += bench_cli.render(r.get("cli"))
     return "\n".join(L)
 
 

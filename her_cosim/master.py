@@ -42,6 +42,7 @@ from controllers.base import ControllerBase
 from .errors import HerError
 from .names import COUPLINGS
 from .recording import ResultWriter, open_writer, write_csv_rows
+from .timegrid import check_steps
 
 __all__ = [
     "Controller",
@@ -143,36 +144,6 @@ def controller_steps(controller_period: float | None, h: float) -> int:
         raise HerError(
             f"controller_period {p!r} s is not a multiple of the master step h = {h!r} s"
         )
-    return int(n)
-
-
-def check_steps(t_end: float, h: float) -> int:
-    """Master steps of a run: ``t_end / h``, which must be a whole number >= 1.
-
-    Parameters
-    ----------
-    t_end : float
-        Stop time (s), > 0.
-    h : float
-        Master step (s), > 0.
-
-    Returns
-    -------
-    int
-        The number of steps.
-
-    Raises
-    ------
-    HerError
-        ``h`` does not divide ``t_end`` (within 1e-9 relative) or is longer than ``t_end``: the run
-        would stop at another time than asked (refused, not rounded: a silently moved stop time
-        changes every end-of-run metric).
-    """
-    n = round(t_end / h)
-    if n < 1 or abs(n * h - t_end) > 1e-9 * t_end:
-        near = max(n, 1)
-        raise HerError(f"h = {h!r} s does not divide t_end = {t_end!r} s into whole steps "
-                       f"(t_end / h = {t_end / h:.6g}); use h = t_end / n, e.g. {t_end / near:.6g}")
     return int(n)
 
 

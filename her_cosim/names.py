@@ -8,8 +8,11 @@ python-control (``make bench``: *Command line*).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 __all__ = ["CONTROLLERS", "RUNNABLE_CONTROLLERS", "NATIVE_CONTROLLERS", "COUPLINGS", "DEFAULT_H",
-           "BASELINE_REV", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS"]
+           "BASELINE_REV", "SPIN_US", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS", "STUDIES",
+           "BENCH_SECTIONS"]
 
 #: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
@@ -25,10 +28,18 @@ DEFAULT_H = (0.001, 0.005, 0.01, 0.02, 0.05)
 #: (Command/dict per step, typed ctypes prototypes, a Python call per FMI call, rows converted at
 #: the end of the run).
 BASELINE_REV = "6c8b0a4"
+#: Paced runs (``run --realtime``, ``hil --realtime``): spin this long before each step's due time
+#: instead of sleeping (us); the OS wakes a sleeping thread up to a few hundred us late.
+SPIN_US = 300.0
 #: Bus periods without a frame before the ECU (and the drive) command zero torque.
 BUS_TIMEOUT = 20
 #: The built-in scenario ids (:data:`her_cosim.scenarios.BUILTIN`, same order).
 SCENARIO_IDS = ("flat", "sine", "steep", "rough", "rough_fast")
+#: The built-in sweep studies (``make studies``), which ``her-cosim sweep NAME`` finds by name.
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+#: The sections of ``make bench`` (``her-cosim bench --only``), in the order they run.
+BENCH_SECTIONS = ("native", "python_steps", "controllers", "cosim", "master_vs_fmpy", "scaling",
+                  "memory", "breakdown", "paced", "native_loop", "sweep", "before_after", "cli")
 #: The co-simulation engines of ``her-cosim cosim``: (name, couplings with the default first,
 #: package, adapter module in :mod:`her_cosim.engines`, run in a child process, summary).
 ENGINE_TABLE = (

@@ -13,6 +13,8 @@ from array import array
 from dataclasses import asdict, dataclass
 from typing import Any, Callable
 
+from .names import SPIN_US
+
 __all__ = ["Pacer", "PacingReport"]
 
 
@@ -23,9 +25,12 @@ class PacingReport:
     Attributes
     ----------
     steps : int
-        Paced step starts (one per communication point, the final one included).
+        Master steps paced (her-hil's ``steps``: 8000 for 8 s at 1 ms); the jitter is over
+        their starts and the final communication point's, ``steps + 1`` in all, as her-hil's.
     h_s : float
         Communication step (s).
+    spin_us : float
+        Spin before each due time (us).
     jitter_p50_us, jitter_p99_us, jitter_max_us : float
         Step-start lateness (actual start - due time), median, 99th percentile and maximum (us).
     overruns : int
@@ -44,6 +49,7 @@ class PacingReport:
 
     steps: int
     h_s: float
+    spin_us: float
     jitter_p50_us: float
     jitter_p99_us: float
     jitter_max_us: float
@@ -72,7 +78,8 @@ class PacingReport:
         str
             Step, jitter percentiles, overruns and real-time factor.
         """
-        return (f"realtime: h = {self.h_s * 1e3:g} ms, {self.steps} steps, step-start jitter p50 "
+        return (f"realtime: h = {self.h_s * 1e3:g} ms, {self.steps} steps, spin "
+                f"{self.spin_us:g} us, step-start jitter p50 "
                 f"{self.jitter_p50_us:.1f} us, p99 {self.jitter_p99_us:.1f} us, max "
                 f"{self.jitter_max_us:.1f} us; "
                 f"overruns {self.overruns}; work per step p99 {self.work_p99_us:.1f} us, max "
@@ -94,14 +101,16 @@ class Pacer:
     ----------
     spin_s : float
         Busy-wait the last ``spin_s`` seconds before each due time instead of sleeping (the OS wakes
-        a sleeping thread up to a few hundred microseconds late). 0 sleeps only.
+        a sleeping thread up to a few hundred microseconds late). 0 sleeps only. Default
+        :data:`her_cosim.names.SPIN_US`, her-hil's default too.
     clock : callable
         Monotonic clock in integer nanoseconds (tests pass a fake one).
     sleep : callable
         Sleep for a time in seconds.
     """
 
-    def __init__(self, spin_s: float = 300e-6, clock: Callable[[], int] = time.perf_counter_ns,
+    def __init__(self, spin_s: float = SPIN_US * 1e-6,
+                 clock: Callable[[], int] = time.perf_counter_ns,
                  sleep: Callable[[float], None] = time.sleep) -> None:
         if not (spin_s >= 0.0 and math.isfinite(spin_s)):
             raise ValueError(f"spin_s must be >= 0 and finite, not {spin_s!r}")
@@ -174,14 +183,14 @@ class Pacer:
         """
         late = sorted(self._late)
         work = sorted(self._work)
-        steps = len(late)
+        steps = max(len(late) - 1, 0)
         wall = max(self._end - self._t0, 1) * 1e-9
-        sim = max(steps - 1, 0) * self._h_s
+        sim = steps * self._h_s
         return PacingReport(
-            steps=steps, h_s=self._h_s,
+            steps=steps, h_s=self._h_s, spin_us=self._spin_ns / 1e3,
             jitter_p50_us=_quantile(late, 0.5) / 1e3, jitter_p99_us=_quantile(late, 0.99) / 1e3,
             jitter_max_us=(late[-1] / 1e3 if late else math.nan), overruns=self._overruns,
             work_max_us=(work[-1] / 1e3 if work else math.nan), work_p99_us=_quantile(work, 0.99)
             / 1e3,
-            wall_s=wall, sim_s=sim, real_time_factor=sim / wall if steps > 1 else math.nan,
+            wall_s=wall, sim_s=sim, real_time_factor=sim / wall if steps > 0 else math.nan,
         )  # fmt: skip

@@ -4,7 +4,6 @@ overrides."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -15,13 +14,13 @@ from controllers.tvc import TVC
 from .errors import ScenarioError
 from .master import RunResult, run
 from .native.controller import NATIVE_CONTROLLERS, NativeController
+from .overrides import SCENARIO_FIELDS, parse_set
 from .plant import Plant
 from .scenarios import RUNNABLE_CONTROLLERS, Scenario
 
 __all__ = ["make_controller", "simulate", "parse_set", "apply_sets"]
 
 _CLASSES = {"drtc": DRTC, "tvc": TVC}
-_SCENARIO_FIELDS = ("x0", "Vd", "t_end", "h", "controller")
 
 
 def make_controller(name: str, Vd: float | Callable[[float], float],
@@ -117,45 +116,6 @@ def simulate(scenario: Scenario, controller: str | None = None, output_every: in
             close()
 
 
-def parse_set(item: str) -> tuple[str, Any]:
-    """Parse one ``NAME=VALUE`` override.
-
-    Parameters
-    ----------
-    item : str
-        ``NAME=VALUE``.
-
-    Returns
-    -------
-    name : str
-        The name.
-    value : bool, int, float or str
-        The value, converted when it reads as a bool or a finite number.
-
-    Raises
-    ------
-    ScenarioError
-        No ``=``, an empty name, or a non-finite number.
-    """
-    name, sep, text = item.partition("=")
-    name = name.strip()
-    if not sep or not name:
-        raise ScenarioError(f"--set expects NAME=VALUE, got {item!r}")
-    text = text.strip()
-    low = text.lower()
-    if low in ("true", "false"):
-        return name, low == "true"
-    for conv in (int, float):
-        try:
-            value = conv(text)
-        except ValueError:
-            continue
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ScenarioError(f"--set {name}: value must be finite, got {text!r}")
-        return name, value
-    return name, text
-
-
 def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
     """Apply ``NAME=VALUE`` overrides to a scenario.
 
@@ -184,7 +144,7 @@ def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
     control: dict[str, Any] = {}
     for item in items:
         name, value = parse_set(item)
-        if name in _SCENARIO_FIELDS:
+        if name in SCENARIO_FIELDS:
             if name == "controller":
                 changes[name] = value
             elif isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -196,7 +156,7 @@ def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
         elif name.startswith("control."):
             control[name[len("control."):]] = value
         else:
-            raise ScenarioError(f"--set {name}: unknown name (use {', '.join(_SCENARIO_FIELDS)}, "
+            raise ScenarioError(f"--set {name}: unknown name (use {', '.join(SCENARIO_FIELDS)}, "
                                 "plant.NAME "
                                 f"for an FMU parameter or control.NAME for the controller)")
     return scenario.with_overrides(plant=plant, control=control, **changes)

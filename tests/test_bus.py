@@ -203,9 +203,7 @@ def test_cli_hil_bus_bad_arguments(capsys):
 
     for argv in (["hil", "flat", "--bus", "can", "--latency", "-1"],
                  ["hil", "flat", "--bus", "can", "--loss", "1"]):
-        with pytest.raises(SystemExit) as exc:
-            main(argv)
-        assert exc.value.code == 2
+        assert main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "error" in err
     assert main(["hil", "flat", "--bus", "can", "--realtime"]) == 2

@@ -15,7 +15,7 @@ from her_cosim.sweep import load_spec
 
 def _one_line(capsys, *needles: str) -> str:
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("her-cosim: error:"), err
+    assert err.count("\n") == 1 and err.startswith("her-cosim") and " error: " in err, err
     for n in needles:
         assert n in err, err
     return err
@@ -29,16 +29,14 @@ def test_an_h_that_does_not_divide_t_end_is_refused(capsys, h):
 
 
 def test_version_answers(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--version"])
-    assert exc.value.code == 0 and capsys.readouterr().out == f"her-cosim {__version__}\n"
+    assert main(["--version"]) == 0 and capsys.readouterr().out == f"her-cosim {__version__}\n"
 
 
 def test_a_built_in_study_by_name_from_any_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert load_spec("mu_mismatch").name == "mu_mismatch"
     assert main(["sweep", "studies/mu_mismatch.toml"]) == 2  # a relative path is the cwd's
-    _one_line(capsys, "not found", "mu_mismatch, rough_terrains")
+    _one_line(capsys, "no such file", "mu_mismatch, rough_terrains")
 
 
 def test_a_sweep_writes_under_the_current_folder(tmp_path, monkeypatch, capsys):

@@ -315,7 +315,7 @@ def test_export_fmu_command(tmp_path, capsys):
     assert (float(params["mu"]), params["tie_break"]) == (0.4, "paper")
     assert main(["export-fmu", "tvc", "--out", str(tmp_path), "--set", "plant.mu=0.4"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "control.NAME=VALUE" in err
+    assert err.count("\n") == 1 and "control.NAME" in err
 
 
 def test_a_custom_export_into_build_fmu_is_not_taken_for_the_default(tmp_path):

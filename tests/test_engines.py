@@ -171,7 +171,7 @@ def test_unknown_engine_is_one_line(ssps, capsys):
     ssp = str(ssps["flat"][1])
     assert main(["cosim", ssp, "--engine", "openmodelica"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "unknown engine 'openmodelica'" in err
+    assert err.count("\n") == 1 and "invalid choice: 'openmodelica'" in err
     assert all(name in err for name in ENGINES), err
     with pytest.raises(EngineError, match="unknown engine 'x'"):
         run_system(ssp, "x")
@@ -183,7 +183,7 @@ def test_a_coupling_the_engine_does_not_implement_is_one_line(ssps, capsys):
         == 2
     )
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "engine 'libcosim' implements jacobi coupling only" in err
+    assert err.count("\n") == 1 and "--engine libcosim implements --coupling jacobi" in err
 
 
 def test_ssp_without_step_size_is_one_line_in_every_native_engine(ssps, tmp_path, capsys):
@@ -244,7 +244,7 @@ def test_a_controller_fmu_from_another_controllers_version_is_one_line(ssps, tmp
 def test_missing_ssp_file_is_one_line(tmp_path, capsys):
     assert main(["cosim", str(tmp_path / "nope.ssp"), "--engine", "ecos"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "no such SSP file" in err
+    assert err.count("\n") == 1 and "no such file" in err
 
 
 def test_engine_versions_are_known():

@@ -31,7 +31,7 @@ def test_pacer_waits_for_each_due_time_and_counts_overruns():
             clock.now += work_ns[k]
     pacer.stop()
     r = pacer.report()
-    assert r.steps == 6
+    assert r.steps == 5  # master steps, as her-hil counts them; 6 step starts paced
     assert r.overruns == 1  # step 3 arrived at 3.5 ms, due at 3.0 ms
     assert r.jitter_max_us == pytest.approx(500.0)
     assert r.jitter_p50_us == 0.0

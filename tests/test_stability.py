@@ -181,7 +181,7 @@ def test_cli_bad_option_is_one_line_exit_2(her_fmu, monkeypatch):
                           "--json"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
-    assert out.stderr.strip().count("\n") == 0 and "--h values must be positive" in out.stderr
+    assert out.stderr.strip().count("\n") == 0 and "argument --h: must be a finite number > 0" in out.stderr
 
 
 @pytest.fixture(scope="module")

@@ -240,4 +240,4 @@ def test_bad_spec_is_one_clear_error_line(case, tmp_path, capsys):
 def test_missing_spec_file_is_one_line(tmp_path, capsys):
     assert cli.main(["sweep", str(tmp_path / "nope.toml")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not found" in err
+    assert err.count("\n") == 1 and "no such file" in err

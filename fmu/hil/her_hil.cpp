@@ -24,7 +24,7 @@
 //   realtime = 0|1         pace each step start on CLOCK_MONOTONIC with clock_nanosleep(TIMER_ABSTIME);
 //                          with 1 also mlockall and SCHED_FIFO (priority rt_priority) where permitted
 //   rt_priority = 80       SCHED_FIFO priority
-//   spin_us = 0            paced: sleep until spin_us before the due time, then spin on the clock
+//   spin_us = 300          paced: sleep until spin_us before the due time, then spin on the clock
 //   out = FILE.csv         write every step: time, the plant's outputs (Real, then Boolean as 0/1), T1, T2,
 //                          ctrl.<diag> (the columns of `her-cosim run --out`)
 //   out_npy = FILE.npy     the same table as a NumPy .npy file (float64, rows x columns; the column names are
@@ -510,8 +510,14 @@ std::string run(const Config& cfg, Batch* batch = nullptr) {
     const double t_end = cfg.number("t_end", 6.0);
     const bool realtime = cfg.number("realtime", 0.0) != 0.0;
     const int priority = static_cast<int>(cfg.number("rt_priority", 80.0));
-    const std::int64_t spin_ns = static_cast<std::int64_t>(cfg.number("spin_us", 0.0) * 1e3);
+    const double spin_us = cfg.number("spin_us", 300.0);  // her_cosim.names.SPIN_US: run --realtime's too
+    const std::int64_t spin_ns = static_cast<std::int64_t>(spin_us * 1e3);
     if (!(h > 0.0) || !(t_end > 0.0)) die("h and t_end must be positive");
+    if (!(spin_us >= 0.0)) die("key spin_us: must be >= 0");
+    const double n_exact = std::round(t_end / h);  // her_cosim.timegrid.check_steps: refused, not rounded
+    if (n_exact < 1.0 || std::fabs(n_exact * h - t_end) > 1e-9 * t_end)
+        die("keys h, t_end: h = " + std::to_string(h) + " s does not divide t_end = " + std::to_string(t_end) +
+            " s into whole steps");
     if (cfg.get("plant").empty() || cfg.get("controller").empty()) die("the keys plant and controller are required");
     const std::string out_path = cfg.get("out");
 

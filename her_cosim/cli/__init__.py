@@ -14,6 +14,7 @@ from typing import NoReturn
 
 from .. import __version__
 from ..errors import HerError
+from .options import apply_rules
 from .plant import drive
 from .runs import compare
 
@@ -30,6 +31,13 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} -h')\n")
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        """Parse, then check the rules between this (sub)command's options
+        (:func:`her_cosim.cli.options.apply_rules`)."""
+        ns, extras = super().parse_known_args(args, namespace)
+        apply_rules(self, ns)
+        return ns, extras
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,9 +67,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit status: 0 on success, 2 on an error (one line on stderr), 130 when interrupted.
+        Exit status: 0 on success (``--help`` and ``--version`` included), 2 on an error (one line
+        on stderr; a bad argument is one before any work starts), 130 when interrupted.
     """
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: --help, --version or a bad argument (already printed)
+        return exc.code if isinstance(exc.code, int) else 0
     try:
         return int(args.func(args))
     except (HerError, ValueError, OSError) as exc:

@@ -19,18 +19,15 @@ __all__ = ["register"]
 
 def _cmd_bus(args: argparse.Namespace) -> int:
     from ..bus import run_bus
-    from ..errors import HerError
     from ..metrics import metrics
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
+    from .runs import check_writable
 
-    if args.realtime or args.write_config is not None:
-        raise HerError("--bus runs unpaced in lock step: --realtime and --write-config are for the "
-                       "native loop")
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     out = args.out
-    if out is not None and not Path(out).resolve().parent.is_dir():
-        raise HerError(f"cannot write {str(out)!r}: its folder does not exist")
+    if out is not None:
+        check_writable(out)
     br = run_bus(scenario, args.controller, latency=args.latency, loss=args.loss, signals=args.bus,
                  seed=args.seed,
                  timeout=args.bus_timeout)
@@ -56,20 +53,6 @@ def _cmd_bus(args: argparse.Namespace) -> int:
     return 0
 
 
-def _latency(text: str) -> int:
-    n = int(text)
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, not {n}")
-    return n
-
-
-def _probability(text: str) -> float:
-    p = float(text)
-    if not 0.0 <= p < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), not {p}")
-    return p
-
-
 def _cmd_bus_report(args: argparse.Namespace) -> int:
     from ..bus.report import collect, write_report
 
@@ -87,6 +70,7 @@ def register(subparsers: Any) -> None:
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
     from ..names import BUS_TIMEOUT as DEFAULT_TIMEOUT
+    from .options import Number, OutDir, excludes, needs
 
     p = subparsers.choices["hil"]
     p.add_argument("--bus", choices=("can", "float"), default=None,
@@ -94,16 +78,22 @@ def register(subparsers: Any) -> None:
                         "CAN FD frames "
                         "with the bench over 127.0.0.1 (float: the same frames with unquantised "
                         "doubles)")
-    p.add_argument("--latency", type=_latency, default=0, metavar="N",
+    p.add_argument("--latency", type=Number(int, lo=0), default=0, metavar="N",
                    help="--bus: periods from a sensor frame to the command acting on the plant "
                         "(default 0)")
-    p.add_argument("--loss", type=_probability, default=0.0, metavar="P",
+    p.add_argument("--loss", type=Number(float, lo=0, hi=1, hi_open=True), default=0.0, metavar="P",
                    help="--bus: probability that a frame is lost, each direction (default 0)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=Number(int, lo=0), default=0,
                    help="--bus: seed of the frame-loss draws (default 0)")
-    p.add_argument("--bus-timeout", type=int, default=DEFAULT_TIMEOUT, metavar="N",
+    p.add_argument("--bus-timeout", type=Number(int, lo=1), default=DEFAULT_TIMEOUT, metavar="N",
                    help="--bus: periods without a frame before zero torque (default "
                         f"{DEFAULT_TIMEOUT})")
+    for option in ("--latency", "--loss", "--seed", "--bus-timeout"):
+        needs(p, option, "--bus")
+    for option in ("--realtime", "--write-config"):
+        excludes(p, "--bus", option, "--bus runs unpaced in lock step; --realtime and "
+                 "--write-config are for the native loop",
+                 ("--bus", "can", option, *(("{folder}/b.cfg",) if option != "--realtime" else ())))
     native = p.get_default("func")
 
     def dispatch(args: argparse.Namespace) -> int:
@@ -112,8 +102,8 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=dispatch)
     p = subparsers.add_parser("bus-report", help="the loopback-bus runs (latency, loss, CAN vs "
                               "float): reports/bus (make bus-report)")
-    p.add_argument("--out", type=Path, default=Path("reports/bus"),
+    p.add_argument("--out", type=OutDir(), default=Path("reports/bus"),
                    help="report folder (default %(default)s)")
-    p.add_argument("--t-end", type=float, default=None,
+    p.add_argument("--t-end", type=Number(float, lo=0, lo_open=True), default=None,
                    help="shorten every run (s), for a quick look")
     p.set_defaults(func=_cmd_bus_report)

@@ -49,17 +49,19 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..names import ENGINE_TABLE
+    from ..names import COUPLINGS, ENGINE_TABLE
+    from .options import InFile, Number, OutDir, OutFile, check
 
     p = subparsers.add_parser(
         "cosim",
         help="run an SSP's closed loop in another master (libcosim, fmpy, Ecos, "
         "an FMU container) or ours",
     )
-    p.add_argument("ssp", type=Path, help="a zipped SSP (her-cosim export-ssp)")
+    p.add_argument("ssp", type=InFile((".ssp",)), help="a zipped SSP (her-cosim export-ssp)")
     p.add_argument(
         "--engine",
         default="her",
+        choices=[row[0] for row in ENGINE_TABLE],
         metavar="NAME",
         help="; ".join(f"{name}: {summary} ({', '.join(couplings)})"
                        for name, couplings, _, _, _, summary in ENGINE_TABLE)
@@ -67,27 +69,38 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--coupling",
-        choices=("gauss-seidel", "jacobi"),
+        choices=COUPLINGS,
         default=None,
         help="default: the engine's first; an engine refuses a coupling it does not implement",
     )
     p.add_argument(
-        "--t-end", type=float, default=None, help="stop time, s (default: the SSP's stopTime)"
+        "--t-end", type=Number(float, lo=0, lo_open=True), default=None,
+        help="stop time, s (default: the SSP's stopTime)"
     )
     p.add_argument(
         "--out",
-        type=Path,
+        type=OutFile(),
         default=None,
         help="write every recorded signal to this CSV (as run --out)",
     )
     p.add_argument(
         "--json", action="store_true", help="print the metrics as one JSON object (as run --json)"
     )
+    couplings = {row[0]: row[1] for row in ENGINE_TABLE}
+
+    def coupling_of_engine(args: argparse.Namespace) -> str | None:
+        if args.coupling is not None and args.coupling not in couplings[args.engine]:
+            return (f"--engine {args.engine} implements --coupling "
+                    f"{' or '.join(couplings[args.engine])}, not {args.coupling}")
+        return None
+
+    check(p, ("--engine", "--coupling"), coupling_of_engine,
+          ("{folder}/x.ssp", "--engine", "libcosim", "--coupling", "gauss-seidel"))
     p.set_defaults(func=_cmd_cosim)
     p = subparsers.add_parser("masters-report", help="every engine on flat and rough with DRTC and "
                               "TVC: reports/masters (make masters)")
-    p.add_argument("--out", type=Path, default=Path("reports/masters"),
+    p.add_argument("--out", type=OutDir(), default=Path("reports/masters"),
                    help="report folder (default %(default)s)")
-    p.add_argument("--t-end", type=float, default=None,
+    p.add_argument("--t-end", type=Number(float, lo=0, lo_open=True), default=None,
                    help="shorten every case to this stop time, s")
     p.set_defaults(func=_cmd_masters_report)

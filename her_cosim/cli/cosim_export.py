@@ -61,15 +61,18 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
+    from .options import NameValue, OutDir, OutFile, ScenarioRef
+
     p = subparsers.add_parser(
         "export-fmu", help="build DRTC.fmu or TVC.fmu from controllers/ (pythonfmu)"
     )
     p.add_argument("controller", choices=("drtc", "tvc"), help="the controller class")
-    p.add_argument("--out", type=Path, default=Path("."),
+    p.add_argument("--out", type=OutDir(), default=Path("."),
                    help="output folder (default: the current folder)")
     p.add_argument(
         "--set",
         action="append",
+        type=NameValue(names=("Vd",), prefixes=("control.",)),
         metavar="NAME=VALUE",
         help="start value of a parameter, control.NAME=VALUE (m, mu, sf, Kp, ..., DRTC's "
         "tie_break), or of the input Vd=VALUE (m/s); repeatable",
@@ -80,7 +83,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "export-ssp", help="write a scenario's closed loop (HER.fmu + controller FMU) as SSP 1.0"
     )
-    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("scenario", type=ScenarioRef(), help="built-in id (see 'list') or a TOML file")
     p.add_argument(
         "--controller",
         choices=RUNNABLE_CONTROLLERS,
@@ -88,10 +91,11 @@ def register(subparsers: Any) -> None:
         help="controller (default: the scenario's): DRTC.fmu, TVC.fmu, or HERControl.fmu for the "
         "-native ones",
     )
-    p.add_argument("--out", type=Path, required=True, help="the .ssp file to write")
+    p.add_argument("--out", type=OutFile((".ssp",)), required=True, help="the .ssp file to write")
     p.add_argument(
         "--set",
         action="append",
+        type=NameValue(),
         metavar="NAME=VALUE",
         help="scenario override as for 'run' (Vd, t_end, h, x0, plant.NAME, control.NAME)",
     )
@@ -117,16 +121,11 @@ def load_ssp_for_run(args: argparse.Namespace) -> tuple[Any, Any]:
     Raises
     ------
     HerError
-        ``--set`` or ``--realtime`` given, or ``--controller`` other than the SSP's law.
+        ``--controller`` other than the SSP's law (the options that do not apply to an SSP are
+        refused while parsing: ``run``'s rules).
     """
     from ..ssp import load_ssp, run_ssp
 
-    for flag, value in (("--set", args.set), ("--realtime", args.realtime)):
-        if value:
-            raise HerError(
-                f"run {args.scenario}: {flag} does not apply to an SSP (edit the scenario and "
-                f"export it again)"
-            )
     system = load_ssp(args.scenario)
     if args.controller is not None and args.controller != system.law:
         system.close()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 from .fmt import num
@@ -83,14 +82,15 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..names import NATIVE_CONTROLLERS
+    from ..names import NATIVE_CONTROLLERS, SPIN_US
+    from .options import NameValue, Number, OutFile, ScenarioRef, excludes, needs
 
     p = subparsers.add_parser(
         "hil",
         help="run a scenario on the native bench loop her-hil (C++ plant and "
         "controller FMUs through the FMI 2.0 C API, no Python per step)",
     )
-    p.add_argument("scenario", help="built-in id (see 'list') or a TOML file")
+    p.add_argument("scenario", type=ScenarioRef(), help="built-in id (see 'list') or a TOML file")
     p.add_argument(
         "--controller",
         choices=tuple(NATIVE_CONTROLLERS),
@@ -105,36 +105,43 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--spin-us",
-        type=float,
-        default=0.0,
+        type=Number(float, lo=0, hi=1e6),
+        default=SPIN_US,
         metavar="US",
-        help="with --realtime: spin the last US microseconds before each step instead of sleeping",
+        help="with --realtime: spin the last US microseconds before each step instead of sleeping "
+        "(default %(default)g, as run --realtime)",
     )
     p.add_argument(
         "--json",
         action="store_true",
         help="print one JSON object: run's metrics, real_time_factor, timing, rt",
     )
-    p.add_argument("--out", type=Path, default=None, help="write every recorded signal to this CSV")
+    p.add_argument("--out", type=OutFile(), default=None,
+                   help="write every recorded signal to this CSV")
     p.add_argument(
         "--set",
         action="append",
+        type=NameValue(),
         metavar="NAME=VALUE",
         help="override: Vd, t_end, h, x0, plant.NAME, control.NAME (as for run); repeatable",
     )
     p.add_argument(
         "--write-config",
-        type=Path,
+        type=OutFile(make_folder=True),
         default=None,
         metavar="FILE",
         help="do not run: write her-hil's configuration FILE and the extracted FMUs beside it "
         "(FILE.fmus/), a bundle her-hil runs on its own",
     )
+    needs(p, "--spin-us", "--realtime")
+    excludes(p, "--write-config", "--json", "--write-config writes the bundle and does not run",
+             ("--write-config", "{folder}/b.cfg", "--json"))
     p.set_defaults(func=_cmd_hil)
     p = subparsers.add_parser(
         "native-equality",
         help="the C++ laws (HERControl.fmu, her-hil) against the Python "
         "classes: equality tables (markdown)",
     )
-    p.add_argument("scenarios", nargs="*", help="built-in scenario ids (default: all)")
+    p.add_argument("scenarios", nargs="*", type=ScenarioRef(files=False), metavar="SCENARIO",
+                   help="built-in scenario ids (default: all)")
     p.set_defaults(func=_cmd_equality)

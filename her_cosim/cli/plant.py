@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any, TextIO
 
 __all__ = ["register", "drive"]
@@ -93,16 +92,32 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
+    from ..errors import HerError
+    from ..timegrid import check_steps
+    from .options import InFile, Number, check
+
     p = subparsers.add_parser("build-fmu", help="(re)build build/fmu/HER.fmu with CMake")
     p.set_defaults(func=_cmd_build)
     p = subparsers.add_parser("info", help="list the FMU's variables with units")
-    p.add_argument("--fmu", type=Path, default=None,
+    p.add_argument("--fmu", type=InFile((".fmu",)), default=None,
                    help="FMU file (default: build/fmu/HER.fmu or $HER_FMU)")
     p.set_defaults(func=_cmd_info)
     p = subparsers.add_parser("drive", help="short drive on the 0.2 slope with constant torques")
-    p.add_argument("--T1", type=float, default=60.0, help="rear torque, N.m (default %(default)s)")
-    p.add_argument("--T2", type=float, default=60.0, help="front torque, N.m (default %(default)s)")
-    p.add_argument("--t-end", type=float, default=3.0, help="duration, s (default %(default)s)")
-    p.add_argument("--h", type=float, default=1e-3,
+    p.add_argument("--T1", type=Number(float), default=60.0,
+                   help="rear torque, N.m (default %(default)s)")
+    p.add_argument("--T2", type=Number(float), default=60.0,
+                   help="front torque, N.m (default %(default)s)")
+    p.add_argument("--t-end", type=Number(float, lo=0, lo_open=True), default=3.0,
+                   help="duration, s (default %(default)s)")
+    p.add_argument("--h", type=Number(float, lo=0, lo_open=True), default=1e-3,
                    help="communication step, s (default %(default)s)")
+
+    def whole_steps(args: argparse.Namespace) -> str | None:
+        try:
+            check_steps(args.t_end, args.h)
+        except HerError as exc:
+            return f"--h, --t-end: {exc}"
+        return None
+
+    check(p, ("--h", "--t-end"), whole_steps, ("--h", "0.3", "--t-end", "1"))
     p.set_defaults(func=_cmd_drive)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 __all__ = ["register"]
@@ -30,15 +29,18 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
+    from .options import InFile, Number, OutDir
+
     p = subparsers.add_parser("report",
                               help="run the paper's scenarios (or a TOML scenario) and write "
                                              "an HTML/Markdown report with figures and the claims "
                                              "table")
-    p.add_argument("scenario", nargs="?", default=None, metavar="TOML",
+    p.add_argument("scenario", nargs="?", default=None, metavar="TOML", type=InFile((".toml",)),
                    help="a user scenario file (default: the paper's scenarios and claims)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=OutDir(), default=None,
                    help="output folder (default: reports/paper, or reports/<id> for a TOML "
                         "scenario)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
+    p.add_argument("--jobs", type=Number(int, lo=1), default=2,
+                   help="worker processes (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_report)

@@ -47,7 +47,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.realtime:
         from ..realtime import Pacer
 
-        pacer = Pacer()
+        pacer = Pacer(spin_s=args.spin_us * 1e-6)
     if run_ssp_file is not None:  # the archive's FMUs in our master (her_cosim.ssp.run_ssp)
         res = run_ssp_file(**options)
         if args.out is not None:
@@ -179,7 +179,8 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..names import RUNNABLE_CONTROLLERS
+    from ..names import RUNNABLE_CONTROLLERS, SPIN_US
+    from .options import NameValue, Number, OutFile, ScenarioRef, check, needs
 
     p = subparsers.add_parser("demo",
                               help="every built-in scenario with DRTC and TVC: a comparison table")
@@ -187,7 +188,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
-    p.add_argument("scenario",
+    p.add_argument("scenario", type=ScenarioRef(ssp=True),
                    help="built-in id (see 'list'), a TOML file or an SSP archive (.ssp)")
     p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
                    help="controller (default: the scenario's, drtc for built-ins); drtc-native and "
@@ -196,7 +197,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="drive the FMI 2.0 plant FMU (build/fmu/HER.fmu, default) or the FMI 3.0 "
                         "one (build/fmu/fmi3/HER.fmu, $HER_FMU3); the results are the same")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=OutFile(), default=None,
                    help="stream every recorded signal to this file as the run goes: CSV, or "
                         "Parquet "
                         "for a .parquet name (needs pyarrow)")
@@ -210,16 +211,35 @@ def register(subparsers: Any) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="pace the master to the wall clock and report step-start jitter (p50, p99, "
                         "max), overruns and the achieved real-time factor")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--spin-us", type=Number(float, lo=0, hi=1e6), default=SPIN_US, metavar="US",
+                   help="with --realtime: spin the last US microseconds before each step instead "
+                        "of sleeping (default %(default)g, as hil --realtime)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", type=NameValue(),
                    help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME "
                         "(controller); repeatable")
     p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
                    help="master coupling: gauss-seidel applies the command from y(t_k) from t_k, "
                         "jacobi from t_k+1 (default: the scenario's, gauss-seidel)")
-    p.add_argument("--controller-period", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--controller-period", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
                    help="call the controller every SECONDS (a multiple of h) and hold its command "
                         "(default: h)")
-    p.add_argument("--delay", type=int, default=None, metavar="N",
+    p.add_argument("--delay", type=Number(int, lo=0), default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
+
+    def not_for_ssp(args: argparse.Namespace) -> str | None:
+        if not str(args.scenario).endswith(".ssp"):
+            return None
+        given = [flag for flag, on in (("--set", args.set), ("--realtime", args.realtime),
+                                       ("--fmi 3", args.fmi == 3), ("--no-keep", args.no_keep),
+                                       ("--no-diag", not args.diag)) if on]
+        if given:
+            return (f"{given[0]} does not apply to an SSP archive (it runs the archive's FMUs as "
+                    "exported: edit the scenario and export it again)")
+        return None
+
+    needs(p, "--spin-us", "--realtime")
+    check(p, ("--set", "--realtime", "--fmi", "--no-keep", "--diag"), not_for_ssp,
+          ("{folder}/x.ssp", "--no-keep"))
     p.set_defaults(func=_cmd_run)

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
-
-from ..errors import HerError
 
 __all__ = ["register"]
 
@@ -19,12 +16,6 @@ def _cmd(args: argparse.Namespace) -> int:
     from ..stability import DEFAULT_H, analyze, summary_text, write_report
 
     scenarios = [get_scenario(n) for n in (args.scenario or ["flat", "rough"])]
-    if args.delay < 0:
-        raise HerError(f"--delay must be >= 0, not {args.delay}")
-    for flag, values in (("--h", args.h), ("--kp", args.kp)):
-        bad = [v for v in values or () if not (v > 0 and math.isfinite(v))]
-        if bad:
-            raise HerError(f"{flag} values must be positive, not {bad[0]!r}")
     delays = sorted({0, int(args.delay)})
     hs = tuple(args.h) if args.h else DEFAULT_H
     kps = tuple(args.kp) if args.kp else None
@@ -51,7 +42,9 @@ def register(subparsers: Any) -> None:
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
     from ..names import DEFAULT_H
+    from .options import Number, OutDir, ScenarioRef
 
+    positive = Number(float, lo=0, lo_open=True)
     p = subparsers.add_parser("stability",
                               help="margins and largest stable Kp of the sampled speed loops",
                               description="Linearize the FMU (Model Exchange) and both "
@@ -61,16 +54,16 @@ def register(subparsers: Any) -> None:
                                           "margins, the largest stable Kp per h, "
                                           "Bode/Nyquist/root-locus "
                                           "figures.")
-    p.add_argument("scenario", nargs="*", metavar="SCENARIO|TOML",
+    p.add_argument("scenario", nargs="*", metavar="SCENARIO|TOML", type=ScenarioRef(),
                    help="built-in scenario ids or TOML files (default: flat rough)")
-    p.add_argument("--h", type=float, nargs="+", default=None, metavar="H",
+    p.add_argument("--h", type=positive, nargs="+", default=None, metavar="H",
                    help="master steps in s; the first is used for the margins "
                         f"(default {' '.join(map(str, DEFAULT_H))})")
-    p.add_argument("--kp", type=float, nargs="+", default=None, metavar="KP",
+    p.add_argument("--kp", type=positive, nargs="+", default=None, metavar="KP",
                    help="speed gains for the margins table, 1/s (default: the scenario's, 2.45)")
-    p.add_argument("--delay", type=int, default=1, metavar="N",
+    p.add_argument("--delay", type=Number(int, lo=0), default=1, metavar="N",
                    help="extra samples of delay analysed besides none (default %(default)s)")
     p.add_argument("--json", action="store_true", help="print the margins table as one JSON object")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+    p.add_argument("--out", type=OutDir(), default=None, metavar="DIR",
                    help="report folder (default reports/stability; with --json only when given)")
     p.set_defaults(func=_cmd)

@@ -27,6 +27,7 @@ from ..errors import HerError
 from ..fmu import default_fmu_file, fmu_path, unpack
 from ..master import RunResult
 from ..metrics import metrics
+from ..names import SPIN_US
 from ..scenarios import Scenario
 from .controller import LAW_CLASSES, NATIVE_CONTROLLERS, built_file, control_fmu_path
 
@@ -103,7 +104,7 @@ def hil_config(
     *,
     realtime: bool = False,
     out: Path | str | None = None,
-    spin_us: float = 0.0,
+    spin_us: float = SPIN_US,
     plant_dir: Path | None = None,
     control_dir: Path | None = None,
     diag: bool = True,
@@ -198,7 +199,7 @@ def write_bundle(
     *,
     realtime: bool = False,
     out: Path | str | None = None,
-    spin_us: float = 0.0,
+    spin_us: float = SPIN_US,
 ) -> Path:
     """Write her-hil's configuration ``config`` and the extracted FMUs in ``<config>.fmus/``.
 
@@ -254,7 +255,7 @@ def run_hil(
     *,
     realtime: bool = False,
     out: Path | str | None = None,
-    spin_us: float = 0.0,
+    spin_us: float = SPIN_US,
     timeout: float | None = None,
     fmu: Path | None = None,
 ) -> HilResult:
@@ -272,7 +273,8 @@ def run_hil(
     out : path, optional
         Keep the recorded CSV here (otherwise a temporary file).
     spin_us : float
-        Paced: spin the last ``spin_us`` microseconds before each due time instead of sleeping.
+        Paced: spin the last ``spin_us`` microseconds before each due time instead of sleeping
+        (default :data:`her_cosim.names.SPIN_US`, as ``run --realtime``'s Pacer).
     timeout : float, optional
         Seconds before her-hil is stopped.
     fmu : path, optional
@@ -329,6 +331,8 @@ def run_hil(
         except json.JSONDecodeError:
             raise HerError(f"her-hil printed no JSON report: {proc.stdout[:200]!r}") from None
         table = np.load(npy)
+    if report["timing"]["paced"]:  # what run --realtime's report says too
+        report["timing"]["spin_us"] = float(spin_us)
     for line in notices:
         print(f"her-hil: notice: {line}", file=sys.stderr)
     return hil_result(report, table, scenario, controller, notices)

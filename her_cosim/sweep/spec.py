@@ -14,13 +14,12 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from ..errors import ScenarioError
-from ..fmu import repo_root
+from ..names import STUDIES
 from ..scenarios import BUILTIN, CONTROLLERS, RUNNABLE_CONTROLLERS, Scenario, load_toml
 
 #: Default parent of a sweep's output folder, under the current folder.
 DEFAULT_OUT = Path("build") / "sweeps"
-#: The built-in studies (``make studies``), which ``her-cosim sweep NAME`` finds by name.
-STUDIES = repo_root() / "studies"
+
 #: Sweeps larger than this are refused (a typo in a range, most likely).
 MAX_RUNS = 1_000_000
 
