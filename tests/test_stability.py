@@ -181,7 +181,8 @@ def test_cli_bad_option_is_one_line_exit_2(her_fmu, monkeypatch):
                           "--json"],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
-    assert out.stderr.strip().count("\n") == 0 and "argument --h: must be a finite number > 0" in out.stderr
+    err = out.stderr
+    assert err.strip().count("\n") == 0 and "argument --h: must be a finite number > 0" in err
 
 
 @pytest.fixture(scope="module")
