@@ -17,6 +17,7 @@ help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
 	@echo "make report    run the paper's scenarios and write reports/paper/index.html and README.md"
 	@echo "make test      build the FMU and its C++ tests, run ctest and the test suite (pytest -q)"
+	@echo "make test-examples  every documented example (README, docs/), the long ones too"
 	@echo "make lint      ruff: pyflakes, pycodestyle (line length 100), import order (pyproject.toml)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
@@ -55,6 +56,11 @@ test: fmu venv controller-fmus
 
 lint: venv
 	$(VENV)/bin/ruff check .
+
+# Every documented example (README.md, docs/*.md), the long ones too (make test skips those).
+.PHONY: test-examples
+test-examples: fmu venv controller-fmus
+	HER_LONG_EXAMPLES=1 $(PY) -m pytest -q -s -p no:cacheprovider tests/test_docs_examples.py
 
 # Benchmarks: writes reports/performance/README.md and results.json (machine and date inside).
 bench: fmu venv

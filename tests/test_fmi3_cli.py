@@ -20,5 +20,4 @@ def test_run_cli_drives_the_fmi3_fmu(tmp_path, her_fmu3, capsys):
     for fmi, out in (("2", out2), ("3", out3)):
         assert main(["run", "flat", "--set", "t_end=1", "--fmi", fmi, "--out", str(out)]) == 0
     assert out2.read_bytes() == out3.read_bytes()
-    with pytest.raises(SystemExit):  # argparse: --fmi is 2 or 3
-        main(["run", "flat", "--fmi", "4"])
+    assert main(["run", "flat", "--fmi", "4"]) == 2  # argparse: --fmi is 2 or 3
