@@ -12,7 +12,7 @@ from pathlib import Path
 
 __all__ = ["CONTROLLERS", "RUNNABLE_CONTROLLERS", "NATIVE_CONTROLLERS", "COUPLINGS", "DEFAULT_H",
            "BASELINE_REV", "SPIN_US", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS", "STUDIES",
-           "BENCH_SECTIONS"]
+           "BENCH_SECTIONS", "ALGORITHM_NAMES"]
 
 #: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
@@ -35,6 +35,8 @@ SPIN_US = 300.0
 BUS_TIMEOUT = 20
 #: The built-in scenario ids (:data:`her_cosim.scenarios.BUILTIN`, same order).
 SCENARIO_IDS = ("flat", "sine", "steep", "rough", "rough_fast")
+#: The master algorithms (:data:`her_cosim.algorithms.ALGORITHMS`, same order), the default first.
+ALGORITHM_NAMES = ("fixed", "adaptive-doubling", "adaptive-energy", "extrapolated", "iterative")
 #: The built-in sweep studies (``make studies``), which ``her-cosim sweep NAME`` finds by name.
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
 #: The sections of ``make bench`` (``her-cosim bench --only``), in the order they run.

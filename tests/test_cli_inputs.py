@@ -64,3 +64,12 @@ def test_one_line_summaries_are_rounded_json_is_not(capsys):
     assert main(["run", "flat", "--set", "t_end=2", "--json"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert f"t95 = {m['t95']:.3f} s" in line and f"P_ss = {m['P_ss']:.1f} W" in line, line
+
+
+def test_the_cli_names_are_the_modules_names():
+    """her_cosim.names holds what the parser needs without importing the modules that own it."""
+    from her_cosim.algorithms import ALGORITHMS
+    from her_cosim.names import ALGORITHM_NAMES, SCENARIO_IDS
+    from her_cosim.scenarios import BUILTIN
+
+    assert tuple(ALGORITHMS) == ALGORITHM_NAMES and tuple(BUILTIN) == SCENARIO_IDS

@@ -12,7 +12,7 @@ __all__ = ["register"]
 
 
 def _cmd_hil(args: argparse.Namespace) -> int:
-    from ..native import run_hil, write_bundle
+    from ..native import hil_path, run_hil, write_bundle
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
     from .runs import check_writable
@@ -27,7 +27,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
             out=args.out,
             spin_us=args.spin_us,
         )
-        print(f"wrote {cfg} and {cfg.name}.fmus/ (run: build/hil/her-hil {cfg})")
+        print(f"wrote {cfg} and {cfg.name}.fmus/ (run: {hil_path()} {cfg})")
         return 0
     if args.out is not None:
         check_writable(args.out)

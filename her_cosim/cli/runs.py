@@ -31,7 +31,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     options = {k: v for k, v in (("coupling", args.coupling),
                                  ("controller_period", args.controller_period),
-                                 ("delay", args.delay)) if v is not None}
+                                 ("delay", args.delay), ("algorithm", args.algorithm),
+                                 ("tolerance", args.tolerance), ("h_min", args.h_min),
+                                 ("h_max", args.h_max), ("order", args.order)) if v is not None}
     if str(args.scenario).endswith(".ssp"):
         from .cosim_export import load_ssp_for_run
 
@@ -179,7 +181,7 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..names import RUNNABLE_CONTROLLERS, SPIN_US
+    from ..names import ALGORITHM_NAMES, RUNNABLE_CONTROLLERS, SPIN_US
     from .options import NameValue, Number, OutFile, ScenarioRef, check, needs
 
     p = subparsers.add_parser("demo",
@@ -227,6 +229,22 @@ def register(subparsers: Any) -> None:
     p.add_argument("--delay", type=Number(int, lo=0), default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
+    p.add_argument("--algorithm", choices=ALGORITHM_NAMES, default=None,
+                   help="master algorithm (default: the scenario's, fixed): adaptive steps with "
+                        "rollback (adaptive-doubling, adaptive-energy), torque extrapolation, "
+                        "iterative coupling (docs/master-algorithms.md)")
+    p.add_argument("--tolerance", type=Number(float, lo=0, lo_open=True), default=None,
+                   help="the algorithm's tolerance (adaptive-doubling: relative state error, "
+                        "default 1e-4; adaptive-energy: relative energy residual, 1e-2; "
+                        "iterative: torque change in N.m, 1e-6)")
+    p.add_argument("--h-min", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
+                   help="smallest adaptive step (default h/10)")
+    p.add_argument("--h-max", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
+                   help="largest adaptive step (default 10 h; at most the controller period)")
+    p.add_argument("--order", type=Number(int, lo=0, hi=3), default=None,
+                   help="degree of the torque extrapolation (extrapolated, 0..3, default 1)")
 
     def not_for_ssp(args: argparse.Namespace) -> str | None:
         if not str(args.scenario).endswith(".ssp"):
