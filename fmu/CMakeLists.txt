@@ -25,8 +25,9 @@ file(GLOB HER_PLANT_HEADERS CONFIGURE_DEPENDS "${HER_SRC_DIR}/plant/*.hpp")
 # The standard-neutral glue: model-independent base (fmu_base), the HER instance, Model Exchange, FMU states.
 set(HER_BASE_SOURCES "${HER_SRC_DIR}/fmu_base.cpp")
 set(HER_GLUE_SOURCES ${HER_BASE_SOURCES} "${HER_SRC_DIR}/instance.cpp" "${HER_SRC_DIR}/model_exchange.cpp"
-                     "${HER_SRC_DIR}/fmu_state.cpp")
-set(HER_GLUE_HEADERS "${HER_SRC_DIR}/fmu_base.hpp" "${HER_SRC_DIR}/instance.hpp" "${HER_SRC_DIR}/variables.hpp")
+                     "${HER_SRC_DIR}/fmu_state.cpp" "${HER_SRC_DIR}/start_values.cpp")
+set(HER_GLUE_HEADERS "${HER_SRC_DIR}/fmu_base.hpp" "${HER_SRC_DIR}/instance.hpp" "${HER_SRC_DIR}/variables.hpp"
+                     "${HER_SRC_DIR}/start_values.hpp")
 file(GLOB_RECURSE HER_RESOURCE_FILES CONFIGURE_DEPENDS LIST_DIRECTORIES false
      "${CMAKE_CURRENT_SOURCE_DIR}/resources/*")
 list(FILTER HER_RESOURCE_FILES EXCLUDE REGEX "/\\.gitkeep$")
@@ -47,7 +48,7 @@ target_compile_options(her_fmu_base PRIVATE ${HER_WARNINGS})
 set_target_properties(her_fmu_base PROPERTIES ${HER_HIDDEN})
 
 add_library(her_glue OBJECT "${HER_SRC_DIR}/instance.cpp" "${HER_SRC_DIR}/model_exchange.cpp"
-                            "${HER_SRC_DIR}/fmu_state.cpp")
+                            "${HER_SRC_DIR}/fmu_state.cpp" "${HER_SRC_DIR}/start_values.cpp")
 target_include_directories(her_glue PUBLIC "${HER_SRC_DIR}")
 target_link_libraries(her_glue PUBLIC Eigen3::Eigen)
 target_compile_options(her_glue PRIVATE ${HER_WARNINGS})

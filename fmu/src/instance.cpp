@@ -2,6 +2,8 @@
 // the same for FMI 2.0 and 3.0. Nothing here allocates on the success path of do_step.
 #include "instance.hpp"
 
+#include "start_values.hpp"
+
 #include <cmath>
 #include <cstring>
 #include <new>
@@ -107,6 +109,11 @@ Status Instance::terminate() {
 Status Instance::reset() {
     set_defaults();
     phase_ = kInstantiated;
+    const std::string bad = apply_start_values(*this, resource_dir_);  // the defaults again
+    if (!bad.empty()) {
+        log(kError, "fmi2Reset: %s", bad.c_str());
+        return kError;
+    }
     return kOK;
 }
 
@@ -335,7 +342,13 @@ void* instantiate(const char* fn, const Standard& standard, const char* name, co
             emit_message(sink, who, kError, "%s: %s", fn, bad.c_str());
             return nullptr;
         }
-        auto* in = new Instance(name, sink, logging_on, std::move(dir), model_exchange, standard);
+        auto* in = new Instance(name, sink, logging_on, dir, model_exchange, standard);
+        const std::string bad_start = apply_start_values(*in, dir);
+        if (!bad_start.empty()) {
+            emit_message(sink, who, kError, "%s: %s", fn, bad_start.c_str());
+            delete in;
+            return nullptr;
+        }
         return static_cast<InstanceBase*>(in);
     } catch (const std::bad_alloc&) {
         emit_message(sink, who, kError, "%s: out of memory", fn);

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -44,12 +45,16 @@ def _cmd_export_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from ..names import NATIVE_CONTROLLERS
     from ..scenarios import get_scenario
     from ..simulate import apply_sets
     from ..ssp import export_ssp
+    from ..ssp.starts import NO_STARTS
 
     scenario = apply_sets(get_scenario(args.scenario), args.set or [])
     print(export_ssp(scenario, args.out, controller=args.controller))
+    if (args.controller or scenario.controller) in NATIVE_CONTROLLERS:
+        print(f"her-cosim: notice: {args.out}: {NO_STARTS}", file=sys.stderr)
     return 0
 
 

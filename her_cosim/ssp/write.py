@@ -8,7 +8,9 @@ a DefaultExperiment with the OSP FixedStepAlgorithm annotation), one parameter s
 (``resources/plant.ssv``: the plant parameters and terrain; ``resources/controller.ssv``: the
 controller
 model and ``Vd``; bound on each component so that libcosim reads them too) and the two FMUs. A table
-terrain that is not one of HER.fmu's own tables is added to the archived HER.fmu's resources.
+terrain that is not one of HER.fmu's own tables is added to the archived HER.fmu's resources. The
+bound values are also the FMU copies' start values (:mod:`.starts`), so an importer that ignores
+ParameterBindings runs the same scenario.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .archive import write_archive
 from .errors import SspError
 from .model import CONTROLLER, PLANT
 from .schema import NS, validate
+from .starts import controller_with_starts, plant_with_starts
 
 __all__ = ["export_ssp", "SSD", "master_annotation_type"]
 
@@ -89,6 +92,11 @@ def _parameter_set(
         _units(root, _q("ssv", "Units"), units, sorted(used))
     validate(root, "ssv", f"{where}: {name}.ssv")
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _texts(params: Mapping[str, Any], variables: Mapping[str, Any], where: str) -> dict[str, str]:
+    """Each parameter's value as the ssv writes it (the FMU's own types)."""
+    return {n: _typed_value(where, n, variables[n]["type"], v) for n, v in params.items()}
 
 
 def _units(
@@ -271,11 +279,20 @@ def export_ssp(
         attrs["controllerPeriod"] = _number(options["controller_period"])
     etree.SubElement(master, _q("her", "Master"), attrs)
     validate(root, "ssd", f"{where}: {SSD}")
+    plant_ssv = _parameter_set(PLANT, plant_params, pvars, units, where)
+    ctrl_ssv = _parameter_set(CONTROLLER, ctrl_params, cvars, units, where)
+    # the bound values are also the FMU copies' start values (ssp/starts.py): importers that ignore
+    # ParameterBindings run the same scenario (not for HERControl.fmu: NO_STARTS)
+    plant_bytes = plant_with_starts(plant_bytes, _texts(plant_params, pvars, where), where)
+    controller_bytes: bytes | Path = controller_fmu
+    if not native:
+        controller_bytes = controller_with_starts(controller_fmu,
+                                                  _texts(ctrl_params, cvars, where), where)
     members: dict[str, bytes | Path] = {
         SSD: etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True),
-        "resources/plant.ssv": _parameter_set(PLANT, plant_params, pvars, units, where),
-        "resources/controller.ssv": _parameter_set(CONTROLLER, ctrl_params, cvars, units, where),
+        "resources/plant.ssv": plant_ssv,
+        "resources/controller.ssv": ctrl_ssv,
         "resources/HER.fmu": plant_bytes,
-        f"resources/{ident}.fmu": controller_fmu,
+        f"resources/{ident}.fmu": controller_bytes,
     }
     return write_archive(out, members)
