@@ -36,7 +36,8 @@ WORK = [("her_cosim.simulate", "simulate"), ("her_cosim.native", "run_hil"),
         ("her_cosim.controller_fmu", "build_controller_fmu"), ("her_cosim.ssp", "export_ssp"),
         ("her_cosim.ssp", "load_ssp"), ("her_cosim.engines", "run_system"),
         ("her_cosim.engines.report", "write_report"), ("her_cosim.cli.runs", "compare"),
-        ("her_cosim.cli.plant", "drive"), ("her_cosim.terrain", "write_table")]
+        ("her_cosim.cli.plant", "drive"), ("her_cosim.terrain", "write_table"),
+        ("her_cosim.algorithms.report", "campaign")]
 
 
 class WouldRun(BaseException):

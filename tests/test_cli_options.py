@@ -63,9 +63,10 @@ def bad_values(name: str, action: argparse.Action, folder: Path) -> list[tuple[s
     if action.choices:
         values.append(("no-such-choice", "out of range"))
     if not values:
-        assert (name, action.option_strings[0]) in FREE_TEXT, (
-            f"{name} {action.option_strings or action.dest}: no checked type (use "
-            "her_cosim.cli.options) or choices, and not listed in FREE_TEXT")
+        label = action.option_strings[0] if action.option_strings else action.dest
+        assert (name, label) in FREE_TEXT, (
+            f"{name} {label}: no checked type (use her_cosim.cli.options) or choices, and not "
+            "listed in FREE_TEXT")
     return values
 
 

@@ -24,16 +24,19 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``master-algorithms-report`` to the CLI's subparsers."""
+    from .options import Number, OutDir, ScenarioRef
+
     p = subparsers.add_parser("master-algorithms-report",
                               help="every master algorithm against a converged reference: error, "
                                    "order, cost (reports/master-algorithms)")
-    p.add_argument("scenarios", nargs="*", default=["flat", "rough"],
+    p.add_argument("scenarios", nargs="*", default=["flat", "rough"], type=ScenarioRef(files=False),
                    help="scenarios of the convergence tables (default: flat rough)")
-    p.add_argument("--out", type=Path, default=Path("reports/master-algorithms"),
+    p.add_argument("--out", type=OutDir(), default=Path("reports/master-algorithms"),
                    help="report folder (default %(default)s)")
-    p.add_argument("--bound", type=float, default=1e-4,
+    p.add_argument("--bound", type=Number(float, lo=0, lo_open=True), default=1e-4,
                    help="halve the reference's step until the change is below this (default "
                         "%(default)s)")
-    p.add_argument("--halvings", type=int, default=6, help="at most this many halvings of 1 ms")
+    p.add_argument("--halvings", type=Number(int, lo=1), default=6,
+                   help="at most this many halvings of 1 ms")
     p.add_argument("--no-engines", action="store_true", help="skip the other engines' runs")
     p.set_defaults(func=_cmd_report)
