@@ -2,7 +2,12 @@
 // the same for FMI 2.0 and 3.0. Nothing here allocates on the success path of do_step.
 #include "instance.hpp"
 
+<<<<<<< HEAD
 #include <algorithm>
+=======
+#include "start_values.hpp"
+
+>>>>>>> main
 #include <cmath>
 #include <cstring>
 #include <new>
@@ -108,6 +113,11 @@ Status Instance::terminate() {
 Status Instance::reset() {
     set_defaults();
     phase_ = kInstantiated;
+    const std::string bad = apply_start_values(*this, resource_dir_);  // the defaults again
+    if (!bad.empty()) {
+        log(kError, "fmi2Reset: %s", bad.c_str());
+        return kError;
+    }
     return kOK;
 }
 
@@ -374,7 +384,13 @@ void* instantiate(const char* fn, const Standard& standard, const char* name, co
             emit_message(sink, who, kError, "%s: %s", fn, bad.c_str());
             return nullptr;
         }
-        auto* in = new Instance(name, sink, logging_on, std::move(dir), model_exchange, standard);
+        auto* in = new Instance(name, sink, logging_on, dir, model_exchange, standard);
+        const std::string bad_start = apply_start_values(*in, dir);
+        if (!bad_start.empty()) {
+            emit_message(sink, who, kError, "%s: %s", fn, bad_start.c_str());
+            delete in;
+            return nullptr;
+        }
         return static_cast<InstanceBase*>(in);
     } catch (const std::bad_alloc&) {
         emit_message(sink, who, kError, "%s: out of memory", fn);
