@@ -2,12 +2,9 @@
 // the same for FMI 2.0 and 3.0. Nothing here allocates on the success path of do_step.
 #include "instance.hpp"
 
-<<<<<<< HEAD
-#include <algorithm>
-=======
 #include "start_values.hpp"
 
->>>>>>> main
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <new>
