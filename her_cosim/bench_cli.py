@@ -4,6 +4,7 @@ argument error take to answer, with today's packages and with those of :data:`CL
 
 from __future__ import annotations
 
+import datetime
 import os
 import statistics
 import subprocess
@@ -65,7 +66,8 @@ def cli_section(work: Path, repeat: int, root: Path, rev: str = CLI_BASELINE_REV
             times["after"].append(_wall(root, args, work))
         cases[label] = {f"{k}_s": statistics.median(v) for k, v in times.items()}
         cases[label].update({f"{k}_max_s": max(v) for k, v in times.items()})
-    return {"baseline_rev": rev, "target_s": TARGET_S, "runs": n, "cases": cases}
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return {"baseline_rev": rev, "target_s": TARGET_S, "runs": n, "date": date, "cases": cases}
 
 
 def targets(r: dict[str, Any] | None) -> list[dict[str, Any]]:
@@ -84,7 +86,8 @@ def render(r: dict[str, Any] | None) -> list[str]:
         return []
     lines = ["## Command line", "",
              f"Wall time of one `her-cosim ARGS` in a fresh interpreter (what a user waits for), "
-             f"median (max) of {r['runs']} runs, interleaved: before is revision "
+             f"median (max) of {r['runs']} runs, interleaved, measured {r.get('date', '')} "
+             "(`her-cosim bench --only cli` reruns this section alone): before is revision "
              f"`{r['baseline_rev']}`, where building the parser imported numpy, fmpy, "
              "python-control and matplotlib; after, the parser imports only the standard "
              "library and `her_cosim.names` (the packages a subcommand needs are imported when "
