@@ -114,7 +114,7 @@ class Pacer:
                  sleep: Callable[[float], None] = time.sleep) -> None:
         if not (spin_s >= 0.0 and math.isfinite(spin_s)):
             raise ValueError(f"spin_s must be >= 0 and finite, not {spin_s!r}")
-        self._spin_ns = int(spin_s * 1e9)
+        self._spin_ns = round(spin_s * 1e9)
         self._clock = clock
         self._sleep = sleep
         self._h_ns = 0

@@ -73,3 +73,12 @@ def test_the_cli_names_are_the_modules_names():
     from her_cosim.scenarios import BUILTIN
 
     assert tuple(ALGORITHMS) == ALGORITHM_NAMES and tuple(BUILTIN) == SCENARIO_IDS
+
+
+def test_a_stop_time_that_is_not_whole_steps_is_refused_by_cosim(tmp_path, capsys):
+    """``cosim --t-end 1.0005`` ran to 1.0 s (the steps were floored)."""
+    ssp = tmp_path / "flat.ssp"
+    assert main(["export-ssp", "flat", "--controller", "tvc", "--out", str(ssp)]) == 0
+    capsys.readouterr()
+    assert main(["cosim", str(ssp), "--t-end", "1.0005"]) == 2
+    _one_line(capsys, str(ssp), "does not divide t_end = 1.0005 s")

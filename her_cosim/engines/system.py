@@ -18,6 +18,7 @@ import fmpy
 
 from ..errors import HerError
 from ..master import CTRL_PREFIX, INPUT_COLUMNS
+from ..timegrid import check_steps
 
 __all__ = ["CONTROLLER", "PLANT", "Component", "EngineError", "System", "load_system"]
 
@@ -150,17 +151,21 @@ class System:
         Returns
         -------
         int
-            floor(t_end / step + 1e-9).
+            t_end / step.
 
         Raises
         ------
         EngineError
-            ``t_end`` is not positive and finite.
+            ``t_end`` is not positive and finite, or not a whole number of steps (refused, not
+            rounded: :func:`her_cosim.timegrid.check_steps`).
         """
         t = self.stop if t_end is None else t_end
         if not (t > 0 and math.isfinite(t)):
             raise EngineError(f"t_end must be positive and finite, not {t!r}")
-        return math.floor(t / self.step + 1e-9)
+        try:
+            return check_steps(t, self.step)
+        except HerError as exc:
+            raise EngineError(f"{self.ssp}: {exc}") from None
 
     def columns(self) -> list[str]:
         """Recorded columns, as ``her-cosim run --out`` writes them.
