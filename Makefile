@@ -27,6 +27,8 @@ help:
 	@echo "make check-native  ASan+UBSan FMU (build/asan): ctest, FMU tests and a fuzz run under it; valgrind"
 	@echo "make fuzz      long API fuzz campaign against the ASan FMU (FUZZ_EXAMPLES=$(FUZZ_EXAMPLES))"
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
+	@echo "make wheel     python -m build: the sdist and the linux_x86_64 wheel (FMUs and her-hil inside) in build/dist"
+	@echo "make wheel-test  install the wheel into a fresh venv under /tmp; bounded runs equal the checkout's bit for bit"
 	@echo "make repro     build fmu/ again in build/repro and check that the FMUs and her-hil are byte-identical"
 	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
@@ -238,6 +240,19 @@ repro: fmu
 	  cmp build/$$f $(REPRO_DIR)/$$f || { echo "make repro: build/$$f differs from $(REPRO_DIR)/$$f" >&2; exit 1; }; \
 	done
 	@echo "make repro: the FMUs and her-hil of two builds are byte-identical"
+
+# ---- the wheel -------------------------------------------------------------------------------------------
+# python -m build: the sdist, then the wheel built from it (scikit-build-core drives fmu/, pyproject.toml)
+# into build/dist. wheel-test installs the wheel into a fresh venv under /tmp and compares bounded runs there
+# (Python master FMI 2.0/3.0, her-hil) with the checkout's, bit for bit (tools/wheel_check.py).
+.PHONY: wheel wheel-test
+WHEEL_DIR := build/dist
+WHEEL_T_END ?= 2
+wheel: venv
+	rm -rf $(WHEEL_DIR)
+	$(PY) -m build -o $(WHEEL_DIR)
+wheel-test: wheel fmu
+	$(PY) tools/wheel_check.py $(WHEEL_DIR)/her_cosim-*-py3-none-linux_x86_64.whl --checkout $(VENV)/bin/her-cosim --t-end $(WHEEL_T_END)
 
 # ---- reference results and mutation testing ---------------------------------------------------------
 .PHONY: reference mutate

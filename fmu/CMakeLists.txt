@@ -151,3 +151,12 @@ target_compile_options(plant_trajectory PRIVATE ${HER_WARNINGS})
 # ---- the native control laws and HERControl.fmu (fmu/control), the bench loop her-hil (fmu/hil) ---------
 add_subdirectory(control)
 add_subdirectory(hil)
+
+# ---- the wheel (pyproject.toml, scikit-build-core): the FMUs and her-hil as her_cosim/data/ ---------------
+# The same layout as build/ (fmu/HER.fmu, fmu/fmi3/HER.fmu, fmu/HERControl.fmu, hil/her-hil): her_cosim.fmu
+# looks there when the package is not a checkout.
+if(SKBUILD)
+  install(FILES "${HER_FMU}" "${HER_FMU_DIR}/HERControl.fmu" DESTINATION her_cosim/data/fmu)
+  install(FILES "${HER_FMU3}" DESTINATION her_cosim/data/fmu/fmi3)
+  install(TARGETS her-hil RUNTIME DESTINATION her_cosim/data/hil)
+endif()

@@ -22,7 +22,7 @@ from matplotlib.patches import Circle  # noqa: E402
 
 from .metrics import desired_ratio  # noqa: E402
 from .scenarios import Terrain  # noqa: E402
-from .terrain import ROUGH_TABLE, read_table  # noqa: E402
+from .terrain import read_table, resources_dir  # noqa: E402
 
 __all__ = ["terrain_profile", "robot_figure", "speed_power_figure", "ratio_figure",
            "traction_figure",
@@ -66,7 +66,7 @@ def terrain_profile(terrain: Terrain, x_lo: float, x_hi: float,
     if terrain.kind == "table":
         path = Path(terrain.file)
         if not path.is_absolute():
-            path = ROUGH_TABLE.parent / path
+            path = resources_dir() / path
         x, y = read_table(path)
         keep = (x >= x_lo) & (x <= x_hi)
         return x[keep], y[keep]

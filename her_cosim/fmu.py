@@ -1,5 +1,6 @@
 """The plant FMU file: locate ``build/fmu/HER.fmu``, (re)build it with CMake when its sources are
-newer, extract it once per process and describe its variables.
+newer, extract it once per process and describe its variables. An installed wheel carries the built
+FMUs and her-hil in ``her_cosim/data/`` (:func:`build_dir`) and is never rebuilt.
 
 The environment variable ``HER_FMU`` points to another FMU file to use instead (never rebuilt).
 """
@@ -20,12 +21,53 @@ from typing import Any
 from .errors import FMUBuildError, FMUError
 
 __all__ = ["repo_root", "fmu_path", "build_fmu", "is_stale", "describe_variables", "unpack",
-           "Unpacked", "variable_unit", "temp_dir", "FMU_SOURCE_DIR"]
+           "Unpacked", "variable_unit", "temp_dir", "FMU_SOURCE_DIR", "PACKAGED_DIR", "installed",
+           "build_dir", "work_dir"]
 
 #: Repository root: the folder that holds this package (an editable install or a checkout).
 _ROOT = Path(__file__).resolve().parent.parent
 FMU_SOURCE_DIR = _ROOT / "fmu"
+#: Where a wheel puts the FMUs and her-hil (fmu/CMakeLists.txt's install rules), in build/'s layout.
+PACKAGED_DIR = Path(__file__).resolve().parent / "data"
 _TAIL_LINES = 40
+
+
+def installed() -> bool:
+    """Whether this package is an installed wheel (its FMUs in :data:`PACKAGED_DIR`) rather than a
+    checkout (or an editable install of one) that builds them into ``build/``.
+
+    Returns
+    -------
+    bool
+        True without ``fmu/CMakeLists.txt`` beside the package and with :data:`PACKAGED_DIR`.
+    """
+    return not (FMU_SOURCE_DIR / "CMakeLists.txt").is_file() and PACKAGED_DIR.is_dir()
+
+
+def build_dir() -> Path:
+    """The folder holding the built ``fmu/`` and ``hil/``.
+
+    Returns
+    -------
+    Path
+        ``<repo>/build`` in a checkout, :data:`PACKAGED_DIR` in an installed wheel.
+    """
+    return PACKAGED_DIR if installed() else _ROOT / "build"
+
+
+def work_dir() -> Path:
+    """Where the package writes what it builds at run time (DRTC.fmu, TVC.fmu).
+
+    Returns
+    -------
+    Path
+        ``<repo>/build`` in a checkout; in an installed wheel ``$XDG_CACHE_HOME/her-cosim``
+        (default ``~/.cache/her-cosim``), never the installed package.
+    """
+    if not installed():
+        return _ROOT / "build"
+    cache = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(cache) / "her-cosim"
 
 
 def repo_root() -> Path:
@@ -50,11 +92,11 @@ def default_fmu_file(fmi: int = 2) -> Path:
     Returns
     -------
     Path
-        ``<repo>/build/fmu/HER.fmu``.
+        ``<repo>/build/fmu/HER.fmu`` (FMI 3.0: ``fmu/fmi3/HER.fmu``) under :func:`build_dir`.
     """
     if fmi == 3:
-        return _ROOT / "build" / "fmu" / "fmi3" / "HER.fmu"
-    return _ROOT / "build" / "fmu" / "HER.fmu"
+        return build_dir() / "fmu" / "fmi3" / "HER.fmu"
+    return build_dir() / "fmu" / "HER.fmu"
 
 
 def _newest_source_mtime() -> float:

@@ -25,11 +25,27 @@ import numpy as np
 
 __all__ = ["rough_coefficients", "rough_profile", "friction_patches", "write_table", "read_table",
            "read_friction",
-           "ROUGH_TABLE"]
+           "ROUGH_TABLE", "resources_dir"]
 
 #: Where the rough terrain table ships (inside the FMU's resources folder).
 ROUGH_TABLE = Path(__file__).resolve().parent.parent / "fmu" / "resources" / "rough_seed6.csv"
 _N_MODES = 12
+
+
+def resources_dir() -> Path:
+    """The plant FMU's resources folder, where relative terrain table names are looked up.
+
+    Returns
+    -------
+    Path
+        ``fmu/resources`` in a checkout; in an installed wheel (no ``fmu/``), the ``resources/`` of
+        the extracted HER.fmu.
+    """
+    from .fmu import fmu_path, installed, unpack
+
+    if installed():
+        return unpack(fmu_path()).directory / "resources"
+    return ROUGH_TABLE.parent
 
 
 def rough_coefficients(seed: int = 6,

@@ -22,7 +22,7 @@ from typing import Any
 from xml.etree import ElementTree
 
 from ..errors import FMUBuildError
-from ..fmu import fmu_path, repo_root
+from ..fmu import default_fmu_file, fmu_path, work_dir
 from ..fmu_archive import documentation_files, read_assumptions, source_files
 from ..ssp.archive import write_archive
 from .interface import CONTROLLERS_DIR, LAWS, MODEL_IDENTIFIERS, controller_interface
@@ -43,7 +43,8 @@ _ASSUMPTIONS = Path(__file__).resolve().parent / "assumptions.txt"
 
 
 def default_controller_fmu(law: str) -> Path:
-    """Where the build puts a controller FMU: ``<repo>/build/fmu/DRTC.fmu`` or ``TVC.fmu``.
+    """Where the build puts a controller FMU: ``<repo>/build/fmu/DRTC.fmu`` or ``TVC.fmu`` (an
+    installed wheel: under :func:`her_cosim.fmu.work_dir`).
 
     Parameters
     ----------
@@ -55,7 +56,7 @@ def default_controller_fmu(law: str) -> Path:
     Path
         The FMU's path (it may not exist yet).
     """
-    return repo_root() / "build" / "fmu" / f"{MODEL_IDENTIFIERS[law]}.fmu"
+    return work_dir() / "fmu" / f"{MODEL_IDENTIFIERS[law]}.fmu"
 
 
 def _sources() -> list[Path]:
@@ -79,7 +80,7 @@ def is_stale(fmu_file: Path) -> bool:
     if not fmu_file.is_file():
         return True
     newest = max(p.stat().st_mtime for p in _sources())
-    plant = repo_root() / "build" / "fmu" / "HER.fmu"
+    plant = default_fmu_file()
     if plant.is_file():
         newest = max(newest, plant.stat().st_mtime)
     return newest > fmu_file.stat().st_mtime

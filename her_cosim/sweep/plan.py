@@ -144,11 +144,11 @@ def plan(spec: SweepSpec, terrain_dir: str | Path = "", fmu: str | Path | None =
 
 def _terrain_xy(t: Terrain) -> tuple[np.ndarray, np.ndarray]:
     """Samples of a scenario terrain (table, slope or sine) at the FMU's default 5 mm spacing."""
-    from ..terrain import ROUGH_TABLE, read_table
+    from ..terrain import read_table, resources_dir
 
     if t.kind == "table":
         f = Path(t.file)
-        return read_table(f if f.is_absolute() else ROUGH_TABLE.parent / f)
+        return read_table(f if f.is_absolute() else resources_dir() / f)
     n = int(round((t.x_max - t.x_min) / 0.005)) + 1
     x = t.x_min + np.arange(n) * 0.005
     y = t.slope * x
