@@ -14,6 +14,7 @@ import contextlib
 import importlib
 import io
 import os
+import pkgutil
 import warnings
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_cli_options import bad_values, example, options, subcommands
 
+import her_cosim
 from her_cosim.cli import build_parser, main
 
 EXAMPLES = int(os.environ.get("HER_CLI_FUZZ_EXAMPLES", "300"))
@@ -46,6 +48,10 @@ class WouldRun(BaseException):
 
 @pytest.fixture(scope="module")
 def stop_at_work():
+    # every module first: one imported while a stub is in place would keep it (``from .. import``)
+    for m in pkgutil.walk_packages(her_cosim.__path__, "her_cosim."):
+        if not m.name.endswith("__main__"):
+            importlib.import_module(m.name)
     mp = pytest.MonkeyPatch()
 
     def stop(*args, **kwargs):
