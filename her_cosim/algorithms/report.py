@@ -85,12 +85,16 @@ def _cost(res: RunResult) -> dict[str, Any]:
 def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5,
              max_halvings: int = 8, engines: bool = True,
              log: Any = print) -> dict[str, Any]:
-    """Every case on every scenario against its reference, plus the default runs of every built-in
-    scenario against theirs; returns what ``results.json`` holds."""
+    """Every case on every scenario and on ``flat-tvc`` (flat with TVC, a smooth loop) against its
+    reference, plus the default runs of every built-in scenario against theirs; returns what
+    ``results.json`` holds."""
     from ..scenarios import BUILTIN
 
     out: dict[str, Any] = {"bound": bound, "scenarios": {}, "defaults": {}}
-    for sid, scenario in BUILTIN.items():
+    # flat with DRTC switches (case changes: a 42 N.m jump at 0.13 s); with TVC its torque is smooth
+    smooth = BUILTIN["flat"].with_overrides(id="flat-tvc", controller="tvc",
+                                            description="flat with TVC: a smooth loop")
+    for sid, scenario in [*BUILTIN.items(), (smooth.id, smooth)]:
         t0 = time.perf_counter()
         ref, table = reference(scenario, bound, max_halvings)
         default = one_run(scenario, scenario.h)
@@ -100,7 +104,7 @@ def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5
                                 "distance": errors(default, ref, SIGNALS)}
         log(f"{sid}: reference at h = {out['defaults'][sid]['reference_h']:.3g} s, last change "
             f"{out['defaults'][sid]['bound']:.2g} ({time.perf_counter() - t0:.0f} s)")
-        if sid not in scenarios:
+        if sid not in (*scenarios, smooth.id):
             continue
         cases: list[dict[str, Any]] = []
         for label, theory, opts in FIXED:
