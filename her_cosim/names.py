@@ -9,7 +9,7 @@ python-control (``make bench``: *Command line*).
 from __future__ import annotations
 
 __all__ = ["CONTROLLERS", "RUNNABLE_CONTROLLERS", "NATIVE_CONTROLLERS", "COUPLINGS", "DEFAULT_H",
-           "BASELINE_REV", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS"]
+           "BASELINE_REV", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS", "PLANT_VARIANT_NAMES"]
 
 #: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
@@ -27,6 +27,8 @@ DEFAULT_H = (0.001, 0.005, 0.01, 0.02, 0.05)
 BASELINE_REV = "6c8b0a4"
 #: Bus periods without a frame before the ECU (and the drive) command zero torque.
 BUS_TIMEOUT = 20
+#: The names of :data:`her_cosim.scenarios.PLANT_VARIANTS`, the paper's robot first.
+PLANT_VARIANT_NAMES = ("paper", "inertial", "extended")
 #: The built-in scenario ids (:data:`her_cosim.scenarios.BUILTIN`, same order).
 SCENARIO_IDS = ("flat", "sine", "steep", "rough", "rough_fast")
 #: The co-simulation engines of ``her-cosim cosim``: (name, couplings with the default first,

@@ -27,6 +27,7 @@ from typing import Any, Mapping
 from controllers.params import RobotModel
 
 from .claims import VERDICTS, ClaimRow, evaluate, run_quantities, steep_argument
+from .power_claim import power_lines
 from .scenarios import BUILTIN, CONTROLLERS, Scenario, get_scenario
 from .tables import fmt_metric, html_table, md_table
 
@@ -103,6 +104,8 @@ class Report:
     results: dict[str, dict[str, dict[str, Any]]]
     claims: list[ClaimRow]
     wall_s: float
+    #: The claims on the compared plant variant (the paper report's second column), by variant.
+    compared: dict[str, list[ClaimRow]] = field(default_factory=dict)
 
 
 def plant_params(scenario: Scenario | None = None) -> dict[str, float]:
@@ -149,6 +152,46 @@ def paper_cases() -> list[Case]:
     return cases
 
 
+def variant_cases(cases: list[Case], variant: str) -> list[Case]:
+    """The paper cases again on another plant variant (the claims table's second column), and the
+    sine terrain on inertial wheels with ideal motors and with DC drives (the 2,200 W section).
+
+    Parameters
+    ----------
+    cases : list of Case
+        :func:`paper_cases`.
+    variant : str
+        A name of :data:`her_cosim.scenarios.PLANT_VARIANTS`.
+
+    Returns
+    -------
+    list of Case
+        Keys ``"<variant>/<case>"`` without figures, then ``"power/inertial"`` (with figures,
+        id ``sine_inertial``) and ``"power/extended"``.
+    """
+    sine = BUILTIN["sine"]
+    return [Case(f"{variant}/{c.key}", c.scenario.with_overrides(plant_variant=variant),
+                 figures=False) for c in cases] + [
+        Case("power/inertial", sine.with_overrides(id="sine_inertial", plant_variant="inertial")),
+        Case("power/extended", sine.with_overrides(plant_variant="extended"), figures=False)]
+
+
+def _variant_text(variant: str) -> str:
+    from .scenarios import PLANT_VARIANTS
+
+    opts = PLANT_VARIANTS[variant]
+    return ", ".join(f"{k} = {v}" for k, v in opts.items()) or "the paper's model"
+
+
+def _drive_params(fmu: Path) -> dict[str, float]:
+    """The FMU's DC drive parameters (start values of ``motor.*``)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    return {v.name: float(v.start) for v in md.modelVariables
+            if v.name.startswith("motor.") and v.type == "Real"}
+
+
 def user_cases(scenario: Scenario) -> list[Case]:
     """The cases of a user scenario's report.
 
@@ -185,6 +228,7 @@ def run_case(case: Case, out: Path, fmu: Path | None = None) -> CaseResult:
         Metrics and quantities per controller, the figure files and the wall time.
     """
     from .metrics import desired_ratio, metrics
+    from .power_claim import spin_quantities
     from .simulate import simulate
 
     sc = case.scenario
@@ -196,6 +240,7 @@ def run_case(case: Case, out: Path, fmu: Path | None = None) -> CaseResult:
         wall[ctrl] = m.pop("wall_s")
         m.pop("steps")
         m.update(run_quantities(res.data, sc.Vd, params))
+        m.update(spin_quantities(res.data))
         quantities[ctrl] = m
         runs[ctrl] = res.data
         if case.series:
@@ -386,7 +431,8 @@ def _write(path: Path, text: str) -> Path:
 
 def build_report(out: str | Path | None = None, scenario: str | Path | Scenario | None = None,
                  jobs: int = 2,
-                 progress: bool = True, fmu: Path | None = None) -> Report:
+                 progress: bool = True, fmu: Path | None = None,
+                 plant: str | None = None) -> Report:
     """Run the cases and write ``index.html``, ``README.md``, ``metrics.json``, ``claims.json`` and
     the PNGs.
 
@@ -404,6 +450,10 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     fmu : Path, optional
         The plant FMU (default: :func:`her_cosim.fmu.fmu_path`, resolved once here, not in the
         workers).
+    plant : str, optional
+        A plant variant (:data:`her_cosim.scenarios.PLANT_VARIANTS`). A user scenario runs on it
+        (default: the scenario's); the paper report sets its claims beside those of the paper's
+        robot on it (default ``"extended"``).
 
     Returns
     -------
@@ -420,15 +470,20 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     for old in out.glob("*.png"):
         old.unlink()
     fmu = Path(fmu) if fmu is not None else fmu_path()
+    if sc is not None and plant is not None:
+        sc = sc.with_overrides(plant_variant=plant)
+    compare = plant or "extended"
     cases = user_cases(sc) if sc is not None else paper_cases()
-    done = _run_all(cases, out, fmu, jobs, progress)
-    results = {k: r.quantities for k, r in done.items()}
+    extra = [] if sc is not None else variant_cases(cases, compare)
+    done = _run_all(cases + extra, out, fmu, jobs, progress)
+    results = {c.key: done[c.key].quantities for c in cases}
     params = plant_params(sc)
 
     title = (f"her-cosim report: {sc.id}" if sc is not None
              else "her-cosim: reproducing the paper's simulation results")
     doc = _Doc(title)
     claims: list[ClaimRow] = []
+    compared: dict[str, list[ClaimRow]] = {}
     figures: list[str] = []
     cmd = "her-cosim report" + ("" if sc is None
                                 else f" {scenario if isinstance(scenario, (str, Path)) else sc.id}")
@@ -439,20 +494,35 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     doc.table(["parameter", *_PARAM_NAMES], [["value", *(f"{params[k]:g}" for k in _PARAM_NAMES)]])
     if sc is None:
         claims = evaluate(results, params)
+        other = evaluate({c.key: done[f"{compare}/{c.key}"].quantities for c in cases}, params)
+        compared[compare] = other
         counts = {v: sum(r.verdict == v for r in claims) for v in VERDICTS}
+        counts2 = {v: sum(r.verdict == v for r in other) for v in VERDICTS}
         doc.heading("Claims of the paper", 2, anchor="claims")
-        doc.para(f"{len(claims)} claims: {counts['reproduced']} reproduced, {counts['partly']} "
-                 "partly, "
-                 f"{counts['not']} not. The paper's column is the paper's; ours and the verdict "
-                 "are computed.")
-        doc.table(["#", "scenario", "paper fig.", "claim (paper)", "paper", "ours", "verdict",
-                   "reason"],
-                  [[str(i + 1), r.scenario, r.figure, r.claim, r.paper, r.ours, r.verdict, r.reason]
-                   for i, r in enumerate(claims)], [r.verdict for r in claims])
-        doc.heading("The steep terrain: why nothing flips", 2, anchor="steep-argument")
-        doc.bullets(_steep_lines(steep_argument(params), results))
+        doc.para(f"{len(claims)} claims. The paper's robot (massless wheels, ideal torque "
+                 f"motors): {counts['reproduced']} reproduced, {counts['partly']} partly, "
+                 f"{counts['not']} not. The {compare} robot ({_variant_text(compare)}, "
+                 f"docs/model.md): {counts2['reproduced']} reproduced, {counts2['partly']} "
+                 f"partly, {counts2['not']} not. The paper's column is the paper's; ours and the "
+                 "verdicts are computed.")
+        doc.table(["#", "scenario", "paper fig.", "claim (paper)", "paper", "ours: paper's robot",
+                   "verdict", f"ours: {compare}", "verdict", "reason (paper's robot)",
+                   f"reason ({compare})"],
+                  [[str(i + 1), r.scenario, r.figure, r.claim, r.paper, r.ours, r.verdict, o.ours,
+                    o.verdict, r.reason, o.reason]
+                   for i, (r, o) in enumerate(zip(claims, other))], [r.verdict for r in claims])
+        doc.heading("TVC's 2,200 W on the sine terrain", 2, anchor="power")
+        tvc = {v: done[k].quantities["tvc"] for v, k in
+               (("paper", "sine"), ("inertial", "power/inertial"), ("extended", "power/extended"))}
+        doc.bullets(power_lines(tvc, params, _drive_params(fmu)))
         from .figures import FIGURE_KINDS
 
+        for name in done["power/inertial"].figures:
+            kind = name.removeprefix("sine_inertial_").removesuffix(".png")
+            doc.figure(name, "the sine terrain with inertial wheels on ideal torque motors: "
+                             f"{FIGURE_KINDS[kind][0]}, DRTC and TVC.")
+        doc.heading("The steep terrain: why nothing flips", 2, anchor="steep-argument")
+        doc.bullets(_steep_lines(steep_argument(params), results))
         for kind in ("robot", "speed_power", "normal"):
             name = f"steep_rest_{kind}.png"
             if name in done["steep_rest"].figures:
@@ -480,9 +550,11 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
         doc.figure("lever_arm.png",
                    "TVC's desired |F2|/N2 on the flat slope, lever h vs h + r (cf. the paper's "
                    "Fig. 12).")
-    for case in cases:
+    for case in cases + extra:
         res = done[case.key]
         figures += res.figures
+        if case.key.startswith(f"{compare}/") or case.key.startswith("power/"):
+            continue
         if case.figures and case.key != "steep_rest":
             _scenario_section(doc, case, res)
 
@@ -491,11 +563,14 @@ def build_report(out: str | Path | None = None, scenario: str | Path | Scenario 
     _write(out / "metrics.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
     _write(out / "claims.json",
            json.dumps([r.as_dict() for r in claims], indent=1, ensure_ascii=False) + "\n")
+    for variant, rows in compared.items():
+        _write(out / f"claims_{variant}.json",
+               json.dumps([r.as_dict() for r in rows], indent=1, ensure_ascii=False) + "\n")
     wall = time.perf_counter() - t0
     _write(out / "timings.json",
            json.dumps({"total_s": wall, "runs_s": {k: r.wall_s for k, r in done.items()}},
                                             indent=1, sort_keys=True) + "\n")
-    return Report(out, index, readme, [out / f for f in figures], results, claims, wall)
+    return Report(out, index, readme, [out / f for f in figures], results, claims, wall, compared)
 
 
 def _np_array(v: list[float]):

@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 from .errors import HerError, ScenarioError
 from .master import check_coupling, check_delay, check_steps, controller_steps
-from .names import CONTROLLERS, RUNNABLE_CONTROLLERS
+from .names import CONTROLLERS, PLANT_VARIANT_NAMES, RUNNABLE_CONTROLLERS
 from .terrain import ROUGH_TABLE
 
 __all__ = ["Terrain", "Scenario", "BUILTIN", "get_scenario", "load_toml", "CONTROLLERS",
@@ -116,6 +116,10 @@ class Scenario:
         Controller period (s), a multiple of ``h``; None: every master step.
     delay : int
         Actuation delay (master steps).
+    plant_variant : str
+        A named set of plant options (:data:`PLANT_VARIANTS`) applied before ``plant``:
+        ``"paper"`` (default: the paper's massless wheels and ideal motors), ``"inertial"`` or
+        ``"extended"`` (docs/model.md).
     """
 
     id: str
@@ -131,6 +135,7 @@ class Scenario:
     coupling: str = "gauss-seidel"
     controller_period: float | None = None
     delay: int = 0
+    plant_variant: str = "paper"
 
     def __post_init__(self) -> None:
         for name in ("x0", "Vd", "t_end", "h"):
@@ -145,6 +150,9 @@ class Scenario:
             raise ScenarioError(f"scenario {self.id!r}: controller must be one of "
                                 f"{', '.join(RUNNABLE_CONTROLLERS)}, "
                                 f"not {self.controller!r}")
+        if self.plant_variant not in PLANT_VARIANTS:
+            raise ScenarioError(f"scenario {self.id!r}: plant_variant must be one of "
+                                f"{', '.join(PLANT_VARIANTS)}, not {self.plant_variant!r}")
         try:
             check_coupling(self.coupling)
             check_delay(self.delay)
@@ -161,7 +169,8 @@ class Scenario:
                 "delay": int(self.delay)}
 
     def fmu_parameters(self) -> dict[str, Any]:
-        """All FMU parameters this scenario sets: terrain, x0, then the plant overrides.
+        """All FMU parameters this scenario sets: terrain, x0, the plant variant's options, then
+        the plant overrides.
 
         Returns
         -------
@@ -170,6 +179,7 @@ class Scenario:
         """
         p = self.terrain.fmu_parameters()
         p["x0"] = float(self.x0)
+        p.update(PLANT_VARIANTS[self.plant_variant])
         p.update(self.plant)
         return p
 
@@ -201,6 +211,14 @@ class Scenario:
             changes["control"] = {**self.control, **changes["control"]}
         return replace(self, **changes)
 
+
+#: Named plant options (docs/model.md): the paper's robot, inertial wheels on ideal motors, and
+#: inertial wheels on DC drives (both with the regularised Coulomb law, mu_k = mu).
+PLANT_VARIANTS: dict[str, dict[str, Any]] = dict(zip(PLANT_VARIANT_NAMES, (
+    {},
+    {"wheel.model": "inertial"},
+    {"wheel.model": "inertial", "motor.model": "dc"},
+)))
 
 _SLOPE = Terrain(kind="slope", slope=0.2)
 BUILTIN: dict[str, Scenario] = {s.id: s for s in (

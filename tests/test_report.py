@@ -73,8 +73,9 @@ def test_paper_report_builds(paper):
     assert html.startswith("<!DOCTYPE html>") and html.rstrip().endswith("</html>")
     files = {p.name for p in out.glob("*.png")}
     assert files == {p.name for p in paper.figures}
-    # 5 paper scenarios + the steep run from rest, 5 figures each, + the lever-arm figure.
-    assert len(files) == 6 * 5 + 1
+    # 5 paper scenarios + the steep run from rest + the sine on inertial wheels (the 2,200 W
+    # section), 5 figures each, + the lever-arm figure.
+    assert len(files) == 7 * 5 + 1
     for kind in ("robot", "speed_power", "ratios", "traction", "normal"):
         for sid in BUILTIN:
             assert f"{sid}_{kind}.png" in files
@@ -85,6 +86,26 @@ def test_paper_report_builds(paper):
         _check_png(out / name)
     for section in ("Claims of the paper", "why nothing flips", "Lever arm"):
         assert section in html and section in md
+
+
+@pytest.mark.slow
+def test_claims_on_the_extended_plant_and_the_2200_W(paper):
+    """The claims table's second column is the extended robot's (wheel spin, DC drives), and the
+    2,200 W section answers from the runs: the massless bound holds, the inertial wheel on an
+    ideal motor reaches the paper's peak by spinning (docs/model.md)."""
+    ext = json.loads((paper.out / "claims_extended.json").read_text(encoding="utf-8"))
+    assert [r["id"] for r in ext] == [c.id for c in C.CLAIMS]
+    assert [r.as_dict() for r in paper.compared["extended"]] == ext
+    md = paper.readme.read_text(encoding="utf-8")
+    assert "| ours: extended | verdict |" in md
+    q = {v: paper.results[k]["tvc"] if k in paper.results else None
+         for v, k in (("paper", "sine"),)}
+    tvc = q["paper"]
+    # The massless bound (Fsat1 + Fsat2) max|V_i| is met by the run, and TVC's peak is below it.
+    assert tvc["P_peak"] <= 640.0 * tvc["V_wheel_max"]
+    assert "2200 W cannot happen" in md
+    assert "within 25 % with the inertial plant" in md  # measured 2036 W
+    assert tvc["rim_over_V_P_peak"] == 1.0  # massless wheels roll
 
 
 @pytest.mark.slow

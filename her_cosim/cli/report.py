@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from ..names import PLANT_VARIANT_NAMES
+
 __all__ = ["register"]
 
 
@@ -13,7 +15,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from ..claims import CLAIMS, VERDICTS
     from ..report import build_report
 
-    rep = build_report(args.out, args.scenario, jobs=args.jobs, progress=not args.quiet)
+    rep = build_report(args.out, args.scenario, jobs=args.jobs, progress=not args.quiet,
+                       plant=args.plant)
     print(f"wrote {rep.index} and {rep.readme} ({len(rep.figures)} figures) in {rep.wall_s:.1f} s")
     if rep.claims:
         counts = {v: sum(r.verdict == v for r in rep.claims) for v in VERDICTS}
@@ -41,4 +44,7 @@ def register(subparsers: Any) -> None:
                         "scenario)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--plant", choices=PLANT_VARIANT_NAMES, default=None,
+                   help="plant variant (docs/model.md): a TOML scenario runs on it; the paper "
+                        "report sets its claims beside the paper robot's (default: extended)")
     p.set_defaults(func=_cmd_report)

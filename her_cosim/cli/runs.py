@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ..errors import HerError
+from ..names import PLANT_VARIANT_NAMES
 from .fmt import num
 
 __all__ = ["register", "compare", "check_writable"]
@@ -31,7 +32,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     options = {k: v for k, v in (("coupling", args.coupling),
                                  ("controller_period", args.controller_period),
-                                 ("delay", args.delay)) if v is not None}
+                                 ("delay", args.delay),
+                                 ("plant_variant", args.plant)) if v is not None}
     if str(args.scenario).endswith(".ssp"):
         from .cosim_export import load_ssp_for_run
 
@@ -222,4 +224,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--delay", type=int, default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
+    p.add_argument("--plant", choices=PLANT_VARIANT_NAMES, default=None,
+                   help="plant variant (docs/model.md): paper (massless wheels, ideal motors), "
+                        "inertial (wheel spin, ideal motors), extended (wheel spin, DC drives); "
+                        "default: the scenario's, paper")
     p.set_defaults(func=_cmd_run)

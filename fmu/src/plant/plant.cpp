@@ -119,8 +119,8 @@ std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrai
     state_ = HerState{};
     geo_ok_ = eval_ok_ = false;  // the caches belong to the previous parameters and terrain
     const std::string eq = solve_equilibrium();
-    if (!eq.empty() || models_.paper()) return eq;
-    return initial_drive_state(state_);
+    if (eq.empty() && !models_.paper()) initial_drive_state(state_);
+    return eq;
 }
 
 void Plant::set_torques(double T1, double T2) {

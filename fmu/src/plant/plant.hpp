@@ -215,8 +215,9 @@ private:
     /// the root out); false when no root was bracketed.
     bool implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
                         Eigen::Matrix<double, 4, 1>& z) const;
-    /// Rest state of the drive: the spin slip that transmits the holding force, the current that holds it.
-    std::string initial_drive_state(HerState& s) const;
+    /// Rest state of the drive: the spin slip that transmits the holding force (or the law's largest
+    /// force, when friction cannot hold the robot), the current that gives the holding torque.
+    void initial_drive_state(HerState& s) const;
     /// geometry() at s, from the cache when it holds the same q and warm starts (bit for bit).
     const Geometry& cached_geometry(const HerState& s) const;
     /// The evaluation at s with the stored torques, from the caches when they hold the same q, warm

@@ -109,7 +109,7 @@ void Plant::forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>
     e.a_L = ax * ca + ay * sa;
 }
 
-std::string Plant::initial_drive_state(HerState& s) const {
+void Plant::initial_drive_state(HerState& s) const {
     // At rest the wheels hold F_hold: the inertial wheel creeps at the spin slip whose friction is F_hold
     // (bisection: the law is monotonic from 0 to its peak), and the DC drive carries the holding torque.
     const Geometry& g = cached_geometry(s);
@@ -122,14 +122,18 @@ std::string Plant::initial_drive_state(HerState& s) const {
                 const double c = friction_coefficient(models_.friction, wg.w.mu, v, 0.0);
                 return c * wg.w.Fs_N / std::max(wg.cd + c * wg.sd, kMinNormalDenominator);
             };
-            // The first crossing of F_hold from below: expand from a creep of 1e-7 eps, then bisect.
+            // The first crossing of F_hold from below: expand from a creep of 1e-7 eps, then bisect. Where
+            // friction cannot hold the robot (F_hold above the law's peak: the massless wheel slips from
+            // t = 0 too), the wheel starts at the slip of the largest force found.
             const double target = std::fabs(F_hold_N_);
-            double hi = 1e-7 * models_.friction.eps;
-            for (int k = 0; k < 80 && force(hi) < target; ++k) hi *= 1.5;
-            if (force(hi) < target)
-                return "the inertial wheels cannot hold the robot at rest at x0 (holding force " +
-                       std::to_string(target) + " N exceeds the friction law's peak)";
+            double hi = 1e-7 * models_.friction.eps, best_v = hi, best_F = -1.0;
+            for (int k = 0; k < 80; ++k, hi *= 1.5) {
+                const double Fv = force(hi);
+                if (Fv > best_F) { best_F = Fv; best_v = hi; }
+                if (Fv >= target) break;
+            }
             double lo = hi / 1.5;
+            if (force(hi) < target) lo = hi = best_v;
             for (int k = 0; k < 200 && hi - lo > 1e-15 * (1.0 + hi); ++k) {
                 const double mid = 0.5 * (lo + hi);
                 (force(mid) < target ? lo : hi) = mid;
@@ -151,7 +155,6 @@ std::string Plant::initial_drive_state(HerState& s) const {
     }
     dirty_ = true;
     eval_ok_ = false;
-    return "";
 }
 
 bool Plant::implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
