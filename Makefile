@@ -11,7 +11,7 @@ BUILD_TYPE ?= Release
 JOBS   ?= 2
 APT    := $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get -y -q
 
-.PHONY: help demo bench report studies stability test lint fmu controller-fmus masters deps venv clean distclean
+.PHONY: help demo bench report studies stability sine-search test lint fmu controller-fmus masters deps venv clean distclean
 
 help:
 	@echo "make demo      build the FMU, compare DRTC and TVC on every scenario, write reports/paper and reports/stability"
@@ -20,6 +20,7 @@ help:
 	@echo "make lint      ruff: pyflakes, pycodestyle (line length 100), import order (pyproject.toml)"
 	@echo "make bench     time the plant (C++ and fmpy), controllers, co-simulation: reports/performance/"
 	@echo "make stability margins and largest stable Kp of the sampled speed loops: reports/stability/"
+	@echo "make sine-search  the sine terrain that best meets the paper's sine claims, per plant: reports/sine-search/"
 	@echo "make studies   run the two built-in sweeps (studies/*.toml) and write reports/studies/"
 	@echo "make fmu       build build/fmu/HER.fmu (CMake, C++17, Eigen 3)"
 	@echo "make masters   flat and rough with DRTC and TVC as SSP in every engine: reports/masters/"
@@ -49,6 +50,10 @@ report: fmu venv
 
 stability: fmu venv
 	$(VENV)/bin/her-cosim stability flat rough --out reports/stability
+
+# The sine terrain that best meets the paper's sine claims, on every plant variant (docs/model.md).
+sine-search: fmu venv
+	$(VENV)/bin/her-cosim sine-search --jobs $(JOBS) --out reports/sine-search
 
 test: fmu venv controller-fmus
 	ctest --test-dir build/cmake --output-on-failure

@@ -192,3 +192,24 @@ def test_cli_report(user_toml, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert (out / "index.html").is_file() and len(list(out.glob("*.png"))) == 5
     assert main(["report", str(tmp_path / "missing.toml"), "--out", str(out), "--quiet"]) == 2
+
+
+def test_sine_search_scores_each_terrain_by_the_sine_claims(tmp_path, her_fmu):
+    """A two-terrain search on the paper's robot: each terrain's score is its verdicts' (1 per
+    reproduced, 1/2 per partly), the best is the highest, and the report names it."""
+    from her_cosim.sine_search import SINE_CLAIMS, best, search, write_report
+
+    scores = search(["paper"], ((0.2, 0.35), (3.0,), (0.0,)), jobs=1, progress=False, fmu=her_fmu)
+    assert [s.amplitude for s in scores] == [0.2, 0.35] and len(SINE_CLAIMS) == 6
+    for s in scores:
+        assert set(s.verdicts) == {c.id for c in SINE_CLAIMS}
+        assert s.score == sum({"reproduced": 1, "partly": 0.5, "not": 0}[v]
+                              for v in s.verdicts.values())
+    # The 0.35 m sine is the built-in one: its verdicts are the paper report's (tests/reference).
+    rows = {r["id"]: r["verdict"] for r in json.loads(CLAIM_ROWS.read_text(encoding="utf-8"))}
+    assert scores[1].verdicts == {c.id: rows[c.id] for c in SINE_CLAIMS}
+    b = best(scores, "paper")
+    assert b.score == max(s.score for s in scores)
+    md = write_report(scores, tmp_path).read_text(encoding="utf-8")
+    assert f"| paper | {b.amplitude:g} | 3 | 0.000 | {b.score:g} |" in md
+    assert (tmp_path / "score_paper.png").is_file()

@@ -25,6 +25,20 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sine_search(args: argparse.Namespace) -> int:
+    from ..sine_search import GRID, best, search, write_report
+
+    grid = ((0.2, 0.35), (3.0,), (0.0,)) if args.quick else GRID
+    scores = search(args.plant, grid, jobs=args.jobs, progress=not args.quiet)
+    readme = write_report(scores, args.out)
+    for v in args.plant:
+        b = best(scores, v)
+        print(f"{v}: best A = {b.amplitude:g} m, l = {b.wavelength:g} m, phase = {b.phase:.3f} "
+              f"rad: score {b.score:g} of 6")
+    print(f"wrote {readme}")
+    return 0
+
+
 def register(subparsers: Any) -> None:
     """Add ``report`` to the CLI's subparsers.
 
@@ -48,3 +62,17 @@ def register(subparsers: Any) -> None:
                    help="plant variant (docs/model.md): a TOML scenario runs on it; the paper "
                         "report sets its claims beside the paper robot's (default: extended)")
     p.set_defaults(func=_cmd_report)
+
+    p = subparsers.add_parser("sine-search",
+                              help="the sine terrain that best meets the paper's sine claims, per "
+                                   "plant variant: reports/sine-search (make sine-search)")
+    p.add_argument("--out", type=Path, default=Path("reports/sine-search"),
+                   help="report folder (default %(default)s)")
+    p.add_argument("--plant", nargs="+", choices=PLANT_VARIANT_NAMES,
+                   default=list(PLANT_VARIANT_NAMES),
+                   help="plant variants to search (default: all)")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
+    p.add_argument("--quick", action="store_true",
+                   help="a 2-terrain grid instead of the 80-terrain one (for tests)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sine_search)
