@@ -33,6 +33,7 @@ from .errors import HerError
 from .names import BASELINE_REV
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
+from . import variant_bench
 
 __all__ = ["run_all", "revision_packages", "BASELINE_REV"]
 
@@ -118,14 +119,16 @@ def native(fmu_dir: Path, build_dir: Path, steps: int, repeat: int) -> dict[str,
                               str(fmu_dir / "resources"),
                               "--steps", str(steps)], check=True, capture_output=True,
                              text=True).stdout
-        runs.append(json.loads(out)["kinds"])
-    result: dict[str, Any] = {}
-    for kind in runs[0]:
-        result[kind] = {}
-        for layer in runs[0][kind]:
-            result[kind][layer] = {key: statistics.median(r[kind][layer][key] for r in runs)
-                                   for key in runs[0][kind][layer]}
-    return {"steps": steps, "repeat": repeat, "kinds": result}
+        runs.append(json.loads(out))
+
+    def medians(section: str) -> dict[str, Any]:
+        first = runs[0][section]
+        return {kind: {layer: {key: statistics.median(r[section][kind][layer][key] for r in runs)
+                               for key in first[kind][layer]}
+                       for layer in first[kind]} for kind in first}
+
+    return {"steps": steps, "repeat": repeat, "kinds": medians("kinds"),
+            "variants": medians("variants")}
 
 
 _KINDS = {
@@ -759,6 +762,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             z.extractall(unz)
         steps: list[tuple[str, Callable[[], Any]]] = [
             ("native", lambda: native(unz, _ROOT / "build" / "bench", native_steps, repeat)),
+            ("variant_accuracy", lambda: variant_bench.accuracy(frozen)),
             ("python_steps", lambda: python_steps(frozen, py_steps)),
             ("controllers", lambda: controllers(frozen, 5)),
             ("cosim", lambda: cosim(frozen, repeat)),

@@ -83,6 +83,7 @@ def render(r: dict[str, Any]) -> str:
     else:
         add(f"Native benchmark not run: {nat.get('error')}")
     add("")
+    _variants(r, add)
     py = r["python_steps"]
     add(f"Through Python ({py['steps']:,} steps per kind, one run): fmi2DoStep called through "
         "fmpy's ctypes prototype "
@@ -320,3 +321,31 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
                                "growth)",
                      "measured": f"{g:+.1f} MiB", "met": g <= 5.0})
     return rows
+
+
+def _variants(r: dict[str, Any], add: Callable[[str], None]) -> None:
+    """The plant variants' cost per step (native physics exchange, same run) and accuracy."""
+    nat, acc = r.get("native", {}), r.get("variant_accuracy")
+    if "variants" not in nat or not acc:
+        return
+    add("## Plant variants: cost per step and accuracy")
+    add("")
+    add("The plant variants of `docs/model.md`: `paper` (massless wheels, ideal motors, RK4), "
+        "`inertial` (wheel spin, ideal motors) and `extended` (wheel spin, DC drives), both "
+        "integrated by IMEX ARS(2,2,2). Cost: the physics layer's whole exchange (set_torques + "
+        "step + outputs) per 1 ms step from `bench_plant`, median µs, same run as above. "
+        f"Accuracy: on rough under constant torques of {acc['torque_Nm']:g} N·m for "
+        f"{acc['t_end_s']:g} s, max |V_L| difference between the default 1 ms sub-step and "
+        f"{acc['fine_step_s'] * 1e3:g} ms sub-steps.")
+    add("")
+    names = [k for k in ("paper", "inertial", "extended") if k in acc]
+    add("| | " + " | ".join(names) + " |")
+    add("|---|" + "---|" * len(names))
+    for kind, v in nat["variants"].items():
+        base = v["paper"]["median_ns"]
+        add(f"| {kind}: µs per step (× paper) | " + " | ".join(
+            f"{v[n]['median_ns'] / 1e3:.2f} ({v[n]['median_ns'] / base:.2f}×)" for n in names)
+            + " |")
+    add("| rough, 40 N·m: max abs ΔV_L [m/s] (at t) | " + " | ".join(
+        f"{acc[n]['max_dV_L']:.3g} ({acc[n]['t']:.2f} s)" for n in names) + " |")
+    add("")

@@ -71,12 +71,13 @@ def test_energy_balance_of_the_dc_drive():
                                                 "solver.max_step": h}), "drtc")
         assert res.end_reason == "t_end"
         out[h] = _balance(res)
-    E_in, resid = out[2.5e-4]
-    # Measured: 658 J in; residual 0.36 J at 1 ms sub-steps, 5.8e-3 J (8.8e-6 relative) at 0.25 ms:
-    # the quadratures' order-2 error and better (the ratio is 62).
+    E_in = out[1e-3][0]
+    # Measured: 658 J in; residual 1.0e-3 J at 1 ms sub-steps and 1.2e-3 J at 0.25 ms (1.6e-6 and
+    # 1.8e-6 relative: the implicit traction stage closes the balance at either step); 2e-4 relative
+    # is 100 times that.
     assert E_in == pytest.approx(657.2, rel=0.01)
-    assert abs(resid) < 1e-3 * abs(E_in)
-    assert abs(out[1e-3][1]) > 10 * abs(resid)
+    for h, (_, resid) in out.items():
+        assert abs(resid) < 2e-4 * abs(E_in), h
 
 
 @pytest.mark.parametrize("name, value", [

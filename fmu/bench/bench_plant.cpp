@@ -9,6 +9,8 @@
 // The outputs are computed lazily: a step alone leaves part of the work (the torque part of the evaluation
 // at the new state) to the first read after it, so compare exchanges across plant versions, not steps alone.
 // When the robot reaches the end of a terrain the start state is restored (outside the timed region).
+// Then, physics layer only, the whole exchange of each plant variant (docs/model.md: paper, inertial wheels,
+// inertial wheels on DC drives) on each kind, in the same run.
 // Prints one JSON object on stdout: per kind and layer, steps, median, p99, p99.9, max and mean in ns; the
 // exchange layers add cpu_mean_ns, the thread's CPU time of the whole loop (law and clock reads included)
 // over its steps, to set beside the wall-clock mean on a shared host.
@@ -25,6 +27,7 @@
 #include <cstring>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "fmi2/fmi2Functions.h"
@@ -108,9 +111,9 @@ struct PhysicsStats {
     Stats step, exchange;
 };
 
-PhysicsStats bench_physics(const Kind& k, const std::string& resources, long steps, double h, std::string& err) {
+PhysicsStats bench_physics(const Kind& k, const std::string& resources, long steps, double h, std::string& err,
+                           const her::HerParams& p = her::HerParams{}) {
     her::Plant plant;
-    her::HerParams p;
     err = plant.initialize(p, k.spec, resources);
     if (!err.empty()) return {};
     const her::HerState start = plant.state();
@@ -308,6 +311,27 @@ int main(int argc, char** argv) {
         print_stats("physics_exchange", phys.exchange, true);
         print_stats("fmi2DoStep", fmi.do_step, true);
         print_stats("fmi2_exchange", fmi.exchange, false);
+        std::printf("    }%s\n", i + 1 < ks.size() ? "," : "");
+    }
+    // The plant variants of docs/model.md, physics layer: the paper's robot again beside them, in the same
+    // run, so that their ratio is measured on one host state.
+    std::printf("  },\n  \"variants\": {\n");
+    her::HerParams inertial, extended;
+    inertial.wheel_model = extended.wheel_model = "inertial";
+    extended.motor_model = "dc";
+    const std::pair<const char*, her::HerParams> variants[] = {
+        {"paper", her::HerParams{}}, {"inertial", inertial}, {"extended", extended}};
+    for (std::size_t i = 0; i < ks.size(); ++i) {
+        std::printf("    \"%s\": {\n", ks[i].name);
+        for (std::size_t j = 0; j < 3; ++j) {
+            std::string err;
+            const PhysicsStats phys = bench_physics(ks[i], res_abs, steps, h, err, variants[j].second);
+            if (!err.empty()) {
+                std::fprintf(stderr, "bench_plant: %s (%s): %s\n", ks[i].name, variants[j].first, err.c_str());
+                status = 1;
+            }
+            print_stats(variants[j].first, phys.exchange, j + 1 < 3);
+        }
         std::printf("    }%s\n", i + 1 < ks.size() ? "," : "");
     }
     std::printf("  }\n}\n");

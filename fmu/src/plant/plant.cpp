@@ -220,6 +220,8 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         w.V_m_per_s = cg * xwd + sg * ywd;
         wg.cd = cd;
         wg.sd = sd;
+        wg.cg = cg;
+        wg.sg = sg;
         const double Fs = std::max(0.0, -K * xi - c * xi_dot);
         w.Fs_N = Fs;
         if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
@@ -233,6 +235,8 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
             wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
             wg.limited = true;
         }
+        // The extended models' implicit stages may load a wheel the state's velocities leave unloaded.
+        if (!(Fs > 0.0) && !models_.paper()) w.mu = terrain_.friction(xw + r * sg, mu_param);
     }
 }
 

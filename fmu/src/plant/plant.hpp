@@ -171,6 +171,7 @@ private:
         WheelOutputs w;            ///< all but F_cmd_N, F_N, N_N, slip (those depend on the torques)
         double d = 0.0;            ///< CM -> wheel centre along -n (solved)
         double cd = 1.0, sd = 0.0; ///< cos, sin of delta = gamma - alpha
+        double cg = 1.0, sg = 0.0; ///< cos, sin of gamma
         double loF = 0.0, hiF = 0.0;  ///< friction bounds of the transmitted force (when `limited`)
         bool limited = false;      ///< loaded and not ideal grip: the transmitted force is clamped to [loF, hiF]
     };
@@ -188,6 +189,7 @@ private:
         Eigen::Matrix<double, 6, 1> qdot = Eigen::Matrix<double, 6, 1>::Zero();
         Eigen::Matrix<double, 4, 1> zdot = Eigen::Matrix<double, 4, 1>::Zero();  ///< drive states' rates
         double aux[5] = {};  ///< rates of shaft_J, electric_J, joule_J, friction_J, gear_J
+        double traction_v[3] = {};  ///< inertial wheels: the traction forces' part of d(vx, vy, omega)/dt
         double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
         WheelOutputs w[2];
         bool valid = true;  ///< false when a wheel left the terrain's valid range
@@ -215,6 +217,11 @@ private:
     /// the root out); false when no root was bracketed.
     bool implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
                         Eigen::Matrix<double, 4, 1>& z) const;
+    /// Inertial wheels: solves the implicit stage of the chassis velocities and the spins together,
+    /// v = rhs_v + a sum_k B_k F_k(v, w_k) and w = rhs_w + a (T - r F(v, w)) / J, at the stage's positions
+    /// (geometry g); the currents follow in closed form. v, z: the start guess in, the root out.
+    bool implicit_traction(const Geometry& g, const double rhs_v[3], const Eigen::Matrix<double, 4, 1>& rhs_z,
+                           double a, double v[3], Eigen::Matrix<double, 4, 1>& z) const;
     /// Rest state of the drive: the spin slip that transmits the holding force (or the law's largest
     /// force, when friction cannot hold the robot), the current that gives the holding torque.
     void initial_drive_state(HerState& s) const;

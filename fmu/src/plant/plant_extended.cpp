@@ -69,6 +69,8 @@ void Plant::forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>
     e.damper_W = g.damper_W;
     e.zdot.setZero();
     std::fill(std::begin(e.aux), std::end(e.aux), 0.0);
+    std::fill(std::begin(e.traction_v), std::end(e.traction_v), 0.0);
+    const bool inertial = models_.wheel == WheelModel::Inertial;
     for (int i = 0; i < 2; ++i) {
         const WheelGeometry& wg = g.wheel[i];
         WheelOutputs& w = e.w[i];
@@ -99,6 +101,11 @@ void Plant::forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>
         if (!w.contact) continue;
         const double Fs = w.Fs_N, cd = wg.cd, sd = wg.sd;
         const double A = d.F / cd - Fs * (sd / cd);  // (6)
+        if (inertial) {  // the traction's part of the velocity rates: B_k F_k
+            e.traction_v[0] += d.F / cd * ca / p_.mass_kg;
+            e.traction_v[1] += d.F / cd * sa / p_.mass_kg;
+            e.traction_v[2] += wg.d * (d.F / cd) / p_.inertia_kgm2;
+        }
         Fx += A * ca - Fs * sa;
         Fy += A * sa + Fs * ca;
         M += sarr[i] * Fs + wg.d * A + (p_.motor_reaction_torque ? d.T : 0.0);
@@ -223,42 +230,189 @@ bool Plant::implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>&
     return true;
 }
 
+bool Plant::implicit_traction(const Geometry& g, const double rhs_v[3], const Eigen::Matrix<double, 4, 1>& rhs_z,
+                              double a, double v[3], Eigen::Matrix<double, 4, 1>& z) const {
+    // The stiff loop: a wheel's traction F_k follows its slip r w_k - V_k steeply (mu N / v_window for the
+    // Coulomb law), and V_k moves with the chassis velocities that F_k accelerates. Both sides are implicit
+    // here: unknowns x = (vx, vy, omega, w1, w2), residual R = x - rhs - a f_I(x), damped Newton with the
+    // chain-rule Jacobian (the friction law's partials by forward differences).
+    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m;
+    const double ca = g.ca, sa = g.sa, sarr[2] = {-p_.L1_m, p_.L2_m}, J[2] = {p_.J1_kgm2, p_.J2_kgm2};
+    const bool current_state = models_.motor == MotorModel::Dc && p_.motor.L > 0.0;
+    // Linear maps of (vx, vy, omega) to each wheel's xi_dot (20) and centre speed V, and B_k = dv_dot/dF_k.
+    Eigen::Matrix<double, 2, 3> cXi = Eigen::Matrix<double, 2, 3>::Zero(), cV = cXi, B = cXi;
+    bool contact[2];
+    for (int k = 0; k < 2; ++k) {
+        const WheelGeometry& wg = g.wheel[k];
+        contact[k] = wg.w.contact;
+        if (!contact[k]) continue;
+        const double si = sarr[k], d = wg.d, cg = wg.cg, sg = wg.sg, cd = wg.cd;
+        cXi.row(k) << -sg / cd, cg / cd, (cg * (si * ca + d * sa) - sg * (d * ca - si * sa)) / cd;
+        cV.row(k) << cg, sg, cg * (d * ca - si * sa) + sg * (si * ca + d * sa);
+        cV.row(k) += (cg * sa - sg * ca) * cXi.row(k);
+        B.row(k) << ca / (cd * p_.mass_kg), sa / (cd * p_.mass_kg), d / (cd * p_.inertia_kgm2);
+    }
+    auto current = [&](int k, double w) {
+        return current_state ? dc_implicit_current(p_.motor, rhs_z[2 + k], a, w, T_Nm_[k]) : 0.0;
+    };
+    auto torque = [&](int k, double w) {
+        if (models_.motor == MotorModel::Dc) return dc_motor(p_.motor, current(k, w), w, T_Nm_[k]).torque;
+        const double lim = (k == 0 ? p_.Fsat1_N : p_.Fsat2_N) * r;
+        return std::clamp(T_Nm_[k], -lim, lim);
+    };
+    // Traction of wheel k at spin w, centre speed V and suspension force Fs.
+    auto traction = [&](int k, double w, double V, double Fs) {
+        if (!(Fs > 0.0)) return 0.0;
+        const WheelGeometry& wg = g.wheel[k];
+        const double cf = friction_coefficient(models_.friction, wg.w.mu, r * w, V);
+        return cf * Fs / std::max(wg.cd + cf * wg.sd, kMinNormalDenominator);
+    };
+    using Vec5 = Eigen::Matrix<double, 5, 1>;
+    auto unpack_v = [](const Vec5& x) { return Eigen::Vector3d(x[0], x[1], x[2]); };
+    // f_I(x): the traction part of the velocity rates and the spin rates; with their Jacobian when asked.
+    auto f_implicit = [&](const Vec5& x, Eigen::Matrix<double, 5, 5>* jac) {
+        Vec5 f = Vec5::Zero();
+        if (jac) jac->setZero();
+        const Eigen::Vector3d vel = unpack_v(x);
+        for (int k = 0; k < 2; ++k) {
+            const double w = x[3 + k];
+            double F = 0.0, dF_dw = 0.0;
+            Eigen::RowVector3d dF_dv = Eigen::RowVector3d::Zero();
+            if (contact[k]) {
+                const double V = cV.row(k).dot(vel), xid = cXi.row(k).dot(vel);
+                const double Fs = -K * g.wheel[k].w.xi_m - c * xid;
+                F = traction(k, w, V, Fs);
+                if (jac && Fs > 0.0) {
+                    const double hw = 1e-7 * std::max(1.0, std::fabs(w)), hV = 1e-7 * std::max(1.0, std::fabs(V));
+                    const double hF = 1e-7 * std::max(1.0, Fs);
+                    dF_dw = (traction(k, w + hw, V, Fs) - F) / hw;
+                    const double dF_dV = (traction(k, w, V + hV, Fs) - F) / hV;
+                    const double dF_dFs = (traction(k, w, V, Fs + hF) - F) / hF;
+                    dF_dv = dF_dV * cV.row(k) - dF_dFs * c * cXi.row(k);
+                }
+            }
+            const double T = torque(k, w);
+            f.head<3>() += B.row(k).transpose() * F;
+            f[3 + k] = (T - r * F) / J[k];
+            if (jac) {
+                const double hw = 1e-7 * std::max(1.0, std::fabs(w));
+                const double dT_dw = (torque(k, w + hw) - T) / hw;
+                jac->block<3, 3>(0, 0) += B.row(k).transpose() * dF_dv;
+                jac->block<3, 1>(0, 3 + k) += B.row(k).transpose() * dF_dw;
+                jac->block<1, 3>(3 + k, 0) = -r * dF_dv / J[k];
+                (*jac)(3 + k, 3 + k) = (dT_dw - r * dF_dw) / J[k];
+            }
+        }
+        return f;
+    };
+    const Vec5 rhs(rhs_v[0], rhs_v[1], rhs_v[2], rhs_z[0], rhs_z[1]);
+    Vec5 x(v[0], v[1], v[2], z[0], z[1]);
+    auto residual = [&](const Vec5& y) { return Vec5(y - rhs - a * f_implicit(y, nullptr)); };
+    Vec5 R = residual(x);
+    bool converged = false;
+    for (int it = 0; it < 60 && !converged; ++it) {
+        Eigen::Matrix<double, 5, 5> Jf;
+        f_implicit(x, &Jf);
+        const Vec5 dx = (Eigen::Matrix<double, 5, 5>::Identity() - a * Jf).partialPivLu().solve(R);
+        if (!dx.allFinite()) return false;
+        // Backtracking on the residual's max-norm: a full step may cross a friction law's knee.
+        double lam = 1.0;
+        Vec5 x_new = x - dx, R_new = residual(x_new);
+        for (int half = 0; half < 40 && !(R_new.cwiseAbs().maxCoeff() < R.cwiseAbs().maxCoeff()); ++half) {
+            lam *= 0.5;
+            x_new = x - lam * dx;
+            R_new = residual(x_new);
+        }
+        converged = (lam * dx).cwiseAbs().maxCoeff() <= 1e-13 * (1.0 + x.cwiseAbs().maxCoeff()) ||
+                    R_new.cwiseAbs().maxCoeff() <= 1e-13 * (1.0 + x.cwiseAbs().maxCoeff());
+        x = x_new;
+        R = R_new;
+    }
+    if (!converged || !x.allFinite()) return false;
+    v[0] = x[0];
+    v[1] = x[1];
+    v[2] = x[2];
+    z[0] = x[3];
+    z[1] = x[4];
+    z[2] = current(0, x[3]);
+    z[3] = current(1, x[4]);
+    return true;
+}
+
 StepStatus Plant::step_extended(double h) {
-    // A partitioned IMEX Runge-Kutta step, ARS(2,2,2) (Ascher, Ruuth, Spiteri 1997): the chassis states
-    // explicitly, the drive states (spin, current: stiff) implicitly with an L-stable, stiffly accurate
-    // SDIRK; order 2. Its last stage is the new state, whose evaluation is the next step's first stage.
+    // An additive IMEX Runge-Kutta step, ARS(2,2,2) (Ascher, Ruuth, Spiteri 1997): explicit for the
+    // positions, gravity and suspension; implicit (L-stable, stiffly accurate SDIRK, g = 1 - 1/sqrt 2) for
+    // the drive states and, with inertial wheels, the traction forces' part of the chassis velocity rates,
+    // whose slip loop is stiff. Order 2. The last stage is the new state, whose evaluation is the next
+    // step's first stage.
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n, t0 = state_.time_s;
     constexpr double g = 0.29289321881345247560;  // 1 - 1/sqrt(2)
     constexpr double dl = -0.70710678118654752440;  // 1 - 1/(2 g)
+    const bool inertial = models_.wheel == WheelModel::Inertial;
     Geometry g2, g3;
     Eval e2, e3;
+    // The explicit and implicit parts of an evaluation's velocity rates.
+    auto split = [&](const Eval& e, double E[3], double I[3]) {
+        for (int j = 0; j < 3; ++j) {
+            I[j] = inertial ? e.traction_v[j] : 0.0;
+            E[j] = e.qdot[3 + j] - I[j];
+        }
+    };
+    // One implicit stage at the positions q_pos: velocities and drive states from their right-hand sides.
+    auto stage = [&](HerState& st, Geometry& geo, Eval& ev, const double rhs_v[3],
+                     const Eigen::Matrix<double, 4, 1>& rhs_z, const double I_guess[3]) {
+        for (int j = 0; j < 3; ++j) st.q[3 + j] = rhs_v[j] + g * dt * I_guess[j];
+        geometry(st, geo);
+        if (!geo.valid) return StepStatus::EndOfTerrain;
+        if (inertial) {
+            double v[3] = {st.q[3], st.q[4], st.q[5]};
+            if (!implicit_traction(geo, rhs_v, rhs_z, g * dt, v, st.z)) return StepStatus::Diverged;
+            st.q[3] = v[0];
+            st.q[4] = v[1];
+            st.q[5] = v[2];
+            const double guess[2] = {geo.d_guess_m[0], geo.d_guess_m[1]};
+            st.d_guess_m[0] = guess[0];
+            st.d_guess_m[1] = guess[1];
+            geometry(st, geo);  // the velocity-dependent part at the solved velocities
+            if (!geo.valid) return StepStatus::EndOfTerrain;
+        } else if (!implicit_drive(geo, rhs_z, g * dt, st.z)) {
+            return StepStatus::Diverged;
+        }
+        forces_extended(geo, st.z, ev);
+        return StepStatus::Ok;
+    };
     for (int k = 0; k < n; ++k) {
         const Eval& e1 = cached_evaluation(state_);
-        const Eigen::Matrix<double, 6, 1> F1 = e1.qdot;
+        double E1[3], I1[3];
+        split(e1, E1, I1);
+        const Eigen::Matrix<double, 6, 1> q1dot = e1.qdot;
         HerState s = state_;
         const Geometry& g1 = cached_geometry(state_);
         s.d_guess_m[0] = g1.d_guess_m[0];
         s.d_guess_m[1] = g1.d_guess_m[1];
         // Stage 2 at c = g.
         HerState s2 = s;
-        s2.q = s.q + g * dt * F1;
-        geometry(s2, g2);
-        if (!g2.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        if (!implicit_drive(g2, s.z, g * dt, s2.z)) { dirty_ = true; return StepStatus::Diverged; }
-        forces_extended(g2, s2.z, e2);
+        for (int j = 0; j < 3; ++j) s2.q[j] = s.q[j] + g * dt * q1dot[j];
+        double rhs2[3];
+        for (int j = 0; j < 3; ++j) rhs2[j] = s.q[3 + j] + g * dt * E1[j];
+        StepStatus st = stage(s2, g2, e2, rhs2, s.z, I1);
+        if (st != StepStatus::Ok) { dirty_ = true; return st; }
+        double E2[3], I2[3];
+        split(e2, E2, I2);
         // Stage 3 at c = 1: the new state.
         HerState s3 = s;
-        s3.q = s.q + dt * (dl * F1 + (1.0 - dl) * e2.qdot);
+        for (int j = 0; j < 3; ++j) s3.q[j] = s.q[j] + dt * (dl * q1dot[j] + (1.0 - dl) * e2.qdot[j]);
         s3.d_guess_m[0] = g2.d_guess_m[0];
         s3.d_guess_m[1] = g2.d_guess_m[1];
-        geometry(s3, g3);
-        if (!g3.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        const Eigen::Matrix<double, 4, 1> rhs = s.z + (1.0 - g) * dt * e2.zdot;
         s3.z = s2.z;
-        if (!implicit_drive(g3, rhs, g * dt, s3.z)) { dirty_ = true; return StepStatus::Diverged; }
-        forces_extended(g3, s3.z, e3);
+        double rhs3[3];
+        for (int j = 0; j < 3; ++j)
+            rhs3[j] = s.q[3 + j] + dt * (dl * E1[j] + (1.0 - dl) * E2[j]) + (1.0 - g) * dt * I2[j];
+        const Eigen::Matrix<double, 4, 1> rhs_z3 = s.z + (1.0 - g) * dt * e2.zdot;
+        st = stage(s3, g3, e3, rhs3, rhs_z3, I2);
+        if (st != StepStatus::Ok) { dirty_ = true; return st; }
         // The quadratures with the implicit weights (0, 1 - g, g) at the nodes (0, g, 1): order 2.
         s3.time_s = t0 + (k + 1) * dt;
         s3.energy_J = s.energy_J + dt * ((1.0 - g) * e2.power_W + g * e3.power_W);
@@ -269,7 +423,7 @@ StepStatus Plant::step_extended(double h) {
         if (!(s3.q.allFinite() && s3.z.allFinite())) { dirty_ = true; return StepStatus::Diverged; }
         if (std::fabs(s3.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
         state_ = s3;
-        // The last stage's geometry and evaluation are those of the new state (its warm starts are g2's).
+        // The last stage's geometry and evaluation are those of the new state.
         geo_ = g3;
         geo_ok_ = true;
         eval_ = e3;
