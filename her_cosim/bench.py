@@ -28,12 +28,12 @@ from typing import Any, Callable, Sequence
 
 from controllers.base import Command, ControllerBase
 
+from . import variant_bench
 from .bench_report import render, targets
 from .errors import HerError
 from .names import BASELINE_REV
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
-from . import variant_bench
 
 __all__ = ["run_all", "revision_packages", "BASELINE_REV"]
 

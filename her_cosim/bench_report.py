@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 from .native import bench as native_bench
 from .sweep import bench as sweep_bench
@@ -334,9 +334,10 @@ def _variants(r: dict[str, Any], add: Callable[[str], None]) -> None:
         "`inertial` (wheel spin, ideal motors) and `extended` (wheel spin, DC drives), both "
         "integrated by IMEX ARS(2,2,2). Cost: the physics layer's whole exchange (set_torques + "
         "step + outputs) per 1 ms step from `bench_plant`, median µs, same run as above. "
-        f"Accuracy: on rough under constant torques of {acc['torque_Nm']:g} N·m for "
-        f"{acc['t_end_s']:g} s, max |V_L| difference between the default 1 ms sub-step and "
-        f"{acc['fine_step_s'] * 1e3:g} ms sub-steps.")
+        f"Accuracy: on rough, under constant torques of {acc['torque_Nm']:g} N·m for "
+        f"{acc['t_end_s']:g} s (open loop: the robot speeds up and jumps, so differences grow) "
+        "and in DRTC's closed loop (the rough scenario), max |V_L| difference between the default "
+        f"1 ms sub-step and {acc['fine_step_s'] * 1e3:g} ms sub-steps.")
     add("")
     names = [k for k in ("paper", "inertial", "extended") if k in acc]
     add("| | " + " | ".join(names) + " |")
@@ -346,6 +347,8 @@ def _variants(r: dict[str, Any], add: Callable[[str], None]) -> None:
         add(f"| {kind}: µs per step (× paper) | " + " | ".join(
             f"{v[n]['median_ns'] / 1e3:.2f} ({v[n]['median_ns'] / base:.2f}×)" for n in names)
             + " |")
-    add("| rough, 40 N·m: max abs ΔV_L [m/s] (at t) | " + " | ".join(
+    add("| rough, 40 N·m open loop: max abs ΔV_L [m/s] (at t) | " + " | ".join(
         f"{acc[n]['max_dV_L']:.3g} ({acc[n]['t']:.2f} s)" for n in names) + " |")
+    add("| rough, DRTC closed loop: max abs ΔV_L [m/s] (at t) | " + " | ".join(
+        f"{acc[n]['drtc_max_dV_L']:.3g} ({acc[n]['drtc_t']:.2f} s)" for n in names) + " |")
     add("")

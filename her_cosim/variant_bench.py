@@ -1,6 +1,8 @@
 """``make bench``'s plant-variant section: how far each plant variant (docs/model.md) is, at its
-default 1 ms sub-step, from the same variant at 0.01 ms sub-steps, on ``rough`` under constant
-torques of 40 N m for 8 s. Its cost per step is in the native section (``variants``), same run."""
+default 1 ms sub-step, from the same variant at 0.01 ms sub-steps, on ``rough``: under constant
+torques of 40 N m for 8 s (open loop: the robot speeds up and jumps, so differences grow), and in
+DRTC's closed loop (the ``rough`` scenario). Its cost per step is in the native section
+(``variants``), same run."""
 
 from __future__ import annotations
 
@@ -35,7 +37,7 @@ def _trajectory(fmu: Path, params: dict[str, Any], h: float) -> tuple[np.ndarray
 
 
 def accuracy(fmu: Path) -> dict[str, Any]:
-    """Per plant variant: max |V_L(1 ms sub-steps) - V_L(0.01 ms)| and when.
+    """Per plant variant: max |V_L(1 ms sub-steps) - V_L(0.01 ms)| and when, open and closed loop.
 
     Parameters
     ----------
@@ -45,9 +47,11 @@ def accuracy(fmu: Path) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{variant: {"max_dV_L": m/s, "t": s, "steps": n}}`` plus the run's setting.
+        ``{variant: {"max_dV_L": m/s, "t": s, "steps": n, "drtc_max_dV_L": m/s, "drtc_t": s}}``
+        (open loop, then DRTC's closed loop) plus the open-loop run's setting.
     """
-    from .scenarios import PLANT_VARIANTS
+    from .scenarios import PLANT_VARIANTS, get_scenario
+    from .simulate import simulate
 
     out: dict[str, Any] = {"torque_Nm": T_CONST, "t_end_s": T_END, "fine_step_s": FINE_STEP}
     for name, params in PLANT_VARIANTS.items():
@@ -56,5 +60,12 @@ def accuracy(fmu: Path) -> dict[str, Any]:
         n = min(len(coarse), len(fine))
         d = np.abs(coarse[:n] - fine[:n])
         k = int(np.argmax(d))
-        out[name] = {"max_dV_L": float(d[k]), "t": float(t[k]), "steps": n}
+        runs = [simulate(get_scenario("rough").with_overrides(
+            plant_variant=name, plant={"solver.max_step": h}), "drtc", fmu=fmu)
+            for h in (1e-3, FINE_STEP)]
+        m = min(len(r["V_L"]) for r in runs)
+        dc = np.abs(runs[0]["V_L"][:m] - runs[1]["V_L"][:m])
+        out[name] = {"max_dV_L": float(d[k]), "t": float(t[k]), "steps": n,
+                     "drtc_max_dV_L": float(np.max(dc)),
+                     "drtc_t": float(runs[0]["time"][int(np.argmax(dc))])}
     return out
