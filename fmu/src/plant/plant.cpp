@@ -150,7 +150,6 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
     g.sa = sa;
     const double sarr[2] = {-p_.L1_m, p_.L2_m};
     const double harr[2] = {p_.h1_m, p_.h2_m};
-    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu_param = p_.mu;
     g.valid = true;
     g.damper_W = 0.0;
     for (int i = 0; i < 2; ++i) {
@@ -201,42 +200,64 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         w.y_m = yw;
         wg.d = d;
         if (d >= hi) {  // hanging free: no deflection, no force
-            w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+            wg.hanging = true;
+            velocity_part(g, i, vx, vy, om);
             continue;
         }
         double gg = g_last, dg = dg_last;
         if (std::memcmp(&xw, &x_last, sizeof xw) != 0) terrain_.centers(xw, gg, dg);
         const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
         const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
-        const double xi = d - hi;
-        // (20): the wheel centre slides along the centers curve.
-        const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
-        const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
-        const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
         w.contact = true;
-        w.xi_m = xi;
-        w.xi_dot_m_per_s = xi_dot;
+        w.xi_m = d - hi;
         w.gamma_rad = gam;
-        w.V_m_per_s = cg * xwd + sg * ywd;
         wg.cd = cd;
         wg.sd = sd;
         wg.cg = cg;
         wg.sg = sg;
-        const double Fs = std::max(0.0, -K * xi - c * xi_dot);
-        w.Fs_N = Fs;
-        if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
-        if (Fs > 0.0 && !p_.ideal_grip) {
-            // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
-            // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
-            const double mu = terrain_.friction(xw + r * sg, mu_param);
-            w.mu = mu;
-            const double dp = cd + mu * sd, dm = cd - mu * sd;
-            wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
-            wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
-            wg.limited = true;
-        }
+        velocity_part(g, i, vx, vy, om);
         // The extended models' implicit stages may load a wheel the state's velocities leave unloaded.
-        if (!(Fs > 0.0) && !models_.paper()) w.mu = terrain_.friction(xw + r * sg, mu_param);
+        if (!wg.mu_known && !models_.paper()) {
+            w.mu = terrain_.friction(xw + p_.wheel_radius_m * sg, p_.mu);
+            wg.mu_known = true;
+        }
+    }
+}
+
+void Plant::velocity_part(Geometry& g, int i, double vx, double vy, double om) const {
+    WheelGeometry& wg = g.wheel[i];
+    WheelOutputs& w = wg.w;
+    const double ca = g.ca, sa = g.sa, si = i == 0 ? -p_.L1_m : p_.L2_m, d = wg.d;
+    if (wg.hanging) {
+        const double hi = i == 0 ? p_.h1_m : p_.h2_m;
+        w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+        return;
+    }
+    if (!w.contact) return;
+    const double cg = wg.cg, sg = wg.sg, cd = wg.cd, sd = wg.sd, c = p_.damping_Ns_per_m;
+    // (20): the wheel centre slides along the centers curve.
+    const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
+    const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
+    const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
+    w.xi_dot_m_per_s = xi_dot;
+    w.V_m_per_s = cg * xwd + sg * ywd;
+    const double Fs = std::max(0.0, -p_.stiffness_N_per_m * w.xi_m - c * xi_dot);
+    w.Fs_N = Fs;
+    wg.limited = false;
+    wg.loF = wg.hiF = 0.0;
+    if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
+    if (Fs > 0.0 && !p_.ideal_grip) {
+        // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
+        // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
+        if (!wg.mu_known) {
+            w.mu = terrain_.friction(w.x_m + p_.wheel_radius_m * sg, p_.mu);
+            wg.mu_known = true;
+        }
+        const double mu = w.mu;
+        const double dp = cd + mu * sd, dm = cd - mu * sd;
+        wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
+        wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
+        wg.limited = true;
     }
 }
 

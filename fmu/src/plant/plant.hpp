@@ -174,6 +174,8 @@ private:
         double cg = 1.0, sg = 0.0; ///< cos, sin of gamma
         double loF = 0.0, hiF = 0.0;  ///< friction bounds of the transmitted force (when `limited`)
         bool limited = false;      ///< loaded and not ideal grip: the transmitted force is clamped to [loF, hiF]
+        bool hanging = false;      ///< on the terrain but hanging free (no contact)
+        bool mu_known = false;     ///< w.mu holds the friction coefficient at the contact
     };
     /// The state-only part of one evaluation at (q, d_guess): all that does not depend on the torques.
     struct Geometry {
@@ -196,6 +198,11 @@ private:
     };
     /// The state-only part of an evaluation at s (the wheel-position solve starts from s.d_guess_m).
     void geometry(const HerState& s, Geometry& g) const;
+    /// The velocity-dependent part of wheel i's geometry (xi_dot, V, Fs, the friction bounds; adds its
+    /// damper power to g.damper_W) at chassis velocities (vx, vy, om), its positions already in g.
+    void velocity_part(Geometry& g, int i, double vx, double vy, double om) const;
+    /// g at other chassis velocities v (vx, vy, omega), the same positions: its velocity-dependent part anew.
+    void set_velocities(Geometry& g, const double v[3]) const;
     /// The torque part: commands, friction limit, contact forces, accelerations, power. F_hold forces
     /// F1 = F2 = *F_hold, no friction limit.
     void forces(const Geometry& g, Eval& e, const double* F_hold) const;

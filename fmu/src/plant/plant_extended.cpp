@@ -230,6 +230,12 @@ bool Plant::implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>&
     return true;
 }
 
+void Plant::set_velocities(Geometry& g, const double v[3]) const {
+    std::memcpy(g.key + 3, v, 3 * sizeof(double));
+    g.damper_W = 0.0;
+    for (int i = 0; i < 2; ++i) velocity_part(g, i, v[0], v[1], v[2]);
+}
+
 bool Plant::implicit_traction(const Geometry& g, const double rhs_v[3], const Eigen::Matrix<double, 4, 1>& rhs_z,
                               double a, double v[3], Eigen::Matrix<double, 4, 1>& z) const {
     // The stiff loop: a wheel's traction F_k follows its slip r w_k - V_k steeply (mu N / v_window for the
@@ -372,11 +378,7 @@ StepStatus Plant::step_extended(double h) {
             st.q[3] = v[0];
             st.q[4] = v[1];
             st.q[5] = v[2];
-            const double guess[2] = {geo.d_guess_m[0], geo.d_guess_m[1]};
-            st.d_guess_m[0] = guess[0];
-            st.d_guess_m[1] = guess[1];
-            geometry(st, geo);  // the velocity-dependent part at the solved velocities
-            if (!geo.valid) return StepStatus::EndOfTerrain;
+            set_velocities(geo, v);  // the velocity-dependent part at the solved velocities
         } else if (!implicit_drive(geo, rhs_z, g * dt, st.z)) {
             return StepStatus::Diverged;
         }
