@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 from ..names import PLANT_VARIANT_NAMES
@@ -47,16 +46,19 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
+    from .options import InFile, Number, OutDir
+
     p = subparsers.add_parser("report",
                               help="run the paper's scenarios (or a TOML scenario) and write "
                                              "an HTML/Markdown report with figures and the claims "
                                              "table")
-    p.add_argument("scenario", nargs="?", default=None, metavar="TOML",
+    p.add_argument("scenario", nargs="?", default=None, metavar="TOML", type=InFile((".toml",)),
                    help="a user scenario file (default: the paper's scenarios and claims)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=OutDir(), default=None,
                    help="output folder (default: reports/paper, or reports/<id> for a TOML "
                         "scenario)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
+    p.add_argument("--jobs", type=Number(int, lo=1), default=2,
+                   help="worker processes (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--plant", choices=PLANT_VARIANT_NAMES, default=None,
                    help="plant variant (docs/model.md): a TOML scenario runs on it; the paper "
@@ -66,12 +68,13 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("sine-search",
                               help="the sine terrain that best meets the paper's sine claims, per "
                                    "plant variant: reports/sine-search (make sine-search)")
-    p.add_argument("--out", type=Path, default=Path("reports/sine-search"),
+    p.add_argument("--out", type=OutDir(), default="reports/sine-search",
                    help="report folder (default %(default)s)")
     p.add_argument("--plant", nargs="+", choices=PLANT_VARIANT_NAMES,
                    default=list(PLANT_VARIANT_NAMES),
                    help="plant variants to search (default: all)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default %(default)s)")
+    p.add_argument("--jobs", type=Number(int, lo=1), default=2,
+                   help="worker processes (default %(default)s)")
     p.add_argument("--quick", action="store_true",
                    help="a 2-terrain grid instead of the 80-terrain one (for tests)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

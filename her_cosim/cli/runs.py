@@ -13,6 +13,11 @@ from .fmt import num
 
 __all__ = ["register", "compare", "check_writable"]
 
+#: What a run of a variable-step algorithm adds to ``run --json`` (her_cosim.algorithms.driver).
+ALGORITHM_STATS = ("algorithm", "plant_steps", "rejected", "controller_calls", "at_h_min",
+                   "h_min_used", "h_max_used", "iterations", "iterations_max", "iterations_mean",
+                   "unconverged")
+
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from ..scenarios import BUILTIN
@@ -32,7 +37,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     options = {k: v for k, v in (("coupling", args.coupling),
                                  ("controller_period", args.controller_period),
-                                 ("delay", args.delay),
+                                 ("delay", args.delay), ("algorithm", args.algorithm),
+                                 ("tolerance", args.tolerance), ("h_min", args.h_min),
+                                 ("h_max", args.h_max), ("order", args.order),
                                  ("plant_variant", args.plant)) if v is not None}
     if str(args.scenario).endswith(".ssp"):
         from .cosim_export import load_ssp_for_run
@@ -49,7 +56,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.realtime:
         from ..realtime import Pacer
 
-        pacer = Pacer()
+        pacer = Pacer(spin_s=args.spin_us * 1e-6)
     if run_ssp_file is not None:  # the archive's FMUs in our master (her_cosim.ssp.run_ssp)
         res = run_ssp_file(**options)
         if args.out is not None:
@@ -61,6 +68,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.no_keep:
         return _report_unkept(res, scenario, args, pacer)
     m = metrics(res, scenario.Vd)
+    m.update({k: res.meta[k] for k in ALGORITHM_STATS if k in res.meta})
     tail = (f"V_end = {num(m['V_end'], '.3f', 'm/s')}, t95 = {num(m['t95'], '.3f', 's')}, "
             f"P_ss = {num(m['P_ss'], '.1f', 'W')}, ratio_max = {num(m['ratio_max'], '.3f')}, "
             f"N2_min = {num(m['N2_min'], '.1f', 'N')}")
@@ -181,7 +189,8 @@ def register(subparsers: Any) -> None:
     subparsers : argparse._SubParsersAction
         The ``her-cosim`` parser's subparsers (:func:`her_cosim.cli.build_parser`).
     """
-    from ..names import RUNNABLE_CONTROLLERS
+    from ..names import ALGORITHM_NAMES, RUNNABLE_CONTROLLERS, SPIN_US
+    from .options import NameValue, Number, OutFile, ScenarioRef, check, needs
 
     p = subparsers.add_parser("demo",
                               help="every built-in scenario with DRTC and TVC: a comparison table")
@@ -189,7 +198,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("list", help="the built-in scenarios")
     p.set_defaults(func=_cmd_list)
     p = subparsers.add_parser("run", help="run one scenario with one controller")
-    p.add_argument("scenario",
+    p.add_argument("scenario", type=ScenarioRef(ssp=True),
                    help="built-in id (see 'list'), a TOML file or an SSP archive (.ssp)")
     p.add_argument("--controller", choices=RUNNABLE_CONTROLLERS, default=None,
                    help="controller (default: the scenario's, drtc for built-ins); drtc-native and "
@@ -198,7 +207,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="drive the FMI 2.0 plant FMU (build/fmu/HER.fmu, default) or the FMI 3.0 "
                         "one (build/fmu/fmi3/HER.fmu, $HER_FMU3); the results are the same")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=OutFile(), default=None,
                    help="stream every recorded signal to this file as the run goes: CSV, or "
                         "Parquet "
                         "for a .parquet name (needs pyarrow)")
@@ -212,20 +221,55 @@ def register(subparsers: Any) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="pace the master to the wall clock and report step-start jitter (p50, p99, "
                         "max), overruns and the achieved real-time factor")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--spin-us", type=Number(float, lo=0, hi=1e6), default=SPIN_US, metavar="US",
+                   help="with --realtime: spin the last US microseconds before each step instead "
+                        "of sleeping (default %(default)g, as hil --realtime)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", type=NameValue(),
                    help="override: Vd, t_end, h, x0, plant.NAME (FMU parameter), control.NAME "
                         "(controller); repeatable")
     p.add_argument("--coupling", choices=("gauss-seidel", "jacobi"), default=None,
                    help="master coupling: gauss-seidel applies the command from y(t_k) from t_k, "
                         "jacobi from t_k+1 (default: the scenario's, gauss-seidel)")
-    p.add_argument("--controller-period", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--controller-period", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
                    help="call the controller every SECONDS (a multiple of h) and hold its command "
                         "(default: h)")
-    p.add_argument("--delay", type=int, default=None, metavar="N",
+    p.add_argument("--delay", type=Number(int, lo=0), default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
     p.add_argument("--plant", choices=PLANT_VARIANT_NAMES, default=None,
                    help="plant variant (docs/model.md): paper (massless wheels, ideal motors), "
                         "inertial (wheel spin, ideal motors), extended (wheel spin, DC drives); "
                         "default: the scenario's, paper")
+    p.add_argument("--algorithm", choices=ALGORITHM_NAMES, default=None,
+                   help="master algorithm (default: the scenario's, fixed): adaptive steps with "
+                        "rollback (adaptive-doubling, adaptive-energy), torque extrapolation, "
+                        "iterative coupling (docs/master-algorithms.md)")
+    p.add_argument("--tolerance", type=Number(float, lo=0, lo_open=True), default=None,
+                   help="the algorithm's tolerance (adaptive-doubling: relative state error, "
+                        "default 1e-4; adaptive-energy: relative energy residual, 1e-2; "
+                        "iterative: torque change in N.m, 1e-6)")
+    p.add_argument("--h-min", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
+                   help="smallest adaptive step (default h/10)")
+    p.add_argument("--h-max", type=Number(float, lo=0, lo_open=True), default=None,
+                   metavar="SECONDS",
+                   help="largest adaptive step (default 10 h; at most the controller period)")
+    p.add_argument("--order", type=Number(int, lo=0, hi=3), default=None,
+                   help="degree of the torque extrapolation (extrapolated, 0..3, default 1)")
+
+    def not_for_ssp(args: argparse.Namespace) -> str | None:
+        if not str(args.scenario).endswith(".ssp"):
+            return None
+        given = [flag for flag, on in (("--set", args.set), ("--realtime", args.realtime),
+                                       ("--fmi 3", args.fmi == 3), ("--no-keep", args.no_keep),
+                                       ("--no-diag", not args.diag)) if on]
+        if given:
+            return (f"{given[0]} does not apply to an SSP archive (it runs the archive's FMUs as "
+                    "exported: edit the scenario and export it again)")
+        return None
+
+    needs(p, "--spin-us", "--realtime")
+    check(p, ("--set", "--realtime", "--fmi", "--no-keep", "--diag"), not_for_ssp,
+          ("{folder}/x.ssp", "--no-keep"))
     p.set_defaults(func=_cmd_run)
