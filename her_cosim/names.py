@@ -44,7 +44,8 @@ ALGORITHM_NAMES = ("fixed", "adaptive-doubling", "adaptive-energy", "extrapolate
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
 #: The sections of ``make bench`` (``her-cosim bench --only``), in the order they run.
 BENCH_SECTIONS = ("native", "variant_accuracy", "python_steps", "controllers", "cosim",
-                  "master_vs_fmpy", "scaling", "memory", "breakdown", "paced", "native_loop", "sweep", "before_after", "cli")
+                  "master_vs_fmpy", "scaling", "memory", "breakdown", "paced", "native_loop",
+                  "sweep", "before_after", "cli")
 #: The co-simulation engines of ``her-cosim cosim``: (name, couplings with the default first,
 #: package, adapter module in :mod:`her_cosim.engines`, run in a child process, summary).
 ENGINE_TABLE = (
