@@ -21,7 +21,7 @@ def test_model_description_has_both_interfaces_and_six_states(her_fmu):
     assert md.modelExchange.providesDirectionalDerivative
     assert [d.variable.name for d in md.derivatives] == [f"der({s})" for s in STATES]
     assert [d.variable.derivative.name for d in md.derivatives] == list(STATES)
-    assert md.numberOfEventIndicators == 0
+    assert md.numberOfEventIndicators == 13  # docs/model.md "Events"
 
 
 @pytest.mark.parametrize("params, q_shift, u", [

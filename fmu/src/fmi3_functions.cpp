@@ -527,7 +527,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t* nEventIndicato
     const char* fn = "fmi3GetNumberOfEventIndicators";
     return me_call(c, fn, mask::GetNumberOf, [&](Instance& in) {
         if (in.null_pointer(nEventIndicators, fn, "nEventIndicators")) return her::fmi::kError;
-        *nEventIndicators = 0;
+        *nEventIndicators = static_cast<size_t>(her::kNumEventIndicators);
         return her::fmi::kOK;
     });
 }

@@ -49,6 +49,12 @@ bool Instance::reads_derivatives(const ValueRef vr[], std::size_t n) noexcept {
     return false;
 }
 
+bool Instance::reads_events(const ValueRef vr[], std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n; ++i)
+        if (vr[i] >= kFirstEventVr && vr[i] < kFirstEventVr + kNumEventIndicators) return true;
+    return false;
+}
+
 // ---- lifecycle ------------------------------------------------------------------------------------
 
 Status Instance::setup_experiment(double start, bool stop_defined, double stop, const char* fn) {
@@ -214,7 +220,10 @@ Status Instance::get(const ValueRef vr[], std::size_t n, Out value[], const char
     const double F_hold = plant_ready_ ? plant_.holding_force_N() : 0.0;
     Eigen::Matrix<double, 6, 1> der = Eigen::Matrix<double, 6, 1>::Zero();
     if (plant_ready_ && reads_derivatives(vr, n)) der = plant_.derivative(plant_.state());
+    double events[kNumEventIndicators] = {};
+    if (plant_ready_ && reads_events(vr, n)) event_values(events);
     Bindings b = bindings(&F_hold, der.data());
+    b.events = events;
     for (std::size_t i = 0; i < n; ++i) {
         if (readable(vr[i], V, fn) == nullptr) return kError;
         if constexpr (V == VarType::Real) {

@@ -137,6 +137,10 @@ private:
     Bindings bindings(const double* F_hold, const double* der = nullptr) noexcept;
     /// True when one of vr[0..n) is a state-derivative row (the reader must compute dq/dt).
     static bool reads_derivatives(const ValueRef vr[], std::size_t n) noexcept;
+    /// True when one of vr[0..n) is an event-indicator row.
+    static bool reads_events(const ValueRef vr[], std::size_t n) noexcept;
+    /// The event indicators the FMU reports (the plant's, or 1 each with solver.event_indicators = false).
+    void event_values(double z[kNumEventIndicators]) const;
     /// Plant readiness check shared by the ME functions (initializes it in initialization mode).
     Status need_plant(const char* fn);
     /// Initializes the plant if parameters changed since the last initialization (init mode only).

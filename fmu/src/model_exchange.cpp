@@ -22,7 +22,8 @@ Status Instance::enter_event_mode() {
 }
 
 Status Instance::update_discrete_states(EventUpdate& info) {
-    // No discrete states, no event indicators, no time events: nothing changes at an event.
+    // No discrete states and no time events: the event indicators only make the importer's integrator stop
+    // and restart at each switch (contact, suspension force, friction and motor limits); nothing jumps.
     info = EventUpdate{};
     info.terminate_simulation = terminated();
     return kOK;
@@ -93,12 +94,21 @@ Status Instance::get_derivatives(double dx[], std::size_t nx, const char* fn) {
     return kOK;
 }
 
-Status Instance::get_event_indicators(double z[], std::size_t nz, const char* fn) {
-    (void)z;
-    if (nz != 0) {
-        log(kError, "%s: ni = %zu, this FMU has no event indicators", fn, nz);
-        return kError;
+void Instance::event_values(double z[kNumEventIndicators]) const {
+    if (!params_.event_indicators) {
+        std::fill(z, z + kNumEventIndicators, 1.0);
+        return;
     }
+    plant_.event_indicators(plant_.state(), z);
+}
+
+Status Instance::get_event_indicators(double z[], std::size_t nz, const char* fn) {
+    if (wrong_size(nz, kNumEventIndicators, fn, "ni", "event indicators")) return kError;
+    if (nz == 0) return kOK;
+    if (null_pointer(z, fn, "eventIndicators[]")) return kError;
+    const Status st = need_plant(fn);
+    if (st != kOK) return st;
+    event_values(z);
     return kOK;
 }
 

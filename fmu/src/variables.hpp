@@ -13,7 +13,8 @@
 //   it equals the default of the mapped HerParams / TerrainSpec field, so the table and the physics agree;
 // - `bind` is an lvalue expression in terms of a `Bindings b` (below): HER_PAR(field) a HerParams field,
 //   HER_TER(field) a TerrainSpec field, HER_IN(i) the torque input i, HER_CALC() the holding force,
-//   HER_OUT(field) a HerOutputs field (read-only), HER_DER(i) the state derivative dq_i/dt. Its C++ type must match the FMI type (checked at compile
+//   HER_OUT(field) a HerOutputs field (read-only), HER_DER(i) the state derivative dq_i/dt, HER_EVT(i) event
+//   indicator i (Plant::event_indicators). Its C++ type must match the FMI type (checked at compile
 //   time; TerrainKind counts as Integer).
 #pragma once
 
@@ -29,9 +30,9 @@
 namespace her::fmi {
 
 /// GUID of the model description; fmi2Instantiate refuses any other. Change it when the table changes.
-inline constexpr const char* kGuid = "{8e1f4c27-5a9d-4b36-a0e2-3d7c61f9b548}";
+inline constexpr const char* kGuid = "{2f6c9a1d-84e3-4b07-9d5a-e1c73b0a6f42}";
 /// FMI 3.0 instantiationToken: fmi3Instantiate* refuses any other. Change it with the GUID.
-inline constexpr const char* kInstantiationToken = "{b2a7d9e4-6c13-4f58-8e01-c5f4a3b26d97}";
+inline constexpr const char* kInstantiationToken = "{c91e4d7a-2b58-4f03-a6d1-7e5b9c2f8a10}";
 inline constexpr const char* kModelName = "HER";
 inline constexpr const char* kModelDescription =
     "HER: planar chassis on two suspended, driven wheels (massless by default; inertial wheels and DC drives as options) over a 2D terrain (FMI 2.0 Model Exchange and Co-Simulation)";
@@ -125,7 +126,16 @@ inline constexpr const char* kModelDescription3 =
     X(119, "energy_friction",      Real,    output,              continuous, calculated, "J",     "",      "slip dissipation, integral of sum F_i (r w_i - V_i) (extended models)", HER_OUT(friction_J)) \
     X(120, "energy_gear",          Real,    output,              continuous, calculated, "J",     "",      "gear losses, integral (dc)", HER_OUT(gear_J)) \
     X(121, "energy_spin",          Real,    output,              continuous, calculated, "J",     "",      "wheel spin kinetic energy sum 1/2 J_i w_i^2 (inertial wheel)", HER_OUT(spin_energy_J)) \
-    X(122, "energy_magnetic",      Real,    output,              continuous, calculated, "J",     "",      "armature magnetic energy sum 1/2 L i_i^2 (dc)", HER_OUT(magnetic_energy_J))
+    X(122, "energy_magnetic",      Real,    output,              continuous, calculated, "J",     "",      "armature magnetic energy sum 1/2 L i_i^2 (dc)", HER_OUT(magnetic_energy_J)) \
+    X(123, "solver.locate_events", Boolean, parameter,           fixed,      exact,      "",      "false", "Co-Simulation, the paper's model: sub-step to each switch the event indicators mark", HER_PAR(locate_events)) \
+    X(124, "solver.event_indicators", Boolean, parameter,        fixed,      exact,      "",      "true",  "Model Exchange: report the event indicators (false: constant 1, no state events)", HER_PAR(event_indicators)) \
+    HER_EVENT_VARIABLES(X, 125, 1, 0) \
+    HER_EVENT_VARIABLES(X, 131, 2, 1) \
+    X(137, "event.flip",           Real,    local,               continuous, calculated, "rad",   "",      "event indicator: pi/2 - abs(alpha)", HER_EVT(12))
+
+/// Value references of the event indicators (FMI 3.0 ModelStructure <EventIndicator>), in plant order.
+inline constexpr std::uint32_t kFirstEventVr = 125;
+static_assert(kFirstEventVr + kNumEventIndicators - 1 == 137, "HER_VARIABLES: the event indicator rows");
 
 /// Value reference of the terrain kind (an Integer parameter with the range 1..3 in FMI 3.0).
 inline constexpr std::uint32_t kTerrainKindVr = 17;
@@ -133,6 +143,15 @@ inline constexpr std::uint32_t kTerrainKindVr = 17;
 /// Model Exchange continuous states: X(i, state vr, derivative vr), i the index in HerState::q.
 #define HER_STATES(X) \
     X(0, 29, 68) X(1, 30, 69) X(2, 31, 70) X(3, 32, 71) X(4, 33, 72) X(5, 34, 73)
+
+/// The six event indicators of wheel I (Model Exchange, docs/model.md "Events"), W its index in HerOutputs.
+#define HER_EVENT_VARIABLES(X, V0, I, W) \
+    X(V0 + 0, "event.wheel" #I ".contact",  Real, local, continuous, calculated, "m", "", "event indicator: depth of the fully extended wheel " #I " below the centers curve (> 0: contact)", HER_EVT(6 * W + 0)) \
+    X(V0 + 1, "event.wheel" #I ".Fs",       Real, local, continuous, calculated, "N", "", "event indicator: unclamped suspension force of wheel " #I " (-1 without contact)", HER_EVT(6 * W + 1)) \
+    X(V0 + 2, "event.wheel" #I ".slip_hi",  Real, local, continuous, calculated, "N", "", "event indicator: friction bound minus command of wheel " #I " (1e9: unbounded)", HER_EVT(6 * W + 2)) \
+    X(V0 + 3, "event.wheel" #I ".slip_lo",  Real, local, continuous, calculated, "N", "", "event indicator: command minus lower friction bound of wheel " #I " (1e9: unbounded)", HER_EVT(6 * W + 3)) \
+    X(V0 + 4, "event.wheel" #I ".motor_hi", Real, local, continuous, calculated, "N", "", "event indicator: Fsat minus T/r of motor " #I, HER_EVT(6 * W + 4)) \
+    X(V0 + 5, "event.wheel" #I ".motor_lo", Real, local, continuous, calculated, "N", "", "event indicator: T/r plus Fsat of motor " #I, HER_EVT(6 * W + 5))
 
 /// The nine drive outputs of wheel I and its motor from value reference V0 on (extended plant, docs/model.md).
 #define HER_DRIVE_VARIABLES(X, V0, I, W) \
@@ -297,6 +316,8 @@ struct Bindings {
     const double* F_hold;
     const double* der = kNoDerivatives;  ///< [6]: dq/dt, bound by HER_DER(i) (zeros unless the reader computed it)
     static constexpr double kNoDerivatives[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    const double* events = kNoEvents;  ///< [13]: event indicators, bound by HER_EVT(i) (zeros unless computed)
+    static constexpr double kNoEvents[kNumEventIndicators] = {};
 };
 
 #define HER_PAR(field) (b.params->field)
@@ -305,6 +326,7 @@ struct Bindings {
 #define HER_CALC() (*b.F_hold)
 #define HER_OUT(field) (std::as_const(b.out->field))
 #define HER_DER(i) (std::as_const(b.der[i]))
+#define HER_EVT(i) (std::as_const(b.events[i]))
 
 /// The C++ type a binding of FMI type T may have.
 template <VarType T, class C> inline constexpr bool kBindsAs = false;

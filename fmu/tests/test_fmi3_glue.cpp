@@ -205,7 +205,10 @@ void test_model_exchange() {
     expect(set(c, "terrain.slope", 0.2) == fmi3OK && start(c) == fmi3OK, "ME start in Event Mode");
     size_t nx = 0, nz = 9;
     expect(fmi3GetNumberOfContinuousStates(c, &nx) == fmi3OK && nx == 6, "6 states");
-    expect(fmi3GetNumberOfEventIndicators(c, &nz) == fmi3OK && nz == 0, "no event indicators");
+    expect(fmi3GetNumberOfEventIndicators(c, &nz) == fmi3OK && nz == 13, "13 event indicators");
+    double z[13] = {};
+    expect(fmi3GetEventIndicators(c, z, 13) == fmi3OK && z[0] > 0.0 && z[6] > 0.0 && z[1] > 0.0,
+           "event indicators at rest on the slope: both wheels in contact, suspensions loaded");
     fmi3Boolean need = true, term = true, nom = true, val = true, next = true;
     double next_time = 1.0;
     expect(fmi3UpdateDiscreteStates(c, &need, &term, &nom, &val, &next, &next_time) == fmi3OK && !need && !term &&

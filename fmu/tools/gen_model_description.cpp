@@ -137,8 +137,12 @@ std::vector<std::string> check_table() {
                                  v.causality == Causality::input;
         if (needs_start) check_start(v, b, problems);
         else if (*v.start) problems.push_back(name + ": initial=calculated must not have a start value");
-        if (v.causality == Causality::local && derivative_index(v.vr) < 0)
-            problems.push_back(name + ": a local that is not a state derivative (HER_STATES)");
+        const bool event = v.vr >= kFirstEventVr && v.vr < kFirstEventVr + kNumEventIndicators;
+        if (v.causality == Causality::local && derivative_index(v.vr) < 0 && !event)
+            problems.push_back(name + ": a local that is neither a state derivative (HER_STATES) nor an event "
+                                      "indicator");
+        if (event && std::strncmp(v.name, "event.", 6) != 0)
+            problems.push_back(name + ": an event indicator row must be named event.*");
     }
     if (std::strcmp(kVariables[kTerrainKindVr].name, "terrain.kind") != 0)
         problems.push_back("kTerrainKindVr is not the row of terrain.kind");
@@ -184,7 +188,7 @@ void write_xml(std::ostream& o, const std::vector<std::string>& sources) {
       << "  description=\"" << xml_escape(kModelDescription) << "\"\n"
       << "  generationTool=\"HER gen_model_description (CMake)\"\n"
       << "  variableNamingConvention=\"structured\"\n"
-      << "  numberOfEventIndicators=\"0\">\n\n";
+      << "  numberOfEventIndicators=\"" << kNumEventIndicators << "\">\n\n";
 
     // Model Exchange and Co-Simulation interfaces: one binary, the same variables and sources.
     o << "  <ModelExchange\n"
@@ -329,6 +333,8 @@ void write_xml3(std::ostream& o, const std::vector<std::string>& sources) {
                              ((state_index(v.vr) >= 0 || derivative_index(v.vr) >= 0) && computed);
         if (unknown) o << "    <InitialUnknown valueReference=\"" << v.vr << "\"/>\n";
     }
+    for (int i = 0; i < kNumEventIndicators; ++i)
+        o << "    <EventIndicator valueReference=\"" << kFirstEventVr + static_cast<std::uint32_t>(i) << "\"/>\n";
     o << "  </ModelStructure>\n\n";
     o << "</fmiModelDescription>\n";
 }

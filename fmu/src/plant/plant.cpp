@@ -173,6 +173,7 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         };
         double f = 0.0, fp = 0.0;
         if (!psi(hi, f, fp)) { g.valid = false; continue; }
+        wg.depth = -f;
         double d = hi;
         if (f < 0.0) {
             // Bracketed Newton: psi(lo) > 0 > psi(hi); psi is decreasing while |delta| < 90 deg.
@@ -241,7 +242,8 @@ void Plant::velocity_part(Geometry& g, int i, double vx, double vy, double om) c
     const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
     w.xi_dot_m_per_s = xi_dot;
     w.V_m_per_s = cg * xwd + sg * ywd;
-    const double Fs = std::max(0.0, -p_.stiffness_N_per_m * w.xi_m - c * xi_dot);
+    wg.Fs_raw = -p_.stiffness_N_per_m * w.xi_m - c * xi_dot;
+    const double Fs = std::max(0.0, wg.Fs_raw);
     w.Fs_N = Fs;
     wg.limited = false;
     wg.loF = wg.hiF = 0.0;
@@ -392,6 +394,7 @@ Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const { return 
 
 StepStatus Plant::step(double h) {
     if (!models_.paper()) return step_extended(h);
+    if (p_.locate_events) return step_locating(h);
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n;
@@ -399,26 +402,11 @@ StepStatus Plant::step(double h) {
     // The first stage at the current state and torques is the evaluation the outputs were read from.
     const Eval* first = &cached_evaluation(state_);
     double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
-    Eval e2, e3, e4;
     for (int k = 0; k < n; ++k) {
-        const Eval& e1 = *first;
         HerState s = state_;
         s.d_guess_m[0] = guess[0];
         s.d_guess_m[1] = guess[1];
-        HerState si = s;
-        si.q = s.q + 0.5 * dt * e1.qdot;
-        evaluate(si, e2, nullptr);
-        si.q = s.q + 0.5 * dt * e2.qdot;
-        evaluate(si, e3, nullptr);
-        si.q = s.q + dt * e3.qdot;
-        evaluate(si, e4, nullptr);
-        if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
-        s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
-        s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
-        s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
-        s.d_guess_m[0] = si.d_guess_m[0];
-        s.d_guess_m[1] = si.d_guess_m[1];
+        if (!rk4_substep(s, *first, dt, s)) { dirty_ = true; return StepStatus::EndOfTerrain; }
         s.time_s = t0 + (k + 1) * dt;
         // The geometry at the new state checks it; it is also that of the outputs (only the torques may
         // change before they are read) and, with the torques, the next sub-step's first stage.
@@ -432,6 +420,108 @@ StepStatus Plant::step(double h) {
         if (k + 1 < n) first = &cached_evaluation(s);
     }
     state_.time_s = t0 + h;
+    dirty_ = true;
+    return StepStatus::Ok;
+}
+
+bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out) const {
+    HerState s = s0;
+    Eval e2, e3, e4;
+    HerState si = s;
+    si.q = s.q + 0.5 * dt * e1.qdot;
+    evaluate(si, e2, nullptr);
+    si.q = s.q + 0.5 * dt * e2.qdot;
+    evaluate(si, e3, nullptr);
+    si.q = s.q + dt * e3.qdot;
+    evaluate(si, e4, nullptr);
+    if (!(e1.valid && e2.valid && e3.valid && e4.valid)) return false;
+    s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
+    s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
+    s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
+    s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
+    s.d_guess_m[0] = si.d_guess_m[0];
+    s.d_guess_m[1] = si.d_guess_m[1];
+    out = s;
+    return true;
+}
+
+void Plant::event_indicators(const HerState& s, double z[kNumEventIndicators]) const {
+    const Eval& e = cached_evaluation(s);
+    const Geometry& g = cached_geometry(s);
+    const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N}, r = p_.wheel_radius_m, big = 1e9;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        const double F_cmd = e.w[i].F_cmd_N, T_over_r = T_Nm_[i] / r;
+        z[6 * i + 0] = wg.depth;
+        z[6 * i + 1] = wg.w.contact ? wg.Fs_raw : -1.0;
+        z[6 * i + 2] = wg.limited ? std::min(wg.hiF - F_cmd, big) : big;
+        z[6 * i + 3] = wg.limited ? std::min(F_cmd - wg.loF, big) : big;
+        z[6 * i + 4] = Fsat[i] - T_over_r;
+        z[6 * i + 5] = T_over_r + Fsat[i];
+    }
+    z[12] = kHalfPi - std::fabs(s.q[2]);
+}
+
+StepStatus Plant::step_locating(double h) {
+    // Every indicator is located, but one that starts a sub-step at zero (within kGraze): a command placed
+    // on its bound, as DRTC places it on the friction bound, is not a switch inside the sub-step.
+    constexpr double kTimeTol_s = 1e-10, kGraze = 1e-9;
+    const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
+    const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
+    const double dt_nom = h / n, t0 = state_.time_s, t_end = t0 + h;
+    double t = t0;
+    for (int guard = 0; guard < 100 * n + 1000 && t_end - t > kTimeTol_s; ++guard) {
+        const double dt = std::min(dt_nom, t_end - t);
+        const Eval e1 = cached_evaluation(state_);  // a copy: trial sub-steps reuse the cache
+        HerState s = state_;
+        s.d_guess_m[0] = geo_.d_guess_m[0];
+        s.d_guess_m[1] = geo_.d_guess_m[1];
+        double z0[kNumEventIndicators], z1[kNumEventIndicators];
+        event_indicators(state_, z0);
+        HerState out;
+        if (!rk4_substep(s, e1, dt, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        event_indicators(out, z1);
+        double taken = dt;
+        for (int j = 0; j < kNumEventIndicators; ++j) {
+            if (std::fabs(z0[j]) <= kGraze || (z0[j] > 0.0) == (z1[j] > 0.0)) continue;
+            // Illinois regula falsi on theta in (0, taken / dt]: the crossing of indicator j.
+            double lo = 0.0, hi = taken / dt, flo = z0[j], fhi = 0.0;
+            HerState trial;
+            if (!rk4_substep(s, e1, hi * dt, trial)) continue;
+            double zt[kNumEventIndicators];
+            event_indicators(trial, zt);
+            fhi = zt[j];
+            if ((flo > 0.0) == (fhi > 0.0)) continue;  // an earlier crossing already ends before this one
+            int side = 0;
+            for (int it = 0; it < 60 && (hi - lo) * dt > kTimeTol_s; ++it) {
+                double th = (lo * fhi - hi * flo) / (fhi - flo);
+                if (!(th > lo && th < hi)) th = 0.5 * (lo + hi);
+                if (!rk4_substep(s, e1, th * dt, trial)) break;
+                event_indicators(trial, zt);
+                if ((zt[j] > 0.0) == (flo > 0.0)) {
+                    lo = th;
+                    flo = zt[j];
+                    if (side == -1) fhi *= 0.5;
+                    side = -1;
+                } else {
+                    hi = th;
+                    fhi = zt[j];
+                    if (side == 1) flo *= 0.5;
+                    side = 1;
+                }
+            }
+            taken = hi * dt;  // just past the switch: the next sub-step starts on its other side
+        }
+        if (taken < dt && !rk4_substep(s, e1, taken, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        const Geometry& g = cached_geometry(out);
+        if (!out.q.allFinite()) { dirty_ = true; return StepStatus::Diverged; }
+        if (!g.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (std::fabs(out.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
+        t += taken;
+        out.time_s = t;
+        state_ = out;
+    }
+    state_.time_s = t_end;
     dirty_ = true;
     return StepStatus::Ok;
 }

@@ -44,7 +44,14 @@ struct HerParams {
     double slip_eps_m_per_s = 0.1;         ///< speed floor of the slip ratio's denominator
     std::string motor_model = "ideal";     ///< "ideal" (torque source, Fsat) or "dc" (DcMotor below)
     DcMotor motor;                         ///< DC drive parameters (both wheels)
+    bool locate_events = false;  ///< CS, paper's model: sub-step to each switch (the event indicators')
+    bool event_indicators = true;  ///< ME: report the event indicators (false: constant, no events)
 };
+
+/// Event indicators (docs/model.md "Events"): per wheel (rear, then front) contact, suspension force, the
+/// two friction margins and the two motor margins; then the flip-over margin. Each changes sign where
+/// the model switches.
+inline constexpr int kNumEventIndicators = 13;
 
 /// The models selected by the parameters' names (resolve() checks them).
 struct Models {
@@ -164,6 +171,12 @@ public:
 
     /// State derivative d/dt (xc, yc, alpha, vxc, vyc, omega) at the stored inputs (Model Exchange).
     Eigen::Matrix<double, 6, 1> derivative(const HerState& s) const;
+    /// The event indicators at s and the stored inputs (kNumEventIndicators values, see above):
+    /// [6 i + 0] the fully extended wheel's depth below the centers curve (> 0: contact), [6 i + 1] the
+    /// unclamped suspension force -K xi - c xi_dot (N; -1 without contact), [6 i + 2], [6 i + 3] the
+    /// friction margins hiF - F_cmd and F_cmd - loF (N; 1e9 when unbounded or unloaded), [6 i + 4],
+    /// [6 i + 5] the motor margins Fsat - T/r and T/r + Fsat (N), [12] pi/2 - |alpha| (rad).
+    void event_indicators(const HerState& s, double z[kNumEventIndicators]) const;
 
 private:
     /// The state-only part of one wheel's evaluation: position, suspension, contact geometry, friction bounds.
@@ -175,6 +188,8 @@ private:
         double loF = 0.0, hiF = 0.0;  ///< friction bounds of the transmitted force (when `limited`)
         bool limited = false;      ///< loaded and not ideal grip: the transmitted force is clamped to [loF, hiF]
         bool hanging = false;      ///< on the terrain but hanging free (no contact)
+        double depth = 0.0;        ///< the fully extended wheel centre's depth below the centers curve (m)
+        double Fs_raw = -1.0;      ///< -K xi - c xi_dot before the clamp at 0 (N; -1 without contact)
         bool mu_known = false;     ///< w.mu holds the friction coefficient at the contact
     };
     /// The state-only part of one evaluation at (q, d_guess): all that does not depend on the torques.
@@ -218,6 +233,12 @@ private:
     WheelDrive drive_wheel(const WheelGeometry& wg, int i, double w, double current) const;
     /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
+    /// One RK4 sub-step of dt from s0 (warm starts set, first-stage evaluation e1): out (its time unset);
+    /// false when a stage left the terrain.
+    bool rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out) const;
+    /// Plant::step with solver.locate_events: RK4 sub-steps that end at the first sign change of an event
+    /// indicator (regula falsi on the sub-step's length).
+    StepStatus step_locating(double h);
     /// Steps the extended models by h in IMEX ARS(2,2,2) sub-steps (docs/model.md "Integration").
     StepStatus step_extended(double h);
     /// Solves the implicit stage z = rhs + a G(z) of the drive states at geometry g (z: the start guess in,
