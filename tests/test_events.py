@@ -59,8 +59,8 @@ def test_cvode_locates_contact_loss_with_the_event_indicators(her_fmu):
 def test_event_indicators_off_are_constant(make_plant):
     """solver.event_indicators = false: every indicator reads 1 (no state events for an importer);
     on: the plant's values, e.g. both suspensions loaded at rest (Fs = m g / 2 on level ground)."""
-    names = [f"event.wheel{i}.{k}" for i in (1, 2)
-             for k in ("contact", "Fs", "slip_hi", "slip_lo", "motor_hi", "motor_lo")] + ["event.flip"]
+    kinds = ("contact", "Fs", "slip_hi", "slip_lo", "motor_hi", "motor_lo")
+    names = [f"event.wheel{i}.{k}" for i in (1, 2) for k in kinds] + ["event.flip"]
     off = make_plant({"solver.event_indicators": False})
     assert [off.get(n) for n in names] == [1.0] * 13
     on = make_plant()
