@@ -193,13 +193,15 @@ cross: deps cross-deps
 
 # The C++ tests under qemu-aarch64; then, from the x86-64 build and from the aarch64 one under qemu, the
 # same plant trajectory (FMI API, fixed torques, 4 s) and the same unpaced closed loop (her-hil with HER.so
-# and HERControl.so, DRTC on rough, CROSS_LOOP_T s), compared column by column. CROSS_MAX_REL is relative
+# and HERControl.so, DRTC on rough, CROSS_LOOP_T s; then again on the extended plant of docs/model.md),
+# compared column by column. CROSS_MAX_REL is relative
 # to each column's largest magnitude: with -ffp-contract=off the closed loop is bit-identical and the
 # plant trajectory differs only in wheelI.V (libm's hypot, 1 ulp: 1.5e-16), so 2e-14 is ~100x that.
 CROSS_MAX_REL ?= 2e-14
 CROSS_COMPARE_ARGS ?=
 CROSS_LOOP_T ?= 4
 CROSS_LOOP_CFG = $(CROSS_DIR)/loop/rough.cfg
+CROSS_LOOP_EXT_CFG = $(CROSS_DIR)/loop/rough-extended.cfg
 cross-test: cross fmu venv
 	ctest --test-dir $(CROSS_DIR) --output-on-failure
 	build/cmake/plant_trajectory $(CROSS_DIR)/trajectory-x86_64.csv
@@ -217,6 +219,16 @@ cross-test: cross fmu venv
 	      --json $(CROSS_DIR)/loop-compare.json --max-rel $(CROSS_MAX_REL) \
 	      --label "closed loop (her-hil, DRTC, rough), x86-64 vs $(CROSS_ARCH) (qemu): " \
 	      --title="closed loop: her-hil + HERControl (DRTC) on rough, $(CROSS_LOOP_T) s" $(CROSS_COMPARE_ARGS)
+	$(VENV)/bin/her-cosim hil rough --controller drtc-native --set t_end=$(CROSS_LOOP_T) \
+	      --set plant.wheel.model=inertial --set plant.motor.model=dc --write-config $(CROSS_LOOP_EXT_CFG)
+	build/hil/her-hil $(CROSS_LOOP_EXT_CFG) out=$(CURDIR)/$(CROSS_DIR)/loop-ext-x86_64.csv > $(CROSS_DIR)/loop-ext-x86_64.json
+	$(CROSS_QEMU) -L $(CROSS_SYSROOT) $(CROSS_DIR)/hil/her-hil $(CROSS_LOOP_EXT_CFG) plant_binary=$(CURDIR)/$(CROSS_DIR)/HER.so \
+	      controller_binary=$(CURDIR)/$(CROSS_DIR)/control/HERControl.so out=$(CURDIR)/$(CROSS_DIR)/loop-ext-$(CROSS_ARCH).csv \
+	      > $(CROSS_DIR)/loop-ext-$(CROSS_ARCH).json
+	$(PY) tools/cross_compare.py $(CROSS_DIR)/loop-ext-x86_64.csv $(CROSS_DIR)/loop-ext-$(CROSS_ARCH).csv \
+	      --json $(CROSS_DIR)/loop-ext-compare.json --max-rel $(CROSS_MAX_REL) \
+	      --label "closed loop, extended plant (inertial wheels, DC drives), x86-64 vs $(CROSS_ARCH) (qemu): " \
+	      --title="closed loop, extended plant: her-hil + HERControl (DRTC) on rough, $(CROSS_LOOP_T) s" $(CROSS_COMPARE_ARGS)
 
 # reports/target/README.md: the comparison with -ffp-contract=off (the default) and with fast (FMA).
 .PHONY: cross-report

@@ -44,6 +44,17 @@ def test_native_loop_gives_the_python_masters_results_on_flat(law, tmp_path):
     assert r.report["steps"] == 6000 and r.report["end_reason"] == "t_end"
 
 
+def test_native_loop_runs_the_extended_plant_like_the_master(tmp_path):
+    """The extended plant (inertial wheels, DC drives; docs/model.md) in her-hil: every recorded
+    signal bit-identical to our master's run of the same scenario with the C++ law (measured)."""
+    s = BUILTIN["rough"].with_overrides(t_end=2.0, plant_variant="extended")
+    ref = simulate(s, "drtc-native")
+    r = run_hil(s, "drtc-native", out=tmp_path / "rough.csv")
+    assert r.result.names == ref.names and "motor1.i" in ref.names
+    assert np.array_equal(ref.data.view(np.float64), r.result.data.view(np.float64), equal_nan=True)
+    assert np.max(np.abs(ref["motor1.i"])) > 1.0  # the drive carried current
+
+
 def test_native_loop_ends_like_the_master_on_a_discard():
     """A slope that ends at x = 1.5 m: the plant discards the step that reaches it (end_of_terrain);
     the
