@@ -217,6 +217,9 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         @rule(i=st.integers(0, 1), vrs=vrs_of("String"), data=st.data())
         def set_string(self, i, vrs, data):
             values = [data.draw(st.sampled_from([None, b"", b"nope.csv", b"rough_seed6.csv",
+                                                 # the model names of docs/model.md
+                                                 b"inertial", b"dc", b"burckhardt", b"janosi",
+                                                 b"massless", b"ideal", b"coulomb",
                                                  b"../../etc/passwd",
                                                  b"x" * 5000, b"%s%n%d.csv",
                                                  "t\u00e9rrain.csv".encode()]))

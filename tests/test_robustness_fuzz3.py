@@ -376,7 +376,10 @@ def make_machine(
             values = [
                 data.draw(
                     st.sampled_from(
-                        [None, b"", b"nope.csv", b"rough_seed6.csv", b"x" * 5000, b"%s%n%d.csv"]
+                        [None, b"", b"nope.csv", b"rough_seed6.csv",
+                         # the model names of docs/model.md
+                         b"inertial", b"dc", b"burckhardt", b"janosi", b"massless", b"ideal",
+                         b"coulomb", b"x" * 5000, b"%s%n%d.csv"]
                     )
                 )
                 for _ in vrs
@@ -819,7 +822,7 @@ def make_machine(
         def number_of(self, i, fn):
             n = ctypes.c_size_t(99)
             if self.call(i, fn, ctypes.byref(n), legal="number_of", expect={OK}) == OK:
-                assert n.value == (6 if fn == "fmi3GetNumberOfContinuousStates" else 0)
+                assert n.value == (6 if fn == "fmi3GetNumberOfContinuousStates" else 13)
 
         @rule(
             i=st.integers(0, 1),

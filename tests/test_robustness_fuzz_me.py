@@ -170,7 +170,7 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
         def array(n: int):
             """A buffer for an array of n doubles (6 when n is absurd: the FMU must refuse before
             writing)."""
-            return (ctypes.c_double * (max(n, 6) if n <= 64 else 6))()
+            return (ctypes.c_double * (max(n, 13) if n <= 64 else 13))()
 
         # ---- lifecycle
         # ----------------------------------------------------------------------------
@@ -277,11 +277,17 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
             if s == OK:
                 assert x == [1.0] * 6
 
-        @rule(i=st.integers(0, 1), ni=st.sampled_from([0, 0, 1, 6, 2**64 - 1]), null=st.booleans())
+        @rule(i=st.integers(0, 1), ni=st.sampled_from([0, 1, 13, 13, 14, 2**64 - 1]),
+              null=st.booleans())
         def get_event_indicators(self, i, ni, null):
+            # 13 indicators (docs/model.md "Events"): any other count, or no array, is refused; the
+            # right call is OK, or Error where the parameters set cannot make a plant.
             buf = self.array(ni)
-            self.call(i, "fmi2GetEventIndicators", None if null else buf, ni, legal="indicators",
-                      expect={OK} if ni == 0 else {ERROR})
+            s = self.call(i, "fmi2GetEventIndicators", None if null else buf, ni,
+                          legal="indicators", expect={OK, ERROR} if ni == 13 and not null
+                          else {ERROR})
+            if s == OK:
+                assert all(math.isfinite(v) for v in buf[:13])
 
         @rule(i=st.integers(0, 1), unknowns=st.lists(unknown_vr, max_size=4),
               knowns=st.lists(known_vr, max_size=4),
