@@ -59,7 +59,9 @@ MotorState dc_motor(const DcMotor& m, double i, double w, double T_cmd) {
         s.V = m.R * s.i + emf;
     }
     const double P_shaft = m.k_t * s.i * w_m;
-    const double eff = std::pow(m.efficiency, std::tanh(P_shaft / kGearPowerWindow_W));
+    // Beyond 20 windows tanh is +-1 in double precision: eta or 1/eta without the power function.
+    const double x = P_shaft / kGearPowerWindow_W;
+    const double eff = x > 20.0 ? m.efficiency : x < -20.0 ? 1.0 / m.efficiency : std::pow(m.efficiency, std::tanh(x));
     s.torque = m.gear * m.k_t * s.i * eff;
     s.P_el = s.V * s.i;
     s.P_joule = m.R * s.i * s.i;

@@ -240,8 +240,8 @@ bool Plant::implicit_traction(const Geometry& g, const double rhs_v[3], const Ei
                               double a, double v[3], Eigen::Matrix<double, 4, 1>& z) const {
     // The stiff loop: a wheel's traction F_k follows its slip r w_k - V_k steeply (mu N / v_window for the
     // Coulomb law), and V_k moves with the chassis velocities that F_k accelerates. Both sides are implicit
-    // here: unknowns x = (vx, vy, omega, w1, w2), residual R = x - rhs - a f_I(x), damped Newton with the
-    // chain-rule Jacobian (the friction law's partials by forward differences).
+    // here: unknowns x = (vx, vy, omega, w1, w2), residual R = x - rhs - a f_I(x), Newton-chord iterations
+    // with the chain-rule Jacobian (the friction law's partials by forward differences).
     const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m;
     const double ca = g.ca, sa = g.sa, sarr[2] = {-p_.L1_m, p_.L2_m}, J[2] = {p_.J1_kgm2, p_.J2_kgm2};
     const bool current_state = models_.motor == MotorModel::Dc && p_.motor.L > 0.0;
@@ -315,22 +315,38 @@ bool Plant::implicit_traction(const Geometry& g, const double rhs_v[3], const Ei
     Vec5 x(v[0], v[1], v[2], z[0], z[1]);
     auto residual = [&](const Vec5& y) { return Vec5(y - rhs - a * f_implicit(y, nullptr)); };
     Vec5 R = residual(x);
-    bool converged = false;
-    for (int it = 0; it < 60 && !converged; ++it) {
+    // Chord iterations first: the Jacobian of the start while the residual at least halves per step (the
+    // usual case, two or three steps); where it does not, full Newton steps from there, each with backtracking
+    // on the residual's max-norm (for a step across a friction law's knee).
+    auto norm = [](const Vec5& y) { return y.cwiseAbs().maxCoeff(); };
+    auto newton_matrix = [&](const Vec5& y) {
         Eigen::Matrix<double, 5, 5> Jf;
-        f_implicit(x, &Jf);
-        const Vec5 dx = (Eigen::Matrix<double, 5, 5>::Identity() - a * Jf).partialPivLu().solve(R);
+        f_implicit(y, &Jf);
+        return Eigen::PartialPivLU<Eigen::Matrix<double, 5, 5>>(Eigen::Matrix<double, 5, 5>::Identity() - a * Jf);
+    };
+    bool converged = false;
+    const Eigen::PartialPivLU<Eigen::Matrix<double, 5, 5>> chord = newton_matrix(x);
+    for (int it = 0; it < 8 && !converged; ++it) {
+        const Vec5 dx = chord.solve(R);
+        const Vec5 x_new = x - dx, R_new = residual(x_new);
+        if (!dx.allFinite() || !(norm(R_new) < 0.5 * norm(R))) break;
+        const double scale = 1e-13 * (1.0 + norm(x));
+        converged = norm(dx) <= scale || norm(R_new) <= scale;
+        x = x_new;
+        R = R_new;
+    }
+    for (int it = 0; it < 60 && !converged; ++it) {
+        const Vec5 dx = newton_matrix(x).solve(R);
         if (!dx.allFinite()) return false;
-        // Backtracking on the residual's max-norm: a full step may cross a friction law's knee.
         double lam = 1.0;
         Vec5 x_new = x - dx, R_new = residual(x_new);
-        for (int half = 0; half < 40 && !(R_new.cwiseAbs().maxCoeff() < R.cwiseAbs().maxCoeff()); ++half) {
+        for (int half = 0; half < 40 && !(norm(R_new) < norm(R)); ++half) {
             lam *= 0.5;
             x_new = x - lam * dx;
             R_new = residual(x_new);
         }
-        converged = (lam * dx).cwiseAbs().maxCoeff() <= 1e-13 * (1.0 + x.cwiseAbs().maxCoeff()) ||
-                    R_new.cwiseAbs().maxCoeff() <= 1e-13 * (1.0 + x.cwiseAbs().maxCoeff());
+        const double scale = 1e-13 * (1.0 + norm(x));
+        converged = norm(lam * dx) <= scale || norm(R_new) <= scale;
         x = x_new;
         R = R_new;
     }
