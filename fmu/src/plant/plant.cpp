@@ -129,6 +129,27 @@ void Plant::set_torques(double T1, double T2) {
     dirty_ = true;
 }
 
+bool Plant::set_torque_derivatives(const double d[2][kTorqueOrders]) {
+    bool ramp = false;
+    for (int i = 0; i < 2; ++i)
+        for (int k = 0; k < kTorqueOrders; ++k) ramp = ramp || d[i][k] != 0.0;
+    if (ramp && !models_.paper()) return false;
+    std::memcpy(dT_, d, sizeof dT_);
+    ramp_ = ramp;
+    return true;
+}
+
+void Plant::torques_at(const double base[2], double tau) {
+    for (int i = 0; i < 2; ++i) {
+        double T = base[i], term = 1.0;
+        for (int k = 0; k < kTorqueOrders; ++k) {
+            term *= tau / (k + 1);  // tau^(k+1) / (k+1)!
+            T += dT_[i][k] * term;
+        }
+        T_Nm_[i] = T;
+    }
+}
+
 void Plant::set_state(const HerState& s) {
     state_ = s;
     dirty_ = true;
@@ -402,11 +423,21 @@ StepStatus Plant::step(double h) {
     // The first stage at the current state and torques is the evaluation the outputs were read from.
     const Eval* first = &cached_evaluation(state_);
     double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
+    // With torque derivatives each stage sees the torques at its time; the inputs' values come back after.
+    const double base[2] = {T_Nm_[0], T_Nm_[1]};
+    struct Restore {
+        double* T;
+        const double* base;
+        ~Restore() { T[0] = base[0], T[1] = base[1]; }
+    } restore{T_Nm_, base};
     for (int k = 0; k < n; ++k) {
         HerState s = state_;
         s.d_guess_m[0] = guess[0];
         s.d_guess_m[1] = guess[1];
-        if (!rk4_substep(s, *first, dt, s)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (!rk4_substep(s, *first, dt, s, base, (k + 0.5) * dt, (k + 1) * dt)) {
+            dirty_ = true;
+            return StepStatus::EndOfTerrain;
+        }
         s.time_s = t0 + (k + 1) * dt;
         // The geometry at the new state checks it; it is also that of the outputs (only the torques may
         // change before they are read) and, with the torques, the next sub-step's first stage.
@@ -424,15 +455,18 @@ StepStatus Plant::step(double h) {
     return StepStatus::Ok;
 }
 
-bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out) const {
+bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out, const double base[2],
+                        double tau_mid, double tau_end) {
     HerState s = s0;
     Eval e2, e3, e4;
     HerState si = s;
     si.q = s.q + 0.5 * dt * e1.qdot;
+    if (ramp_) torques_at(base, tau_mid);
     evaluate(si, e2, nullptr);
     si.q = s.q + 0.5 * dt * e2.qdot;
     evaluate(si, e3, nullptr);
     si.q = s.q + dt * e3.qdot;
+    if (ramp_) torques_at(base, tau_end);
     evaluate(si, e4, nullptr);
     if (!(e1.valid && e2.valid && e3.valid && e4.valid)) return false;
     s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
@@ -469,7 +503,17 @@ StepStatus Plant::step_locating(double h) {
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt_nom = h / n, t0 = state_.time_s, t_end = t0 + h;
+    const double base[2] = {T_Nm_[0], T_Nm_[1]};  // torque derivatives: each stage at its time, as in step()
+    struct Restore {
+        double* T;
+        const double* base;
+        ~Restore() { T[0] = base[0], T[1] = base[1]; }
+    } restore{T_Nm_, base};
     double t = t0;
+    // A sub-step of length d from the accepted state at t.
+    auto substep = [&](const HerState& from, const Eval& e1, double d, HerState& to) {
+        return rk4_substep(from, e1, d, to, base, t - t0 + 0.5 * d, t - t0 + d);
+    };
     for (int guard = 0; guard < 100 * n + 1000 && t_end - t > kTimeTol_s; ++guard) {
         const double dt = std::min(dt_nom, t_end - t);
         const Eval e1 = cached_evaluation(state_);  // a copy: trial sub-steps reuse the cache
@@ -479,7 +523,7 @@ StepStatus Plant::step_locating(double h) {
         double z0[kNumEventIndicators], z1[kNumEventIndicators];
         event_indicators(state_, z0);
         HerState out;
-        if (!rk4_substep(s, e1, dt, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (!substep(s, e1, dt, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
         event_indicators(out, z1);
         double taken = dt;
         for (int j = 0; j < kNumEventIndicators; ++j) {
@@ -487,7 +531,7 @@ StepStatus Plant::step_locating(double h) {
             // Illinois regula falsi on theta in (0, taken / dt]: the crossing of indicator j.
             double lo = 0.0, hi = taken / dt, flo = z0[j], fhi = 0.0;
             HerState trial;
-            if (!rk4_substep(s, e1, hi * dt, trial)) continue;
+            if (!substep(s, e1, hi * dt, trial)) continue;
             double zt[kNumEventIndicators];
             event_indicators(trial, zt);
             fhi = zt[j];
@@ -496,7 +540,7 @@ StepStatus Plant::step_locating(double h) {
             for (int it = 0; it < 60 && (hi - lo) * dt > kTimeTol_s; ++it) {
                 double th = (lo * fhi - hi * flo) / (fhi - flo);
                 if (!(th > lo && th < hi)) th = 0.5 * (lo + hi);
-                if (!rk4_substep(s, e1, th * dt, trial)) break;
+                if (!substep(s, e1, th * dt, trial)) break;
                 event_indicators(trial, zt);
                 if ((zt[j] > 0.0) == (flo > 0.0)) {
                     lo = th;
@@ -512,7 +556,7 @@ StepStatus Plant::step_locating(double h) {
             }
             taken = hi * dt;  // just past the switch: the next sub-step starts on its other side
         }
-        if (taken < dt && !rk4_substep(s, e1, taken, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (taken < dt && !substep(s, e1, taken, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
         const Geometry& g = cached_geometry(out);
         if (!out.q.allFinite()) { dirty_ = true; return StepStatus::Diverged; }
         if (!g.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
