@@ -73,8 +73,9 @@ def test_paper_report_builds(paper):
     assert html.startswith("<!DOCTYPE html>") and html.rstrip().endswith("</html>")
     files = {p.name for p in out.glob("*.png")}
     assert files == {p.name for p in paper.figures}
-    # 5 paper scenarios + the steep run from rest, 5 figures each, + the lever-arm figure.
-    assert len(files) == 6 * 5 + 1
+    # 5 paper scenarios + the steep run from rest + the sine on inertial wheels (the 2,200 W
+    # section), 5 figures each, + the lever-arm figure.
+    assert len(files) == 7 * 5 + 1
     for kind in ("robot", "speed_power", "ratios", "traction", "normal"):
         for sid in BUILTIN:
             assert f"{sid}_{kind}.png" in files
@@ -85,6 +86,26 @@ def test_paper_report_builds(paper):
         _check_png(out / name)
     for section in ("Claims of the paper", "why nothing flips", "Lever arm"):
         assert section in html and section in md
+
+
+@pytest.mark.slow
+def test_claims_on_the_extended_plant_and_the_2200_W(paper):
+    """The claims table's second column is the extended robot's (wheel spin, DC drives), and the
+    2,200 W section answers from the runs: the massless bound holds, the inertial wheel on an
+    ideal motor reaches the paper's peak by spinning (docs/model.md)."""
+    ext = json.loads((paper.out / "claims_extended.json").read_text(encoding="utf-8"))
+    assert [r["id"] for r in ext] == [c.id for c in C.CLAIMS]
+    assert [r.as_dict() for r in paper.compared["extended"]] == ext
+    md = paper.readme.read_text(encoding="utf-8")
+    assert "| ours: extended | verdict |" in md
+    q = {v: paper.results[k]["tvc"] if k in paper.results else None
+         for v, k in (("paper", "sine"),)}
+    tvc = q["paper"]
+    # The massless bound (Fsat1 + Fsat2) max|V_i| is met by the run, and TVC's peak is below it.
+    assert tvc["P_peak"] <= 640.0 * tvc["V_wheel_max"]
+    assert "2200 W cannot happen" in md
+    assert "within 25 % with the inertial plant" in md  # measured 2036 W
+    assert tvc["rim_over_V_P_peak"] == 1.0  # massless wheels roll
 
 
 @pytest.mark.slow
@@ -171,3 +192,24 @@ def test_cli_report(user_toml, tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert (out / "index.html").is_file() and len(list(out.glob("*.png"))) == 5
     assert main(["report", str(tmp_path / "missing.toml"), "--out", str(out), "--quiet"]) == 2
+
+
+def test_sine_search_scores_each_terrain_by_the_sine_claims(tmp_path, her_fmu):
+    """A two-terrain search on the paper's robot: each terrain's score is its verdicts' (1 per
+    reproduced, 1/2 per partly), the best is the highest, and the report names it."""
+    from her_cosim.sine_search import SINE_CLAIMS, best, search, write_report
+
+    scores = search(["paper"], ((0.2, 0.35), (3.0,), (0.0,)), jobs=1, progress=False, fmu=her_fmu)
+    assert [s.amplitude for s in scores] == [0.2, 0.35] and len(SINE_CLAIMS) == 6
+    for s in scores:
+        assert set(s.verdicts) == {c.id for c in SINE_CLAIMS}
+        assert s.score == sum({"reproduced": 1, "partly": 0.5, "not": 0}[v]
+                              for v in s.verdicts.values())
+    # The 0.35 m sine is the built-in one: its verdicts are the paper report's (tests/reference).
+    rows = {r["id"]: r["verdict"] for r in json.loads(CLAIM_ROWS.read_text(encoding="utf-8"))}
+    assert scores[1].verdicts == {c.id: rows[c.id] for c in SINE_CLAIMS}
+    b = best(scores, "paper")
+    assert b.score == max(s.score for s in scores)
+    md = write_report(scores, tmp_path).read_text(encoding="utf-8")
+    assert f"| paper | {b.amplitude:g} | 3 | 0.000 | {b.score:g} |" in md
+    assert (tmp_path / "score_paper.png").is_file()

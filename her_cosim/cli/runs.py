@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from ..errors import HerError
+from ..names import PLANT_VARIANT_NAMES
 from .fmt import num
 
 __all__ = ["register", "compare", "check_writable"]
@@ -38,7 +39,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                  ("controller_period", args.controller_period),
                                  ("delay", args.delay), ("algorithm", args.algorithm),
                                  ("tolerance", args.tolerance), ("h_min", args.h_min),
-                                 ("h_max", args.h_max), ("order", args.order)) if v is not None}
+                                 ("h_max", args.h_max), ("order", args.order),
+                                 ("plant_variant", args.plant)) if v is not None}
     if str(args.scenario).endswith(".ssp"):
         from .cosim_export import load_ssp_for_run
 
@@ -235,6 +237,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--delay", type=Number(int, lo=0), default=None, metavar="N",
                    help="actuation delay in master steps: the command reaches the plant N h later "
                         "(default 0)")
+    p.add_argument("--plant", choices=PLANT_VARIANT_NAMES, default=None,
+                   help="plant variant (docs/model.md): paper (massless wheels, ideal motors), "
+                        "inertial (wheel spin, ideal motors), extended (wheel spin, DC drives); "
+                        "default: the scenario's, paper")
     p.add_argument("--algorithm", choices=ALGORITHM_NAMES, default=None,
                    help="master algorithm (default: the scenario's, fixed): adaptive steps with "
                         "rollback (adaptive-doubling, adaptive-energy), torque extrapolation, "

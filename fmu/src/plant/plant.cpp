@@ -119,8 +119,8 @@ std::string Plant::initialize(const HerParams& params, const TerrainSpec& terrai
     state_ = HerState{};
     geo_ok_ = eval_ok_ = false;  // the caches belong to the previous parameters and terrain
     const std::string eq = solve_equilibrium();
-    if (!eq.empty() || models_.paper()) return eq;
-    return initial_drive_state(state_);
+    if (eq.empty() && !models_.paper()) initial_drive_state(state_);
+    return eq;
 }
 
 void Plant::set_torques(double T1, double T2) {
@@ -171,7 +171,6 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
     g.sa = sa;
     const double sarr[2] = {-p_.L1_m, p_.L2_m};
     const double harr[2] = {p_.h1_m, p_.h2_m};
-    const double r = p_.wheel_radius_m, K = p_.stiffness_N_per_m, c = p_.damping_Ns_per_m, mu_param = p_.mu;
     g.valid = true;
     g.damper_W = 0.0;
     for (int i = 0; i < 2; ++i) {
@@ -195,6 +194,7 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         };
         double f = 0.0, fp = 0.0;
         if (!psi(hi, f, fp)) { g.valid = false; continue; }
+        wg.depth = -f;
         double d = hi;
         if (f < 0.0) {
             // Bracketed Newton: psi(lo) > 0 > psi(hi); psi is decreasing while |delta| < 90 deg.
@@ -222,38 +222,65 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         w.y_m = yw;
         wg.d = d;
         if (d >= hi) {  // hanging free: no deflection, no force
-            w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+            wg.hanging = true;
+            velocity_part(g, i, vx, vy, om);
             continue;
         }
         double gg = g_last, dg = dg_last;
         if (std::memcmp(&xw, &x_last, sizeof xw) != 0) terrain_.centers(xw, gg, dg);
         const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
         const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
-        const double xi = d - hi;
-        // (20): the wheel centre slides along the centers curve.
-        const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
-        const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
-        const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
         w.contact = true;
-        w.xi_m = xi;
-        w.xi_dot_m_per_s = xi_dot;
+        w.xi_m = d - hi;
         w.gamma_rad = gam;
-        w.V_m_per_s = cg * xwd + sg * ywd;
         wg.cd = cd;
         wg.sd = sd;
-        const double Fs = std::max(0.0, -K * xi - c * xi_dot);
-        w.Fs_N = Fs;
-        if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
-        if (Fs > 0.0 && !p_.ideal_grip) {
-            // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
-            // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
-            const double mu = terrain_.friction(xw + r * sg, mu_param);
-            w.mu = mu;
-            const double dp = cd + mu * sd, dm = cd - mu * sd;
-            wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
-            wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
-            wg.limited = true;
+        wg.cg = cg;
+        wg.sg = sg;
+        velocity_part(g, i, vx, vy, om);
+        // The extended models' implicit stages may load a wheel the state's velocities leave unloaded.
+        if (!wg.mu_known && !models_.paper()) {
+            w.mu = terrain_.friction(xw + p_.wheel_radius_m * sg, p_.mu);
+            wg.mu_known = true;
         }
+    }
+}
+
+void Plant::velocity_part(Geometry& g, int i, double vx, double vy, double om) const {
+    WheelGeometry& wg = g.wheel[i];
+    WheelOutputs& w = wg.w;
+    const double ca = g.ca, sa = g.sa, si = i == 0 ? -p_.L1_m : p_.L2_m, d = wg.d;
+    if (wg.hanging) {
+        const double hi = i == 0 ? p_.h1_m : p_.h2_m;
+        w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+        return;
+    }
+    if (!w.contact) return;
+    const double cg = wg.cg, sg = wg.sg, cd = wg.cd, sd = wg.sd, c = p_.damping_Ns_per_m;
+    // (20): the wheel centre slides along the centers curve.
+    const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
+    const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
+    const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
+    w.xi_dot_m_per_s = xi_dot;
+    w.V_m_per_s = cg * xwd + sg * ywd;
+    wg.Fs_raw = -p_.stiffness_N_per_m * w.xi_m - c * xi_dot;
+    const double Fs = std::max(0.0, wg.Fs_raw);
+    w.Fs_N = Fs;
+    wg.limited = false;
+    wg.loF = wg.hiF = 0.0;
+    if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
+    if (Fs > 0.0 && !p_.ideal_grip) {
+        // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
+        // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
+        if (!wg.mu_known) {
+            w.mu = terrain_.friction(w.x_m + p_.wheel_radius_m * sg, p_.mu);
+            wg.mu_known = true;
+        }
+        const double mu = w.mu;
+        const double dp = cd + mu * sd, dm = cd - mu * sd;
+        wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
+        wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
+        wg.limited = true;
     }
 }
 
@@ -388,6 +415,7 @@ Eigen::Matrix<double, 6, 1> Plant::derivative(const HerState& s) const { return 
 
 StepStatus Plant::step(double h) {
     if (!models_.paper()) return step_extended(h);
+    if (p_.locate_events) return step_locating(h);
     const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
     const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
     const double dt = h / n;
@@ -395,7 +423,6 @@ StepStatus Plant::step(double h) {
     // The first stage at the current state and torques is the evaluation the outputs were read from.
     const Eval* first = &cached_evaluation(state_);
     double guess[2] = {geo_.d_guess_m[0], geo_.d_guess_m[1]};
-    Eval e2, e3, e4;
     // With torque derivatives each stage sees the torques at its time; the inputs' values come back after.
     const double base[2] = {T_Nm_[0], T_Nm_[1]};
     struct Restore {
@@ -404,26 +431,13 @@ StepStatus Plant::step(double h) {
         ~Restore() { T[0] = base[0], T[1] = base[1]; }
     } restore{T_Nm_, base};
     for (int k = 0; k < n; ++k) {
-        const Eval& e1 = *first;
         HerState s = state_;
         s.d_guess_m[0] = guess[0];
         s.d_guess_m[1] = guess[1];
-        HerState si = s;
-        si.q = s.q + 0.5 * dt * e1.qdot;
-        if (ramp_) torques_at(base, (k + 0.5) * dt);
-        evaluate(si, e2, nullptr);
-        si.q = s.q + 0.5 * dt * e2.qdot;
-        evaluate(si, e3, nullptr);
-        si.q = s.q + dt * e3.qdot;
-        if (ramp_) torques_at(base, (k + 1) * dt);
-        evaluate(si, e4, nullptr);
-        if (!(e1.valid && e2.valid && e3.valid && e4.valid)) { dirty_ = true; return StepStatus::EndOfTerrain; }
-        s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
-        s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
-        s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
-        s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
-        s.d_guess_m[0] = si.d_guess_m[0];
-        s.d_guess_m[1] = si.d_guess_m[1];
+        if (!rk4_substep(s, *first, dt, s, base, (k + 0.5) * dt, (k + 1) * dt)) {
+            dirty_ = true;
+            return StepStatus::EndOfTerrain;
+        }
         s.time_s = t0 + (k + 1) * dt;
         // The geometry at the new state checks it; it is also that of the outputs (only the torques may
         // change before they are read) and, with the torques, the next sub-step's first stage.
@@ -437,6 +451,121 @@ StepStatus Plant::step(double h) {
         if (k + 1 < n) first = &cached_evaluation(s);
     }
     state_.time_s = t0 + h;
+    dirty_ = true;
+    return StepStatus::Ok;
+}
+
+bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out, const double base[2],
+                        double tau_mid, double tau_end) {
+    HerState s = s0;
+    Eval e2, e3, e4;
+    HerState si = s;
+    si.q = s.q + 0.5 * dt * e1.qdot;
+    if (ramp_) torques_at(base, tau_mid);
+    evaluate(si, e2, nullptr);
+    si.q = s.q + 0.5 * dt * e2.qdot;
+    evaluate(si, e3, nullptr);
+    si.q = s.q + dt * e3.qdot;
+    if (ramp_) torques_at(base, tau_end);
+    evaluate(si, e4, nullptr);
+    if (!(e1.valid && e2.valid && e3.valid && e4.valid)) return false;
+    s.q += dt / 6.0 * (e1.qdot + 2.0 * e2.qdot + 2.0 * e3.qdot + e4.qdot);
+    s.energy_J += dt / 6.0 * (e1.power_W + 2.0 * e2.power_W + 2.0 * e3.power_W + e4.power_W);
+    s.energy_cmd_J += dt / 6.0 * (e1.power_cmd_W + 2.0 * e2.power_cmd_W + 2.0 * e3.power_cmd_W + e4.power_cmd_W);
+    s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
+    s.d_guess_m[0] = si.d_guess_m[0];
+    s.d_guess_m[1] = si.d_guess_m[1];
+    out = s;
+    return true;
+}
+
+void Plant::event_indicators(const HerState& s, double z[kNumEventIndicators]) const {
+    const Eval& e = cached_evaluation(s);
+    const Geometry& g = cached_geometry(s);
+    const double Fsat[2] = {p_.Fsat1_N, p_.Fsat2_N}, r = p_.wheel_radius_m, big = 1e9;
+    for (int i = 0; i < 2; ++i) {
+        const WheelGeometry& wg = g.wheel[i];
+        const double F_cmd = e.w[i].F_cmd_N, T_over_r = T_Nm_[i] / r;
+        z[6 * i + 0] = wg.depth;
+        z[6 * i + 1] = wg.w.contact ? wg.Fs_raw : -1.0;
+        z[6 * i + 2] = wg.limited ? std::min(wg.hiF - F_cmd, big) : big;
+        z[6 * i + 3] = wg.limited ? std::min(F_cmd - wg.loF, big) : big;
+        z[6 * i + 4] = Fsat[i] - T_over_r;
+        z[6 * i + 5] = T_over_r + Fsat[i];
+    }
+    z[12] = kHalfPi - std::fabs(s.q[2]);
+}
+
+StepStatus Plant::step_locating(double h) {
+    // Every indicator is located, but one that starts a sub-step at zero (within kGraze): a command placed
+    // on its bound, as DRTC places it on the friction bound, is not a switch inside the sub-step.
+    constexpr double kTimeTol_s = 1e-10, kGraze = 1e-9;
+    const double n_real = std::ceil(h / p_.max_substep_s - 1e-9);
+    const int n = std::max(1, static_cast<int>(std::min(n_real, 1e9)));
+    const double dt_nom = h / n, t0 = state_.time_s, t_end = t0 + h;
+    const double base[2] = {T_Nm_[0], T_Nm_[1]};  // torque derivatives: each stage at its time, as in step()
+    struct Restore {
+        double* T;
+        const double* base;
+        ~Restore() { T[0] = base[0], T[1] = base[1]; }
+    } restore{T_Nm_, base};
+    double t = t0;
+    // A sub-step of length d from the accepted state at t.
+    auto substep = [&](const HerState& from, const Eval& e1, double d, HerState& to) {
+        return rk4_substep(from, e1, d, to, base, t - t0 + 0.5 * d, t - t0 + d);
+    };
+    for (int guard = 0; guard < 100 * n + 1000 && t_end - t > kTimeTol_s; ++guard) {
+        const double dt = std::min(dt_nom, t_end - t);
+        const Eval e1 = cached_evaluation(state_);  // a copy: trial sub-steps reuse the cache
+        HerState s = state_;
+        s.d_guess_m[0] = geo_.d_guess_m[0];
+        s.d_guess_m[1] = geo_.d_guess_m[1];
+        double z0[kNumEventIndicators], z1[kNumEventIndicators];
+        event_indicators(state_, z0);
+        HerState out;
+        if (!substep(s, e1, dt, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        event_indicators(out, z1);
+        double taken = dt;
+        for (int j = 0; j < kNumEventIndicators; ++j) {
+            if (std::fabs(z0[j]) <= kGraze || (z0[j] > 0.0) == (z1[j] > 0.0)) continue;
+            // Illinois regula falsi on theta in (0, taken / dt]: the crossing of indicator j.
+            double lo = 0.0, hi = taken / dt, flo = z0[j], fhi = 0.0;
+            HerState trial;
+            if (!substep(s, e1, hi * dt, trial)) continue;
+            double zt[kNumEventIndicators];
+            event_indicators(trial, zt);
+            fhi = zt[j];
+            if ((flo > 0.0) == (fhi > 0.0)) continue;  // an earlier crossing already ends before this one
+            int side = 0;
+            for (int it = 0; it < 60 && (hi - lo) * dt > kTimeTol_s; ++it) {
+                double th = (lo * fhi - hi * flo) / (fhi - flo);
+                if (!(th > lo && th < hi)) th = 0.5 * (lo + hi);
+                if (!substep(s, e1, th * dt, trial)) break;
+                event_indicators(trial, zt);
+                if ((zt[j] > 0.0) == (flo > 0.0)) {
+                    lo = th;
+                    flo = zt[j];
+                    if (side == -1) fhi *= 0.5;
+                    side = -1;
+                } else {
+                    hi = th;
+                    fhi = zt[j];
+                    if (side == 1) flo *= 0.5;
+                    side = 1;
+                }
+            }
+            taken = hi * dt;  // just past the switch: the next sub-step starts on its other side
+        }
+        if (taken < dt && !substep(s, e1, taken, out)) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        const Geometry& g = cached_geometry(out);
+        if (!out.q.allFinite()) { dirty_ = true; return StepStatus::Diverged; }
+        if (!g.valid) { dirty_ = true; return StepStatus::EndOfTerrain; }
+        if (std::fabs(out.q[2]) > kHalfPi) { dirty_ = true; return StepStatus::Flipped; }
+        t += taken;
+        out.time_s = t;
+        state_ = out;
+    }
+    state_.time_s = t_end;
     dirty_ = true;
     return StepStatus::Ok;
 }

@@ -44,7 +44,14 @@ struct HerParams {
     double slip_eps_m_per_s = 0.1;         ///< speed floor of the slip ratio's denominator
     std::string motor_model = "ideal";     ///< "ideal" (torque source, Fsat) or "dc" (DcMotor below)
     DcMotor motor;                         ///< DC drive parameters (both wheels)
+    bool locate_events = false;  ///< CS, paper's model: sub-step to each switch (the event indicators')
+    bool event_indicators = true;  ///< ME: report the event indicators (false: constant, no events)
 };
+
+/// Event indicators (docs/model.md "Events"): per wheel (rear, then front) contact, suspension force, the
+/// two friction margins and the two motor margins; then the flip-over margin. Each changes sign where
+/// the model switches.
+inline constexpr int kNumEventIndicators = 13;
 
 /// The models selected by the parameters' names (resolve() checks them).
 struct Models {
@@ -171,6 +178,12 @@ public:
 
     /// State derivative d/dt (xc, yc, alpha, vxc, vyc, omega) at the stored inputs (Model Exchange).
     Eigen::Matrix<double, 6, 1> derivative(const HerState& s) const;
+    /// The event indicators at s and the stored inputs (kNumEventIndicators values, see above):
+    /// [6 i + 0] the fully extended wheel's depth below the centers curve (> 0: contact), [6 i + 1] the
+    /// unclamped suspension force -K xi - c xi_dot (N; -1 without contact), [6 i + 2], [6 i + 3] the
+    /// friction margins hiF - F_cmd and F_cmd - loF (N; 1e9 when unbounded or unloaded), [6 i + 4],
+    /// [6 i + 5] the motor margins Fsat - T/r and T/r + Fsat (N), [12] pi/2 - |alpha| (rad).
+    void event_indicators(const HerState& s, double z[kNumEventIndicators]) const;
 
 private:
     /// The state-only part of one wheel's evaluation: position, suspension, contact geometry, friction bounds.
@@ -178,8 +191,13 @@ private:
         WheelOutputs w;            ///< all but F_cmd_N, F_N, N_N, slip (those depend on the torques)
         double d = 0.0;            ///< CM -> wheel centre along -n (solved)
         double cd = 1.0, sd = 0.0; ///< cos, sin of delta = gamma - alpha
+        double cg = 1.0, sg = 0.0; ///< cos, sin of gamma
         double loF = 0.0, hiF = 0.0;  ///< friction bounds of the transmitted force (when `limited`)
         bool limited = false;      ///< loaded and not ideal grip: the transmitted force is clamped to [loF, hiF]
+        bool hanging = false;      ///< on the terrain but hanging free (no contact)
+        double depth = 0.0;        ///< the fully extended wheel centre's depth below the centers curve (m)
+        double Fs_raw = -1.0;      ///< -K xi - c xi_dot before the clamp at 0 (N; -1 without contact)
+        bool mu_known = false;     ///< w.mu holds the friction coefficient at the contact
     };
     /// The state-only part of one evaluation at (q, d_guess): all that does not depend on the torques.
     struct Geometry {
@@ -195,12 +213,18 @@ private:
         Eigen::Matrix<double, 6, 1> qdot = Eigen::Matrix<double, 6, 1>::Zero();
         Eigen::Matrix<double, 4, 1> zdot = Eigen::Matrix<double, 4, 1>::Zero();  ///< drive states' rates
         double aux[5] = {};  ///< rates of shaft_J, electric_J, joule_J, friction_J, gear_J
+        double traction_v[3] = {};  ///< inertial wheels: the traction forces' part of d(vx, vy, omega)/dt
         double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
         WheelOutputs w[2];
         bool valid = true;  ///< false when a wheel left the terrain's valid range
     };
     /// The state-only part of an evaluation at s (the wheel-position solve starts from s.d_guess_m).
     void geometry(const HerState& s, Geometry& g) const;
+    /// The velocity-dependent part of wheel i's geometry (xi_dot, V, Fs, the friction bounds; adds its
+    /// damper power to g.damper_W) at chassis velocities (vx, vy, om), its positions already in g.
+    void velocity_part(Geometry& g, int i, double vx, double vy, double om) const;
+    /// g at other chassis velocities v (vx, vy, omega), the same positions: its velocity-dependent part anew.
+    void set_velocities(Geometry& g, const double v[3]) const;
     /// The torque part: commands, friction limit, contact forces, accelerations, power. F_hold forces
     /// F1 = F2 = *F_hold, no friction limit.
     void forces(const Geometry& g, Eval& e, const double* F_hold) const;
@@ -216,14 +240,28 @@ private:
     WheelDrive drive_wheel(const WheelGeometry& wg, int i, double w, double current) const;
     /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
+    /// One RK4 sub-step of dt from s0 (warm starts set, first-stage evaluation e1): out (its time unset);
+    /// false when a stage left the terrain. With torque derivatives (ramp_) the middle stages see the
+    /// torques tau_mid s, the last stage tau_end s, into the communication step from `base`.
+    bool rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out, const double base[2],
+                     double tau_mid, double tau_end);
+    /// Plant::step with solver.locate_events: RK4 sub-steps that end at the first sign change of an event
+    /// indicator (regula falsi on the sub-step's length).
+    StepStatus step_locating(double h);
     /// Steps the extended models by h in IMEX ARS(2,2,2) sub-steps (docs/model.md "Integration").
     StepStatus step_extended(double h);
     /// Solves the implicit stage z = rhs + a G(z) of the drive states at geometry g (z: the start guess in,
     /// the root out); false when no root was bracketed.
     bool implicit_drive(const Geometry& g, const Eigen::Matrix<double, 4, 1>& rhs, double a,
                         Eigen::Matrix<double, 4, 1>& z) const;
-    /// Rest state of the drive: the spin slip that transmits the holding force, the current that holds it.
-    std::string initial_drive_state(HerState& s) const;
+    /// Inertial wheels: solves the implicit stage of the chassis velocities and the spins together,
+    /// v = rhs_v + a sum_k B_k F_k(v, w_k) and w = rhs_w + a (T - r F(v, w)) / J, at the stage's positions
+    /// (geometry g); the currents follow in closed form. v, z: the start guess in, the root out.
+    bool implicit_traction(const Geometry& g, const double rhs_v[3], const Eigen::Matrix<double, 4, 1>& rhs_z,
+                           double a, double v[3], Eigen::Matrix<double, 4, 1>& z) const;
+    /// Rest state of the drive: the spin slip that transmits the holding force (or the law's largest
+    /// force, when friction cannot hold the robot), the current that gives the holding torque.
+    void initial_drive_state(HerState& s) const;
     /// geometry() at s, from the cache when it holds the same q and warm starts (bit for bit).
     const Geometry& cached_geometry(const HerState& s) const;
     /// The evaluation at s with the stored torques, from the caches when they hold the same q, warm
