@@ -155,15 +155,15 @@ inline constexpr std::uint32_t kTerrainKindVr = 17;
 
 /// The nine drive outputs of wheel I and its motor from value reference V0 on (extended plant, docs/model.md).
 #define HER_DRIVE_VARIABLES(X, V0, I, W) \
-    X(V0 + 0, "wheel" #I ".omega",      Real, output, continuous, calculated, "rad/s", "", "spin rate of wheel " #I " (massless: the rolling rate V/r)", HER_OUT(wheel[W].omega_rad_per_s)) \
-    X(V0 + 1, "wheel" #I ".slip_ratio", Real, output, continuous, calculated, "1",     "", "slip ratio of wheel " #I ", (r w - V) / max(|r w|, |V|, eps) (massless: 0)", HER_OUT(wheel[W].slip_ratio)) \
-    X(V0 + 2, "wheel" #I ".v_slip",     Real, output, continuous, calculated, "m/s",   "", "slip velocity r w - V of wheel " #I " (massless: 0)", HER_OUT(wheel[W].v_slip_m_per_s)) \
-    X(V0 + 3, "wheel" #I ".T",          Real, output, continuous, calculated, "N.m",   "", "shaft torque at wheel " #I " (massless, ideal motor: r F)", HER_OUT(wheel[W].T_Nm)) \
-    X(V0 + 4, "wheel" #I ".P_mech",     Real, output, continuous, calculated, "W",     "", "shaft power T w of wheel " #I, HER_OUT(wheel[W].P_mech_W)) \
-    X(V0 + 5, "motor" #I ".i",          Real, output, continuous, calculated, "A",     "", "armature current of motor " #I " (dc)", HER_OUT(wheel[W].i_A)) \
-    X(V0 + 6, "motor" #I ".V",          Real, output, continuous, calculated, "V",     "", "terminal voltage of motor " #I " (dc)", HER_OUT(wheel[W].V_V)) \
-    X(V0 + 7, "motor" #I ".P_el",       Real, output, continuous, calculated, "W",     "", "electrical power V i of motor " #I " (ideal: T w)", HER_OUT(wheel[W].P_el_W)) \
-    X(V0 + 8, "motor" #I ".P_joule",    Real, output, continuous, calculated, "W",     "", "Joule loss R i^2 of motor " #I " (dc)", HER_OUT(wheel[W].P_joule_W))
+    X(V0 + 0, "wheel" #I ".omega",      Real, output, continuous, calculated, "rad/s", "", "spin rate of wheel " #I " (massless: the rolling rate V/r)", HER_OUT(drive[W].omega_rad_per_s)) \
+    X(V0 + 1, "wheel" #I ".slip_ratio", Real, output, continuous, calculated, "1",     "", "slip ratio of wheel " #I ", (r w - V) / max(|r w|, |V|, eps) (massless: 0)", HER_OUT(drive[W].slip_ratio)) \
+    X(V0 + 2, "wheel" #I ".v_slip",     Real, output, continuous, calculated, "m/s",   "", "slip velocity r w - V of wheel " #I " (massless: 0)", HER_OUT(drive[W].v_slip_m_per_s)) \
+    X(V0 + 3, "wheel" #I ".T",          Real, output, continuous, calculated, "N.m",   "", "shaft torque at wheel " #I " (massless, ideal motor: r F)", HER_OUT(drive[W].T_Nm)) \
+    X(V0 + 4, "wheel" #I ".P_mech",     Real, output, continuous, calculated, "W",     "", "shaft power T w of wheel " #I, HER_OUT(drive[W].P_mech_W)) \
+    X(V0 + 5, "motor" #I ".i",          Real, output, continuous, calculated, "A",     "", "armature current of motor " #I " (dc)", HER_OUT(drive[W].i_A)) \
+    X(V0 + 6, "motor" #I ".V",          Real, output, continuous, calculated, "V",     "", "terminal voltage of motor " #I " (dc)", HER_OUT(drive[W].V_V)) \
+    X(V0 + 7, "motor" #I ".P_el",       Real, output, continuous, calculated, "W",     "", "electrical power V i of motor " #I " (ideal: T w)", HER_OUT(drive[W].P_el_W)) \
+    X(V0 + 8, "motor" #I ".P_joule",    Real, output, continuous, calculated, "W",     "", "Joule loss R i^2 of motor " #I " (dc)", HER_OUT(drive[W].P_joule_W))
 
 /// The twelve outputs of wheel I (1 rear, 2 front) from value reference V0 on; W is HerOutputs::wheel's index.
 #define HER_WHEEL_VARIABLES(X, V0, I, W) \

@@ -41,8 +41,8 @@ void spin_up_is_T_over_J() {
     expect(!o.wheel[0].contact && !o.wheel[1].contact, "spin-up: both wheels hang free");
     // A constant rate: the stage solves meet it to their stopping tolerance, 1e-14 relative per stage
     // (measured 4e-14 relative after 200 stages); 1e-11 bounds 200 stages at twice that tolerance.
-    expect(near(o.wheel[0].omega_rad_per_s, 30.0 / 0.2 * 0.1, 1e-11), "spin-up: rear w = T t / J");
-    expect(near(o.wheel[1].omega_rad_per_s, -12.0 / 0.5 * 0.1, 1e-11), "spin-up: front w = T t / J");
+    expect(near(o.drive[0].omega_rad_per_s, 30.0 / 0.2 * 0.1, 1e-11), "spin-up: rear w = T t / J");
+    expect(near(o.drive[1].omega_rad_per_s, -12.0 / 0.5 * 0.1, 1e-11), "spin-up: front w = T t / J");
     expect(near(o.spin_energy_J, 0.5 * 0.2 * 15.0 * 15.0 + 0.5 * 0.5 * 2.4 * 2.4, 1e-12), "spin-up: 1/2 J w^2");
     expect(near(o.shaft_J, 0.5 * 0.2 * 15.0 * 15.0 + 0.5 * 0.5 * 2.4 * 2.4, 1e-12),
            "spin-up: shaft work = spin energy (trapezoid of a linear power is exact)");
@@ -65,9 +65,9 @@ void locked_rotor_draws_V_over_R() {
     const her::HerOutputs& o = plant.outputs();
     // The current's error decays as exp(-t R / L); after 0.2 s what is left is the back-EMF of the spin
     // that 1152 N m gives the 1e12 kg m2 wheel, 3e-9 relative; 1e-7 bounds it.
-    expect(near(o.wheel[0].i_A, 48.0 / 0.1, 1e-7), "locked rotor: i = V / R, got " + std::to_string(o.wheel[0].i_A));
-    expect(near(o.wheel[0].V_V, 48.0, 1e-15), "locked rotor: the driver saturates at V_supply");
-    expect(near(o.wheel[0].P_joule_W, 48.0 * 48.0 / 0.1, 2e-7), "locked rotor: Joule loss V^2 / R");
+    expect(near(o.drive[0].i_A, 48.0 / 0.1, 1e-7), "locked rotor: i = V / R, got " + std::to_string(o.drive[0].i_A));
+    expect(near(o.drive[0].V_V, 48.0, 1e-15), "locked rotor: the driver saturates at V_supply");
+    expect(near(o.drive[0].P_joule_W, 48.0 * 48.0 / 0.1, 2e-7), "locked rotor: Joule loss V^2 / R");
 }
 
 void no_load_speed_is_V_over_ke_gear() {
@@ -79,8 +79,8 @@ void no_load_speed_is_V_over_ke_gear() {
     const her::HerOutputs& o = plant.outputs();
     const double w0 = 48.0 / (0.12 * 25.0);
     // Without load the current dies out and the back-EMF meets the supply (measured 3e-16 relative).
-    expect(near(o.wheel[0].omega_rad_per_s, w0, 1e-12), "no-load speed V / (k_e gear), got " +
-                                                         std::to_string(o.wheel[0].omega_rad_per_s));
+    expect(near(o.drive[0].omega_rad_per_s, w0, 1e-12), "no-load speed V / (k_e gear), got " +
+                                                         std::to_string(o.drive[0].omega_rad_per_s));
 }
 
 void torque_speed_line() {
@@ -96,9 +96,9 @@ void torque_speed_line() {
         const double i = std::fmin((48.0 - 0.12 * 25.0 * w) / 0.1, 40.0);
         // The efficiency blend is eta^tanh(P / 10 W): at these shaft powers (> 100 W) tanh = 1 to 1e-8.
         const double T = 25.0 * 0.12 * i * 0.8;
-        expect(near(o.wheel[0].i_A, i, 1e-9), "torque-speed line: current at w = " + std::to_string(w));
-        expect(near(o.wheel[0].T_Nm, T, 1e-7), "torque-speed line: torque at w = " + std::to_string(w) + ": " +
-                                                   std::to_string(o.wheel[0].T_Nm) + " vs " + std::to_string(T));
+        expect(near(o.drive[0].i_A, i, 1e-9), "torque-speed line: current at w = " + std::to_string(w));
+        expect(near(o.drive[0].T_Nm, T, 1e-7), "torque-speed line: torque at w = " + std::to_string(w) + ": " +
+                                                   std::to_string(o.drive[0].T_Nm) + " vs " + std::to_string(T));
     }
 }
 

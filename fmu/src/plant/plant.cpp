@@ -223,66 +223,28 @@ void Plant::geometry(const HerState& s, Geometry& g) const {
         wg.d = d;
         if (d >= hi) {  // hanging free: no deflection, no force
             wg.hanging = true;
-            velocity_part(g, i, vx, vy, om);
-            continue;
+        } else {
+            double gg = g_last, dg = dg_last;
+            if (std::memcmp(&xw, &x_last, sizeof xw) != 0) terrain_.centers(xw, gg, dg);
+            const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
+            const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
+            w.contact = true;
+            w.xi_m = d - hi;
+            w.gamma_rad = gam;
+            wg.cd = cd;
+            wg.sd = sd;
+            wg.cg = cg;
+            wg.sg = sg;
         }
-        double gg = g_last, dg = dg_last;
-        if (std::memcmp(&xw, &x_last, sizeof xw) != 0) terrain_.centers(xw, gg, dg);
-        const double gam = std::atan(dg), cg = std::cos(gam), sg = std::sin(gam);
-        const double del = gam - al, cd = std::cos(del), sd = std::sin(del);
-        w.contact = true;
-        w.xi_m = d - hi;
-        w.gamma_rad = gam;
-        wg.cd = cd;
-        wg.sd = sd;
-        wg.cg = cg;
-        wg.sg = sg;
         velocity_part(g, i, vx, vy, om);
         // The extended models' implicit stages may load a wheel the state's velocities leave unloaded.
-        if (!wg.mu_known && !models_.paper()) {
-            w.mu = terrain_.friction(xw + p_.wheel_radius_m * sg, p_.mu);
+        if (w.contact && !wg.mu_known && !models_.paper()) {
+            wg.mu = terrain_.friction(xw + p_.wheel_radius_m * wg.sg, p_.mu);
             wg.mu_known = true;
         }
     }
 }
 
-void Plant::velocity_part(Geometry& g, int i, double vx, double vy, double om) const {
-    WheelGeometry& wg = g.wheel[i];
-    WheelOutputs& w = wg.w;
-    const double ca = g.ca, sa = g.sa, si = i == 0 ? -p_.L1_m : p_.L2_m, d = wg.d;
-    if (wg.hanging) {
-        const double hi = i == 0 ? p_.h1_m : p_.h2_m;
-        w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
-        return;
-    }
-    if (!w.contact) return;
-    const double cg = wg.cg, sg = wg.sg, cd = wg.cd, sd = wg.sd, c = p_.damping_Ns_per_m;
-    // (20): the wheel centre slides along the centers curve.
-    const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
-    const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
-    const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
-    w.xi_dot_m_per_s = xi_dot;
-    w.V_m_per_s = cg * xwd + sg * ywd;
-    wg.Fs_raw = -p_.stiffness_N_per_m * w.xi_m - c * xi_dot;
-    const double Fs = std::max(0.0, wg.Fs_raw);
-    w.Fs_N = Fs;
-    wg.limited = false;
-    wg.loF = wg.hiF = 0.0;
-    if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
-    if (Fs > 0.0 && !p_.ideal_grip) {
-        // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
-        // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
-        if (!wg.mu_known) {
-            w.mu = terrain_.friction(w.x_m + p_.wheel_radius_m * sg, p_.mu);
-            wg.mu_known = true;
-        }
-        const double mu = w.mu;
-        const double dp = cd + mu * sd, dm = cd - mu * sd;
-        wg.hiF = dp > 0.0 ? mu * Fs / dp : kInf;
-        wg.loF = dm > 0.0 ? -mu * Fs / dm : -kInf;
-        wg.limited = true;
-    }
-}
 
 void Plant::forces(const Geometry& g, Eval& e, const double* F_hold) const {
     const double vx = g.key[3], vy = g.key[4], om = g.key[5], ca = g.ca, sa = g.sa;
@@ -391,17 +353,21 @@ void Plant::refresh_outputs() const {
     const double r = p_.wheel_radius_m, J[2] = {p_.J1_kgm2, p_.J2_kgm2};
     o.power_shaft_W = o.power_el_W = o.power_joule_W = o.spin_energy_J = o.magnetic_energy_J = 0.0;
     for (int i = 0; i < 2; ++i) {
-        WheelOutputs& w = o.wheel[i];
+        const WheelOutputs& w = o.wheel[i];
+        DriveOutputs& d = o.drive[i];
         if (models_.paper()) {  // massless wheel, ideal motor: it rolls, and the shaft passes r F
-            w.omega_rad_per_s = w.V_m_per_s / r;
-            w.T_Nm = r * w.F_N;
-            w.P_mech_W = w.P_el_W = w.F_N * w.V_m_per_s;
+            d = DriveOutputs{};
+            d.omega_rad_per_s = w.V_m_per_s / r;
+            d.T_Nm = r * w.F_N;
+            d.P_mech_W = d.P_el_W = w.F_N * w.V_m_per_s;
+        } else {
+            d = e.d[i];
         }
-        o.power_shaft_W += std::fabs(w.P_mech_W);
-        o.power_el_W += w.P_el_W;
-        o.power_joule_W += w.P_joule_W;
-        if (models_.wheel == WheelModel::Inertial) o.spin_energy_J += 0.5 * J[i] * w.omega_rad_per_s * w.omega_rad_per_s;
-        if (models_.motor == MotorModel::Dc) o.magnetic_energy_J += 0.5 * p_.motor.L * w.i_A * w.i_A;
+        o.power_shaft_W += std::fabs(d.P_mech_W);
+        o.power_el_W += d.P_el_W;
+        o.power_joule_W += d.P_joule_W;
+        if (models_.wheel == WheelModel::Inertial) o.spin_energy_J += 0.5 * J[i] * d.omega_rad_per_s * d.omega_rad_per_s;
+        if (models_.motor == MotorModel::Dc) o.magnetic_energy_J += 0.5 * p_.motor.L * d.i_A * d.i_A;
     }
     o.shaft_J = models_.paper() ? s.energy_J : s.shaft_J;  // the paper's: sum |F V| = sum |T w| exactly
     o.electric_J = s.electric_J;
@@ -434,7 +400,7 @@ StepStatus Plant::step(double h) {
         HerState s = state_;
         s.d_guess_m[0] = guess[0];
         s.d_guess_m[1] = guess[1];
-        if (!rk4_substep(s, *first, dt, s, base, (k + 0.5) * dt, (k + 1) * dt)) {
+        if (!rk4_substep(s, *first, dt, base, (k + 0.5) * dt, (k + 1) * dt)) {
             dirty_ = true;
             return StepStatus::EndOfTerrain;
         }
@@ -455,11 +421,12 @@ StepStatus Plant::step(double h) {
     return StepStatus::Ok;
 }
 
-bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out, const double base[2],
-                        double tau_mid, double tau_end) {
-    HerState s = s0;
-    Eval e2, e3, e4;
-    HerState si = s;
+bool Plant::rk4_substep(HerState& s, const Eval& e1, double dt, const double base[2], double tau_mid,
+                        double tau_end) {
+    // In place and with the plant's scratch evaluations: the paper's step pays no copies for this split.
+    Eval &e2 = scratch_[0], &e3 = scratch_[1], &e4 = scratch_[2];
+    HerState& si = scratch_state_;
+    si = s;
     si.q = s.q + 0.5 * dt * e1.qdot;
     if (ramp_) torques_at(base, tau_mid);
     evaluate(si, e2, nullptr);
@@ -475,7 +442,6 @@ bool Plant::rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState&
     s.damper_J += dt / 6.0 * (e1.damper_W + 2.0 * e2.damper_W + 2.0 * e3.damper_W + e4.damper_W);
     s.d_guess_m[0] = si.d_guess_m[0];
     s.d_guess_m[1] = si.d_guess_m[1];
-    out = s;
     return true;
 }
 
@@ -512,7 +478,8 @@ StepStatus Plant::step_locating(double h) {
     double t = t0;
     // A sub-step of length d from the accepted state at t.
     auto substep = [&](const HerState& from, const Eval& e1, double d, HerState& to) {
-        return rk4_substep(from, e1, d, to, base, t - t0 + 0.5 * d, t - t0 + d);
+        to = from;
+        return rk4_substep(to, e1, d, base, t - t0 + 0.5 * d, t - t0 + d);
     };
     for (int guard = 0; guard < 100 * n + 1000 && t_end - t > kTimeTol_s; ++guard) {
         const double dt = std::min(dt_nom, t_end - t);

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "drive.hpp"
@@ -99,7 +101,11 @@ struct WheelOutputs {
     double V_m_per_s = 0.0;    ///< wheel-centre speed along the centers curve
     bool contact = false;      ///< wheel touches the terrain
     bool slip = false;         ///< friction limit active (transmits mu N); inertial: |lambda| past the grip zone
-    double mu = 0.0;           ///< friction coefficient at the contact (loaded wheels, state-only)
+};
+
+/// One wheel's drive quantities (docs/model.md): kept apart from WheelOutputs, so that the paper's
+/// evaluation, which never sets them, does not copy them.
+struct DriveOutputs {
     double omega_rad_per_s = 0.0;  ///< wheel spin rate (massless: the rolling rate V / r)
     double slip_ratio = 0.0;   ///< (r w - V) / max(|r w|, |V|, eps) (massless: 0)
     double v_slip_m_per_s = 0.0;  ///< r w - V (massless: 0)
@@ -118,6 +124,7 @@ struct HerOutputs {
     double V_L_m_per_s = 0.0;      ///< longitudinal speed along the chassis axis t
     double a_L_m_per_s2 = 0.0;     ///< longitudinal acceleration along t
     WheelOutputs wheel[2];         ///< 0: rear (1), 1: front (2)
+    DriveOutputs drive[2];         ///< the wheels' drive quantities, same order
     double power_W = 0.0;          ///< sum |F_i V_ci|
     double power_cmd_W = 0.0;      ///< sum |F_cmd,i V_ci|
     double energy_J = 0.0;
@@ -197,7 +204,8 @@ private:
         bool hanging = false;      ///< on the terrain but hanging free (no contact)
         double depth = 0.0;        ///< the fully extended wheel centre's depth below the centers curve (m)
         double Fs_raw = -1.0;      ///< -K xi - c xi_dot before the clamp at 0 (N; -1 without contact)
-        bool mu_known = false;     ///< w.mu holds the friction coefficient at the contact
+        bool mu_known = false;     ///< mu holds the friction coefficient at the contact
+        double mu = 0.0;           ///< friction coefficient at the contact (when mu_known)
     };
     /// The state-only part of one evaluation at (q, d_guess): all that does not depend on the torques.
     struct Geometry {
@@ -214,6 +222,7 @@ private:
         Eigen::Matrix<double, 4, 1> zdot = Eigen::Matrix<double, 4, 1>::Zero();  ///< drive states' rates
         double aux[5] = {};  ///< rates of shaft_J, electric_J, joule_J, friction_J, gear_J
         double traction_v[3] = {};  ///< inertial wheels: the traction forces' part of d(vx, vy, omega)/dt
+        DriveOutputs d[2];   ///< the extended models' drive quantities (the paper's: unset)
         double power_W = 0.0, power_cmd_W = 0.0, damper_W = 0.0, a_L = 0.0;
         WheelOutputs w[2];
         bool valid = true;  ///< false when a wheel left the terrain's valid range
@@ -240,11 +249,11 @@ private:
     WheelDrive drive_wheel(const WheelGeometry& wg, int i, double w, double current) const;
     /// One model evaluation at s (updates only s.d_guess_m): geometry() then forces().
     void evaluate(HerState& s, Eval& e, const double* F_hold) const;
-    /// One RK4 sub-step of dt from s0 (warm starts set, first-stage evaluation e1): out (its time unset);
+    /// One RK4 sub-step of dt of s, in place (warm starts set, first-stage evaluation e1; time unset);
     /// false when a stage left the terrain. With torque derivatives (ramp_) the middle stages see the
     /// torques tau_mid s, the last stage tau_end s, into the communication step from `base`.
-    bool rk4_substep(const HerState& s0, const Eval& e1, double dt, HerState& out, const double base[2],
-                     double tau_mid, double tau_end);
+    bool rk4_substep(HerState& s, const Eval& e1, double dt, const double base[2], double tau_mid,
+                     double tau_end);
     /// Plant::step with solver.locate_events: RK4 sub-steps that end at the first sign change of an event
     /// indicator (regula falsi on the sub-step's length).
     StepStatus step_locating(double h);
@@ -282,6 +291,8 @@ private:
     mutable Geometry geo_;
     mutable bool geo_ok_ = false;
     mutable Eval eval_;
+    Eval scratch_[3];          ///< rk4_substep's stage evaluations (no construction per sub-step)
+    HerState scratch_state_;   ///< rk4_substep's stage state
     mutable double eval_T_[2] = {0.0, 0.0};
     mutable double eval_z_[4] = {0.0, 0.0, 0.0, 0.0};
     mutable bool eval_ok_ = false;
@@ -292,5 +303,44 @@ private:
     /// The torques `tau` s into a step from `base` (N m), when ramp_.
     void torques_at(const double base[2], double tau);
 };
+
+/// Plant::velocity_part in the header, so that geometry()'s call inlines (it runs at every stage).
+inline void Plant::velocity_part(Geometry& g, int i, double vx, double vy, double om) const {
+    WheelGeometry& wg = g.wheel[i];
+    WheelOutputs& w = wg.w;
+    const double ca = g.ca, sa = g.sa, si = i == 0 ? -p_.L1_m : p_.L2_m, d = wg.d;
+    if (wg.hanging) {
+        const double hi = i == 0 ? p_.h1_m : p_.h2_m;
+        w.V_m_per_s = std::hypot(vx + om * (hi * ca - si * sa), vy + om * (si * ca + hi * sa));
+        return;
+    }
+    if (!w.contact) return;
+    const double cg = wg.cg, sg = wg.sg, cd = wg.cd, sd = wg.sd, c = p_.damping_Ns_per_m;
+    // (20): the wheel centre slides along the centers curve.
+    const double xi_dot = (cg * (vy + om * (si * ca + d * sa)) - sg * (vx + om * (d * ca - si * sa))) / cd;
+    const double xwd = vx + om * (d * ca - si * sa) + xi_dot * sa;
+    const double ywd = vy + om * (si * ca + d * sa) - xi_dot * ca;
+    w.xi_dot_m_per_s = xi_dot;
+    w.V_m_per_s = cg * xwd + sg * ywd;
+    wg.Fs_raw = -p_.stiffness_N_per_m * w.xi_m - c * xi_dot;
+    const double Fs = std::max(0.0, wg.Fs_raw);
+    w.Fs_N = Fs;
+    wg.limited = false;
+    wg.loF = wg.hiF = 0.0;
+    if (Fs > 0.0) g.damper_W += c * xi_dot * xi_dot;
+    if (Fs > 0.0 && !p_.ideal_grip) {
+        // Conditions e, f with the true mu: |F| <= mu N, N from (7). With a mu column in the terrain
+        // table, mu is the one at the contact point p_wi - r n_gi (x = x_wi + r sin gamma_i).
+        if (!wg.mu_known) {
+            wg.mu = terrain_.friction(w.x_m + p_.wheel_radius_m * sg, p_.mu);
+            wg.mu_known = true;
+        }
+        const double mu = wg.mu;
+        const double dp = cd + mu * sd, dm = cd - mu * sd;
+        wg.hiF = dp > 0.0 ? mu * Fs / dp : HUGE_VAL;
+        wg.loF = dm > 0.0 ? -mu * Fs / dm : -HUGE_VAL;
+        wg.limited = true;
+    }
+}
 
 }  // namespace her

@@ -37,7 +37,7 @@ Plant::WheelDrive Plant::drive_wheel(const WheelGeometry& wg, int i, double w, d
         if (loaded) {
             d.v_slip = r * d.w - V;
             d.lambda = slip_ratio(r * d.w, V, models_.friction.eps);
-            const double c = friction_coefficient(models_.friction, wg.w.mu, r * d.w, V);
+            const double c = friction_coefficient(models_.friction, wg.mu, r * d.w, V);
             d.N = Fs / std::max(wg.cd + c * wg.sd, kMinNormalDenominator);
             d.F = c * d.N;
             // Past the grip zone (docs/model.md): Coulomb beyond 3 windows (tanh > 0.995), Burckhardt beyond its
@@ -80,20 +80,21 @@ void Plant::forces_extended(const Geometry& g, const Eigen::Matrix<double, 4, 1>
         w.F_N = d.F;
         w.N_N = d.N;
         w.slip = d.slip;
-        w.omega_rad_per_s = d.w;
-        w.slip_ratio = d.lambda;
-        w.v_slip_m_per_s = d.v_slip;
-        w.T_Nm = d.T;
-        w.P_mech_W = d.T * d.w;
-        w.i_A = d.motor.i;
-        w.V_V = d.motor.V;
-        w.P_el_W = models_.motor == MotorModel::Dc ? d.motor.P_el : w.P_mech_W;
-        w.P_joule_W = d.motor.P_joule;
+        DriveOutputs& out = e.d[i];
+        out.omega_rad_per_s = d.w;
+        out.slip_ratio = d.lambda;
+        out.v_slip_m_per_s = d.v_slip;
+        out.T_Nm = d.T;
+        out.P_mech_W = d.T * d.w;
+        out.i_A = d.motor.i;
+        out.V_V = d.motor.V;
+        out.P_el_W = models_.motor == MotorModel::Dc ? d.motor.P_el : out.P_mech_W;
+        out.P_joule_W = d.motor.P_joule;
         if (models_.wheel == WheelModel::Inertial) e.zdot[i] = d.w_dot;
         if (models_.motor == MotorModel::Dc && p_.motor.L > 0.0) e.zdot[2 + i] = d.i_dot;
-        e.aux[0] += std::fabs(w.P_mech_W);
-        e.aux[1] += w.P_el_W;
-        e.aux[2] += w.P_joule_W;
+        e.aux[0] += std::fabs(out.P_mech_W);
+        e.aux[1] += out.P_el_W;
+        e.aux[2] += out.P_joule_W;
         // Slip dissipation: inertial, F (r w - V); massless, the drive's work the clip takes (F_cmd - F) V.
         e.aux[3] += models_.wheel == WheelModel::Inertial ? d.F * d.v_slip : (d.F_cmd - d.F) * w.V_m_per_s;
         e.aux[4] += d.motor.P_gear;
@@ -126,7 +127,7 @@ void Plant::initial_drive_state(HerState& s) const {
         double w = 0.0;
         if (models_.wheel == WheelModel::Inertial && wg.w.Fs_N > 0.0) {
             auto force = [&](double v) {
-                const double c = friction_coefficient(models_.friction, wg.w.mu, v, 0.0);
+                const double c = friction_coefficient(models_.friction, wg.mu, v, 0.0);
                 return c * wg.w.Fs_N / std::max(wg.cd + c * wg.sd, kMinNormalDenominator);
             };
             // The first crossing of F_hold from below: expand from a creep of 1e-7 eps, then bisect. Where
@@ -270,7 +271,7 @@ bool Plant::implicit_traction(const Geometry& g, const double rhs_v[3], const Ei
     auto traction = [&](int k, double w, double V, double Fs) {
         if (!(Fs > 0.0)) return 0.0;
         const WheelGeometry& wg = g.wheel[k];
-        const double cf = friction_coefficient(models_.friction, wg.w.mu, r * w, V);
+        const double cf = friction_coefficient(models_.friction, wg.mu, r * w, V);
         return cf * Fs / std::max(wg.cd + cf * wg.sd, kMinNormalDenominator);
     };
     using Vec5 = Eigen::Matrix<double, 5, 1>;
