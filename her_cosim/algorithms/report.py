@@ -135,7 +135,7 @@ def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5
 
 
 def _engines(scenario: Any, ref: RunResult, log: Any) -> dict[str, Any]:
-    """The other engines' fixed-step runs of the scenario's SSP (DRTC.fmu as the controller)."""
+    """The other engines' fixed-step runs of the scenario's SSP (its controller's FMU)."""
     import tempfile
 
     from ..engines import ENGINES, run_system
@@ -269,7 +269,8 @@ def write_report(out: Path, results: dict[str, Any]) -> Path:
                     f"{c['wall_s']:.2f} | {c['rejected']} | {_g(c['h_min_used'])} – "
                     f"{_g(c['h_max_used'])} |")
         if sc["engines"]:
-            lines += ["", "Other engines, fixed step h = 1 ms, DRTC.fmu in the SSP:", "",
+            lines += ["", "Other engines, fixed step h = 1 ms, the scenario's controller FMU in the "
+                      "SSP (DRTC.fmu or TVC.fmu):", "",
                       "| engine | coupling | V_L error | plant steps | wall (s) |",
                       "|---|---|---|---|---|"]
             for name, e in sc["engines"].items():
