@@ -269,8 +269,8 @@ def write_report(out: Path, results: dict[str, Any]) -> Path:
                     f"{c['wall_s']:.2f} | {c['rejected']} | {_g(c['h_min_used'])} – "
                     f"{_g(c['h_max_used'])} |")
         if sc["engines"]:
-            lines += ["", "Other engines, fixed step h = 1 ms, the scenario's controller FMU in the "
-                      "SSP (DRTC.fmu or TVC.fmu):", "",
+            lines += ["", "Other engines, fixed step h = 1 ms, the scenario's controller FMU in "
+                      "the SSP (DRTC.fmu or TVC.fmu):", "",
                       "| engine | coupling | V_L error | plant steps | wall (s) |",
                       "|---|---|---|---|---|"]
             for name, e in sc["engines"].items():
