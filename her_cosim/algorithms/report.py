@@ -59,21 +59,40 @@ def errors(res: RunResult, ref: RunResult, names: tuple[str, ...] = COMPARED) ->
     return {n: float(np.max(np.abs(res[n] - np.interp(t, ref["time"], ref[n])))) for n in names}
 
 
+def _richardson(fine: RunResult, coarse: RunResult) -> RunResult:
+    """``2 y(h) - y(2h)`` on ``fine``'s points for the compared signals (first order -> second)."""
+    data = fine.data.copy()
+    for n in dict.fromkeys((*COMPARED, *SIGNALS)):
+        data[n] = 2 * fine[n] - np.interp(fine["time"], coarse["time"], coarse[n])
+    return RunResult(data=data, end_reason=fine.end_reason, steps=fine.steps, meta=fine.meta)
+
+
 def reference(scenario: Any, bound: float = 1e-5, max_halvings: int = 8,
-              fmu: Path | None = None) -> tuple[RunResult, list[dict[str, Any]]]:
-    """The converged reference (module docstring) and the halving table (h, change per signal)."""
+              fmu: Path | None = None,
+              richardson: bool = False) -> tuple[RunResult, list[dict[str, Any]]]:
+    """The converged reference (module docstring) and the halving table (h, change per signal).
+
+    With ``richardson`` (a smooth loop only), the reference is ``2 y(h) - y(2h)`` of the two finest
+    runs after one more halving, and the table's last entry its change from the previous
+    extrapolation (its bound)."""
     h = 1e-3
-    prev = one_run(scenario, h, fmu)
+    runs = [one_run(scenario, h, fmu)]
     table: list[dict[str, Any]] = [{"h": h, "change": None}]
     for _ in range(max_halvings):
         h /= 2
-        cur = one_run(scenario, h, fmu)
-        change = errors(prev, cur)
+        runs = [runs[-1], one_run(scenario, h, fmu)]
+        change = errors(*runs)
         table.append({"h": h, "change": change, "max": max(change.values())})
-        prev = cur
         if table[-1]["max"] < bound:
             break
-    return prev, table
+    if not richardson or len(runs) < 2:
+        return runs[-1], table
+    coarse, fine = runs
+    finer = one_run(scenario, h / 2, fmu)
+    r1, r2 = _richardson(fine, coarse), _richardson(finer, fine)
+    change = errors(r1, r2)
+    table.append({"h": h / 2, "richardson": True, "change": change, "max": max(change.values())})
+    return r2, table
 
 
 def _cost(res: RunResult) -> dict[str, Any]:
@@ -96,7 +115,7 @@ def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5
                                             description="flat with TVC: a smooth loop")
     for sid, scenario in [*BUILTIN.items(), (smooth.id, smooth)]:
         t0 = time.perf_counter()
-        ref, table = reference(scenario, bound, max_halvings)
+        ref, table = reference(scenario, bound, max_halvings, richardson=sid == smooth.id)
         default = one_run(scenario, scenario.h)
         out["defaults"][sid] = {"reference_h": float(ref["time"][1] - ref["time"][0]),
                                 "halvings": table,
@@ -232,7 +251,9 @@ def write_report(out: Path, results: dict[str, Any]) -> Path:
         "Reference: the fixed-step Gauss-Seidel loop at h = 1 ms / 2^j, halved until the largest "
         f"change of V_L and the states between two halvings is below {results['bound']:g} (or "
         f"{results.get('halvings', 8)} halvings); the last change is the reference's bound "
-        "(first order: about its error). "
+        "(first order: about its error). For flat-tvc (smooth) the reference is Richardson's "
+        "2 y(h) − y(2h) of the two finest runs after one more halving, its bound the change of "
+        "that extrapolation from the previous one. "
         "Distance: the default run (h = 1 ms, fixed, Gauss-Seidel) against the reference, largest "
         "difference over the run per signal (SI units).",
         "",
