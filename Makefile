@@ -31,6 +31,9 @@ help:
 	@echo "make robustness-report  check-native + master/CLI fault tests -> reports/robustness/README.md"
 	@echo "make wheel     python -m build: the sdist and the linux_x86_64 wheel (FMUs and her-hil inside) in build/dist"
 	@echo "make wheel-test  install the wheel into a fresh venv under /tmp; bounded runs equal the checkout's bit for bit"
+	@echo "make docs     the documentation site (Sphinx, warnings as errors): build/docs/html/index.html"
+	@echo "make win64     HER.dll, fmi3/HER.dll, HERControl.dll (MinGW-w64) and the FMUs with them: build/fmu/win64"
+	@echo "make win64-test  the DLLs under Wine (cross-built C host): a closed loop compared with Linux's"
 	@echo "make repro     build fmu/ again in build/repro and check that the FMUs and her-hil are byte-identical"
 	@echo "make cross     cross-build the FMU and the C++ tests for aarch64 (g++-aarch64-linux-gnu): build/cross/aarch64"
 	@echo "make cross-test  the aarch64 C++ tests and a closed loop under qemu-user, compared with the x86-64 build"
@@ -237,6 +240,58 @@ FMU3_MULTI := $(CURDIR)/build/fmu/fmi3-multi/HER.fmu
 fmu3-multi: fmu cross venv
 	$(PY) tools/fmu_platforms.py build/fmu/fmi3/HER.fmu $(FMU3_MULTI) aarch64-linux=$(CROSS_DIR)/fmi3/HER.so
 	HER_FMU3_MULTI=$(FMU3_MULTI) $(PY) -m pytest -q -p no:cacheprovider tests/test_fmi3_platforms.py
+
+# ---- the documentation site ----------------------------------------------------------------------------
+# Sphinx (docs/conf.py) with warnings as errors into build/docs/html: the docs/*.md pages, the FMU reference
+# from the built FMUs' modelDescription.xml and the API reference from the docstrings (tools/docs_generate.py),
+# a copy of reports/. Then the internal links, checked offline, and tests/test_docs_site.py: the index in
+# headless Chromium (installed when missing), the FMU reference against the FMUs.
+.PHONY: docs docs-deps
+DOCS_HTML  := build/docs/html
+DOCS_STAMP := $(VENV)/.docs-stamp
+docs-deps:
+	@command -v chromium >/dev/null 2>&1 || { echo "apt-get install chromium"; \
+	  $(APT) install chromium || { $(APT) update && $(APT) install chromium; }; }
+$(DOCS_STAMP): pyproject.toml | $(STAMP)
+	$(PY) -m pip install -q --progress-bar off -e '.[test,docs]'
+	touch $@
+docs: fmu venv docs-deps $(DOCS_STAMP)
+	$(PY) -m sphinx -b html -W --keep-going -q -d build/docs/doctrees docs $(DOCS_HTML)
+	$(PY) tools/docs_generate.py $(DOCS_HTML)
+	HER_DOCS_HTML=$(CURDIR)/$(DOCS_HTML) $(PY) -m pytest -q -p no:cacheprovider tests/test_docs_site.py
+	@echo "make docs: $(DOCS_HTML)/index.html"
+
+# ---- Windows: the DLLs cross-built with MinGW-w64, loaded under Wine -------------------------------------
+# HER.dll (FMI 2.0), fmi3/HER.dll and HERControl.dll with x86_64-w64-mingw32-g++-posix (posix threads for
+# std::mutex; linked statically, so they import only Windows' own DLLs) into build/win64; then the FMUs
+# with binaries/win64 (FMI 2.0) or binaries/x86_64-windows (FMI 3.0) beside the Linux ones: build/fmu/win64/.
+# win64-test runs the C host tests/c_host/fmi2_loop_host.c, cross-built, under Wine on the DLLs and natively
+# on the .so files: the same closed loop (DRTC on rough), compared column by column (tests/test_win64.py).
+.PHONY: win64 win64-deps win64-test
+WIN64_DIR       := build/win64
+WIN64_TOOLCHAIN := $(CURDIR)/fmu/cmake/x86_64-w64-mingw32.cmake
+WIN64_FMU_DIR   := $(CURDIR)/build/fmu/win64
+win64-deps:
+	@missing=""; \
+	command -v x86_64-w64-mingw32-g++-posix >/dev/null 2>&1 || missing="$$missing g++-mingw-w64-x86-64-posix"; \
+	command -v x86_64-w64-mingw32-gcc-posix >/dev/null 2>&1 || missing="$$missing gcc-mingw-w64-x86-64-posix"; \
+	{ command -v wine64 || command -v wine; } >/dev/null 2>&1 || missing="$$missing wine64"; \
+	if [ -n "$$missing" ]; then \
+	  echo "apt-get install$$missing"; \
+	  $(APT) install $$missing || { $(APT) update && $(APT) install $$missing; } || \
+	    { echo "make win64: the MinGW-w64 toolchain or Wine is missing; install them with: apt-get install$$missing" >&2; exit 1; }; \
+	fi
+
+win64: deps win64-deps fmu venv
+	cmake -S fmu -B $(WIN64_DIR) -DCMAKE_TOOLCHAIN_FILE=$(WIN64_TOOLCHAIN) -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) \
+	      -DHER_BUILD_TESTS=OFF -DHER_FMU_DIR=$(CURDIR)/$(WIN64_DIR)/fmu
+	cmake --build $(WIN64_DIR) -j$(JOBS) --target HER HER3 HERControl
+	$(PY) tools/fmu_platforms.py build/fmu/HER.fmu $(WIN64_FMU_DIR)/HER.fmu win64=$(WIN64_DIR)/HER.dll
+	$(PY) tools/fmu_platforms.py build/fmu/fmi3/HER.fmu $(WIN64_FMU_DIR)/fmi3/HER.fmu x86_64-windows=$(WIN64_DIR)/fmi3/HER.dll
+	$(PY) tools/fmu_platforms.py build/fmu/HERControl.fmu $(WIN64_FMU_DIR)/HERControl.fmu win64=$(WIN64_DIR)/control/HERControl.dll
+
+win64-test: win64
+	HER_WIN64_FMU_DIR=$(WIN64_FMU_DIR) $(PY) -m pytest -q -p no:cacheprovider tests/test_win64.py
 
 # ---- reproducible builds -------------------------------------------------------------------------------
 # A second CMake build in another folder (no C++ tests) must give FMUs and her-hil byte-identical to

@@ -350,7 +350,8 @@ def document(stage: Path, assumptions: list[str] | None = None) -> list[str]:
 
 
 def read_assumptions(path: Path) -> list[str]:
-    """The assumptions of a text file: one per line starting ``- ``, continued on indented lines."""
+    """The assumptions of a text file: one per line starting with a dash, continued on indented
+    lines."""
     items: list[str] = []
     for line in path.read_text(encoding="utf-8").splitlines():
         if line.startswith("- "):

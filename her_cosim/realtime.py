@@ -1,4 +1,4 @@
-"""Real-time pacing of the fixed-step master (``her-cosim run ... --realtime``).
+"""Real-time pacing of the fixed-step master (``her-cosim run SCENARIO --realtime``).
 
 :class:`Pacer` holds step k to wall time ``start + k h`` (sleep, then spin) and records each
 step's start lateness (jitter) and overruns; the schedule is kept after an overrun, so the

@@ -74,7 +74,8 @@ def rough_coefficients(seed: int = 6,
 
 def rough_profile(seed: int = 6, amplitude: float = 0.2, x_min: float = -5.0, x_max: float = 40.0,
                   dx: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
-    """Sample the rough terrain on ``x = x_min + k dx``, ``k = 0 .. round((x_max - x_min)/dx)``.
+    """Sample the rough terrain on ``x = x_min + k dx``, ``k`` from 0 to
+    ``round((x_max - x_min)/dx)``.
 
     Parameters
     ----------

@@ -59,7 +59,7 @@ if __name__ == "__main__":
 
 
 def reduced_spec_text(terrains: int, native: bool, path: Path = STUDY) -> str:
-    """Study (1)'s spec with seeds ``0 .. terrains-1``, and the native or the Python controllers."""
+    """Study (1)'s spec with seeds 0 to ``terrains - 1``, the native or the Python controllers."""
     text = path.read_text(encoding="utf-8")
     text, n = re.subn(r"terrain_seed = \{start = 0, stop = \d+\}",
                       f"terrain_seed = {{start = 0, stop = {terrains}}}", text)
