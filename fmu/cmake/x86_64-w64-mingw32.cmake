@@ -22,7 +22,8 @@ if(HER_CROSS_CC)
   set(CMAKE_C_COMPILER "${HER_CROSS_CC}")
 endif()
 # The same arithmetic as the Linux x86-64 build: no fused multiply-add (the x86-64 baseline has none).
-set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off")
+# MinGW's C99 printf family (the log messages' %zu), not msvcrt's.
+set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off -D__USE_MINGW_ANSI_STDIO=1")
 set(CMAKE_SHARED_LINKER_FLAGS_INIT "-static")
 set(CMAKE_EXE_LINKER_FLAGS_INIT "-static")
 

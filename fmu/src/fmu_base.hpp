@@ -13,7 +13,10 @@
 #include <new>
 #include <string>
 
-#if defined(__GNUC__) || defined(__clang__)
+#if defined(__MINGW32__) && defined(__GNUC__)
+// MinGW-w64 with __USE_MINGW_ANSI_STDIO=1 (fmu/cmake/x86_64-w64-mingw32.cmake): C99 vsnprintf (%zu)
+#define HER_PRINTF_FORMAT(fmt, args) __attribute__((format(gnu_printf, fmt, args)))
+#elif defined(__GNUC__) || defined(__clang__)
 #define HER_PRINTF_FORMAT(fmt, args) __attribute__((format(printf, fmt, args)))
 #else
 #define HER_PRINTF_FORMAT(fmt, args)
