@@ -30,7 +30,7 @@ FIXED = (
     ("gauss-seidel", 1, {}),
     ("jacobi", 1, {"coupling": "jacobi"}),
     ("extrapolated k=1", 2, {"algorithm": "extrapolated", "order": 1}),
-    ("extrapolated k=2", 2, {"algorithm": "extrapolated", "order": 2}),
+    ("extrapolated k=2", 2, {"algorithm": "extrapolated", "order": 2}),  # start-up step held
     ("iterative", 2, {"algorithm": "iterative"}),
 )
 STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
@@ -59,7 +59,7 @@ def errors(res: RunResult, ref: RunResult, names: tuple[str, ...] = COMPARED) ->
     return {n: float(np.max(np.abs(res[n] - np.interp(t, ref["time"], ref[n])))) for n in names}
 
 
-def reference(scenario: Any, bound: float = 1e-4, max_halvings: int = 6,
+def reference(scenario: Any, bound: float = 1e-5, max_halvings: int = 8,
               fmu: Path | None = None) -> tuple[RunResult, list[dict[str, Any]]]:
     """The converged reference (module docstring) and the halving table (h, change per signal)."""
     h = 1e-3
@@ -82,15 +82,19 @@ def _cost(res: RunResult) -> dict[str, Any]:
             "iterations_mean": res.meta.get("iterations_mean")}
 
 
-def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-4,
-             max_halvings: int = 6, engines: bool = True,
+def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-5,
+             max_halvings: int = 8, engines: bool = True,
              log: Any = print) -> dict[str, Any]:
-    """Every case on every scenario against its reference, plus the default runs of every built-in
-    scenario against theirs; returns what ``results.json`` holds."""
+    """Every case on every scenario and on ``flat-tvc`` (flat with TVC, a smooth loop) against its
+    reference, plus the default runs of every built-in scenario against theirs; returns what
+    ``results.json`` holds."""
     from ..scenarios import BUILTIN
 
     out: dict[str, Any] = {"bound": bound, "scenarios": {}, "defaults": {}}
-    for sid, scenario in BUILTIN.items():
+    # flat with DRTC switches (case changes: a 42 N.m jump at 0.13 s); with TVC its torque is smooth
+    smooth = BUILTIN["flat"].with_overrides(id="flat-tvc", controller="tvc",
+                                            description="flat with TVC: a smooth loop")
+    for sid, scenario in [*BUILTIN.items(), (smooth.id, smooth)]:
         t0 = time.perf_counter()
         ref, table = reference(scenario, bound, max_halvings)
         default = one_run(scenario, scenario.h)
@@ -100,7 +104,7 @@ def campaign(scenarios: tuple[str, ...] = ("flat", "rough"), bound: float = 1e-4
                                 "distance": errors(default, ref, SIGNALS)}
         log(f"{sid}: reference at h = {out['defaults'][sid]['reference_h']:.3g} s, last change "
             f"{out['defaults'][sid]['bound']:.2g} ({time.perf_counter() - t0:.0f} s)")
-        if sid not in scenarios:
+        if sid not in (*scenarios, smooth.id):
             continue
         cases: list[dict[str, Any]] = []
         for label, theory, opts in FIXED:
@@ -227,7 +231,8 @@ def write_report(out: Path, results: dict[str, Any]) -> Path:
         "",
         "Reference: the fixed-step Gauss-Seidel loop at h = 1 ms / 2^j, halved until the largest "
         f"change of V_L and the states between two halvings is below {results['bound']:g} (or "
-        "six halvings); the last change is the reference's bound (first order: about its error). "
+        f"{results.get('halvings', 8)} halvings); the last change is the reference's bound "
+        "(first order: about its error). "
         "Distance: the default run (h = 1 ms, fixed, Gauss-Seidel) against the reference, largest "
         "difference over the run per signal (SI units).",
         "",
