@@ -15,6 +15,8 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import docs_generate  # noqa: E402
 
+docs_generate.generate()  # before html_extra_path is checked
+
 project = "her-cosim"
 author = "her-cosim maintainers"
 copyright = "her-cosim maintainers"
@@ -46,6 +48,5 @@ suppress_warnings = ["ref.python"]
 
 
 def setup(app):
-    app.connect("builder-inited", lambda app: docs_generate.generate())
     # before numpydoc (priority 500): |x| in docstrings is an absolute value, not a substitution
     app.connect("autodoc-process-docstring", docs_generate.escape_bars, priority=100)

@@ -6,10 +6,13 @@ binaries/linux64 and binaries/win64); every recorded plant output is compared st
 Run by ``make win64-test`` (which sets HER_WIN64_FMU_DIR); skipped without it.
 
 Both binaries come from the same sources with GCC 12 and -ffp-contract=off, and x86-64 has SSE2
-double arithmetic on both. What can differ is the C library's maths: glibc's libm on Linux and the
-MinGW-w64 runtime's (linked statically) in the DLL, for sin, cos, atan, hypot, sqrt, pow, ... On the
-measured run the trajectories are bit-identical (max difference 0); the bound below allows an ulp-
-level libm difference grown by the closed loop (see the assertion).
+double arithmetic on both, so +, -, *, / and sqrt round the same. The C library's maths does not:
+glibc's libm on Linux and the MinGW-w64 runtime's (linked into the DLL) return different last bits
+for some arguments of sin, cos, atan, atan2, hypot, exp, log, tanh and pow (checked on 200,000
+random arguments each; sqrt agrees on all). The first such difference reaches the loop's outputs at
+step 40 of the rough run; from there the runs differ by a few ulps: measured, relative to each
+column's largest magnitude, at most 1.1e-12 (a_L, a difference quotient of velocities), 4e-13 in the
+torques and 7e-16 in x at 2 s. Not bit for bit, then, but within 1e-10 (about 100x the measured).
 """
 
 from __future__ import annotations
@@ -91,9 +94,13 @@ def _arguments(fmus) -> tuple[list[str], list[str]]:
         for name, value in values.items():
             v = variables[name]
             starts.append(f"{prefix}{kinds[v.type]}:{v.valueReference}={value!r}".replace("'", ""))
-    to_ctrl = [f"{pv[n].valueReference}:{v.valueReference}" for n, v in cv.items()
+    def link(src, dst) -> str:
+        assert src.type == dst.type in ("Real", "Boolean"), (src.name, src.type, dst.type)
+        return f"{'b' if src.type == 'Boolean' else ''}{src.valueReference}:{dst.valueReference}"
+
+    to_ctrl = [link(pv[n], v) for n, v in cv.items()
                if v.causality == "input" and n in pv and pv[n].causality == "output"]
-    to_plant = [f"{v.valueReference}:{pv[n].valueReference}" for n, v in cv.items()
+    to_plant = [link(v, pv[n]) for n, v in cv.items()
                 if v.causality == "output" and n in pv and pv[n].causality == "input"]
     assert len(to_ctrl) >= 8 and len(to_plant) == 2
     outs = [v for v in plant.modelVariables if v.causality == "output" and v.type == "Real"]
@@ -128,12 +135,14 @@ def test_win64_closed_loop_under_wine_reproduces_linux(hosts, fmus, tmp_path):
     scale[scale == 0] = 1.0
     rel = np.nanmax(np.abs(win - linux), axis=0) / scale
     worst = names[int(np.argmax(rel[1:]))]
-    # Measured: 0 (bit-identical). 1e-12 is far above an ulp-level libm difference (~1e-16) that the
-    # loop grows over 2000 steps, and far below any modelling change (>1e-6).
+    # Measured 1.1e-12 (a_L; torques 4e-13, x 7e-16): libm's last bits (module docstring); 1e-10 is
+    # ~100x that and far below any modelling or build difference (>1e-6).
     assert np.array_equal(np.isnan(win), np.isnan(linux))
-    assert rel.max() <= 1e-12, f"largest relative difference {rel.max():.3g} in {worst}"
+    assert rel.max() <= 1e-10, f"largest relative difference {rel.max():.3g} in {worst}"
+    first = int(np.argmax(np.any(win != linux, axis=1)))
     print(f"win64 vs linux64: {len(names)} outputs x {len(linux)} steps, max relative difference "
-          f"{rel.max():.3g}, bit-identical: {np.array_equal(win, linux, equal_nan=True)}")
+          f"{rel.max():.3g} ({worst}), first difference at step {first}, x(2 s) relative "
+          f"{abs(win[-1, x] - linux[-1, x]) / abs(linux[-1, x]):.2g}")
 
 
 LOAD_CHECK = r"""
@@ -165,8 +174,7 @@ def test_fmi3_dll_loads_under_wine_with_every_fmi3_function(tmp_path):
     exe = tmp_path / "load_check.exe"
     subprocess.run(["x86_64-w64-mingw32-gcc-posix", "-static", str(src), "-o", str(exe)],
                    check=True)
-    env = _wine_env()
     dll = f"Z:{tmp_path / 'HER3' / 'binaries' / 'x86_64-windows' / 'HER.dll'}"
     proc = subprocess.run([_wine(), str(exe), dll, *[f"fmi3{n}" for n in names]],
-                          capture_output=True, text=True, env=env)
+                          capture_output=True, text=True, env=_wine_env())
     assert proc.returncode == 0, proc.stdout + proc.stderr[-1000:]

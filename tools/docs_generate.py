@@ -1,4 +1,4 @@
-"""Generated parts of the documentation site (docs/conf.py runs :func:`generate` as Sphinx starts).
+"""Generated parts of the documentation site (docs/conf.py runs :func:`generate`).
 
 - ``docs/_generated/fmu-reference.md``: every variable of the built FMUs (HER.fmu FMI 2.0 and 3.0,
   HERControl.fmu) from their modelDescription.xml (:func:`her_cosim.fmu_archive.variables`), so the

@@ -10,6 +10,7 @@
  *              on Windows a drive path such as Z:/tmp/x)
  *   SET        pr:VR=REAL, pi:VR=INT, ps:VR=STRING (plant), cr:/ci:/cs: (controller) start values
  *   LINKs      first group: plant output VR:controller input VR; second: controller output VR:plant input VR
+ *              (Real; bVR:VR for a Boolean)
  * Prints one line per step, t and the plant's OUT_VRs (%.17g); exit status 0 on success. */
 #include <stdarg.h>
 #include <stdio.h>
@@ -56,6 +57,8 @@ typedef struct {
     fmi2SetIntegerTYPE* set_integer;
     fmi2SetStringTYPE* set_string;
     fmi2GetRealTYPE* get_real;
+    fmi2GetBooleanTYPE* get_boolean;
+    fmi2SetBooleanTYPE* set_boolean;
     fmi2DoStepTYPE* do_step;
     fmi2TerminateTYPE* terminate;
     fmi2FreeInstanceTYPE* free_instance;
@@ -76,7 +79,8 @@ static int load(Fmu* f, const char* platform, const char* dir, const char* id, c
     SYM(instantiate, fmi2Instantiate) SYM(setup, fmi2SetupExperiment)
     SYM(enter_init, fmi2EnterInitializationMode) SYM(exit_init, fmi2ExitInitializationMode)
     SYM(set_real, fmi2SetReal) SYM(set_integer, fmi2SetInteger) SYM(set_string, fmi2SetString)
-    SYM(get_real, fmi2GetReal) SYM(do_step, fmi2DoStep) SYM(terminate, fmi2Terminate)
+    SYM(get_real, fmi2GetReal) SYM(get_boolean, fmi2GetBoolean) SYM(set_boolean, fmi2SetBoolean)
+    SYM(do_step, fmi2DoStep) SYM(terminate, fmi2Terminate)
     SYM(free_instance, fmi2FreeInstance)
 #undef SYM
     static fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
@@ -96,12 +100,23 @@ static int set_start(Fmu* f, char kind, const char* spec) {
     return 2;
 }
 
-/* Copy the REAL outputs of `from` named by the links' first VRs to the inputs of `to` (second VRs). */
-static int copy(Fmu* from, Fmu* to, const fmi2ValueReference* src, const fmi2ValueReference* dst, size_t n,
-                fmi2Real* buf) {
-    if (n == 0) return 0;
-    if (from->get_real(from->c, src, n, buf) > fmi2Warning) return 1;
-    return to->set_real(to->c, dst, n, buf) > fmi2Warning;
+enum { MAXN = 256 };
+/* Links from one FMU's outputs to another's inputs: Real and Boolean value references. */
+typedef struct {
+    fmi2ValueReference src[MAXN], dst[MAXN], bsrc[MAXN], bdst[MAXN];
+    size_t n, nb;
+} Links;
+
+static int copy(Fmu* from, Fmu* to, const Links* l) {
+    fmi2Real r[MAXN];
+    fmi2Boolean b[MAXN];
+    if (l->n && (from->get_real(from->c, l->src, l->n, r) > fmi2Warning ||
+                 to->set_real(to->c, l->dst, l->n, r) > fmi2Warning))
+        return 1;
+    if (l->nb && (from->get_boolean(from->c, l->bsrc, l->nb, b) > fmi2Warning ||
+                  to->set_boolean(to->c, l->bdst, l->nb, b) > fmi2Warning))
+        return 1;
+    return 0;
 }
 
 int main(int argc, char** argv) {
@@ -121,22 +136,27 @@ int main(int argc, char** argv) {
             return 7;
         }
     }
-    enum { MAXN = 256 };
-    fmi2ValueReference src[2][MAXN], dst[2][MAXN], out[MAXN];
-    size_t n[2] = {0, 0}, n_out = 0;
+    static Links links[2];
+    fmi2ValueReference out[MAXN];
+    size_t n_out = 0;
     for (int g = 0; g < 2; ++g)
-        for (++i; i < argc && strcmp(argv[i], "--") != 0 && n[g] < MAXN; ++i) {
+        for (++i; i < argc && strcmp(argv[i], "--") != 0; ++i) {
+            Links* l = &links[g];
+            const int boolean = argv[i][0] == 'b';
             char* colon;
-            src[g][n[g]] = (fmi2ValueReference)strtoul(argv[i], &colon, 10);
-            dst[g][n[g]++] = (fmi2ValueReference)strtoul(colon + 1, NULL, 10);
+            const fmi2ValueReference a = (fmi2ValueReference)strtoul(argv[i] + boolean, &colon, 10);
+            const fmi2ValueReference d = (fmi2ValueReference)strtoul(colon + 1, NULL, 10);
+            if ((boolean ? l->nb : l->n) == MAXN) { fprintf(stderr, "too many links\n"); return 2; }
+            if (boolean) { l->bsrc[l->nb] = a; l->bdst[l->nb++] = d; }
+            else { l->src[l->n] = a; l->dst[l->n++] = d; }
         }
     for (++i; i < argc && n_out < MAXN; ++i) out[n_out++] = (fmi2ValueReference)strtoul(argv[i], NULL, 10);
     fmi2Real buf[MAXN];
     if (plant.exit_init(plant.c) > fmi2Warning || ctrl.exit_init(ctrl.c) > fmi2Warning) return 6;
     for (int k = 0; k < steps && rc == 0; ++k) {
         const double t = k * h;
-        if (copy(&plant, &ctrl, src[0], dst[0], n[0], buf) || ctrl.do_step(ctrl.c, t, h, fmi2True) > fmi2Warning ||
-            copy(&ctrl, &plant, src[1], dst[1], n[1], buf) || plant.do_step(plant.c, t, h, fmi2True) > fmi2Warning) {
+        if (copy(&plant, &ctrl, &links[0]) || ctrl.do_step(ctrl.c, t, h, fmi2True) > fmi2Warning ||
+            copy(&ctrl, &plant, &links[1]) || plant.do_step(plant.c, t, h, fmi2True) > fmi2Warning) {
             rc = 8;
             break;
         }
