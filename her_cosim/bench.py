@@ -28,7 +28,7 @@ from typing import Any, Callable, Sequence
 
 from controllers.base import Command, ControllerBase
 
-from . import bench_cli
+from . import bench_cli, variant_bench
 from .bench_report import render, targets
 from .errors import HerError
 from .names import BASELINE_REV, BENCH_SECTIONS
@@ -119,14 +119,16 @@ def native(fmu_dir: Path, build_dir: Path, steps: int, repeat: int) -> dict[str,
                               str(fmu_dir / "resources"),
                               "--steps", str(steps)], check=True, capture_output=True,
                              text=True).stdout
-        runs.append(json.loads(out)["kinds"])
-    result: dict[str, Any] = {}
-    for kind in runs[0]:
-        result[kind] = {}
-        for layer in runs[0][kind]:
-            result[kind][layer] = {key: statistics.median(r[kind][layer][key] for r in runs)
-                                   for key in runs[0][kind][layer]}
-    return {"steps": steps, "repeat": repeat, "kinds": result}
+        runs.append(json.loads(out))
+
+    def medians(section: str) -> dict[str, Any]:
+        first = runs[0][section]
+        return {kind: {layer: {key: statistics.median(r[section][kind][layer][key] for r in runs)
+                               for key in first[kind][layer]}
+                       for layer in first[kind]} for kind in first}
+
+    return {"steps": steps, "repeat": repeat, "kinds": medians("kinds"),
+            "variants": medians("variants")}
 
 
 _KINDS = {
@@ -760,6 +762,7 @@ def run_all(out_dir: Path, fmu: Path, repeat: int = 3, native_steps: int = 100_0
             z.extractall(unz)
         steps: list[tuple[str, Callable[[], Any]]] = [
             ("native", lambda: native(unz, _ROOT / "build" / "bench", native_steps, repeat)),
+            ("variant_accuracy", lambda: variant_bench.accuracy(frozen)),
             ("python_steps", lambda: python_steps(frozen, py_steps)),
             ("controllers", lambda: controllers(frozen, 5)),
             ("cosim", lambda: cosim(frozen, repeat)),

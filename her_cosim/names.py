@@ -12,7 +12,8 @@ from pathlib import Path
 
 __all__ = ["CONTROLLERS", "RUNNABLE_CONTROLLERS", "NATIVE_CONTROLLERS", "COUPLINGS", "DEFAULT_H",
            "BASELINE_REV", "SPIN_US", "BUS_TIMEOUT", "ENGINE_TABLE", "SCENARIO_IDS", "STUDIES",
-           "BENCH_SECTIONS", "ALGORITHM_NAMES"]
+           "BENCH_SECTIONS", "ALGORITHM_NAMES",
+           "PLANT_VARIANT_NAMES"]
 
 #: The controllers (Python classes) that reports, studies and comparisons use by default.
 CONTROLLERS = ("drtc", "tvc")
@@ -33,6 +34,8 @@ BASELINE_REV = "6c8b0a4"
 SPIN_US = 300.0
 #: Bus periods without a frame before the ECU (and the drive) command zero torque.
 BUS_TIMEOUT = 20
+#: The names of :data:`her_cosim.scenarios.PLANT_VARIANTS`, the paper's robot first.
+PLANT_VARIANT_NAMES = ("paper", "inertial", "extended")
 #: The built-in scenario ids (:data:`her_cosim.scenarios.BUILTIN`, same order).
 SCENARIO_IDS = ("flat", "sine", "steep", "rough", "rough_fast")
 #: The master algorithms (:data:`her_cosim.algorithms.ALGORITHMS`, same order), the default first.
@@ -40,8 +43,9 @@ ALGORITHM_NAMES = ("fixed", "adaptive-doubling", "adaptive-energy", "extrapolate
 #: The built-in sweep studies (``make studies``), which ``her-cosim sweep NAME`` finds by name.
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
 #: The sections of ``make bench`` (``her-cosim bench --only``), in the order they run.
-BENCH_SECTIONS = ("native", "python_steps", "controllers", "cosim", "master_vs_fmpy", "scaling",
-                  "memory", "breakdown", "paced", "native_loop", "sweep", "before_after", "cli")
+BENCH_SECTIONS = ("native", "variant_accuracy", "python_steps", "controllers", "cosim",
+                  "master_vs_fmpy", "scaling", "memory", "breakdown", "paced", "native_loop",
+                  "sweep", "before_after", "cli")
 #: The co-simulation engines of ``her-cosim cosim``: (name, couplings with the default first,
 #: package, adapter module in :mod:`her_cosim.engines`, run in a child process, summary).
 ENGINE_TABLE = (
