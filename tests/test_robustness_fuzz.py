@@ -240,8 +240,10 @@ def make_machine(fmu, reference: np.ndarray, stats: Counter):
                             "Boolean": ("fmi2GetBoolean", ctypes.c_int),
                             "String": ("fmi2GetString", ctypes.c_char_p)}[typ]
             valid = all(vr in vr_info and vr_info[vr].type == typ for vr in vrs)
-            needs_plant = any(vr in vr_info
-                              and vr_info[vr].causality in ("output", "calculatedParameter")
+            # outputs, calculated parameters and locals (state derivatives, event indicators) are
+            # the plant's values: without a plant they are refused (as in the FMI 3.0 fuzzer)
+            plant_values = ("output", "calculatedParameter", "local")
+            needs_plant = any(vr in vr_info and vr_info[vr].causality in plant_values
                               for vr in vrs)
             if not valid:
                 expect = {ERROR}
