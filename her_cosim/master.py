@@ -26,10 +26,9 @@ from __future__ import annotations
 
 import csv
 import math
-import operator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -291,16 +290,6 @@ class RunResult:
         for n in names:
             data[n] = table.column(n).to_numpy()
         return cls(data=data, end_reason=end_reason, steps=max(len(data) - 1, 0))
-
-
-def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
-    """``d -> (d[n] for n in names)`` as a tuple, fast (itemgetter: a bare value for one name)."""
-    if not names:
-        return lambda d: ()
-    if len(names) == 1:
-        name = names[0]
-        return lambda d: (d[name],)
-    return operator.itemgetter(*names)
 
 
 def run(

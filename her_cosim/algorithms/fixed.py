@@ -288,8 +288,6 @@ def run_fixed(
     )
 
 
-
-
 def _getter(names: Sequence[str]) -> Callable[[dict[str, float]], tuple[Any, ...]]:
     """``d -> (d[n] for n in names)`` as a tuple, fast (itemgetter: a bare value for one name)."""
     if not names:
